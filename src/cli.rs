@@ -1,0 +1,67 @@
+//! The command line: thin, it parses and hands over to the library.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Debug, Parser)]
+#[command(name = "vibrobowl", version, about = "DEM simulator of a bowl-type vibratory finishing machine")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a scene. Headless (--headless) writes timeseries.csv, particles.csv and summary.json to --out.
+    Run {
+        /// Scene preset (TOML).
+        scene: PathBuf,
+        /// Run without a window (the only mode of a build without the `gui` feature).
+        #[arg(long)]
+        headless: bool,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Simulated seconds of the run stage (default: the scene's `duration`).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Worker threads (results are identical for any count).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Override a scene key, e.g. --set materials[0].friction=0.5 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Validate a scene and print derived values (pair parameters, Rayleigh and contact times, dt, memory).
+    Check {
+        scene: PathBuf,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Throughput of the LIGGGHTS reference bed (shaken box), in particle-steps per second.
+    Bench {
+        /// Particle counts.
+        #[arg(long, value_delimiter = ',', default_value = "10000")]
+        particles: Vec<usize>,
+        /// Thread counts to time.
+        #[arg(long, value_delimiter = ',', default_value = "1,2")]
+        threads: Vec<usize>,
+        /// Settling steps before the shaking (the LIGGGHTS bench uses 16000).
+        #[arg(long, default_value_t = 16000)]
+        settle_steps: u64,
+        /// Untimed shaking steps.
+        #[arg(long, default_value_t = 2000)]
+        warm_steps: u64,
+        /// Timed shaking steps.
+        #[arg(long, default_value_t = 4000)]
+        timed_steps: u64,
+        /// Also time the same bed without friction.
+        #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+        frictionless: bool,
+    },
+    /// Open the interactive app (needs a build with the `gui` feature).
+    Gui { scene: Option<PathBuf> },
+}

@@ -1,0 +1,231 @@
+//! Contact laws composed from a normal, a tangential and a rolling part, as LIGGGHTS composes
+//! `pair_style gran model hertz tangential history rolling_friction cdt`.
+//!
+//! Each part is a type implementing one trait; the `Off` parts are zero-sized with `()` history, so a
+//! frictionless scene's loop has no tangential code and its contact history takes no memory.
+//! [`ContactLaw`] is generic over the three parts and is monomorphised per combination.
+//!
+//! Sign conventions: the normal `n` points from body j to body i (a wall is always j); `overlap` > 0 in
+//! contact; `v_rel` is the velocity of i's contact point relative to j's; forces returned act on i.
+
+mod normal_hertz;
+mod normal_linear;
+mod normal_tabular;
+mod rolling_cdt;
+mod rolling_epsd;
+mod tangential_history;
+
+pub use normal_hertz::Hertz;
+pub use normal_linear::LinearSpring;
+pub use normal_tabular::TabularCurve;
+pub use rolling_cdt::ConstantDirectionalTorque;
+pub use rolling_epsd::Epsd;
+pub use tangential_history::MindlinHistory;
+
+use crate::scene::material::PairParams;
+use glam::DVec3;
+
+/// Normal elastic law plus the restitution-derived damping that goes with it.
+pub trait NormalModel: Send + Sync + Clone + 'static {
+    const NAME: &'static str;
+    /// Damping coefficient is `gamma = -DAMPING_FACTOR * beta * sqrt(S m*)` (2 sqrt(5/6) for Hertz-type
+    /// laws, LIGGGHTS normal_model_hertz; 2 for a linear spring, which then gives `e` exactly).
+    const DAMPING_FACTOR: f64;
+    /// Elastic force [N] (>= 0) and the contact stiffness S_n = dF/d(overlap) [N/m].
+    fn elastic(&self, pair: &PairParams, overlap: f64, r_eff: f64) -> (f64, f64);
+    /// The largest stiffness the law can reach at a given overlap scale, for time-step estimates
+    /// (`None`: use the Hertz contact time).
+    fn linear_stiffness_bound(&self) -> Option<f64> {
+        None
+    }
+}
+
+/// Tangential (friction) part; its history is kept per contact.
+pub trait TangentialModel: Send + Sync + Clone + Default + 'static {
+    const NAME: &'static str;
+    const ENABLED: bool;
+    type History: Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + 'static;
+    /// Returns the tangential force on i. `s_t` stiffness, `gamma_t` damping coefficient.
+    #[allow(clippy::too_many_arguments)]
+    fn force(
+        &self,
+        history: &mut Self::History,
+        n: DVec3,
+        v_t: DVec3,
+        s_t: f64,
+        gamma_t: f64,
+        friction_cap: f64,
+        dt: f64,
+    ) -> DVec3;
+}
+
+/// Rolling-resistance part; returns a torque on i (j gets the opposite).
+pub trait RollingModel: Send + Sync + Clone + Default + 'static {
+    const NAME: &'static str;
+    const ENABLED: bool;
+    type History: Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + 'static;
+    #[allow(clippy::too_many_arguments)]
+    fn torque(
+        &self,
+        history: &mut Self::History,
+        pair: &PairParams,
+        n: DVec3,
+        w_rel: DVec3,
+        r_eff: f64,
+        s_n: f64,
+        fn_abs: f64,
+        dt: f64,
+    ) -> DVec3;
+}
+
+/// No friction: no code, no history.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TangentialOff;
+
+impl TangentialModel for TangentialOff {
+    const NAME: &'static str = "off";
+    const ENABLED: bool = false;
+    type History = ();
+    #[inline(always)]
+    fn force(&self, _: &mut (), _: DVec3, _: DVec3, _: f64, _: f64, _: f64, _: f64) -> DVec3 {
+        DVec3::ZERO
+    }
+}
+
+/// No rolling resistance: no code, no history.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RollingOff;
+
+impl RollingModel for RollingOff {
+    const NAME: &'static str = "off";
+    const ENABLED: bool = false;
+    type History = ();
+    #[inline(always)]
+    fn torque(
+        &self,
+        _: &mut (),
+        _: &PairParams,
+        _: DVec3,
+        _: DVec3,
+        _: f64,
+        _: f64,
+        _: f64,
+        _: f64,
+    ) -> DVec3 {
+        DVec3::ZERO
+    }
+}
+
+/// Geometry and kinematics of one contact, as the law needs them.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactKinematics {
+    /// Unit normal from j to i.
+    pub n: DVec3,
+    /// Overlap [m], > 0.
+    pub overlap: f64,
+    /// Effective radius R* [m].
+    pub r_eff: f64,
+    /// Effective mass m* [kg].
+    pub m_eff: f64,
+    /// Velocity of i's contact point relative to j's [m/s].
+    pub v_rel: DVec3,
+    /// Angular velocity of i relative to j [rad/s].
+    pub w_rel: DVec3,
+}
+
+/// What a contact does to body i (body j gets -force and its own torque from the caller).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ContactResponse {
+    /// Total force on i [N].
+    pub force: DVec3,
+    /// Tangential part of `force` (its moment arm gives the torques) [N].
+    pub tangential: DVec3,
+    /// Rolling-resistance torque on i [N m]; j gets the opposite.
+    pub rolling_torque: DVec3,
+    /// Signed normal force magnitude (> 0 repulsive) [N].
+    pub normal_force: f64,
+}
+
+/// A contact law composed from its three parts.
+#[derive(Debug, Clone)]
+pub struct ContactLaw<N, T, R> {
+    pub normal: N,
+    pub tangential: T,
+    pub rolling: R,
+    /// Whether the damped normal force may turn attractive at the end of a contact. `true` reproduces the
+    /// input restitution exactly (and is LIGGGHTS' default, no `limitForce`); `false` clamps the force at 0,
+    /// which makes rebound livelier at low restitution (e = 0.1 comes out near 0.25).
+    pub attractive: bool,
+}
+
+/// Per-contact history of a composed law.
+pub type History<T, R> = (<T as TangentialModel>::History, <R as RollingModel>::History);
+
+impl<N: NormalModel, T: TangentialModel, R: RollingModel> ContactLaw<N, T, R> {
+    pub fn name(&self) -> String {
+        format!(
+            "normal {} tangential {} rolling {}{}",
+            N::NAME,
+            T::NAME,
+            R::NAME,
+            if self.attractive { "" } else { " (normal force clamped >= 0)" }
+        )
+    }
+
+    /// Evaluates the contact, updating its history.
+    #[inline(always)]
+    pub fn respond(
+        &self,
+        history: &mut History<T, R>,
+        pair: &PairParams,
+        k: &ContactKinematics,
+        dt: f64,
+    ) -> ContactResponse {
+        let n = k.n;
+        let (f_elastic, s_n) = self.normal.elastic(pair, k.overlap, k.r_eff);
+        let v_n = k.v_rel.dot(n);
+        // gamma_n = -c beta sqrt(S_n m*) >= 0 (beta <= 0); the damping opposes the normal velocity.
+        let sqrt_sm = (s_n * k.m_eff).sqrt();
+        let gamma_n = -N::DAMPING_FACTOR * pair.beta * sqrt_sm;
+        let mut f_n = f_elastic - gamma_n * v_n;
+        if !self.attractive && f_n < 0.0 {
+            f_n = 0.0;
+        }
+        let mut force = n * f_n;
+        let mut tangential = DVec3::ZERO;
+        if T::ENABLED {
+            let v_t = k.v_rel - n * v_n;
+            let s_t = pair.kt_over_kn * s_n;
+            let gamma_t = gamma_n * pair.sqrt_kt_over_kn;
+            tangential = self.tangential.force(
+                &mut history.0,
+                n,
+                v_t,
+                s_t,
+                gamma_t,
+                pair.friction * f_n.abs(),
+                dt,
+            );
+            force += tangential;
+        }
+        let mut rolling_torque = DVec3::ZERO;
+        if R::ENABLED {
+            rolling_torque = self.rolling.torque(
+                &mut history.1,
+                pair,
+                n,
+                k.w_rel,
+                k.r_eff,
+                s_n,
+                f_n.abs(),
+                dt,
+            );
+        }
+        ContactResponse {
+            force,
+            tangential,
+            rolling_torque,
+            normal_force: f_n,
+        }
+    }
+}

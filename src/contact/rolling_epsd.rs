@@ -1,0 +1,51 @@
+//! Elastic-plastic spring-dashpot rolling resistance, EPSD (Ai, Chen, Rotter & Ooi 2011, Powder Technology
+//! 206:269, model C), in its spring-and-limit form (LIGGGHTS `rolling_friction epsd2`):
+//! rolling stiffness `k_r = 2.25 S_n mu_r^2 R*^2`, torque increment `dM = -k_r w_r dt`, `|M| <= mu_r R* |F_n|`.
+//! The history is the torque, kept in the tangent plane like the tangential history.
+
+use super::RollingModel;
+use crate::scene::material::PairParams;
+use glam::DVec3;
+
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Epsd;
+
+impl RollingModel for Epsd {
+    const NAME: &'static str = "epsd";
+    const ENABLED: bool = true;
+    type History = DVec3;
+
+    #[inline(always)]
+    fn torque(
+        &self,
+        m: &mut DVec3,
+        pair: &PairParams,
+        n: DVec3,
+        w_rel: DVec3,
+        r_eff: f64,
+        s_n: f64,
+        fn_abs: f64,
+        dt: f64,
+    ) -> DVec3 {
+        let w_r = w_rel - n * w_rel.dot(n);
+        let mut t = *m;
+        let len2 = t.length_squared();
+        if len2 > 0.0 {
+            t -= n * t.dot(n);
+            let new_len2 = t.length_squared();
+            if new_len2 > 0.0 {
+                t *= (len2 / new_len2).sqrt();
+            }
+        }
+        let mu_r_r = pair.rolling_friction * r_eff;
+        let k_r = 2.25 * s_n * mu_r_r * mu_r_r;
+        t -= w_r * (k_r * dt);
+        let cap = mu_r_r * fn_abs;
+        let t2 = t.length_squared();
+        if t2 > cap * cap {
+            t *= cap / t2.sqrt();
+        }
+        *m = t;
+        t
+    }
+}

@@ -1,0 +1,53 @@
+//! Mindlin tangential spring with history and a Coulomb cap (LIGGGHTS `tangential_model_history`;
+//! Mindlin & Deresiewicz 1953 in the no-slip stiffness form `S_t = 8 G* sqrt(R* overlap)`).
+//!
+//! The history `xi` is the accumulated tangential displacement. Each step it is first turned into the
+//! current tangent plane keeping its length (the contact frame rotates with the pair), then
+//! `xi += v_t dt`, `F_t = -S_t xi - gamma_t v_t`. If the spring force exceeds `mu |F_n|` the contact slides:
+//! the force is the spring force scaled to the cap and `xi` is reset to match it (`xi = -F_t / S_t`).
+
+use super::TangentialModel;
+use glam::DVec3;
+
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MindlinHistory;
+
+impl TangentialModel for MindlinHistory {
+    const NAME: &'static str = "history";
+    const ENABLED: bool = true;
+    type History = DVec3;
+
+    #[inline(always)]
+    fn force(
+        &self,
+        xi: &mut DVec3,
+        n: DVec3,
+        v_t: DVec3,
+        s_t: f64,
+        gamma_t: f64,
+        friction_cap: f64,
+        dt: f64,
+    ) -> DVec3 {
+        let mut x = *xi;
+        let normal_part = x.dot(n);
+        if normal_part != 0.0 {
+            let len2 = x.length_squared();
+            x -= n * normal_part;
+            let new_len2 = x.length_squared();
+            if new_len2 > 0.0 {
+                x *= (len2 / new_len2).sqrt();
+            }
+        }
+        x += v_t * dt;
+        let spring = x * -s_t;
+        let spring2 = spring.length_squared();
+        if spring2 > friction_cap * friction_cap {
+            let f = spring * (friction_cap / spring2.sqrt());
+            *xi = f / -s_t;
+            f
+        } else {
+            *xi = x;
+            spring - v_t * gamma_t
+        }
+    }
+}

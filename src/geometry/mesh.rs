@@ -1,0 +1,460 @@
+//! Triangle-mesh walls (from STL via `stl_io`), with face, edge and vertex contacts counted once.
+//!
+//! For each nearby triangle the closest point is found and classified as face, edge or vertex (Ericson,
+//! Real-Time Collision Detection, sec. 5.1.5). Features are shared between triangles, so a sphere over a
+//! shared edge would be pushed twice. The rule (as in LIGGGHTS' mesh walls and Kremmer & Favier 2001): keep
+//! every face contact; keep an edge contact only if no face contact is on a triangle next to that edge and
+//! the edge is not yet counted; keep a vertex contact only if no kept face or edge touches the vertex and the
+//! vertex is not yet counted. Keys: face `t`, edge `T + e`, vertex `T + E + v`.
+//!
+//! Triangles are binned into a uniform grid (cells inflated by the largest sphere radius), so a query looks
+//! at one cell's list only.
+
+use super::{ContactBuf, WallContact, MAX_CONTACTS_PER_WALL};
+use glam::DVec3;
+use std::collections::HashMap;
+
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    #[error("the mesh has no triangles")]
+    Empty,
+    #[error("triangle {index} is degenerate (zero area, or repeated vertices)")]
+    Degenerate { index: usize },
+    #[error("a coordinate is not finite (NaN or infinity) in triangle {index}")]
+    NotFinite { index: usize },
+    #[error("edge shared by more than two triangles (non-manifold) at triangle {index}")]
+    NonManifold { index: usize },
+    #[error("the mesh is too large for the contact grid ({cells} cells)")]
+    TooLarge { cells: usize },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Feature {
+    Face,
+    /// local edge 0 = ab, 1 = bc, 2 = ca
+    Edge(u8),
+    /// local vertex 0 = a, 1 = b, 2 = c
+    Vertex(u8),
+}
+
+#[derive(Debug, Clone)]
+pub struct TriangleMesh {
+    pub vertices: Vec<DVec3>,
+    pub triangles: Vec<[u32; 3]>,
+    /// Global edge id of each triangle's edges ab, bc, ca.
+    tri_edges: Vec<[u32; 3]>,
+    /// The (up to two) triangles at each edge; u32::MAX where there is none.
+    edge_tris: Vec<[u32; 2]>,
+    edge_verts: Vec<[u32; 2]>,
+    grid_origin: DVec3,
+    grid_cell: f64,
+    grid_dims: [usize; 3],
+    cell_start: Vec<u32>,
+    cell_tris: Vec<u32>,
+}
+
+#[inline]
+fn closest_point(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, Feature) {
+    let ab = b - a;
+    let ac = c - a;
+    let ap = p - a;
+    let d1 = ab.dot(ap);
+    let d2 = ac.dot(ap);
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return (a, Feature::Vertex(0));
+    }
+    let bp = p - b;
+    let d3 = ab.dot(bp);
+    let d4 = ac.dot(bp);
+    if d3 >= 0.0 && d4 <= d3 {
+        return (b, Feature::Vertex(1));
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = d1 / (d1 - d3);
+        return (a + ab * v, Feature::Edge(0));
+    }
+    let cp = p - c;
+    let d5 = ab.dot(cp);
+    let d6 = ac.dot(cp);
+    if d6 >= 0.0 && d5 <= d6 {
+        return (c, Feature::Vertex(2));
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = d2 / (d2 - d6);
+        return (a + ac * w, Feature::Edge(2));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return (b + (c - b) * w, Feature::Edge(1));
+    }
+    let denom = 1.0 / (va + vb + vc);
+    let v = vb * denom;
+    let w = vc * denom;
+    (a + ab * v + ac * w, Feature::Face)
+}
+
+impl TriangleMesh {
+    /// Builds the mesh, its edge topology and its contact grid. `margin` is the largest sphere radius that
+    /// will be queried (grid cells are inflated by it).
+    pub fn new(vertices: Vec<DVec3>, triangles: Vec<[u32; 3]>, margin: f64) -> Result<Self, MeshError> {
+        if triangles.is_empty() {
+            return Err(MeshError::Empty);
+        }
+        for (index, t) in triangles.iter().enumerate() {
+            let [a, b, c] = t.map(|k| vertices[k as usize]);
+            if !(a.is_finite() && b.is_finite() && c.is_finite()) {
+                return Err(MeshError::NotFinite { index });
+            }
+            let area2 = (b - a).cross(c - a).length();
+            let scale = (b - a).length().max((c - a).length()).max((c - b).length());
+            if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || area2 <= 1e-12 * scale * scale {
+                return Err(MeshError::Degenerate { index });
+            }
+        }
+        let mut edge_ids: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut tri_edges = Vec::with_capacity(triangles.len());
+        let mut edge_tris: Vec<[u32; 2]> = Vec::new();
+        let mut edge_verts: Vec<[u32; 2]> = Vec::new();
+        for (ti, t) in triangles.iter().enumerate() {
+            let mut ids = [0u32; 3];
+            for (k, id) in ids.iter_mut().enumerate() {
+                let (u, v) = (t[k], t[(k + 1) % 3]);
+                let key = (u.min(v), u.max(v));
+                let e = *edge_ids.entry(key).or_insert_with(|| {
+                    edge_tris.push([u32::MAX; 2]);
+                    edge_verts.push([key.0, key.1]);
+                    (edge_tris.len() - 1) as u32
+                });
+                let slot = &mut edge_tris[e as usize];
+                if slot[0] == u32::MAX {
+                    slot[0] = ti as u32;
+                } else if slot[1] == u32::MAX {
+                    slot[1] = ti as u32;
+                } else {
+                    return Err(MeshError::NonManifold { index: ti });
+                }
+                *id = e;
+            }
+            tri_edges.push(ids);
+        }
+        let mut mesh = TriangleMesh {
+            vertices,
+            triangles,
+            tri_edges,
+            edge_tris,
+            edge_verts,
+            grid_origin: DVec3::ZERO,
+            grid_cell: 1.0,
+            grid_dims: [1, 1, 1],
+            cell_start: Vec::new(),
+            cell_tris: Vec::new(),
+        };
+        mesh.build_grid(margin)?;
+        Ok(mesh)
+    }
+
+    fn build_grid(&mut self, margin: f64) -> Result<(), MeshError> {
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for v in &self.vertices {
+            lo = lo.min(*v);
+            hi = hi.max(*v);
+        }
+        lo -= DVec3::splat(margin);
+        hi += DVec3::splat(margin);
+        let extent = hi - lo;
+        // Cell about two sphere diameters, but no more than ~2^21 cells in all.
+        let mut cell = (4.0 * margin).max(extent.max_element() / 256.0).max(1e-9);
+        loop {
+            let dims = (extent / cell).ceil().max(DVec3::ONE);
+            let total = dims.x * dims.y * dims.z;
+            if total <= (1u64 << 21) as f64 {
+                self.grid_dims = [dims.x as usize, dims.y as usize, dims.z as usize];
+                break;
+            }
+            cell *= 1.26;
+        }
+        self.grid_origin = lo;
+        self.grid_cell = cell;
+        let [nx, ny, nz] = self.grid_dims;
+        let ncell = nx * ny * nz;
+        let mut counts = vec![0u32; ncell + 1];
+        let cells_of = |t: &[u32; 3]| {
+            let [a, b, c] = t.map(|k| self.vertices[k as usize]);
+            let tlo = a.min(b).min(c) - DVec3::splat(margin) - lo;
+            let thi = a.max(b).max(c) + DVec3::splat(margin) - lo;
+            let i0 = (tlo / cell).floor().max(DVec3::ZERO);
+            let i1 = (thi / cell).floor();
+            let cl = |x: f64, n: usize| (x as usize).min(n - 1);
+            (
+                [cl(i0.x, nx), cl(i0.y, ny), cl(i0.z, nz)],
+                [cl(i1.x, nx), cl(i1.y, ny), cl(i1.z, nz)],
+            )
+        };
+        let mut total = 0usize;
+        for t in &self.triangles {
+            let (a, b) = cells_of(t);
+            for z in a[2]..=b[2] {
+                for y in a[1]..=b[1] {
+                    for x in a[0]..=b[0] {
+                        counts[x + nx * (y + ny * z)] += 1;
+                        total += 1;
+                    }
+                }
+            }
+            if total > 1 << 26 {
+                return Err(MeshError::TooLarge { cells: total });
+            }
+        }
+        let mut start = vec![0u32; ncell + 1];
+        for c in 0..ncell {
+            start[c + 1] = start[c] + counts[c];
+        }
+        let mut fill = start.clone();
+        let mut tris = vec![0u32; total];
+        for (ti, t) in self.triangles.iter().enumerate() {
+            let (a, b) = cells_of(t);
+            for z in a[2]..=b[2] {
+                for y in a[1]..=b[1] {
+                    for x in a[0]..=b[0] {
+                        let c = x + nx * (y + ny * z);
+                        tris[fill[c] as usize] = ti as u32;
+                        fill[c] += 1;
+                    }
+                }
+            }
+        }
+        self.cell_start = start;
+        self.cell_tris = tris;
+        Ok(())
+    }
+
+    pub fn edge_count(&self) -> usize {
+        self.edge_tris.len()
+    }
+
+    /// Axis-aligned bounds of the vertices.
+    pub fn bounds(&self) -> (DVec3, DVec3) {
+        self.vertices.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), v| (lo.min(*v), hi.max(*v)),
+        )
+    }
+
+    #[inline]
+    pub fn contacts(&self, p: DVec3, r: f64, out: &mut ContactBuf) {
+        let rel = (p - self.grid_origin) / self.grid_cell;
+        if rel.x < 0.0 || rel.y < 0.0 || rel.z < 0.0 {
+            return;
+        }
+        let (x, y, z) = (rel.x as usize, rel.y as usize, rel.z as usize);
+        let [nx, ny, nz] = self.grid_dims;
+        if x >= nx || y >= ny || z >= nz {
+            return;
+        }
+        let c = x + nx * (y + ny * z);
+        let list = &self.cell_tris[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
+
+        // Candidates of this sphere, classified; a handful at most.
+        const CAP: usize = 2 * MAX_CONTACTS_PER_WALL + 4;
+        let mut cand: [(u32, Feature, DVec3, f64); CAP] = [(0, Feature::Face, DVec3::ZERO, 0.0); CAP];
+        let mut nc = 0;
+        let r2 = r * r;
+        for &t in list {
+            let [a, b, cc] = self.triangles[t as usize].map(|k| self.vertices[k as usize]);
+            let (q, f) = closest_point(p, a, b, cc);
+            let d2 = (p - q).length_squared();
+            if d2 < r2 && nc < CAP {
+                cand[nc] = (t, f, q, d2.sqrt());
+                nc += 1;
+            }
+        }
+        if nc == 0 {
+            return;
+        }
+        let cand = &cand[..nc];
+        let tcount = self.triangles.len() as u32;
+        let ecount = self.edge_tris.len() as u32;
+        let face_on = |tri: u32| cand.iter().any(|c| c.1 == Feature::Face && c.0 == tri);
+        let mut used_edges: [u32; CAP] = [u32::MAX; CAP];
+        let mut n_edges = 0;
+        let mut used_verts: [u32; CAP] = [u32::MAX; CAP];
+        let mut n_verts = 0;
+        let emit = |t: u32, key: u32, q: DVec3, dist: f64, out: &mut ContactBuf| {
+            let normal = if dist > 1e-12 * r {
+                (p - q) / dist
+            } else {
+                let [a, b, c] = self.triangles[t as usize].map(|k| self.vertices[k as usize]);
+                (b - a).cross(c - a).normalize()
+            };
+            out.push(WallContact {
+                key,
+                normal,
+                overlap: r - dist,
+                point: q,
+            });
+        };
+        // faces
+        for &(t, f, q, d) in cand {
+            if f == Feature::Face {
+                emit(t, t, q, d, out);
+            }
+        }
+        // edges
+        for &(t, f, q, d) in cand {
+            if let Feature::Edge(k) = f {
+                let e = self.tri_edges[t as usize][k as usize];
+                let [t0, t1] = self.edge_tris[e as usize];
+                if face_on(t0) || (t1 != u32::MAX && face_on(t1)) {
+                    continue;
+                }
+                if used_edges[..n_edges].contains(&e) {
+                    continue;
+                }
+                used_edges[n_edges] = e;
+                n_edges += 1;
+                emit(t, tcount + e, q, d, out);
+            }
+        }
+        // vertices
+        for &(t, f, q, d) in cand {
+            if let Feature::Vertex(k) = f {
+                let v = self.triangles[t as usize][k as usize];
+                let touches_face = cand
+                    .iter()
+                    .any(|c| c.1 == Feature::Face && self.triangles[c.0 as usize].contains(&v));
+                let touches_edge = used_edges[..n_edges]
+                    .iter()
+                    .any(|&e| self.edge_verts[e as usize].contains(&v));
+                if touches_face || touches_edge || used_verts[..n_verts].contains(&v) {
+                    continue;
+                }
+                used_verts[n_verts] = v;
+                n_verts += 1;
+                emit(t, tcount + ecount + v, q, d, out);
+            }
+        }
+    }
+
+    /// Reads an STL file (ASCII or binary); `scale` converts its length unit to m (0.001 for mm).
+    pub fn from_stl(path: &std::path::Path, scale: f64, margin: f64) -> Result<Self, String> {
+        let mut file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+        let mesh = stl_io::read_stl(&mut file).map_err(|e| format!("not a readable STL file: {e}"))?;
+        let vertices = mesh
+            .vertices
+            .iter()
+            .map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64) * scale)
+            .collect();
+        let triangles = mesh
+            .faces
+            .iter()
+            .map(|f| f.vertices.map(|k| k as u32))
+            .collect();
+        TriangleMesh::new(vertices, triangles, margin).map_err(|e| e.to_string())
+    }
+
+    /// An open box (floor and four side walls), normals facing inwards, between corners `lo` and `hi`.
+    /// Each face is split into squares of side at most `cell` (two triangles each), as the LIGGGHTS bench's
+    /// `make_box_stl.py` does; `cell = None` gives two triangles a face.
+    pub fn open_box(lo: DVec3, hi: DVec3, cell: Option<f64>, margin: f64) -> Result<Self, MeshError> {
+        let mut vertices: Vec<DVec3> = Vec::new();
+        let mut index: HashMap<[u64; 3], u32> = HashMap::new();
+        let mut triangles = Vec::new();
+        let mut vid = |p: DVec3, vertices: &mut Vec<DVec3>| {
+            *index.entry(p.to_array().map(f64::to_bits)).or_insert_with(|| {
+                vertices.push(p);
+                (vertices.len() - 1) as u32
+            })
+        };
+        let d = hi - lo;
+        // (origin, u, v): floor and four sides, u x v pointing into the box
+        let faces = [
+            (lo, DVec3::new(d.x, 0.0, 0.0), DVec3::new(0.0, d.y, 0.0)),
+            (lo, DVec3::new(0.0, 0.0, d.z), DVec3::new(d.x, 0.0, 0.0)),
+            (DVec3::new(hi.x, lo.y, lo.z), DVec3::new(0.0, 0.0, d.z), DVec3::new(0.0, d.y, 0.0)),
+            (DVec3::new(lo.x, hi.y, lo.z), DVec3::new(d.x, 0.0, 0.0), DVec3::new(0.0, 0.0, d.z)),
+            (lo, DVec3::new(0.0, d.y, 0.0), DVec3::new(0.0, 0.0, d.z)),
+        ];
+        for (p0, u, v) in faces {
+            let split = |len: f64| cell.map(|c| (len / c).ceil().max(1.0) as usize).unwrap_or(1);
+            let (nu, nv) = (split(u.length()), split(v.length()));
+            for i in 0..nu {
+                for j in 0..nv {
+                    let at = |a: usize, b: usize| {
+                        // exact at the face's far edges, so that shared corners weld
+                        let s = if a == nu { u } else { u * (a as f64 / nu as f64) };
+                        let t = if b == nv { v } else { v * (b as f64 / nv as f64) };
+                        p0 + s + t
+                    };
+                    let a = vid(at(i, j), &mut vertices);
+                    let b = vid(at(i + 1, j), &mut vertices);
+                    let c = vid(at(i + 1, j + 1), &mut vertices);
+                    let e = vid(at(i, j + 1), &mut vertices);
+                    triangles.push([a, b, c]);
+                    triangles.push([a, c, e]);
+                }
+            }
+        }
+        TriangleMesh::new(vertices, triangles, margin)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square() -> TriangleMesh {
+        // unit square in z = 0 made of two triangles sharing the diagonal (0,0)-(1,1)
+        let v = vec![
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(0.0, 1.0, 0.0),
+        ];
+        TriangleMesh::new(v, vec![[0, 1, 2], [0, 2, 3]], 0.1).unwrap()
+    }
+
+    #[test]
+    fn a_sphere_over_the_shared_edge_or_vertex_touches_once() {
+        let m = square();
+        for p in [
+            DVec3::new(0.5, 0.5, 0.05),   // on the shared diagonal
+            DVec3::new(0.0, 0.0, 0.05),   // on a shared vertex
+            DVec3::new(0.3, 0.31, 0.05),  // face of one triangle next to the diagonal
+        ] {
+            let mut out = ContactBuf::default();
+            m.contacts(p, 0.1, &mut out);
+            assert_eq!(out.len(), 1, "at {p}: {:?}", out.as_slice());
+            let c = out.as_slice()[0];
+            assert!((c.overlap - 0.05).abs() < 1e-12);
+            assert!((c.normal - DVec3::Z).length() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_outer_edge_of_a_box_is_one_edge_contact() {
+        let m = TriangleMesh::open_box(DVec3::ZERO, DVec3::ONE, None, 0.1).unwrap();
+        // sphere outside the box past the edge between floor (z=0) and wall y=0, diagonally below
+        let p = DVec3::new(0.5, -0.05, -0.05);
+        let mut out = ContactBuf::default();
+        m.contacts(p, 0.1, &mut out);
+        assert_eq!(out.len(), 1);
+        let d = 0.05f64 * 2f64.sqrt();
+        assert!((out.as_slice()[0].overlap - (0.1 - d)).abs() < 1e-12);
+        // inside the box in the floor-wall corner: two faces
+        let mut out = ContactBuf::default();
+        m.contacts(DVec3::new(0.5, 0.05, 0.05), 0.1, &mut out);
+        assert_eq!(out.len(), 2);
+    }
+
+    #[test]
+    fn degenerate_triangles_are_refused() {
+        let v = vec![DVec3::ZERO, DVec3::X, DVec3::X * 2.0];
+        assert!(matches!(
+            TriangleMesh::new(v, vec![[0, 1, 2]], 0.1),
+            Err(MeshError::Degenerate { index: 0 })
+        ));
+    }
+}

@@ -1,0 +1,129 @@
+//! Output sinks of a headless run: `timeseries.csv`, `particles.csv` and `summary.json`.
+//!
+//! Every row is flushed when written, so a run that is interrupted or blows up leaves complete rows; the
+//! summary is written at the end, whatever the end was.
+
+use crate::error::{Error, Result};
+use crate::world::World;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// A CSV file written row by row, flushed after each write.
+pub struct CsvSink {
+    path: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl CsvSink {
+    pub fn create(path: &Path, header: &str) -> Result<Self> {
+        let file = File::create(path).map_err(|source| Error::Output {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut s = CsvSink {
+            path: path.to_path_buf(),
+            out: BufWriter::new(file),
+        };
+        s.write_flushed(|w| writeln!(w, "{header}"))?;
+        Ok(s)
+    }
+
+    /// Writes with `f` and flushes, mapping I/O errors to [`Error::Output`].
+    pub fn write_flushed(
+        &mut self,
+        f: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+    ) -> Result<()> {
+        f(&mut self.out)
+            .and_then(|_| self.out.flush())
+            .map_err(|source| Error::Output {
+                path: self.path.clone(),
+                source,
+            })
+    }
+}
+
+pub const TIMESERIES_HEADER: &str = "t,stage,step,kinetic_energy,rotational_energy,potential_energy,contacts,wall_contacts,max_overlap_ratio,max_speed";
+pub const PARTICLES_HEADER: &str = "t,id,x,y,z,vx,vy,vz,wx,wy,wz,radius";
+
+/// One row of timeseries.csv.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct Sample {
+    pub t: f64,
+    pub step: u64,
+    pub kinetic_energy: f64,
+    pub rotational_energy: f64,
+    pub potential_energy: f64,
+    pub contacts: usize,
+    pub wall_contacts: usize,
+    pub max_overlap_ratio: f64,
+    pub max_speed: f64,
+}
+
+impl Sample {
+    pub fn of(world: &World, stats: crate::diagnostics::StepStats) -> Self {
+        let p = &world.particles;
+        let (kinetic_energy, rotational_energy) = p.kinetic_energy();
+        Sample {
+            t: world.time,
+            step: world.step,
+            kinetic_energy,
+            rotational_energy,
+            potential_energy: p.potential_energy(world.gravity),
+            contacts: stats.contacts,
+            wall_contacts: stats.wall_contacts,
+            max_overlap_ratio: stats.max_overlap_ratio,
+            max_speed: p.vel.iter().map(|v| v.length()).fold(0.0, f64::max),
+        }
+    }
+
+    pub fn write(&self, sink: &mut CsvSink, stage: &str) -> Result<()> {
+        sink.write_flushed(|w| {
+            writeln!(
+                w,
+                "{:.9e},{stage},{},{:.9e},{:.9e},{:.9e},{},{},{:.6e},{:.6e}",
+                self.t,
+                self.step,
+                self.kinetic_energy,
+                self.rotational_energy,
+                self.potential_energy,
+                self.contacts,
+                self.wall_contacts,
+                self.max_overlap_ratio,
+                self.max_speed
+            )
+        })
+    }
+}
+
+/// Appends one frame of all particles, in id order. `order` is a reused buffer.
+pub fn write_particles(sink: &mut CsvSink, world: &World, order: &mut Vec<u32>) -> Result<()> {
+    let p = &world.particles;
+    p.by_id(order);
+    let t = world.time;
+    sink.write_flushed(|w| {
+        for &k in order.iter() {
+            let k = k as usize;
+            let (x, v, o) = (p.pos[k], p.vel[k], p.omega[k]);
+            writeln!(
+                w,
+                "{t:.9e},{},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
+                p.id[k], x.x, x.y, x.z, v.x, v.y, v.z, o.x, o.y, o.z, p.radius[k]
+            )?;
+        }
+        Ok(())
+    })
+}
+
+/// Writes `value` as pretty JSON to `path` through a temporary file and a rename, so a reader never sees
+/// half a file.
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
+    let tmp = path.with_extension("json.tmp");
+    let text = serde_json::to_string_pretty(value).expect("summary serialises");
+    std::fs::write(&tmp, text + "\n")
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|source| Error::Output {
+            path: path.to_path_buf(),
+            source,
+        })
+}

@@ -1,0 +1,47 @@
+//! `vibrobowl`: picks the app or a headless run; all the work is in the library.
+
+mod cli;
+
+use clap::Parser;
+use cli::{Cli, Command};
+use std::process::ExitCode;
+use vibrobowl::runner::{self, RunOptions};
+use vibrobowl::scene::Scene;
+
+const NO_APP: &str = "this build of vibrobowl has no interactive app (cargo feature `gui`).\n\
+  Run a scene headless instead:\n    cargo run --release -- run presets/box-settle.toml --headless --out out/box-settle";
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None | Some(Command::Gui { .. }) => {
+            eprintln!("{NO_APP}");
+            return ExitCode::from(2);
+        }
+        Some(Command::Check { scene, set }) => Scene::load(&scene, &set).map(|s| print!("{}", s.report())),
+        Some(Command::Run { scene, headless, out, duration, threads, set, quiet }) => {
+            if !headless {
+                eprintln!("note: no app in this build (feature `gui`); running headless");
+            }
+            Scene::load(&scene, &set).and_then(|s| {
+                let opts = RunOptions { out_dir: out.clone(), duration, threads: threads.max(1), progress: !quiet };
+                runner::run_headless(&s, &opts).map(|sum| {
+                    println!(
+                        "{}: {} particles, {} steps of {:.3e} s, {:.3} s simulated in {:.2} s wall, {:.3e} particle-steps/s; output in {}",
+                        sum.status, sum.particles, sum.steps, sum.dt, sum.sim_time, sum.wall_seconds, sum.particle_steps_per_second, out.display()
+                    )
+                })
+            })
+        }
+        Some(Command::Bench { particles, threads, settle_steps, warm_steps, timed_steps, frictionless }) => {
+            runner::bench::run(&runner::bench::BenchOptions { particles, threads, settle_steps, warm_steps, timed_steps, frictionless })
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

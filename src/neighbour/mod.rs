@@ -1,0 +1,233 @@
+//! Neighbour search: a cell grid with a Verlet skin (Verlet 1967; LIGGGHTS `neighbor ... bin`).
+//!
+//! A pair (i, j), i < j, is listed when `|x_i - x_j| < r_i + r_j + skin`. The list stays valid until some
+//! particle has moved more than `skin / 2` since the build (two particles approaching each other then close
+//! the skin between them), which [`NeighbourList::needs_rebuild`] checks.
+//!
+//! The list is half (each pair once) and in rows: row i holds i's partners j > i in ascending order, so
+//! pair p lies in row `pair_i[p]` and rows are contiguous. The transposed index (`col_*`) lists, for each j,
+//! the pairs where it is the second body, in ascending pair order: gathering a particle's force as
+//! "column pairs then row pairs" adds the terms in exactly the order of a serial pair loop, so the parallel
+//! sum is bit-identical to the serial one whatever the thread count.
+//!
+//! Cell order is also the particle order: the engine sorts particles by cell at each rebuild
+//! ([`CellGrid::sort_order`]) so that neighbours lie close in memory.
+
+pub mod brute;
+
+use glam::DVec3;
+
+/// A uniform grid over the particles' bounding box. Buffers are kept between rebuilds.
+#[derive(Debug, Default, Clone)]
+pub struct CellGrid {
+    origin: DVec3,
+    cell: f64,
+    dims: [usize; 3],
+    cell_of: Vec<u32>,
+    /// Start of each cell's particles in sorted order (len = cells + 1).
+    cell_start: Vec<u32>,
+    order: Vec<u32>,
+}
+
+/// The grid never has more than this many cells per particle (a particle far away then only makes the
+/// cells bigger, never the memory larger).
+const MAX_CELLS_PER_PARTICLE: f64 = 4.0;
+
+impl CellGrid {
+    /// Bins `pos` into cells of at least `min_cell`; afterwards `order()` lists particle indices by cell.
+    pub fn build(&mut self, pos: &[DVec3], min_cell: f64) {
+        let n = pos.len();
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for p in pos {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        if n == 0 {
+            lo = DVec3::ZERO;
+            hi = DVec3::ZERO;
+        }
+        let extent = (hi - lo).max(DVec3::splat(0.0));
+        let mut cell = min_cell.max(1e-12);
+        let budget = (MAX_CELLS_PER_PARTICLE * n as f64).max(64.0);
+        loop {
+            let d = (extent / cell).floor() + DVec3::ONE;
+            if d.x * d.y * d.z <= budget {
+                self.dims = [d.x as usize, d.y as usize, d.z as usize];
+                break;
+            }
+            cell *= 1.26;
+        }
+        self.origin = lo;
+        self.cell = cell;
+        let [nx, ny, _] = self.dims;
+        let ncell = self.dims.iter().product::<usize>();
+        let mut cell_of = std::mem::take(&mut self.cell_of);
+        cell_of.clear();
+        cell_of.extend(pos.iter().map(|p| {
+            let c = self.coords(*p);
+            (c[0] + nx * (c[1] + ny * c[2])) as u32
+        }));
+        self.cell_of = cell_of;
+        self.cell_start.clear();
+        self.cell_start.resize(ncell + 1, 0);
+        for &c in &self.cell_of {
+            self.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        // counting sort, stable: equal cells keep index order (determinism)
+        self.order.clear();
+        self.order.resize(n, 0);
+        let mut fill = std::mem::take(&mut self.cell_of);
+        {
+            let mut next: Vec<u32> = self.cell_start[..ncell].to_vec();
+            for (i, c) in fill.iter().enumerate() {
+                let slot = &mut next[*c as usize];
+                self.order[*slot as usize] = i as u32;
+                *slot += 1;
+            }
+        }
+        // cell_of is now indexed by original particle; re-index by sorted position
+        let mut by_sorted = vec![0u32; n];
+        for (k, &i) in self.order.iter().enumerate() {
+            by_sorted[k] = fill[i as usize];
+        }
+        fill.clear();
+        self.cell_of = by_sorted;
+    }
+
+    #[inline]
+    fn coords(&self, p: DVec3) -> [usize; 3] {
+        let r = ((p - self.origin) / self.cell).max(DVec3::ZERO);
+        [
+            (r.x as usize).min(self.dims[0] - 1),
+            (r.y as usize).min(self.dims[1] - 1),
+            (r.z as usize).min(self.dims[2] - 1),
+        ]
+    }
+
+    /// Particle indices (as given to `build`) in cell order.
+    pub fn sort_order(&self) -> &[u32] {
+        &self.order
+    }
+}
+
+/// The Verlet pair list.
+#[derive(Debug, Default, Clone)]
+pub struct NeighbourList {
+    pub skin: f64,
+    pub pair_i: Vec<u32>,
+    pub pair_j: Vec<u32>,
+    /// Row starts, len n + 1.
+    pub row_start: Vec<u32>,
+    /// Column starts, len n + 1, into `col_pairs`.
+    pub col_start: Vec<u32>,
+    /// Pair indices by second body, ascending within a column.
+    pub col_pairs: Vec<u32>,
+    /// Positions at the last build.
+    pos_at_build: Vec<DVec3>,
+    pub builds: u64,
+    grid: CellGrid,
+}
+
+impl NeighbourList {
+    pub fn new(skin: f64) -> Self {
+        NeighbourList {
+            skin,
+            ..Default::default()
+        }
+    }
+
+    pub fn pair_count(&self) -> usize {
+        self.pair_i.len()
+    }
+
+    /// Whether a particle has moved more than skin/2 since the last build.
+    pub fn needs_rebuild(&self, pos: &[DVec3]) -> bool {
+        if self.pos_at_build.len() != pos.len() {
+            return true;
+        }
+        let lim2 = 0.25 * self.skin * self.skin;
+        pos.iter()
+            .zip(&self.pos_at_build)
+            .any(|(p, q)| (*p - *q).length_squared() > lim2)
+    }
+
+    /// Bins particles and returns the cell order (a permutation `new -> old`) for the caller to apply to
+    /// its arrays before calling [`NeighbourList::build_sorted`].
+    pub fn cell_order(&mut self, pos: &[DVec3], max_radius: f64) -> &[u32] {
+        self.grid.build(pos, 2.0 * max_radius + self.skin);
+        self.grid.sort_order()
+    }
+
+    /// Builds the list for particles already in cell order (as from `cell_order` on these positions).
+    pub fn build_sorted(&mut self, pos: &[DVec3], radius: &[f64]) {
+        let n = pos.len();
+        let g = &self.grid;
+        debug_assert_eq!(g.cell_of.len(), n);
+        let [nx, ny, nz] = g.dims;
+        self.pair_i.clear();
+        self.pair_j.clear();
+        self.row_start.clear();
+        self.row_start.reserve(n + 1);
+        let skin = self.skin;
+        let mut row: Vec<u32> = Vec::with_capacity(64);
+        for i in 0..n {
+            self.row_start.push(self.pair_i.len() as u32);
+            let c = g.cell_of[i] as usize;
+            let (cx, cy, cz) = (c % nx, (c / nx) % ny, c / (nx * ny));
+            row.clear();
+            let (pi, ri) = (pos[i], radius[i]);
+            for z in cz.saturating_sub(1)..=(cz + 1).min(nz - 1) {
+                for y in cy.saturating_sub(1)..=(cy + 1).min(ny - 1) {
+                    let base = nx * (y + ny * z);
+                    let x0 = cx.saturating_sub(1);
+                    let x1 = (cx + 1).min(nx - 1);
+                    // cells x0..=x1 in this row of the grid are contiguous in sorted order
+                    let s = g.cell_start[base + x0] as usize;
+                    let e = g.cell_start[base + x1 + 1] as usize;
+                    for j in s.max(i + 1)..e {
+                        let cut = ri + radius[j] + skin;
+                        if (pi - pos[j]).length_squared() < cut * cut {
+                            row.push(j as u32);
+                        }
+                    }
+                }
+            }
+            row.sort_unstable();
+            for &j in &row {
+                self.pair_i.push(i as u32);
+                self.pair_j.push(j);
+            }
+        }
+        self.row_start.push(self.pair_i.len() as u32);
+        // transposed index, by counting sort on j (stable: ascending pair index within a column)
+        self.col_start.clear();
+        self.col_start.resize(n + 1, 0);
+        for &j in &self.pair_j {
+            self.col_start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.col_start[k + 1] += self.col_start[k];
+        }
+        self.col_pairs.clear();
+        self.col_pairs.resize(self.pair_j.len(), 0);
+        let mut next = self.col_start[..n].to_vec();
+        for (p, &j) in self.pair_j.iter().enumerate() {
+            self.col_pairs[next[j as usize] as usize] = p as u32;
+            next[j as usize] += 1;
+        }
+        self.pos_at_build.clear();
+        self.pos_at_build.extend_from_slice(pos);
+        self.builds += 1;
+    }
+
+    /// Index of pair (i, j), i < j, if listed.
+    #[inline]
+    pub fn find(&self, i: u32, j: u32) -> Option<usize> {
+        let s = self.row_start[i as usize] as usize;
+        let e = self.row_start[i as usize + 1] as usize;
+        self.pair_j[s..e].binary_search(&j).ok().map(|k| s + k)
+    }
+}

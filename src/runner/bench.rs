@@ -1,0 +1,175 @@
+//! `vibrobowl bench`: the LIGGGHTS reference scene (shared/peers/liggghts-bench), a dense bed in an open
+//! box shaken vertically, z = A sin(omega t), timed after a settle and a warm-up, in particle-steps per
+//! second.
+//!
+//! The scene matches the peer's: R = 5 mm, rho = 2500, E = 5e7 Pa, nu = 0.3, e = 0.5, mu = 0.35 (spheres and
+//! wall), Hertz + tangential history, attractive damping allowed (LIGGGHTS without `limitForce`); an open
+//! square box of inner width nx * 12 mm (nx = ceil(sqrt(N/16))), 0.25 m high, faces split into 30 mm squares
+//! as `make_box_stl.py` does; a jittered simple-cubic lattice (12 mm, +-0.9 mm); settled for 16000 steps;
+//! shaken with A = 1.5 mm, omega = 146.9 rad/s, dt = (2 pi/omega)/2000; 2000 untimed then 4000 timed steps;
+//! skin 1 mm, checked every step. Our lattice uses our own seeded generator, not Python's, so the beds are
+//! statistically, not bitwise, the same.
+
+use super::{build_stepper, build_world};
+use crate::error::Result;
+use crate::scene::{Scene, TangentialKind};
+use crate::world::WallMotion;
+use glam::DVec3;
+use std::time::Instant;
+
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    pub particles: Vec<usize>,
+    pub threads: Vec<usize>,
+    pub settle_steps: u64,
+    pub warm_steps: u64,
+    pub timed_steps: u64,
+    pub frictionless: bool,
+}
+
+pub const OMEGA: f64 = 146.9;
+pub const AMPLITUDE: f64 = 0.0015;
+
+/// The box-bed scene as preset text (so it goes through the same validation as any preset).
+pub fn box_bed_toml(n: usize) -> String {
+    let nx = ((n as f64) / 16.0).sqrt().ceil();
+    let w = nx * 0.012;
+    let dt = 2.0 * std::f64::consts::PI / OMEGA / 2000.0;
+    format!(
+        r#"format_version = 1
+name = "bench box bed N={n}"
+seed = 12345
+duration = 1.0
+[time_step]
+dt = {dt:e}
+[contact]
+normal = "hertz"
+tangential = "history"
+[[materials]]
+name = "media"
+young_modulus = 5e7
+poisson_ratio = 0.3
+density = 2500.0
+restitution = 0.5
+friction = 0.35
+[[walls]]
+type = "box_mesh"
+min = [{lo}, {lo}, 0.0]
+max = [{hi}, {hi}, 0.25]
+cell = 0.03
+material = "media"
+[fill]
+count = {n}
+material = "media"
+radius = 0.005
+region = {{ type = "box", min = [{lo}, {lo}, 0.0], max = [{hi}, {hi}, 0.25] }}
+arrangement = "lattice"
+lattice_spacing = 0.012
+lattice_jitter = 0.0009
+[neighbour]
+skin = 0.001
+[guard]
+check_every = 1000
+"#,
+        lo = -w / 2.0,
+        hi = w / 2.0
+    )
+}
+
+/// One timed measurement.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BenchResult {
+    pub particles: usize,
+    pub threads: usize,
+    pub friction: bool,
+    pub steps: u64,
+    pub wall_seconds: f64,
+    pub particle_steps_per_second: f64,
+    pub neighbour_builds: u64,
+    pub pairs_per_particle: f64,
+    pub bytes_per_particle: f64,
+    pub stage_share: [f64; 4],
+}
+
+/// Settles the bed, then times the shaken bed for every thread count (and frictionless), from the same
+/// settled state.
+pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
+    let scene = Scene::from_toml(&box_bed_toml(n), "bench", std::path::Path::new("."), &[])?;
+    let world = build_world(&scene)?;
+    let settle_threads = *opts.threads.iter().max().unwrap_or(&1);
+    let mut s = build_stepper(&scene, world, settle_threads);
+    s.step_n(opts.settle_steps)?;
+    let mut settled = s.world().clone();
+    let t0 = settled.time;
+    for w in &mut settled.walls {
+        w.rest_translation = w.translation;
+        w.motion = WallMotion::Sine {
+            amplitude: DVec3::new(0.0, 0.0, AMPLITUDE),
+            omega: OMEGA,
+            phase: -OMEGA * t0,
+        };
+    }
+    let mut out = Vec::new();
+    let mut variants = vec![(true, scene.clone())];
+    if opts.frictionless {
+        let mut f = scene.clone();
+        f.contact.tangential = TangentialKind::Off;
+        variants.push((false, f));
+    }
+    for (friction, sc) in &variants {
+        for &threads in &opts.threads {
+            let mut s = build_stepper(sc, settled.clone(), threads);
+            s.step_n(opts.warm_steps)?;
+            let before = s.stage_times();
+            let builds = s.neighbour_builds();
+            let start = Instant::now();
+            s.step_n(opts.timed_steps)?;
+            let wall = start.elapsed().as_secs_f64();
+            let after = s.stage_times();
+            let stages = [
+                after.neighbours - before.neighbours,
+                after.pair_forces - before.pair_forces,
+                after.wall_forces - before.wall_forces,
+                after.integration - before.integration,
+            ];
+            let total: f64 = stages.iter().sum::<f64>().max(1e-12);
+            let np = s.world().particles.len();
+            out.push(BenchResult {
+                particles: np,
+                threads,
+                friction: *friction,
+                steps: opts.timed_steps,
+                wall_seconds: wall,
+                particle_steps_per_second: np as f64 * opts.timed_steps as f64 / wall,
+                neighbour_builds: s.neighbour_builds() - builds,
+                pairs_per_particle: s.neighbour_pairs() as f64 / np as f64,
+                bytes_per_particle: s.memory_bytes() as f64 / np as f64,
+                stage_share: stages.map(|x| x / total),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Runs the benchmark and prints its figures and the ratios measured in this one run.
+pub fn run(opts: &BenchOptions) -> Result<()> {
+    for &n in &opts.particles {
+        let results = measure(n, opts)?;
+        for r in &results {
+            println!(
+                "bench box-bed N={} threads={} friction={} steps={} wall_s={:.3} particle_steps_per_s={:.3e} neigh_builds={} listed_pairs_per_particle={:.2} bytes_per_particle={:.0} stages: neighbours {:.0}% pairs {:.0}% walls {:.0}% integration {:.0}%",
+                r.particles, r.threads, r.friction, r.steps, r.wall_seconds, r.particle_steps_per_second, r.neighbour_builds,
+                r.pairs_per_particle, r.bytes_per_particle,
+                100.0 * r.stage_share[0], 100.0 * r.stage_share[1], 100.0 * r.stage_share[2], 100.0 * r.stage_share[3]
+            );
+        }
+        let find = |f: bool, t: usize| results.iter().find(|r| r.friction == f && r.threads == t);
+        if let (Some(a), Some(b)) = (find(true, 1), find(true, 2)) {
+            println!("ratio N={n}: 2 threads / 1 thread = {:.2}", b.particle_steps_per_second / a.particle_steps_per_second);
+        }
+        if let (Some(a), Some(b)) = (find(true, 1), find(false, 1)) {
+            println!("ratio N={n}: frictionless / frictional (1 thread) = {:.2}", b.particle_steps_per_second / a.particle_steps_per_second);
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,238 @@
+//! The preset file's schema as written (TOML, SI units unless a key names its unit). Unknown keys are
+//! refused everywhere. [`super::Scene::from_raw`] validates it.
+
+use serde::Deserialize;
+
+fn default_seed() -> u64 {
+    1
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawScene {
+    pub format_version: u32,
+    #[serde(default)]
+    pub name: Option<String>,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// [m/s^2]; default (0, 0, -9.81).
+    #[serde(default)]
+    pub gravity: Option<[f64; 3]>,
+    /// Simulated time of the run stage [s] (after any fill and settle).
+    pub duration: f64,
+    #[serde(default)]
+    pub time_step: RawTimeStep,
+    #[serde(default)]
+    pub contact: RawContact,
+    pub materials: Vec<RawMaterial>,
+    #[serde(default)]
+    pub material_pairs: Vec<RawPair>,
+    #[serde(default)]
+    pub walls: Vec<RawWall>,
+    #[serde(default)]
+    pub particles: Vec<RawParticle>,
+    #[serde(default)]
+    pub fill: Option<RawFill>,
+    #[serde(default)]
+    pub neighbour: RawNeighbour,
+    #[serde(default)]
+    pub output: RawOutput,
+    #[serde(default)]
+    pub guard: RawGuard,
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RawTimeStep {
+    /// "auto" or seconds.
+    #[serde(default)]
+    pub dt: Option<toml::Value>,
+    #[serde(default)]
+    pub rayleigh_fraction: Option<f64>,
+    #[serde(default)]
+    pub hertz_fraction: Option<f64>,
+    /// Expected impact speed for the Hertz contact time [m/s].
+    #[serde(default)]
+    pub impact_speed: Option<f64>,
+    #[serde(default)]
+    pub allow_unstable: bool,
+    #[serde(default)]
+    pub integrator: Option<String>,
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RawContact {
+    #[serde(default)]
+    pub normal: Option<String>,
+    #[serde(default)]
+    pub tangential: Option<String>,
+    #[serde(default)]
+    pub rolling: Option<String>,
+    #[serde(default)]
+    pub attractive: Option<bool>,
+    /// [N/m], for normal = "linear".
+    #[serde(default)]
+    pub linear_stiffness: Option<f64>,
+    /// [[overlap m, force N], ...], for normal = "tabular".
+    #[serde(default)]
+    pub table: Option<Vec<[f64; 2]>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMaterial {
+    pub name: String,
+    pub young_modulus: f64,
+    pub poisson_ratio: f64,
+    pub density: f64,
+    pub restitution: f64,
+    pub friction: f64,
+    #[serde(default)]
+    pub rolling_friction: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPair {
+    pub a: String,
+    pub b: String,
+    #[serde(default)]
+    pub restitution: Option<f64>,
+    #[serde(default)]
+    pub friction: Option<f64>,
+    #[serde(default)]
+    pub rolling_friction: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum RawWall {
+    Plane {
+        point: [f64; 3],
+        normal: [f64; 3],
+        material: String,
+        #[serde(default)]
+        motion: Option<RawMotion>,
+    },
+    Bowl {
+        inner_radius: f64,
+        outer_radius: f64,
+        floor_z: f64,
+        material: String,
+        #[serde(default)]
+        motion: Option<RawMotion>,
+    },
+    Mesh {
+        /// STL path, relative to the scene file.
+        file: String,
+        /// Length unit of the file in m (0.001 for a file in mm).
+        #[serde(default)]
+        scale: Option<f64>,
+        #[serde(default)]
+        offset: Option<[f64; 3]>,
+        material: String,
+        #[serde(default)]
+        motion: Option<RawMotion>,
+    },
+    /// An open box (floor and four sides) as a triangle mesh, built in memory.
+    BoxMesh {
+        min: [f64; 3],
+        max: [f64; 3],
+        /// Faces are split into squares of at most this side [m]; default: two triangles a face.
+        #[serde(default)]
+        cell: Option<f64>,
+        material: String,
+        #[serde(default)]
+        motion: Option<RawMotion>,
+    },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum RawMotion {
+    Sine {
+        amplitude: [f64; 3],
+        omega: f64,
+        #[serde(default)]
+        phase_deg: f64,
+    },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawParticle {
+    pub position: [f64; 3],
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    #[serde(default)]
+    pub angular_velocity: [f64; 3],
+    pub radius: f64,
+    pub material: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFill {
+    pub count: usize,
+    pub material: String,
+    #[serde(default)]
+    pub radius: Option<f64>,
+    #[serde(default)]
+    pub radius_min: Option<f64>,
+    #[serde(default)]
+    pub radius_max: Option<f64>,
+    pub region: RawRegion,
+    #[serde(default)]
+    pub arrangement: Option<String>,
+    /// Lattice spacing [m]; default 2.2 x radius_max. Sites are at min + spacing (i + 1/2).
+    #[serde(default)]
+    pub lattice_spacing: Option<f64>,
+    /// Largest random offset of a lattice site per axis [m]; default 0.45 x (spacing - 2 radius_max).
+    #[serde(default)]
+    pub lattice_jitter: Option<f64>,
+    /// Settle under gravity for at most this long [s] (0: no settling).
+    #[serde(default)]
+    pub settle_time: Option<f64>,
+    /// Settled when the kinetic energy falls below 1/2 M v^2 with this rms speed [m/s].
+    #[serde(default)]
+    pub settle_rms_speed: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum RawRegion {
+    Box { min: [f64; 3], max: [f64; 3] },
+    /// Inside the first bowl wall, from its floor up to `z_max` (wall frame).
+    Bowl { z_max: f64 },
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RawNeighbour {
+    /// Verlet skin [m]; default 0.1 x the largest diameter.
+    #[serde(default)]
+    pub skin: Option<f64>,
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RawOutput {
+    /// Interval of particles.csv frames [s]; none when absent.
+    #[serde(default)]
+    pub particles_every: Option<f64>,
+    /// Interval of timeseries.csv rows [s]; default duration / 200.
+    #[serde(default)]
+    pub timeseries_every: Option<f64>,
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RawGuard {
+    #[serde(default)]
+    pub max_overlap_ratio: Option<f64>,
+    #[serde(default)]
+    pub max_speed: Option<f64>,
+    #[serde(default)]
+    pub check_every: Option<u64>,
+}

@@ -1,0 +1,684 @@
+//! One time step: integrate, move walls, neighbours, contact forces, integrate.
+//!
+//! [`Engine`] is generic over the contact law's parts, so each supported combination is its own compiled
+//! loop. The pair loop evaluates each pair once and accumulates on both bodies (Newton's third law exactly).
+//! With more than one thread the pair forces are written per pair and gathered per particle in the order a
+//! serial loop would add them (see [`crate::neighbour`]); wall forces and reactions are summed in fixed
+//! chunks. Results are therefore bit-identical for any thread count.
+
+use crate::contact::{
+    ContactKinematics, ContactLaw, History, NormalModel, RollingModel, TangentialModel,
+};
+use crate::diagnostics::StepStats;
+use crate::error::{Error, Result};
+use crate::geometry::{ContactBuf, MAX_CONTACTS_PER_WALL};
+use crate::integrate::{self, CHUNK};
+use crate::neighbour::NeighbourList;
+use crate::scene::material::PairTable;
+use crate::scene::{GuardSpec, Integrator};
+use crate::world::{Particles, PermuteScratch, Wall, World};
+use glam::DVec3;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Wall-clock seconds spent per stage since the engine was made.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct StageTimes {
+    pub neighbours: f64,
+    pub pair_forces: f64,
+    pub wall_forces: f64,
+    pub integration: f64,
+}
+
+/// What the runner needs of an engine, whatever its contact law.
+pub trait Stepper: Send {
+    /// Advances `n` steps; stops with [`Error::BlowUp`] when a guard trips.
+    fn step_n(&mut self, n: u64) -> Result<()>;
+    fn world(&self) -> &World;
+    /// Walls may be moved between steps (their owner sets pose and velocity).
+    fn walls_mut(&mut self) -> &mut [Wall];
+    fn stats(&self) -> StepStats;
+    fn law_name(&self) -> String;
+    fn dt(&self) -> f64;
+    fn neighbour_builds(&self) -> u64;
+    fn neighbour_pairs(&self) -> usize;
+    fn stage_times(&self) -> StageTimes;
+    /// Bytes held by per-particle and per-pair arrays (capacity).
+    fn memory_bytes(&self) -> usize;
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct WallSlot<H> {
+    key: u32,
+    history: H,
+}
+
+const EMPTY: u32 = u32::MAX;
+
+#[derive(Debug, Clone, Copy, Default)]
+struct PairOut {
+    force: DVec3,
+    torque_i: DVec3,
+    torque_j: DVec3,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct ChunkStats {
+    contacts: usize,
+    dropped: usize,
+    max_overlap_ratio: f64,
+}
+
+impl ChunkStats {
+    fn merge(self, o: ChunkStats) -> ChunkStats {
+        ChunkStats {
+            contacts: self.contacts + o.contacts,
+            dropped: self.dropped + o.dropped,
+            max_overlap_ratio: self.max_overlap_ratio.max(o.max_overlap_ratio),
+        }
+    }
+}
+
+/// The DEM engine for one contact law.
+pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
+    pub law: ContactLaw<N, T, R>,
+    pub world: World,
+    pub pairs: PairTable,
+    pub dt: f64,
+    pub integrator: Integrator,
+    pub guard: GuardSpec,
+    nlist: NeighbourList,
+    pair_history: Vec<History<T, R>>,
+    /// n_particles x n_walls x MAX_CONTACTS_PER_WALL slots (empty when the law keeps no history).
+    wall_slots: Vec<WallSlot<History<T, R>>>,
+    pair_out: Vec<PairOut>,
+    /// per chunk, per wall: reaction force and moment
+    wall_partials: Vec<[DVec3; 2]>,
+    order: Vec<u32>,
+    inverse: Vec<u32>,
+    carry: Vec<(u32, u32, History<T, R>)>,
+    slot_scratch: Vec<WallSlot<History<T, R>>>,
+    permute_scratch: PermuteScratch,
+    pool: Option<rayon::ThreadPool>,
+    max_radius: f64,
+    stats: StepStats,
+    max_overlap_since_check: f64,
+    forces_current: bool,
+    times: StageTimes,
+    time_origin: f64,
+    step_origin: u64,
+}
+
+impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
+    pub fn new(
+        law: ContactLaw<N, T, R>,
+        world: World,
+        pairs: PairTable,
+        dt: f64,
+        integrator: Integrator,
+        skin: f64,
+        guard: GuardSpec,
+        threads: usize,
+    ) -> Self {
+        let max_radius = world.particles.radius.iter().cloned().fold(0.0, f64::max);
+        let pool = (threads > 1).then(|| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a rayon thread pool")
+        });
+        let mut e = Engine {
+            law,
+            world,
+            pairs,
+            dt,
+            integrator,
+            guard,
+            nlist: NeighbourList::new(skin),
+            pair_history: Vec::new(),
+            wall_slots: Vec::new(),
+            pair_out: Vec::new(),
+            wall_partials: Vec::new(),
+            order: Vec::new(),
+            inverse: Vec::new(),
+            carry: Vec::new(),
+            slot_scratch: Vec::new(),
+            permute_scratch: PermuteScratch::default(),
+            pool,
+            max_radius,
+            stats: StepStats::default(),
+            max_overlap_since_check: 0.0,
+            forces_current: false,
+            times: StageTimes::default(),
+            time_origin: 0.0,
+            step_origin: 0,
+        };
+        e.time_origin = e.world.time;
+        e.step_origin = e.world.step;
+        if Self::KEEPS_HISTORY {
+            let n = e.world.particles.len() * e.world.walls.len() * MAX_CONTACTS_PER_WALL;
+            e.wall_slots = vec![
+                WallSlot {
+                    key: EMPTY,
+                    history: Default::default()
+                };
+                n
+            ];
+        }
+        for w in &mut e.world.walls {
+            w.apply_motion(e.world.time);
+        }
+        e
+    }
+
+    const KEEPS_HISTORY: bool = std::mem::size_of::<History<T, R>>() > 0;
+
+    fn parallel(&self) -> bool {
+        self.pool.is_some()
+    }
+
+    fn rebuild(&mut self) {
+        let t0 = Instant::now();
+        let n = self.world.particles.len();
+        let order = self.nlist.cell_order(&self.world.particles.pos, self.max_radius);
+        self.order.clear();
+        self.order.extend_from_slice(order);
+        self.inverse.clear();
+        self.inverse.resize(n, 0);
+        for (new, &old) in self.order.iter().enumerate() {
+            self.inverse[old as usize] = new as u32;
+        }
+        // carry the history of pairs in contact over to the new indices
+        self.carry.clear();
+        if Self::KEEPS_HISTORY {
+            let zero = History::<T, R>::default();
+            for p in 0..self.pair_history.len() {
+                let h = self.pair_history[p];
+                if h != zero {
+                    let a = self.inverse[self.nlist.pair_i[p] as usize];
+                    let b = self.inverse[self.nlist.pair_j[p] as usize];
+                    self.carry.push((a.min(b), a.max(b), h));
+                }
+            }
+            // wall slots move with their particle
+            let per = self.world.walls.len() * MAX_CONTACTS_PER_WALL;
+            if per > 0 {
+                self.slot_scratch.clear();
+                for &old in &self.order {
+                    let s = old as usize * per;
+                    self.slot_scratch
+                        .extend_from_slice(&self.wall_slots[s..s + per]);
+                }
+                std::mem::swap(&mut self.wall_slots, &mut self.slot_scratch);
+            }
+        }
+        self.world
+            .particles
+            .permute(&self.order, &mut self.permute_scratch);
+        self.nlist
+            .build_sorted(&self.world.particles.pos, &self.world.particles.radius);
+        self.pair_history.clear();
+        self.pair_history
+            .resize(self.nlist.pair_count(), Default::default());
+        for &(a, b, h) in &self.carry {
+            // a pair that left the list is farther apart than the skin: not in contact
+            if let Some(p) = self.nlist.find(a, b) {
+                self.pair_history[p] = h;
+            }
+        }
+        if self.parallel() {
+            self.pair_out
+                .resize(self.nlist.pair_count(), PairOut::default());
+        }
+        self.times.neighbours += t0.elapsed().as_secs_f64();
+    }
+
+    /// Contact forces and torques on every particle, and the walls' reactions.
+    fn compute_forces(&mut self) {
+        if self.nlist.needs_rebuild(&self.world.particles.pos) {
+            self.rebuild();
+        }
+        let t0 = Instant::now();
+        let pair_stats = if let Some(pool) = self.pool.take() {
+            let s = pool.install(|| self.pair_forces_parallel());
+            self.pool = Some(pool);
+            s
+        } else {
+            self.pair_forces_serial()
+        };
+        let t1 = Instant::now();
+        let wall_stats = if let Some(pool) = self.pool.take() {
+            let s = pool.install(|| self.wall_forces(true));
+            self.pool = Some(pool);
+            s
+        } else {
+            self.wall_forces(false)
+        };
+        self.times.pair_forces += (t1 - t0).as_secs_f64();
+        self.times.wall_forces += t1.elapsed().as_secs_f64();
+        self.stats = StepStats {
+            contacts: pair_stats.contacts,
+            wall_contacts: wall_stats.contacts,
+            max_overlap_ratio: pair_stats.max_overlap_ratio.max(wall_stats.max_overlap_ratio),
+            dropped_wall_contacts: wall_stats.dropped,
+        };
+        self.max_overlap_since_check = self.max_overlap_since_check.max(self.stats.max_overlap_ratio);
+        self.forces_current = true;
+    }
+
+    #[inline(always)]
+    fn pair_kernel(
+        law: &ContactLaw<N, T, R>,
+        table: &PairTable,
+        p: &Particles,
+        i: usize,
+        j: usize,
+        history: &mut History<T, R>,
+        dt: f64,
+        stats: &mut ChunkStats,
+    ) -> Option<PairOut> {
+        let d = p.pos[i] - p.pos[j];
+        let dist2 = d.length_squared();
+        let (ri, rj) = (p.radius[i], p.radius[j]);
+        let rs = ri + rj;
+        if dist2 >= rs * rs {
+            *history = Default::default();
+            return None;
+        }
+        let dist = dist2.sqrt();
+        let n = d / dist;
+        let overlap = rs - dist;
+        stats.contacts += 1;
+        stats.max_overlap_ratio = stats.max_overlap_ratio.max(overlap / ri.min(rj));
+        let (mi, mj) = (p.mass[i], p.mass[j]);
+        let (ai, aj) = (ri - 0.5 * overlap, rj - 0.5 * overlap);
+        let (wi, wj) = (p.omega[i], p.omega[j]);
+        let k = ContactKinematics {
+            n,
+            overlap,
+            r_eff: ri * rj / rs,
+            m_eff: mi * mj / (mi + mj),
+            v_rel: p.vel[i] - p.vel[j] - (wi * ai + wj * aj).cross(n),
+            w_rel: wi - wj,
+        };
+        let resp = law.respond(history, table.get(p.material[i], p.material[j]), &k, dt);
+        let mut out = PairOut {
+            force: resp.force,
+            ..Default::default()
+        };
+        if T::ENABLED {
+            let c = n.cross(resp.tangential);
+            out.torque_i = c * -ai;
+            out.torque_j = c * -aj;
+        }
+        if R::ENABLED {
+            out.torque_i += resp.rolling_torque;
+            out.torque_j -= resp.rolling_torque;
+        }
+        Some(out)
+    }
+
+    fn pair_forces_serial(&mut self) -> ChunkStats {
+        let p = &mut self.world.particles;
+        p.force.fill(DVec3::ZERO);
+        p.torque.fill(DVec3::ZERO);
+        let mut stats = ChunkStats::default();
+        for (k, h) in self.pair_history.iter_mut().enumerate() {
+            let i = self.nlist.pair_i[k] as usize;
+            let j = self.nlist.pair_j[k] as usize;
+            if let Some(o) = Self::pair_kernel(&self.law, &self.pairs, p, i, j, h, self.dt, &mut stats) {
+                p.force[i] += o.force;
+                p.force[j] -= o.force;
+                if T::ENABLED || R::ENABLED {
+                    p.torque[i] += o.torque_i;
+                    p.torque[j] += o.torque_j;
+                }
+            }
+        }
+        stats
+    }
+
+    fn pair_forces_parallel(&mut self) -> ChunkStats {
+        let p = &self.world.particles;
+        let (law, table, dt, nl) = (&self.law, &self.pairs, self.dt, &self.nlist);
+        let stats = self
+            .pair_history
+            .par_chunks_mut(4 * CHUNK)
+            .zip(self.pair_out.par_chunks_mut(4 * CHUNK))
+            .enumerate()
+            .map(|(c, (hist, out))| {
+                let mut s = ChunkStats::default();
+                for k in 0..hist.len() {
+                    let pk = c * 4 * CHUNK + k;
+                    let (i, j) = (nl.pair_i[pk] as usize, nl.pair_j[pk] as usize);
+                    out[k] = Self::pair_kernel(law, table, p, i, j, &mut hist[k], dt, &mut s)
+                        .unwrap_or_default();
+                }
+                s
+            })
+            .reduce(ChunkStats::default, ChunkStats::merge);
+        // gather in serial order: column pairs (as j, subtract) then row pairs (as i, add)
+        let pp = &mut self.world.particles;
+        let out = &self.pair_out;
+        pp.force
+            .par_chunks_mut(CHUNK)
+            .zip(pp.torque.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (f, t))| {
+                for k in 0..f.len() {
+                    let g = c * CHUNK + k;
+                    let mut fs = DVec3::ZERO;
+                    let mut ts = DVec3::ZERO;
+                    for &q in &nl.col_pairs[nl.col_start[g] as usize..nl.col_start[g + 1] as usize] {
+                        let o = &out[q as usize];
+                        fs -= o.force;
+                        ts += o.torque_j;
+                    }
+                    for o in &out[nl.row_start[g] as usize..nl.row_start[g + 1] as usize] {
+                        fs += o.force;
+                        ts += o.torque_i;
+                    }
+                    f[k] = fs;
+                    t[k] = ts;
+                }
+            });
+        stats
+    }
+
+    /// Sphere-wall contacts, in fixed chunks of particles (serially or in parallel, same sums).
+    fn wall_forces(&mut self, parallel: bool) -> ChunkStats {
+        let nw = self.world.walls.len();
+        if nw == 0 {
+            return ChunkStats::default();
+        }
+        let n = self.world.particles.len();
+        let chunks = n.div_ceil(CHUNK);
+        self.wall_partials.clear();
+        self.wall_partials.resize(chunks * nw, [DVec3::ZERO; 2]);
+        let walls = &self.world.walls;
+        let (law, table, dt) = (&self.law, &self.pairs, self.dt);
+        let per = nw * MAX_CONTACTS_PER_WALL;
+        let keeps = Self::KEEPS_HISTORY;
+        let p = &mut self.world.particles;
+        let (pos, vel, omega, radius, mass, material) =
+            (&p.pos, &p.vel, &p.omega, &p.radius, &p.mass, &p.material);
+        let body = |c: usize,
+                    force: &mut [DVec3],
+                    torque: &mut [DVec3],
+                    slots: &mut [WallSlot<History<T, R>>],
+                    partial: &mut [[DVec3; 2]]|
+         -> ChunkStats {
+            let mut s = ChunkStats::default();
+            let mut buf = ContactBuf::default();
+            for k in 0..force.len() {
+                let g = c * CHUNK + k;
+                let (x, r) = (pos[g], radius[g]);
+                for (w, wall) in walls.iter().enumerate() {
+                    buf.clear();
+                    let local = wall.rotation.inverse() * (x - wall.translation);
+                    wall.shape.contacts(local, r, &mut buf);
+                    let my_slots = if keeps {
+                        &mut slots[k * per + w * MAX_CONTACTS_PER_WALL..][..MAX_CONTACTS_PER_WALL]
+                    } else {
+                        &mut []
+                    };
+                    let mut fresh = [WallSlot {
+                        key: EMPTY,
+                        history: History::<T, R>::default(),
+                    }; MAX_CONTACTS_PER_WALL];
+                    s.dropped += buf.dropped;
+                    for (ci, wc) in buf.as_slice().iter().enumerate() {
+                        let mut h = if keeps {
+                            my_slots
+                                .iter()
+                                .find(|sl| sl.key == wc.key)
+                                .map(|sl| sl.history)
+                                .unwrap_or_default()
+                        } else {
+                            Default::default()
+                        };
+                        let nrm = wall.rotation * wc.normal;
+                        let point = wall.translation + wall.rotation * wc.point;
+                        let a = r - wc.overlap;
+                        let wv = omega[g];
+                        let kin = ContactKinematics {
+                            n: nrm,
+                            overlap: wc.overlap,
+                            r_eff: r,
+                            m_eff: mass[g],
+                            v_rel: vel[g] - (wv * a).cross(nrm) - wall.velocity_at(point),
+                            w_rel: wv - wall.angular_velocity,
+                        };
+                        s.contacts += 1;
+                        s.max_overlap_ratio = s.max_overlap_ratio.max(wc.overlap / r);
+                        let resp = law.respond(&mut h, table.get(material[g], wall.material), &kin, dt);
+                        force[k] += resp.force;
+                        let mut tq = DVec3::ZERO;
+                        if T::ENABLED {
+                            tq = nrm.cross(resp.tangential) * -a;
+                        }
+                        if R::ENABLED {
+                            tq += resp.rolling_torque;
+                        }
+                        torque[k] += tq;
+                        // reaction on the wall, moment about its origin
+                        let pw = &mut partial[w];
+                        pw[0] -= resp.force;
+                        pw[1] -= (point - wall.translation).cross(resp.force);
+                        if R::ENABLED {
+                            pw[1] -= resp.rolling_torque;
+                        }
+                        fresh[ci] = WallSlot { key: wc.key, history: h };
+                    }
+                    if keeps {
+                        my_slots.copy_from_slice(&fresh);
+                    }
+                }
+            }
+            s
+        };
+        let slots_per_chunk = if keeps { CHUNK * per } else { 0 };
+        let stats = if parallel {
+            if keeps {
+                p.force
+                    .par_chunks_mut(CHUNK)
+                    .zip(p.torque.par_chunks_mut(CHUNK))
+                    .zip(self.wall_slots.par_chunks_mut(slots_per_chunk))
+                    .zip(self.wall_partials.par_chunks_mut(nw))
+                    .enumerate()
+                    .map(|(c, (((f, t), sl), pa))| body(c, f, t, sl, pa))
+                    .reduce(ChunkStats::default, ChunkStats::merge)
+            } else {
+                p.force
+                    .par_chunks_mut(CHUNK)
+                    .zip(p.torque.par_chunks_mut(CHUNK))
+                    .zip(self.wall_partials.par_chunks_mut(nw))
+                    .enumerate()
+                    .map(|(c, ((f, t), pa))| body(c, f, t, &mut [], pa))
+                    .reduce(ChunkStats::default, ChunkStats::merge)
+            }
+        } else {
+            let mut s = ChunkStats::default();
+            for c in 0..chunks {
+                let lo = c * CHUNK;
+                let hi = (lo + CHUNK).min(n);
+                let sl: &mut [WallSlot<History<T, R>>] = if keeps {
+                    &mut self.wall_slots[lo * per..hi * per]
+                } else {
+                    &mut []
+                };
+                let r = body(
+                    c,
+                    &mut p.force[lo..hi],
+                    &mut p.torque[lo..hi],
+                    sl,
+                    &mut self.wall_partials[c * nw..(c + 1) * nw],
+                );
+                s = s.merge(r);
+            }
+            s
+        };
+        for (w, wall) in self.world.walls.iter_mut().enumerate() {
+            let mut f = DVec3::ZERO;
+            let mut t = DVec3::ZERO;
+            for c in 0..chunks {
+                f += self.wall_partials[c * nw + w][0];
+                t += self.wall_partials[c * nw + w][1];
+            }
+            wall.reaction_force = f;
+            wall.reaction_torque = t;
+        }
+        stats
+    }
+
+    fn kick(&mut self, h: f64) {
+        let par = self.parallel();
+        let p = &mut self.world.particles;
+        let g = self.world.gravity;
+        let run = |p: &mut Particles| {
+            integrate::kick(&mut p.vel, &mut p.omega, &p.force, &p.torque, &p.inv_mass, &p.inv_inertia, g, h, par)
+        };
+        match &self.pool {
+            Some(pool) => pool.install(|| run(p)),
+            None => run(p),
+        }
+    }
+
+    fn drift(&mut self) {
+        let par = self.parallel();
+        let p = &mut self.world.particles;
+        let dt = self.dt;
+        match &self.pool {
+            Some(pool) => pool.install(|| integrate::drift(&mut p.pos, &p.vel, dt, par)),
+            None => integrate::drift(&mut p.pos, &p.vel, dt, par),
+        }
+    }
+
+    fn advance_walls(&mut self) {
+        // time from the step count (not a running sum of dt), so long runs do not drift
+        self.world.time = self.time_origin + (self.world.step - self.step_origin) as f64 * self.dt;
+        for w in &mut self.world.walls {
+            w.apply_motion(self.world.time);
+        }
+    }
+
+    /// One step.
+    pub fn step(&mut self) {
+        match self.integrator {
+            Integrator::VelocityVerlet => {
+                if !self.forces_current {
+                    self.compute_forces();
+                }
+                let t0 = Instant::now();
+                self.kick(0.5 * self.dt);
+                self.drift();
+                self.world.step += 1;
+                self.advance_walls();
+                self.times.integration += t0.elapsed().as_secs_f64();
+                self.compute_forces();
+                let t1 = Instant::now();
+                self.kick(0.5 * self.dt);
+                self.times.integration += t1.elapsed().as_secs_f64();
+            }
+            Integrator::SymplecticEuler => {
+                self.compute_forces();
+                let t0 = Instant::now();
+                self.kick(self.dt);
+                self.drift();
+                self.world.step += 1;
+                self.advance_walls();
+                self.forces_current = false;
+                self.times.integration += t0.elapsed().as_secs_f64();
+            }
+        }
+    }
+
+    /// Checks the blow-up guards; names the first that tripped.
+    pub fn check_guards(&mut self) -> Result<()> {
+        let p = &self.world.particles;
+        let mut worst = 0.0f64;
+        let mut bad = None;
+        for k in 0..p.len() {
+            let v2 = p.vel[k].length_squared();
+            if !v2.is_finite() || !p.pos[k].is_finite() || !p.omega[k].is_finite() {
+                bad = Some(k);
+                break;
+            }
+            worst = worst.max(v2);
+        }
+        let blow = |cause: String, fix: &str| Error::BlowUp {
+            time: self.world.time,
+            step: self.world.step,
+            cause,
+            fix: fix.to_string(),
+        };
+        let fix = "use time_step.dt = \"auto\" (or a smaller dt), and check stiffness, restitution and the start overlap";
+        if let Some(k) = bad {
+            return Err(blow(format!("particle {} has a non-finite position or velocity", p.id[k]), fix));
+        }
+        if worst.sqrt() > self.guard.max_speed {
+            return Err(blow(
+                format!("a particle reached {:.3e} m/s, above guard.max_speed = {} m/s (its kinetic energy grew past the bound)", worst.sqrt(), self.guard.max_speed),
+                fix,
+            ));
+        }
+        if self.max_overlap_since_check > self.guard.max_overlap_ratio {
+            return Err(blow(
+                format!("an overlap reached {:.3} of the radius, above guard.max_overlap_ratio = {}", self.max_overlap_since_check, self.guard.max_overlap_ratio),
+                fix,
+            ));
+        }
+        self.max_overlap_since_check = 0.0;
+        Ok(())
+    }
+}
+
+impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, T, R> {
+    fn step_n(&mut self, n: u64) -> Result<()> {
+        for _ in 0..n {
+            self.step();
+            if self.world.step % self.guard.check_every == 0 {
+                self.check_guards()?;
+            }
+        }
+        Ok(())
+    }
+    fn world(&self) -> &World {
+        &self.world
+    }
+    fn walls_mut(&mut self) -> &mut [Wall] {
+        &mut self.world.walls
+    }
+    fn stats(&self) -> StepStats {
+        self.stats
+    }
+    fn law_name(&self) -> String {
+        self.law.name()
+    }
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+    fn neighbour_builds(&self) -> u64 {
+        self.nlist.builds
+    }
+    fn neighbour_pairs(&self) -> usize {
+        self.nlist.pair_count()
+    }
+    fn stage_times(&self) -> StageTimes {
+        self.times
+    }
+    fn memory_bytes(&self) -> usize {
+        use std::mem::size_of;
+        let p = &self.world.particles;
+        let per_particle = p.pos.capacity() * size_of::<DVec3>() * 6
+            + p.radius.capacity() * 8 * 4
+            + p.id.capacity() * 4
+            + p.material.capacity() * 2;
+        let pairs = self.nlist.pair_i.capacity() * 4 * 3
+            + self.nlist.row_start.capacity() * 8
+            + self.pair_history.capacity() * size_of::<History<T, R>>()
+            + self.pair_out.capacity() * size_of::<PairOut>()
+            + self.wall_slots.capacity() * size_of::<WallSlot<History<T, R>>>();
+        per_particle + pairs
+    }
+}

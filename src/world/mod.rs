@@ -1,0 +1,225 @@
+//! All the state a run has: particles (structure of arrays), walls with their poses, time and step.
+//!
+//! Particles are kept in cell order (the engine re-sorts them at each neighbour rebuild); `id` is the
+//! stable identity a user sees in outputs.
+
+pub mod fill;
+
+use crate::geometry::WallShape;
+use glam::{DQuat, DVec3};
+
+/// Spheres as a structure of arrays (f64).
+#[derive(Debug, Clone, Default)]
+pub struct Particles {
+    pub id: Vec<u32>,
+    pub pos: Vec<DVec3>,
+    pub vel: Vec<DVec3>,
+    pub omega: Vec<DVec3>,
+    pub force: Vec<DVec3>,
+    pub torque: Vec<DVec3>,
+    pub radius: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub inv_mass: Vec<f64>,
+    /// 1 / (2/5 m r^2), a solid sphere.
+    pub inv_inertia: Vec<f64>,
+    pub material: Vec<u16>,
+}
+
+/// A sphere as a user gives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParticleInit {
+    pub pos: DVec3,
+    pub vel: DVec3,
+    pub omega: DVec3,
+    pub radius: f64,
+    pub density: f64,
+    pub material: u16,
+}
+
+impl Particles {
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    pub fn push(&mut self, p: &ParticleInit) {
+        let m = p.density * 4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3);
+        self.id.push(self.pos.len() as u32);
+        self.pos.push(p.pos);
+        self.vel.push(p.vel);
+        self.omega.push(p.omega);
+        self.force.push(DVec3::ZERO);
+        self.torque.push(DVec3::ZERO);
+        self.radius.push(p.radius);
+        self.mass.push(m);
+        self.inv_mass.push(1.0 / m);
+        self.inv_inertia.push(1.0 / (0.4 * m * p.radius * p.radius));
+        self.material.push(p.material);
+    }
+
+    /// Reorders every array by `order` (new index k takes old index order[k]); `scratch` avoids
+    /// allocating after the first call.
+    pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32], tmp: &mut Vec<T>) {
+            tmp.clear();
+            tmp.extend(order.iter().map(|&o| v[o as usize]));
+            std::mem::swap(v, tmp);
+        }
+        let s = scratch;
+        apply(&mut self.id, order, &mut s.u32s);
+        apply(&mut self.pos, order, &mut s.vecs);
+        apply(&mut self.vel, order, &mut s.vecs);
+        apply(&mut self.omega, order, &mut s.vecs);
+        apply(&mut self.force, order, &mut s.vecs);
+        apply(&mut self.torque, order, &mut s.vecs);
+        apply(&mut self.radius, order, &mut s.f64s);
+        apply(&mut self.mass, order, &mut s.f64s);
+        apply(&mut self.inv_mass, order, &mut s.f64s);
+        apply(&mut self.inv_inertia, order, &mut s.f64s);
+        apply(&mut self.material, order, &mut s.u16s);
+    }
+
+    /// Translational and rotational kinetic energy [J].
+    pub fn kinetic_energy(&self) -> (f64, f64) {
+        let mut t = 0.0;
+        let mut r = 0.0;
+        for k in 0..self.len() {
+            t += 0.5 * self.mass[k] * self.vel[k].length_squared();
+            r += 0.5 / self.inv_inertia[k] * self.omega[k].length_squared();
+        }
+        (t, r)
+    }
+
+    /// Gravitational potential energy relative to the origin, -m g.x [J].
+    pub fn potential_energy(&self, gravity: DVec3) -> f64 {
+        (0..self.len())
+            .map(|k| -self.mass[k] * gravity.dot(self.pos[k]))
+            .sum()
+    }
+
+    pub fn total_mass(&self) -> f64 {
+        self.mass.iter().sum()
+    }
+
+    /// Linear momentum [kg m/s].
+    pub fn momentum(&self) -> DVec3 {
+        (0..self.len()).map(|k| self.vel[k] * self.mass[k]).sum()
+    }
+
+    /// Angular momentum about the origin, orbital plus spin [kg m^2/s].
+    pub fn angular_momentum(&self) -> DVec3 {
+        (0..self.len())
+            .map(|k| {
+                self.pos[k].cross(self.vel[k]) * self.mass[k] + self.omega[k] / self.inv_inertia[k]
+            })
+            .sum()
+    }
+
+    /// Indices ordered by id, for outputs.
+    pub fn by_id(&self, out: &mut Vec<u32>) {
+        out.clear();
+        out.resize(self.len(), 0);
+        for (k, &id) in self.id.iter().enumerate() {
+            out[id as usize] = k as u32;
+        }
+    }
+}
+
+/// Buffers reused by [`Particles::permute`].
+#[derive(Debug, Default)]
+pub struct PermuteScratch {
+    u32s: Vec<u32>,
+    u16s: Vec<u16>,
+    f64s: Vec<f64>,
+    vecs: Vec<DVec3>,
+}
+
+/// Prescribed motion of a wall (as LIGGGHTS' `fix move/mesh wiggle`): the wall's origin is displaced by
+/// `amplitude sin(omega t + phase)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WallMotion {
+    Fixed,
+    Sine {
+        amplitude: DVec3,
+        /// [rad/s]
+        omega: f64,
+        /// [rad]
+        phase: f64,
+    },
+}
+
+/// A wall: a shape in its own frame, placed in the world by a pose its owner sets each step.
+#[derive(Debug, Clone)]
+pub struct Wall {
+    pub shape: WallShape,
+    pub material: u16,
+    /// Rotation of the wall frame into the world.
+    pub rotation: DQuat,
+    /// Position of the wall frame's origin in the world [m].
+    pub translation: DVec3,
+    /// Velocity of the wall frame's origin [m/s].
+    pub velocity: DVec3,
+    /// Angular velocity of the wall [rad/s], world frame.
+    pub angular_velocity: DVec3,
+    /// Rest pose, from which a prescribed motion is measured.
+    pub rest_translation: DVec3,
+    pub motion: WallMotion,
+    /// Force the particles put on the wall during the last step [N] (world frame).
+    pub reaction_force: DVec3,
+    /// Their moment about the wall frame's origin [N m].
+    pub reaction_torque: DVec3,
+}
+
+impl Wall {
+    pub fn new(shape: WallShape, material: u16) -> Self {
+        Wall {
+            shape,
+            material,
+            rotation: DQuat::IDENTITY,
+            translation: DVec3::ZERO,
+            velocity: DVec3::ZERO,
+            angular_velocity: DVec3::ZERO,
+            rest_translation: DVec3::ZERO,
+            motion: WallMotion::Fixed,
+            reaction_force: DVec3::ZERO,
+            reaction_torque: DVec3::ZERO,
+        }
+    }
+
+    /// Sets pose and velocity from the prescribed motion at time `t`.
+    pub fn apply_motion(&mut self, t: f64) {
+        if let WallMotion::Sine {
+            amplitude,
+            omega,
+            phase,
+        } = self.motion
+        {
+            let arg = omega * t + phase;
+            self.translation = self.rest_translation + amplitude * arg.sin();
+            self.velocity = amplitude * (omega * arg.cos());
+        }
+    }
+
+    /// Velocity of the wall material at a world point.
+    #[inline]
+    pub fn velocity_at(&self, world_point: DVec3) -> DVec3 {
+        self.velocity + self.angular_velocity.cross(world_point - self.translation)
+    }
+
+    pub fn is_moving(&self) -> bool {
+        !matches!(self.motion, WallMotion::Fixed)
+    }
+}
+
+/// The state of a run.
+#[derive(Debug, Clone)]
+pub struct World {
+    pub particles: Particles,
+    pub walls: Vec<Wall>,
+    pub gravity: DVec3,
+    /// Simulated time [s].
+    pub time: f64,
+    pub step: u64,
+}
