@@ -415,13 +415,26 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 let (x, r) = (pos[g], radius[g]);
                 for (w, wall) in walls.iter().enumerate() {
                     buf.clear();
-                    let local = wall.rotation.inverse() * (x - wall.translation);
+                    let local = if wall.rotation == glam::DQuat::IDENTITY {
+                        x - wall.translation
+                    } else {
+                        wall.rotation.inverse() * (x - wall.translation)
+                    };
                     wall.shape.contacts(local, r, &mut buf);
                     let my_slots = if keeps {
                         &mut slots[k * per + w * MAX_CONTACTS_PER_WALL..][..MAX_CONTACTS_PER_WALL]
                     } else {
                         &mut []
                     };
+                    if buf.is_empty() {
+                        // slots are filled from the front: the first tells whether any is in use
+                        if keeps && my_slots[0].key != EMPTY {
+                            for sl in my_slots.iter_mut() {
+                                sl.key = EMPTY;
+                            }
+                        }
+                        continue;
+                    }
                     let mut fresh = [WallSlot {
                         key: EMPTY,
                         history: History::<T, R>::default(),

@@ -46,6 +46,8 @@ pub struct TriangleMesh {
     /// The (up to two) triangles at each edge; u32::MAX where there is none.
     edge_tris: Vec<[u32; 2]>,
     edge_verts: Vec<[u32; 2]>,
+    /// Unit normal and offset (n . x = offset) of each triangle's plane.
+    tri_planes: Vec<(DVec3, f64)>,
     grid_origin: DVec3,
     grid_cell: f64,
     grid_dims: [usize; 3],
@@ -140,7 +142,16 @@ impl TriangleMesh {
             }
             tri_edges.push(ids);
         }
+        let tri_planes = triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|k| vertices[k as usize]);
+                let n = (b - a).cross(c - a).normalize();
+                (n, n.dot(a))
+            })
+            .collect();
         let mut mesh = TriangleMesh {
+            tri_planes,
             vertices,
             triangles,
             tri_edges,
@@ -166,7 +177,7 @@ impl TriangleMesh {
         hi += DVec3::splat(margin);
         let extent = hi - lo;
         // Cell about two sphere diameters, but no more than ~2^21 cells in all.
-        let mut cell = (4.0 * margin).max(extent.max_element() / 256.0).max(1e-9);
+        let mut cell = (2.5 * margin).max(extent.max_element() / 256.0).max(1e-9);
         loop {
             let dims = (extent / cell).ceil().max(DVec3::ONE);
             let total = dims.x * dims.y * dims.z;
@@ -256,13 +267,21 @@ impl TriangleMesh {
         }
         let c = x + nx * (y + ny * z);
         let list = &self.cell_tris[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
+        if list.is_empty() {
+            return;
+        }
 
         // Candidates of this sphere, classified; a handful at most.
-        const CAP: usize = 2 * MAX_CONTACTS_PER_WALL + 4;
+        const CAP: usize = 2 * MAX_CONTACTS_PER_WALL;
         let mut cand: [(u32, Feature, DVec3, f64); CAP] = [(0, Feature::Face, DVec3::ZERO, 0.0); CAP];
         let mut nc = 0;
         let r2 = r * r;
         for &t in list {
+            // cheap reject: farther from the triangle's plane than the radius
+            let (pn, off) = self.tri_planes[t as usize];
+            if (pn.dot(p) - off).abs() >= r {
+                continue;
+            }
             let [a, b, cc] = self.triangles[t as usize].map(|k| self.vertices[k as usize]);
             let (q, f) = closest_point(p, a, b, cc);
             let d2 = (p - q).length_squared();

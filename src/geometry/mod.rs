@@ -28,9 +28,9 @@ pub struct WallContact {
     pub point: DVec3,
 }
 
-/// The most contacts one sphere may have with one wall (a sphere in a mesh's corner touches three faces;
-/// more are dropped and counted).
-pub const MAX_CONTACTS_PER_WALL: usize = 6;
+/// The most contacts one sphere may have with one wall (a sphere in a mesh's concave corner touches three
+/// faces; more are dropped and counted in the step statistics).
+pub const MAX_CONTACTS_PER_WALL: usize = 4;
 
 /// A small fixed-capacity list, so that contact detection allocates nothing.
 #[derive(Debug, Clone, Copy)]
