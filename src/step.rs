@@ -300,6 +300,13 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             m_eff: mi * mj / (mi + mj),
             v_rel: p.vel[i] - p.vel[j] - (wi * ai + wj * aj).cross(n),
             w_rel: wi - wj,
+            rolling_inertia: if R::ENABLED {
+                // I + m R^2 = 7/5 m R^2 for a solid sphere
+                let (ii, ij) = (1.4 * mi * ri * ri, 1.4 * mj * rj * rj);
+                ii * ij / (ii + ij)
+            } else {
+                0.0
+            },
         };
         let resp = law.respond(history, table.get(p.material[i], p.material[j]), &k, dt);
         let mut out = PairOut {
@@ -461,6 +468,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                             m_eff: mass[g],
                             v_rel: vel[g] - (wv * a).cross(nrm) - wall.velocity_at(point),
                             w_rel: wv - wall.angular_velocity,
+                            rolling_inertia: 1.4 * mass[g] * r * r,
                         };
                         s.contacts += 1;
                         s.max_overlap_ratio = s.max_overlap_ratio.max(wc.overlap / r);

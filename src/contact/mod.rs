@@ -72,6 +72,7 @@ pub trait RollingModel: Send + Sync + Clone + Default + 'static {
         n: DVec3,
         w_rel: DVec3,
         r_eff: f64,
+        rolling_inertia: f64,
         s_n: f64,
         fn_abs: f64,
         dt: f64,
@@ -111,6 +112,7 @@ impl RollingModel for RollingOff {
         _: f64,
         _: f64,
         _: f64,
+        _: f64,
     ) -> DVec3 {
         DVec3::ZERO
     }
@@ -131,6 +133,9 @@ pub struct ContactKinematics {
     pub v_rel: DVec3,
     /// Angular velocity of i relative to j [rad/s].
     pub w_rel: DVec3,
+    /// Rolling inertia about the contact, 1 / (1/(I_i + m_i R_i^2) + 1/(I_j + m_j R_j^2)) (Ai et al. 2011);
+    /// only formed when the law has a rolling part [kg m^2].
+    pub rolling_inertia: f64,
 }
 
 /// What a contact does to body i (body j gets -force and its own torque from the caller).
@@ -216,6 +221,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> ContactLaw<N, T, R> {
                 n,
                 k.w_rel,
                 k.r_eff,
+                k.rolling_inertia,
                 s_n,
                 f_n.abs(),
                 dt,

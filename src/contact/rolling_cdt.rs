@@ -23,6 +23,7 @@ impl RollingModel for ConstantDirectionalTorque {
         n: DVec3,
         w_rel: DVec3,
         r_eff: f64,
+        _rolling_inertia: f64,
         _s_n: f64,
         fn_abs: f64,
         _dt: f64,

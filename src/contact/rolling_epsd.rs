@@ -1,14 +1,25 @@
 //! Elastic-plastic spring-dashpot rolling resistance, EPSD (Ai, Chen, Rotter & Ooi 2011, Powder Technology
 //! 206:269, model C), in its spring-and-limit form (LIGGGHTS `rolling_friction epsd2`):
 //! rolling stiffness `k_r = 2.25 S_n mu_r^2 R*^2`, torque increment `dM = -k_r w_r dt`, `|M| <= mu_r R* |F_n|`.
-//! The history is the torque, kept in the tangent plane like the tangential history.
+//! The history is the torque, kept in the tangent plane like the tangential history. While the spring is
+//! below its limit a viscous torque `-eta_r 2 sqrt(I_r k_r) w_r` damps the elastic rocking (Ai et al.'s
+//! damping with f = 0 at full mobilisation); eta_r = 0.3 by default, the value Ai et al. recommend.
 
 use super::RollingModel;
 use crate::scene::material::PairParams;
 use glam::DVec3;
 
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Epsd;
+#[derive(Debug, Clone, Copy)]
+pub struct Epsd {
+    /// Damping ratio eta_r of the rolling spring [-].
+    pub damping_ratio: f64,
+}
+
+impl Default for Epsd {
+    fn default() -> Self {
+        Epsd { damping_ratio: 0.3 }
+    }
+}
 
 impl RollingModel for Epsd {
     const NAME: &'static str = "epsd";
@@ -23,6 +34,7 @@ impl RollingModel for Epsd {
         n: DVec3,
         w_rel: DVec3,
         r_eff: f64,
+        rolling_inertia: f64,
         s_n: f64,
         fn_abs: f64,
         dt: f64,
@@ -44,8 +56,11 @@ impl RollingModel for Epsd {
         let t2 = t.length_squared();
         if t2 > cap * cap {
             t *= cap / t2.sqrt();
+            *m = t;
+            t
+        } else {
+            *m = t;
+            t - w_r * (self.damping_ratio * 2.0 * (rolling_inertia * k_r).sqrt())
         }
-        *m = t;
-        t
     }
 }

@@ -79,7 +79,8 @@ pub fn build_stepper(scene: &Scene, world: World, threads: usize) -> Box<dyn Ste
                 engine(scene, world, threads, n, MindlinHistory, ConstantDirectionalTorque)
             }
             (TangentialKind::History, RollingKind::Epsd) => {
-                engine(scene, world, threads, n, MindlinHistory, Epsd)
+                let epsd = Epsd { damping_ratio: scene.contact.rolling_damping };
+                engine(scene, world, threads, n, MindlinHistory, epsd)
             }
         }
     }

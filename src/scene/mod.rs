@@ -47,6 +47,8 @@ pub struct ContactSpec {
     pub rolling: RollingKind,
     /// See [`crate::contact::ContactLaw::attractive`]. Default true.
     pub attractive: bool,
+    /// EPSD rolling damping ratio (Ai et al. 2011), default 0.3.
+    pub rolling_damping: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -284,7 +286,8 @@ impl Scene {
         if rolling != RollingKind::Off && tangential == TangentialKind::Off {
             return Err(Error::invalid("contact.rolling", format!("{rolling:?}").to_lowercase(), "rolling resistance without sliding friction is not a supported combination (a sphere could not roll)", "set contact.tangential = \"history\", or contact.rolling = \"off\""));
         }
-        let contact = ContactSpec { normal, tangential, rolling, attractive: c.attractive.unwrap_or(true) };
+        let rolling_damping = non_negative("contact.rolling_damping", c.rolling_damping.unwrap_or(0.3), "a damping ratio >= 0, e.g. 0.3")?;
+        let contact = ContactSpec { normal, tangential, rolling, attractive: c.attractive.unwrap_or(true), rolling_damping };
 
         // explicit particles
         let mut particles = Vec::new();

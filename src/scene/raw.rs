@@ -71,6 +71,9 @@ pub struct RawContact {
     pub rolling: Option<String>,
     #[serde(default)]
     pub attractive: Option<bool>,
+    /// EPSD rolling damping ratio eta_r; default 0.3.
+    #[serde(default)]
+    pub rolling_damping: Option<f64>,
     /// [N/m], for normal = "linear".
     #[serde(default)]
     pub linear_stiffness: Option<f64>,
