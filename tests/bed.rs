@@ -1,0 +1,111 @@
+//! Many-particle checks: a dense bed settles and stays at rest; the grid finds exactly the brute-force
+//! pairs; results do not depend on the thread count.
+
+mod common;
+use common::*;
+use glam::DVec3;
+use proptest::prelude::*;
+use vibrobowl::neighbour::{brute, NeighbourList};
+
+fn bed(n: usize, extra: &str) -> String {
+    format!(
+        "format_version = 1\nseed = 7\nduration = 0.1\n{extra}\n{}{}\
+         [[walls]]\ntype = \"box_mesh\"\nmin = [-0.05, -0.05, 0]\nmax = [0.05, 0.05, 0.3]\nmaterial = \"wall\"\n\
+         [fill]\ncount = {n}\nmaterial = \"m\"\nradius_min = 0.004\nradius_max = 0.005\n\
+         region = {{ type = \"box\", min = [-0.05, -0.05, 0], max = [0.05, 0.05, 0.3] }}\narrangement = \"lattice\"\n\
+         settle_time = 1.0\nsettle_rms_speed = 1e-3\n",
+        material("m", 5e7, 0.3, 2500.0, 0.5, 0.35),
+        material("wall", 5e7, 0.3, 2500.0, 0.5, 0.35),
+    )
+}
+
+/// A 300-sphere polydisperse bed (e = 0.1) settles in a box for 1 s; then, over 10^4 more steps, there is
+/// no energy creep. Without rolling resistance a few spheres keep rolling on the surface for ever (that is
+/// physical), so the bed is not still; what must hold is that energy only goes down: the total mechanical
+/// energy (kinetic + rotational + gravitational) ends no higher than it started, within 1e-9 J (about the
+/// elastic energy stored in a bed of such contacts, which our sum leaves out), and the kinetic energy
+/// never rises more than 5 % above where it started (a rattler falling off a sphere turns potential
+/// energy into motion). A leaking history spring or an unstable contact grows energy without bound and
+/// fails this by orders of magnitude.
+#[test]
+fn dense_bed_settles_and_stays_at_rest() {
+    let sc = scene(&bed(300, "").replace("restitution = 0.5", "restitution = 0.1"));
+    let mut s = stepper(&sc, 1);
+    vibrobowl::runner::settle(&sc, s.as_mut(), &mut |_| Ok(())).unwrap().unwrap();
+    let energy = |s: &dyn vibrobowl::step::Stepper| {
+        let p = &s.world().particles;
+        let (t, r) = p.kinetic_energy();
+        (t + r, t + r + p.potential_energy(s.world().gravity))
+    };
+    let (ke0, e0) = energy(s.as_ref());
+    let mut ke_max = 0.0f64;
+    for _ in 0..100 {
+        s.step_n(100).unwrap();
+        ke_max = ke_max.max(energy(s.as_ref()).0);
+    }
+    let (_, e1) = energy(s.as_ref());
+    let p = &s.world().particles;
+    let rms = (2.0 * p.kinetic_energy().0 / p.total_mass()).sqrt();
+    assert!(e1 <= e0 + 1e-9, "mechanical energy crept up: {e0} -> {e1}");
+    assert!(ke_max <= 1.05 * ke0 + 1e-12, "kinetic energy rose within the window: {ke0} -> max {ke_max}");
+    assert!(rms < 2e-3, "the bed is not at rest: rms speed {rms} m/s");
+    // the bed is dense: most spheres touch others (a loose pile of isolated spheres would pass the above)
+    assert!(s.stats().contacts > 300, "only {} contacts", s.stats().contacts);
+}
+
+/// Same scene, same seed: 1 and 2 threads give bit-identical states (fixed-order reductions, see
+/// src/step.rs). Shaken so that contacts, sliding and neighbour rebuilds all happen.
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let shaken = bed(300, "").replace(
+        "material = \"wall\"\n\n[fill]",
+        "material = \"wall\"\nmotion = { type = \"sine\", amplitude = [0.0, 0.0, 0.002], omega = 146.9 }\n[fill]",
+    );
+    let sc = scene(&shaken.replace("settle_time = 1.0", "settle_time = 0.05"));
+    let run = |threads| {
+        let mut s = stepper(&sc, threads);
+        vibrobowl::runner::settle(&sc, s.as_mut(), &mut |_| Ok(())).unwrap();
+        s.step_n(3000).unwrap();
+        assert!(s.neighbour_builds() > 2);
+        s.world().clone()
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a.particles.id, b.particles.id);
+    assert_eq!(a.particles.pos, b.particles.pos);
+    assert_eq!(a.particles.vel, b.particles.vel);
+    assert_eq!(a.particles.omega, b.particles.omega);
+    assert_eq!(a.walls[0].reaction_force, b.walls[0].reaction_force);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+    /// For random polydisperse packings (radii spread 1:5, some particles far away so the grid is
+    /// stretched) the cell grid lists exactly the pairs within r_i + r_j + skin that brute force finds.
+    #[test]
+    fn grid_pairs_equal_brute_force(
+        pts in prop::collection::vec((-0.1f64..0.1, -0.1f64..0.1, -0.1f64..0.1, 0.002f64..0.01), 2..300),
+        skin in 0.0f64..0.004,
+        far in prop::option::of(1.0f64..50.0),
+    ) {
+        let mut pos: Vec<DVec3> = pts.iter().map(|p| DVec3::new(p.0, p.1, p.2)).collect();
+        let radius: Vec<f64> = pts.iter().map(|p| p.3).collect();
+        if let Some(f) = far { pos[0] = DVec3::splat(f); }
+        let rmax = radius.iter().cloned().fold(0.0, f64::max);
+        let mut nl = NeighbourList::new(skin);
+        let order: Vec<u32> = nl.cell_order(&pos, rmax).to_vec();
+        let sorted_pos: Vec<DVec3> = order.iter().map(|&o| pos[o as usize]).collect();
+        let sorted_r: Vec<f64> = order.iter().map(|&o| radius[o as usize]).collect();
+        nl.build_sorted(&sorted_pos, &sorted_r);
+        let mut got: Vec<(u32, u32)> = (0..nl.pair_count())
+            .map(|p| {
+                let (a, b) = (order[nl.pair_i[p] as usize], order[nl.pair_j[p] as usize]);
+                (a.min(b), a.max(b))
+            })
+            .collect();
+        got.sort();
+        let want = brute::pairs_within(&pos, &radius, skin);
+        prop_assert_eq!(got, want);
+        // the transposed index lists every pair once under its second body
+        prop_assert_eq!(nl.col_pairs.len(), nl.pair_count());
+    }
+}
