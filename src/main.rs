@@ -18,7 +18,13 @@ fn main() -> ExitCode {
             eprintln!("{NO_APP}");
             return ExitCode::from(2);
         }
-        Some(Command::Check { scene, set }) => Scene::load(&scene, &set).map(|s| print!("{}", s.report())),
+        Some(Command::Check { scene, set }) => Scene::load(&scene, &set).and_then(|s| {
+            // placing the fill is part of the check: a fill that cannot fit is refused here
+            let world = runner::build_world(&s)?;
+            print!("{}", s.report());
+            println!("placed: {} particles without overlap", world.particles.len());
+            Ok(())
+        }),
         Some(Command::Run { scene, headless, out, duration, threads, set, quiet }) => {
             if !headless {
                 eprintln!("note: no app in this build (feature `gui`); running headless");

@@ -1,0 +1,139 @@
+//! The command line end to end: a headless run and its outputs, `check`, refusal of a too-large dt, a
+//! caught blow-up that leaves readable outputs, and a corpus of bad scenes that each get a named error.
+
+use std::path::Path;
+use std::process::Command;
+
+fn vibrobowl() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vibrobowl"))
+}
+
+fn preset(name: &str) -> String {
+    format!("{}/presets/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Every data row of a CSV file has as many fields as the header, and parses as numbers where numeric.
+fn check_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(String::from).collect()).collect();
+    for r in &rows {
+        assert_eq!(r.len(), header.len(), "incomplete row in {}: {r:?}", path.display());
+        for (h, v) in header.iter().zip(r) {
+            if h != "stage" {
+                let x: f64 = v.parse().unwrap_or_else(|_| panic!("{h} = {v} is not a number"));
+                assert!(x.is_finite(), "{h} = {v} written out");
+            }
+        }
+    }
+    assert!(text.ends_with('\n'));
+    (header, rows)
+}
+
+#[test]
+fn headless_run_writes_summary_timeseries_and_particle_frames() {
+    let out = tempfile::tempdir().unwrap();
+    let st = vibrobowl()
+        .args(["run", &preset("box-settle.toml"), "--headless", "--quiet", "--duration", "0.02"])
+        .args(["--set", "fill.count=120", "--set", "output.particles_every=0.01", "--threads", "2"])
+        .arg("--out")
+        .arg(out.path())
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("summary.json")).unwrap()).unwrap();
+    for key in ["particles", "steps", "dt", "sim_time", "wall_seconds", "particle_steps_per_second", "kinetic_energy", "contact_law"] {
+        assert!(summary.get(key).is_some(), "summary lacks {key}");
+    }
+    assert_eq!(summary["status"], "completed");
+    assert_eq!(summary["particles"], 120);
+    assert_eq!(summary["threads"], 2);
+    let (_, ts) = check_csv(&out.path().join("timeseries.csv"));
+    assert!(ts.iter().any(|r| r[1] == "run") && ts.iter().any(|r| r[1] == "settle"));
+    let (h, rows) = check_csv(&out.path().join("particles.csv"));
+    assert_eq!(h.join(","), "t,id,x,y,z,vx,vy,vz,wx,wy,wz,radius");
+    // frames at the start of the run, +0.01 s and +0.02 s, each with every particle once, by id
+    assert_eq!(rows.len(), 3 * 120);
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r[1], (k % 120).to_string());
+    }
+}
+
+#[test]
+fn check_prints_the_derived_values() {
+    let o = vibrobowl().args(["check", &preset("box-settle.toml")]).output().unwrap();
+    assert!(o.status.success());
+    let s = String::from_utf8(o.stdout).unwrap();
+    for want in ["E* =", "Rayleigh time", "contact time", "stability limit", "dt:", "memory estimate"] {
+        assert!(s.contains(want), "check output lacks {want}:\n{s}");
+    }
+}
+
+#[test]
+fn explicit_dt_above_the_limit_is_refused_naming_both_times() {
+    let o = vibrobowl()
+        .args(["check", &preset("box-settle.toml"), "--set", "time_step.dt=1e-3"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8(o.stderr).unwrap();
+    assert!(e.contains("time_step.dt") && e.contains("Rayleigh time") && e.contains("contact time"), "{e}");
+    assert!(e.contains("allow_unstable"), "{e}");
+}
+
+/// dt at 10x the limit with allow_unstable: the guard stops the run within `guard.check_every` steps of
+/// the speed passing its bound, names the cause, and what was written stays complete and finite.
+#[test]
+fn a_blow_up_is_caught_named_and_leaves_readable_outputs() {
+    let out = tempfile::tempdir().unwrap();
+    let o = vibrobowl()
+        .args(["run", &preset("box-settle.toml"), "--headless", "--quiet"])
+        .args(["--set", "time_step.dt=3e-4", "--set", "time_step.allow_unstable=true", "--set", "output.particles_every=0.003"])
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8(o.stderr).unwrap();
+    assert!(e.contains("blew up") && e.contains("fix:"), "{e}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "blew_up");
+    assert!(summary["error"].as_str().unwrap().contains("blew up"));
+    assert!(summary["steps"].as_u64().unwrap() < 1000, "caught late: {}", summary["steps"]);
+    check_csv(&out.path().join("timeseries.csv"));
+}
+
+#[test]
+fn no_arguments_explains_there_is_no_app_and_points_to_the_headless_run() {
+    let o = vibrobowl().output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8(o.stderr).unwrap();
+    assert!(e.contains("--headless"), "{e}");
+}
+
+/// Each file in tests/bad_scenes/ starts with `# expect: TEXT`; loading it must fail (never panic) with an
+/// error that contains TEXT (the key or the problem) and a fix.
+#[test]
+fn every_bad_scene_gets_an_error_that_names_the_problem() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_scenes");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let expect = text.lines().next().unwrap().strip_prefix("# expect: ").expect("expect line").to_string();
+        let o = vibrobowl().arg("check").arg(&path).output().unwrap();
+        let e = String::from_utf8(o.stderr).unwrap();
+        assert_eq!(o.status.code(), Some(1), "{}: {e}", path.display());
+        assert!(e.contains(&expect), "{}: error does not name `{expect}`:\n{e}", path.display());
+        assert!(e.contains("fix"), "{}: no fix given:\n{e}", path.display());
+        assert!(!e.contains("panicked"), "{}", path.display());
+        n += 1;
+    }
+    assert!(n >= 20, "only {n} bad scenes");
+}
