@@ -34,6 +34,9 @@ pub enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        /// Start from the settled.json of an earlier run (skips the fill and settle).
+        #[arg(long, value_name = "FILE")]
+        start_from: Option<PathBuf>,
     },
     /// Validate a scene and print derived values (pair parameters, Rayleigh and contact times, dt, memory).
     Check {

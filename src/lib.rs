@@ -28,6 +28,7 @@ pub mod error;
 pub mod geometry;
 pub mod integrate;
 pub mod io;
+pub mod machine;
 pub mod neighbour;
 pub mod runner;
 pub mod scene;

@@ -25,12 +25,12 @@ fn main() -> ExitCode {
             println!("placed: {} particles without overlap", world.particles.len());
             Ok(())
         }),
-        Some(Command::Run { scene, headless, out, duration, threads, set, quiet }) => {
+        Some(Command::Run { scene, headless, out, duration, threads, set, quiet, start_from }) => {
             if !headless {
                 eprintln!("note: no app in this build (feature `gui`); running headless");
             }
             Scene::load(&scene, &set).and_then(|s| {
-                let opts = RunOptions { out_dir: out.clone(), duration, threads: threads.max(1), progress: !quiet };
+                let opts = RunOptions { out_dir: out.clone(), duration, threads: threads.max(1), progress: !quiet, start_from };
                 runner::run_headless(&s, &opts).map(|sum| {
                     println!(
                         "{}: {} particles, {} steps of {:.3e} s, {:.3} s simulated in {:.2} s wall, {:.3e} particle-steps/s; output in {}",

@@ -9,7 +9,7 @@
 use crate::contact::{
     ContactKinematics, ContactLaw, History, NormalModel, RollingModel, TangentialModel,
 };
-use crate::diagnostics::StepStats;
+use crate::diagnostics::{ImpactHistogram, StepStats};
 use crate::error::{Error, Result};
 use crate::geometry::{ContactBuf, MAX_CONTACTS_PER_WALL};
 use crate::integrate::{self, CHUNK};
@@ -45,6 +45,12 @@ pub trait Stepper: Send {
     fn stage_times(&self) -> StageTimes;
     /// Bytes held by per-particle and per-pair arrays (capacity).
     fn memory_bytes(&self) -> usize;
+    /// The machine (container state, drive), mutable between steps.
+    fn machine_mut(&mut self) -> &mut crate::machine::Machine;
+    /// Elastic energy stored in the contacts now [J] (a diagnostic: loops over every contact).
+    fn contact_elastic_energy(&self) -> f64;
+    /// Starts (or stops) gathering wall-impact statistics; returns what was gathered so far.
+    fn record_impacts(&mut self, on: bool) -> ImpactHistogram;
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -67,14 +73,17 @@ struct ChunkStats {
     contacts: usize,
     dropped: usize,
     max_overlap_ratio: f64,
+    impacts: ImpactHistogram,
 }
 
 impl ChunkStats {
-    fn merge(self, o: ChunkStats) -> ChunkStats {
+    fn merge(mut self, o: ChunkStats) -> ChunkStats {
+        self.impacts.merge(&o.impacts);
         ChunkStats {
             contacts: self.contacts + o.contacts,
             dropped: self.dropped + o.dropped,
             max_overlap_ratio: self.max_overlap_ratio.max(o.max_overlap_ratio),
+            impacts: self.impacts,
         }
     }
 }
@@ -107,6 +116,10 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     times: StageTimes,
     time_origin: f64,
     step_origin: u64,
+    /// Whether wall-impact statistics are being gathered (they need the wall-contact history, so only
+    /// laws with a tangential or rolling part record them).
+    record_impacts: bool,
+    impacts: ImpactHistogram,
 }
 
 impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
@@ -152,6 +165,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             times: StageTimes::default(),
             time_origin: 0.0,
             step_origin: 0,
+            record_impacts: false,
+            impacts: ImpactHistogram::default(),
         };
         e.time_origin = e.world.time;
         e.step_origin = e.world.step;
@@ -168,6 +183,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         for w in &mut e.world.walls {
             w.apply_motion(e.world.time);
         }
+        let (machine, walls, t) = (&e.world.machine, &mut e.world.walls, e.world.time);
+        machine.place_walls(walls, t);
         e
     }
 
@@ -263,6 +280,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             dropped_wall_contacts: wall_stats.dropped,
         };
         self.max_overlap_since_check = self.max_overlap_since_check.max(self.stats.max_overlap_ratio);
+        if self.record_impacts {
+            self.impacts.merge(&wall_stats.impacts);
+        }
         self.forces_current = true;
     }
 
@@ -406,6 +426,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let (law, table, dt) = (&self.law, &self.pairs, self.dt);
         let per = nw * MAX_CONTACTS_PER_WALL;
         let keeps = Self::KEEPS_HISTORY;
+        let record = self.record_impacts && keeps;
         let p = &mut self.world.particles;
         let (pos, vel, omega, radius, mass, material) =
             (&p.pos, &p.vel, &p.omega, &p.radius, &p.mass, &p.material);
@@ -448,15 +469,13 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     }; MAX_CONTACTS_PER_WALL];
                     s.dropped += buf.dropped;
                     for (ci, wc) in buf.as_slice().iter().enumerate() {
-                        let mut h = if keeps {
-                            my_slots
-                                .iter()
-                                .find(|sl| sl.key == wc.key)
-                                .map(|sl| sl.history)
-                                .unwrap_or_default()
+                        let known = if keeps {
+                            my_slots.iter().find(|sl| sl.key == wc.key).map(|sl| sl.history)
                         } else {
-                            Default::default()
+                            None
                         };
+                        let onset = known.is_none();
+                        let mut h = known.unwrap_or_default();
                         let nrm = wall.rotation * wc.normal;
                         let point = wall.translation + wall.rotation * wc.point;
                         let a = r - wc.overlap;
@@ -473,6 +492,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         s.contacts += 1;
                         s.max_overlap_ratio = s.max_overlap_ratio.max(wc.overlap / r);
                         let resp = law.respond(&mut h, table.get(material[g], wall.material), &kin, dt);
+                        if record {
+                            if onset {
+                                s.impacts.add_impact((-kin.v_rel.dot(nrm)).max(0.0));
+                            }
+                            s.impacts.add_force(resp.normal_force.abs());
+                        }
                         force[k] += resp.force;
                         let mut tq = DVec3::ZERO;
                         if T::ENABLED {
@@ -581,6 +606,30 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         for w in &mut self.world.walls {
             w.apply_motion(self.world.time);
         }
+        let (machine, walls, t) = (&self.world.machine, &mut self.world.walls, self.world.time);
+        machine.place_walls(walls, t);
+    }
+
+    /// Container forces at the current state (after the walls' reactions are known). `work_dt` is the
+    /// time over which the drive and damper powers count (0 when only priming the forces).
+    fn container_forces(&mut self, work_dt: f64) {
+        let w = &mut self.world;
+        if let crate::machine::Machine::Dynamic { container, carried } = &mut w.machine {
+            container.evaluate(w.gravity, w.time, &w.walls, carried, work_dt);
+        }
+    }
+
+    fn container_kick(&mut self, h: f64) {
+        if let Some(c) = self.world.machine.container_mut() {
+            c.kick(h);
+        }
+    }
+
+    fn container_drift(&mut self) {
+        let dt = self.dt;
+        if let Some(c) = self.world.machine.container_mut() {
+            c.drift(dt);
+        }
     }
 
     /// One step.
@@ -589,23 +638,31 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             Integrator::VelocityVerlet => {
                 if !self.forces_current {
                     self.compute_forces();
+                    self.container_forces(0.0);
                 }
                 let t0 = Instant::now();
                 self.kick(0.5 * self.dt);
+                self.container_kick(0.5 * self.dt);
                 self.drift();
+                self.container_drift();
                 self.world.step += 1;
                 self.advance_walls();
                 self.times.integration += t0.elapsed().as_secs_f64();
                 self.compute_forces();
                 let t1 = Instant::now();
+                self.container_forces(self.dt);
                 self.kick(0.5 * self.dt);
+                self.container_kick(0.5 * self.dt);
                 self.times.integration += t1.elapsed().as_secs_f64();
             }
             Integrator::SymplecticEuler => {
                 self.compute_forces();
+                self.container_forces(self.dt);
                 let t0 = Instant::now();
                 self.kick(self.dt);
+                self.container_kick(self.dt);
                 self.drift();
+                self.container_drift();
                 self.world.step += 1;
                 self.advance_walls();
                 self.forces_current = false;
@@ -687,6 +744,38 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
     }
     fn stage_times(&self) -> StageTimes {
         self.times
+    }
+    fn record_impacts(&mut self, on: bool) -> ImpactHistogram {
+        self.record_impacts = on;
+        self.impacts
+    }
+    fn machine_mut(&mut self) -> &mut crate::machine::Machine {
+        self.forces_current = false;
+        &mut self.world.machine
+    }
+    fn contact_elastic_energy(&self) -> f64 {
+        let p = &self.world.particles;
+        let mut e = 0.0;
+        for k in 0..self.nlist.pair_count() {
+            let (i, j) = (self.nlist.pair_i[k] as usize, self.nlist.pair_j[k] as usize);
+            let rs = p.radius[i] + p.radius[j];
+            let d = rs - (p.pos[i] - p.pos[j]).length();
+            if d > 0.0 {
+                let pair = self.pairs.get(p.material[i], p.material[j]);
+                e += self.law.normal.potential(pair, d, p.radius[i] * p.radius[j] / rs);
+            }
+        }
+        let mut buf = ContactBuf::default();
+        for k in 0..p.len() {
+            for wall in &self.world.walls {
+                buf.clear();
+                wall.shape.contacts(wall.rotation.inverse() * (p.pos[k] - wall.translation), p.radius[k], &mut buf);
+                for c in buf.as_slice() {
+                    e += self.law.normal.potential(self.pairs.get(p.material[k], wall.material), c.overlap, p.radius[k]);
+                }
+            }
+        }
+        e
     }
     fn memory_bytes(&self) -> usize {
         use std::mem::size_of;

@@ -33,6 +33,8 @@ pub trait NormalModel: Send + Sync + Clone + 'static {
     const DAMPING_FACTOR: f64;
     /// Elastic force [N] (>= 0) and the contact stiffness S_n = dF/d(overlap) [N/m].
     fn elastic(&self, pair: &PairParams, overlap: f64, r_eff: f64) -> (f64, f64);
+    /// Elastic energy stored at an overlap, the integral of the elastic force [J].
+    fn potential(&self, pair: &PairParams, overlap: f64, r_eff: f64) -> f64;
     /// The largest stiffness the law can reach at a given overlap scale, for time-step estimates
     /// (`None`: use the Hertz contact time).
     fn linear_stiffness_bound(&self) -> Option<f64> {

@@ -19,4 +19,9 @@ impl NormalModel for Hertz {
         let s_n = 2.0 * pair.e_star * (r_eff * overlap).sqrt();
         (2.0 / 3.0 * s_n * overlap, s_n)
     }
+
+    /// 8/15 E* sqrt(R*) d^(5/2).
+    fn potential(&self, pair: &PairParams, overlap: f64, r_eff: f64) -> f64 {
+        8.0 / 15.0 * pair.e_star * r_eff.sqrt() * overlap.powf(2.5)
+    }
 }

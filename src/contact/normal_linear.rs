@@ -20,6 +20,10 @@ impl NormalModel for LinearSpring {
         (self.stiffness * overlap, self.stiffness)
     }
 
+    fn potential(&self, _pair: &PairParams, overlap: f64, _r_eff: f64) -> f64 {
+        0.5 * self.stiffness * overlap * overlap
+    }
+
     fn linear_stiffness_bound(&self) -> Option<f64> {
         Some(self.stiffness)
     }

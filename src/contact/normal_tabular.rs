@@ -59,6 +59,24 @@ impl NormalModel for TabularCurve {
         (f0 + s * (overlap - x0), s)
     }
 
+    /// The area under the piecewise-linear curve up to the overlap.
+    fn potential(&self, _pair: &PairParams, overlap: f64, _r_eff: f64) -> f64 {
+        let (mut x0, mut f0, mut e) = (0.0, 0.0, 0.0);
+        for k in 0..self.overlaps.len() {
+            let last = k + 1 == self.overlaps.len();
+            let x1 = if last { overlap.max(self.overlaps[k]) } else { self.overlaps[k] };
+            let x = overlap.min(x1);
+            let f = f0 + self.slopes[k] * (x - x0);
+            e += 0.5 * (f0 + f) * (x - x0);
+            if overlap <= x1 {
+                break;
+            }
+            x0 = self.overlaps[k];
+            f0 = self.forces[k];
+        }
+        e
+    }
+
     fn linear_stiffness_bound(&self) -> Option<f64> {
         Some(self.slopes.iter().cloned().fold(0.0, f64::max))
     }

@@ -44,3 +44,157 @@ pub struct StepStats {
     /// Wall contacts that did not fit the per-wall slots (should stay 0).
     pub dropped_wall_contacts: usize,
 }
+
+/// Histograms of media-wall impacts: normal impact speed at the onset of each contact, and the normal
+/// force of every wall contact at every step (a time-weighted distribution). Log bins, 10 a decade.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImpactHistogram {
+    pub speed_bins: [u32; SPEED_BINS],
+    pub speed_count: u64,
+    pub speed_sum: f64,
+    pub force_bins: [u32; FORCE_BINS],
+    pub force_count: u64,
+    pub force_sum: f64,
+}
+
+pub const SPEED_BINS: usize = 70;
+pub const FORCE_BINS: usize = 90;
+/// Lowest bin edges: 1e-6 m/s and 1e-5 N.
+const SPEED_LO: f64 = -6.0;
+const FORCE_LO: f64 = -5.0;
+
+impl Default for ImpactHistogram {
+    fn default() -> Self {
+        ImpactHistogram {
+            speed_bins: [0; SPEED_BINS],
+            speed_count: 0,
+            speed_sum: 0.0,
+            force_bins: [0; FORCE_BINS],
+            force_count: 0,
+            force_sum: 0.0,
+        }
+    }
+}
+
+fn bin(x: f64, lo: f64, n: usize) -> usize {
+    (((x.max(1e-300).log10() - lo) * 10.0).floor().max(0.0) as usize).min(n - 1)
+}
+
+impl ImpactHistogram {
+    #[inline]
+    pub fn add_impact(&mut self, speed: f64) {
+        self.speed_bins[bin(speed, SPEED_LO, SPEED_BINS)] += 1;
+        self.speed_count += 1;
+        self.speed_sum += speed;
+    }
+    #[inline]
+    pub fn add_force(&mut self, force: f64) {
+        self.force_bins[bin(force, FORCE_LO, FORCE_BINS)] += 1;
+        self.force_count += 1;
+        self.force_sum += force;
+    }
+    pub fn merge(&mut self, o: &ImpactHistogram) {
+        for (a, b) in self.speed_bins.iter_mut().zip(&o.speed_bins) {
+            *a += b;
+        }
+        for (a, b) in self.force_bins.iter_mut().zip(&o.force_bins) {
+            *a += b;
+        }
+        self.speed_count += o.speed_count;
+        self.speed_sum += o.speed_sum;
+        self.force_count += o.force_count;
+        self.force_sum += o.force_sum;
+    }
+
+    /// Percentile from the histogram, at the geometric centre of its bin.
+    fn percentile(bins: &[u32], count: u64, lo: f64, q: f64) -> f64 {
+        if count == 0 {
+            return 0.0;
+        }
+        let target = (q * count as f64).ceil().max(1.0) as u64;
+        let mut acc = 0u64;
+        for (k, &b) in bins.iter().enumerate() {
+            acc += b as u64;
+            if acc >= target {
+                return 10f64.powf(lo + (k as f64 + 0.5) / 10.0);
+            }
+        }
+        10f64.powf(lo + bins.len() as f64 / 10.0)
+    }
+
+    pub fn summary(&self) -> ImpactSummary {
+        let sp = |q| Self::percentile(&self.speed_bins, self.speed_count, SPEED_LO, q);
+        let fp = |q| Self::percentile(&self.force_bins, self.force_count, FORCE_LO, q);
+        ImpactSummary {
+            impacts: self.speed_count,
+            impact_speed_mean: if self.speed_count > 0 { self.speed_sum / self.speed_count as f64 } else { 0.0 },
+            impact_speed_p50: sp(0.5),
+            impact_speed_p90: sp(0.9),
+            impact_speed_p99: sp(0.99),
+            contact_samples: self.force_count,
+            normal_force_mean: if self.force_count > 0 { self.force_sum / self.force_count as f64 } else { 0.0 },
+            normal_force_p50: fp(0.5),
+            normal_force_p90: fp(0.9),
+            normal_force_p99: fp(0.99),
+        }
+    }
+}
+
+/// Wall-impact statistics for a report (speeds in m/s, forces in N; percentiles to a tenth of a decade).
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct ImpactSummary {
+    pub impacts: u64,
+    pub impact_speed_mean: f64,
+    pub impact_speed_p50: f64,
+    pub impact_speed_p90: f64,
+    pub impact_speed_p99: f64,
+    pub contact_samples: u64,
+    pub normal_force_mean: f64,
+    pub normal_force_p50: f64,
+    pub normal_force_p90: f64,
+    pub normal_force_p99: f64,
+}
+
+/// Bulk flow of the media in the bowl, measured in the bowl's frame (velocities relative to the wall):
+/// `circulation` is the mean azimuthal velocity about the bowl axis [m/s] (positive counter-clockwise
+/// seen from above, the shaft's sense); `rollover` is the mean velocity round the bed's centroid in the
+/// trough cross-section (r, z) [m/s], positive when the media rise at the outer wall and sink at the
+/// column.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct BowlFlow {
+    pub circulation: f64,
+    pub rollover: f64,
+}
+
+pub fn bowl_flow(p: &crate::world::Particles, wall: &crate::world::Wall) -> BowlFlow {
+    let n = p.len();
+    if n == 0 {
+        return BowlFlow::default();
+    }
+    let inv = wall.rotation.inverse();
+    let mut cyl = Vec::with_capacity(n);
+    let (mut rc, mut zc) = (0.0, 0.0);
+    let mut circ = 0.0;
+    for k in 0..n {
+        let x = inv * (p.pos[k] - wall.translation);
+        let v = inv * (p.vel[k] - wall.velocity_at(p.pos[k]));
+        let r = (x.x * x.x + x.y * x.y).sqrt().max(1e-12);
+        let (er, et) = (glam::DVec3::new(x.x / r, x.y / r, 0.0), glam::DVec3::new(-x.y / r, x.x / r, 0.0));
+        circ += v.dot(et);
+        rc += r;
+        zc += x.z;
+        cyl.push((r, x.z, v.dot(er), v.z));
+    }
+    rc /= n as f64;
+    zc /= n as f64;
+    let mut roll = 0.0;
+    for (r, z, vr, vz) in cyl {
+        let (dr, dz) = (r - rc, z - zc);
+        let d = (dr * dr + dz * dz).sqrt();
+        if d > 0.0 {
+            // (d x v) . e_theta with d = (dr, dz): counter-clockwise in the (r, z) plane
+            roll += (dr * vz - dz * vr) / d;
+        }
+    }
+    BowlFlow { circulation: circ / n as f64, rollover: roll / n as f64 }
+}

@@ -78,10 +78,15 @@ impl Sample {
     }
 
     pub fn write(&self, sink: &mut CsvSink, stage: &str) -> Result<()> {
+        self.write_with(sink, stage, "")
+    }
+
+    /// Writes the row with `extra` (already formatted, starting with a comma) appended.
+    pub fn write_with(&self, sink: &mut CsvSink, stage: &str, extra: &str) -> Result<()> {
         sink.write_flushed(|w| {
             writeln!(
                 w,
-                "{:.9e},{stage},{},{:.9e},{:.9e},{:.9e},{},{},{:.6e},{:.6e}",
+                "{:.9e},{stage},{},{:.9e},{:.9e},{:.9e},{},{},{:.6e},{:.6e}{extra}",
                 self.t,
                 self.step,
                 self.kinetic_energy,

@@ -2,6 +2,7 @@
 //! fill-and-settle stage, and the headless loop with its outputs and progress.
 
 pub mod bench;
+pub mod state;
 
 use crate::contact::{
     ConstantDirectionalTorque, ContactLaw, Epsd, Hertz, LinearSpring, MindlinHistory, NormalModel,
@@ -26,6 +27,11 @@ pub fn build_world(scene: &Scene) -> Result<World> {
     for w in &mut walls {
         w.rest_translation = w.translation;
     }
+    let mut machine = scene.machine.clone();
+    if let crate::machine::Machine::Prescribed { carried, rest, .. } = &mut machine {
+        *rest = carried.iter().map(|&i| (walls[i].rotation, walls[i].translation)).collect();
+    }
+    machine.place_walls(&mut walls, 0.0);
     if let Some(f) = &scene.fill {
         let density = scene.materials[f.material as usize].density;
         for p in fill::place(f, density, &walls, &scene.particles, scene.seed)? {
@@ -38,6 +44,7 @@ pub fn build_world(scene: &Scene) -> Result<World> {
         gravity: scene.gravity,
         time: 0.0,
         step: 0,
+        machine,
     })
 }
 
@@ -120,6 +127,83 @@ pub struct Summary {
     pub neighbour_builds: u64,
     pub settle: Option<SettleReport>,
     pub stage_seconds: StageTimes,
+    /// The machine's response and the media's flow, when the bowl moves.
+    pub machine: Option<MachineSummary>,
+}
+
+/// Container motion and media flow over the last shaft periods of the run.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct MachineSummary {
+    pub omega: f64,
+    /// Whole shaft periods averaged over (the last ones of the run, after the ramp).
+    pub periods_averaged: usize,
+    /// First-harmonic amplitude at the shaft speed of the CG displacement x, y, z [m] and of the rotation
+    /// vector x, y, z [rad], fitted over those periods.
+    pub amplitude: [f64; 6],
+    /// Their phase lag behind the top weight's direction [rad].
+    pub phase: [f64; 6],
+    /// Mean circulation and roll-over speed over those periods [m/s], and per period.
+    pub circulation: f64,
+    pub rollover: f64,
+    pub circulation_per_period: Vec<f64>,
+    pub rollover_per_period: Vec<f64>,
+    pub wall_impacts: Option<crate::diagnostics::ImpactSummary>,
+    pub drive_work: f64,
+    pub damper_work: f64,
+}
+
+/// One run-stage sample of the machine.
+#[derive(Debug, Clone, Copy)]
+struct MachineSample {
+    t: f64,
+    shaft: f64,
+    coords: [f64; 6],
+    flow: crate::diagnostics::BowlFlow,
+}
+
+fn machine_sample(s: &dyn Stepper, bowl: Option<usize>) -> MachineSample {
+    let w = s.world();
+    let (coords, shaft) = match &w.machine {
+        crate::machine::Machine::Dynamic { container, .. } => {
+            let (d, r) = container.displacement();
+            let shaft = container.drive.as_ref().filter(|_| container.drive_on).map(|d| d.shaft(w.time).0).unwrap_or(0.0);
+            ([d.x, d.y, d.z, r.x, r.y, r.z], shaft)
+        }
+        crate::machine::Machine::Prescribed { motion, carried, rest, running } => {
+            let wall = &w.walls[carried[0]];
+            let d = wall.translation - rest[0].1;
+            let r = (wall.rotation * rest[0].0.inverse()).to_scaled_axis();
+            let shaft = if *running { motion.omega * (w.time - motion.start_time) } else { 0.0 };
+            ([d.x, d.y, d.z, r.x, r.y, r.z], shaft)
+        }
+        crate::machine::Machine::Fixed => ([0.0; 6], 0.0),
+    };
+    let flow = bowl.map(|b| crate::diagnostics::bowl_flow(&w.particles, &w.walls[b])).unwrap_or_default();
+    MachineSample { t: w.time, shaft, coords, flow }
+}
+
+/// Fits c + a cos(shaft) + b sin(shaft) to each coordinate; returns amplitudes and phase lags.
+fn harmonic_fit(samples: &[MachineSample]) -> ([f64; 6], [f64; 6]) {
+    let mut amp = [0.0; 6];
+    let mut phase = [0.0; 6];
+    if samples.len() < 4 {
+        return (amp, phase);
+    }
+    for k in 0..6 {
+        let mut ata = nalgebra::Matrix3::<f64>::zeros();
+        let mut atb = nalgebra::Vector3::<f64>::zeros();
+        for s in samples {
+            let row = nalgebra::Vector3::new(1.0, s.shaft.cos(), s.shaft.sin());
+            ata += row * row.transpose();
+            atb += row * s.coords[k];
+        }
+        if let Some(x) = ata.lu().solve(&atb) {
+            amp[k] = (x[1] * x[1] + x[2] * x[2]).sqrt();
+            // y = A cos(shaft - lag): a = A cos lag, b = A sin lag
+            phase[k] = x[2].atan2(x[1]);
+        }
+    }
+    (amp, phase)
 }
 
 #[derive(Debug, Clone, Copy, serde::Serialize)]
@@ -139,6 +223,8 @@ pub struct RunOptions {
     pub threads: usize,
     /// Progress bar on a terminal, plain lines otherwise; `false`: silent.
     pub progress: bool,
+    /// Start from a settled state (skips fill and settle).
+    pub start_from: Option<PathBuf>,
 }
 
 /// Lets the fill settle under gravity until its kinetic energy is below 1/2 M v_s^2 or the time limit.
@@ -177,9 +263,15 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     let out = &opts.out_dir;
     std::fs::create_dir_all(out).map_err(|source| Error::Output { path: out.clone(), source })?;
     std::fs::write(out.join("scene.txt"), scene.report()).map_err(|source| Error::Output { path: out.join("scene.txt"), source })?;
-    let world = build_world(scene)?;
+    let mut world = build_world(scene)?;
+    if let Some(path) = &opts.start_from {
+        state::SettledState::read(path)?.apply(&mut world, scene.materials.len())?;
+    }
+    let moving = !matches!(world.machine, crate::machine::Machine::Fixed);
+    let bowl = world.walls.iter().position(|w| matches!(w.shape, crate::geometry::WallShape::Bowl(_)));
     let mut stepper = build_stepper(scene, world, opts.threads);
-    let mut ts = CsvSink::create(&out.join("timeseries.csv"), io::TIMESERIES_HEADER)?;
+    let header = if moving { format!("{},{}", io::TIMESERIES_HEADER, MACHINE_COLUMNS) } else { io::TIMESERIES_HEADER.to_string() };
+    let mut ts = CsvSink::create(&out.join("timeseries.csv"), &header)?;
     let mut frames = match scene.output.particles_every {
         Some(_) => Some(CsvSink::create(&out.join("particles.csv"), io::PARTICLES_HEADER)?),
         None => None,
@@ -207,10 +299,33 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         neighbour_builds: 0,
         settle: None,
         stage_seconds: StageTimes::default(),
+        machine: None,
+    };
+    let mut samples: Vec<MachineSample> = Vec::new();
+    let write_row = |ts: &mut CsvSink, s: &dyn Stepper, stage: &str| -> Result<Option<MachineSample>> {
+        let row = Sample::of(s.world(), s.stats());
+        if !moving {
+            row.write(ts, stage)?;
+            return Ok(None);
+        }
+        let m = machine_sample(s, bowl);
+        row.write_with(ts, stage, &format!(
+            ",{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e}",
+            m.coords[0], m.coords[1], m.coords[2], m.coords[3], m.coords[4], m.coords[5], m.flow.circulation, m.flow.rollover
+        ))?;
+        Ok(Some(m))
     };
     let result = (|| -> Result<()> {
-        Sample::of(stepper.world(), stepper.stats()).write(&mut ts, "start")?;
-        summary.settle = settle(scene, stepper.as_mut(), &mut |s| Sample::of(s.world(), s.stats()).write(&mut ts, "settle"))?;
+        write_row(&mut ts, stepper.as_ref(), "start")?;
+        if opts.start_from.is_none() {
+            summary.settle = settle(scene, stepper.as_mut(), &mut |s| write_row(&mut ts, s, "settle").map(|_| ()))?;
+            if scene.fill.is_some() {
+                state::SettledState::of(stepper.world()).write(&out.join("settled.json"))?;
+            }
+        }
+        let t_spin = stepper.world().time;
+        stepper.machine_mut().start_spin(t_spin);
+        stepper.record_impacts(true);
         let duration = opts.duration.unwrap_or(scene.duration);
         let run_steps = (duration / dt).round().max(1.0) as u64;
         let every_ts = ((scene.output.timeseries_every / dt).round() as u64).max(1);
@@ -229,7 +344,9 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             stepper.step_n(batch)?;
             done = stepper.world().step - first;
             if done % every_ts == 0 || done == run_steps {
-                Sample::of(stepper.world(), stepper.stats()).write(&mut ts, "run")?;
+                if let Some(m) = write_row(&mut ts, stepper.as_ref(), "run")? {
+                    samples.push(m);
+                }
             }
             if let (Some(f), Some(e)) = (frames.as_mut(), every_frame) {
                 if done % e == 0 {
@@ -253,6 +370,9 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     summary.contacts = stepper.stats().contacts;
     summary.neighbour_builds = stepper.neighbour_builds();
     summary.stage_seconds = stepper.stage_times();
+    if moving {
+        summary.machine = Some(machine_summary(stepper.as_mut(), &samples));
+    }
     match &result {
         Ok(()) => summary.status = "completed".into(),
         Err(e) => {
@@ -262,6 +382,48 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     }
     io::write_json(&out.join("summary.json"), &summary)?;
     result.map(|_| summary)
+}
+
+/// Extra timeseries columns of a moving bowl: CG displacement [m], rotation vector [rad], flow [m/s].
+pub const MACHINE_COLUMNS: &str = "cg_dx,cg_dy,cg_dz,rot_x,rot_y,rot_z,circulation,rollover";
+
+fn machine_summary(s: &mut dyn Stepper, samples: &[MachineSample]) -> MachineSummary {
+    let omega = s.world().machine.omega().unwrap_or(0.0);
+    let mut m = MachineSummary { omega, ..Default::default() };
+    if let Some(c) = s.world().machine.container() {
+        m.drive_work = c.drive_work;
+        m.damper_work = c.damper_work;
+    }
+    let impacts = s.record_impacts(false);
+    m.wall_impacts = (impacts.speed_count > 0 || impacts.force_count > 0).then(|| impacts.summary());
+    if omega <= 0.0 || samples.is_empty() {
+        return m;
+    }
+    // whole periods counted back from the end, at most the second half of the run (past the ramp)
+    let period = std::f64::consts::TAU / omega;
+    let (t0, t1) = (samples[0].t, samples[samples.len() - 1].t);
+    let periods = (((t1 - t0) / 2.0) / period).floor() as usize;
+    if periods == 0 {
+        return m;
+    }
+    let start = t1 - periods as f64 * period;
+    let window: Vec<MachineSample> = samples.iter().filter(|x| x.t > start - 1e-12).copied().collect();
+    let (amp, phase) = harmonic_fit(&window);
+    m.amplitude = amp;
+    m.phase = phase;
+    m.periods_averaged = periods;
+    for k in 0..periods {
+        let (a, b) = (start + k as f64 * period, start + (k + 1) as f64 * period);
+        let inside: Vec<&MachineSample> = window.iter().filter(|x| x.t > a && x.t <= b + 1e-12).collect();
+        if !inside.is_empty() {
+            m.circulation_per_period.push(inside.iter().map(|x| x.flow.circulation).sum::<f64>() / inside.len() as f64);
+            m.rollover_per_period.push(inside.iter().map(|x| x.flow.rollover).sum::<f64>() / inside.len() as f64);
+        }
+    }
+    let mean = |v: &[f64]| if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 };
+    m.circulation = mean(&m.circulation_per_period);
+    m.rollover = mean(&m.rollover_per_period);
+    m
 }
 
 /// A progress bar on a terminal; plain lines every few seconds otherwise.

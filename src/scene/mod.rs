@@ -3,12 +3,14 @@
 //!
 //! Every error names the key path (`materials[0].poisson_ratio`), the value, the problem and the fix.
 
+mod machine_spec;
 pub mod material;
 pub mod raw;
 
 use crate::diagnostics;
 use crate::error::{Error, Result};
 use crate::geometry::{AnnularBowl, Plane, TriangleMesh, WallShape};
+use crate::machine::Machine;
 use crate::world::{ParticleInit, Wall, WallMotion};
 use glam::DVec3;
 use material::{Material, PairOverride, PairTable};
@@ -139,6 +141,8 @@ pub struct Scene {
     pub skin: f64,
     pub output: OutputSpec,
     pub guard: GuardSpec,
+    /// How the bowl moves (its container, supports and drive).
+    pub machine: Machine,
 }
 
 impl Scene {
@@ -381,33 +385,33 @@ impl Scene {
                 })
             }
         };
-        if particles.is_empty() && fill.is_none() {
-            return Err(Error::invalid("particles", "[]", "the scene has no particles", "add [[particles]] entries or a [fill] table"));
-        }
         let r_min = particles.iter().map(|p| p.radius).chain(fill.iter().map(|f| f.radius_min)).fold(f64::INFINITY, f64::min);
         let r_max = particles.iter().map(|p| p.radius).chain(fill.iter().map(|f| f.radius_max)).fold(0.0, f64::max);
+        let r_min = if r_min.is_finite() { r_min } else { 0.005 };
+        let r_max = if r_max > 0.0 { r_max } else { 0.005 };
 
         // walls
         let mut walls = Vec::new();
+        let mut carried = Vec::new();
         for (k, w) in raw.walls.iter().enumerate() {
             let key = |f: &str| format!("walls[{k}].{f}");
-            let (shape, material, motion) = match w {
-                RawWall::Plane { point, normal, material, motion } => {
+            let (shape, material, motion, on_container) = match w {
+                RawWall::Plane { point, normal, material, motion, on_container } => {
                     let n = vec3(&key("normal"), *normal)?;
                     if n.length() < 1e-12 {
                         return Err(Error::invalid(key("normal"), format!("{normal:?}"), "the normal has zero length", "give the plane's normal, e.g. [0, 0, 1]"));
                     }
-                    (WallShape::Plane(Plane { point: vec3(&key("point"), *point)?, normal: n.normalize() }), material, motion)
+                    (WallShape::Plane(Plane { point: vec3(&key("point"), *point)?, normal: n.normalize() }), material, motion, on_container)
                 }
-                RawWall::Bowl { inner_radius, outer_radius, floor_z, material, motion } => {
+                RawWall::Bowl { inner_radius, outer_radius, floor_z, material, motion, on_container } => {
                     let ri = positive(&key("inner_radius"), *inner_radius, "the central column's radius in m")?;
                     let ro = positive(&key("outer_radius"), *outer_radius, "the outer wall's radius in m")?;
                     if ro - ri <= 2.0 * r_max {
                         return Err(Error::invalid(key("outer_radius"), ro, format!("the trough ({:.4} m wide) is not wider than the largest sphere's diameter ({:.4} m)", ro - ri, 2.0 * r_max), "make outer_radius - inner_radius larger than a sphere diameter (several diameters for a real bowl)"));
                     }
-                    (WallShape::Bowl(AnnularBowl { inner_radius: ri, outer_radius: ro, floor_z: finite(&key("floor_z"), *floor_z)? }), material, motion)
+                    (WallShape::Bowl(AnnularBowl { inner_radius: ri, outer_radius: ro, floor_z: finite(&key("floor_z"), *floor_z)? }), material, motion, on_container)
                 }
-                RawWall::Mesh { file, scale, offset, material, motion } => {
+                RawWall::Mesh { file, scale, offset, material, motion, on_container } => {
                     let scale = positive(&key("scale"), scale.unwrap_or(1.0), "the file's length unit in m (0.001 for mm)")?;
                     let path = base_dir.join(file);
                     let mut mesh = TriangleMesh::from_stl(&path, scale, r_max).map_err(|e| Error::invalid(key("file"), format!("\"{}\"", path.display()), e, "give the path (relative to the scene file) of a valid STL file without degenerate triangles"))?;
@@ -415,9 +419,9 @@ impl Scene {
                         let o = vec3(&key("offset"), *o)?;
                         mesh = TriangleMesh::new(mesh.vertices.iter().map(|v| *v + o).collect(), mesh.triangles.clone(), r_max).map_err(|e| Error::invalid(key("offset"), format!("{o}"), e.to_string(), "check the mesh"))?;
                     }
-                    (WallShape::Mesh(Arc::new(mesh)), material, motion)
+                    (WallShape::Mesh(Arc::new(mesh)), material, motion, on_container)
                 }
-                RawWall::BoxMesh { min, max, cell, material, motion } => {
+                RawWall::BoxMesh { min, max, cell, material, motion, on_container } => {
                     let (lo, hi) = (vec3(&key("min"), *min)?, vec3(&key("max"), *max)?);
                     let cell = cell.map(|c| positive(&key("cell"), c, "a cell size in m, e.g. 0.03")).transpose()?;
                     if let Some(c) = cell {
@@ -426,9 +430,15 @@ impl Scene {
                         }
                     }
                     let mesh = TriangleMesh::open_box(lo, hi, cell, r_max).map_err(|e| Error::invalid(key("max"), format!("{max:?}"), e.to_string(), "give max > min on every axis"))?;
-                    (WallShape::Mesh(Arc::new(mesh)), material, motion)
+                    (WallShape::Mesh(Arc::new(mesh)), material, motion, on_container)
                 }
             };
+            if *on_container {
+                if motion.is_some() {
+                    return Err(Error::invalid(key("motion"), "{...}", "a wall on the container moves with it and cannot have a motion of its own", "remove the motion, or on_container"));
+                }
+                carried.push(k);
+            }
             let mut wall = Wall::new(shape, material_id(&key("material"), material)?);
             if let Some(RawMotion::Sine { amplitude, omega, phase_deg }) = motion {
                 wall.motion = WallMotion::Sine {
@@ -438,6 +448,12 @@ impl Scene {
                 };
             }
             walls.push(wall);
+        }
+
+        let machine = machine_spec::build(raw.container.as_ref(), raw.drive.as_ref(), carried, gravity)?;
+        let empty_machine_ok = matches!(machine, Machine::Dynamic { .. });
+        if particles.is_empty() && fill.is_none() && !empty_machine_ok {
+            return Err(Error::invalid("particles", "[]", "the scene has no particles", "add [[particles]] entries or a [fill] table"));
         }
 
         // time step
@@ -480,8 +496,21 @@ impl Scene {
                 }
             }
         }
-        let limit = (0.2 * rayleigh_time).min(0.1 * contact_time);
-        let auto_dt = (rayleigh_fraction * rayleigh_time).min(hertz_fraction * contact_time);
+        // the machine's own time scale: the shaft period and the stiffest support mode (2 pi sqrt(M/K))
+        let machine_period = match &machine {
+            Machine::Dynamic { container, .. } => {
+                let k: f64 = container.supports.iter().map(|s| s.stiffness).sum();
+                let mut t = std::f64::consts::TAU * (container.mass / k.max(1e-30)).sqrt();
+                if let Some(d) = &container.drive {
+                    t = t.min(std::f64::consts::TAU / d.omega);
+                }
+                t
+            }
+            Machine::Prescribed { motion, .. } if motion.omega != 0.0 => std::f64::consts::TAU / motion.omega.abs(),
+            _ => f64::INFINITY,
+        };
+        let limit = (0.2 * rayleigh_time).min(0.1 * contact_time).min(machine_period / 20.0);
+        let auto_dt = (rayleigh_fraction * rayleigh_time).min(hertz_fraction * contact_time).min(machine_period / 400.0);
         let (dt, auto) = match &ts.dt {
             None => (auto_dt, true),
             Some(toml::Value::String(s)) if s == "auto" => (auto_dt, true),
@@ -506,7 +535,12 @@ impl Scene {
         };
         let output = OutputSpec {
             particles_every: raw.output.particles_every.map(|x| positive("output.particles_every", x, "an interval in s")).transpose()?,
-            timeseries_every: positive("output.timeseries_every", raw.output.timeseries_every.unwrap_or(duration / 200.0), "an interval in s")?,
+            // default: 200 rows a run, and at least 20 a shaft period so that period averages and the
+            // harmonic fit of the container's motion have samples to work with
+            timeseries_every: positive("output.timeseries_every", raw.output.timeseries_every.unwrap_or_else(|| {
+                let base = duration / 200.0;
+                machine.omega().map(|w| base.min(std::f64::consts::TAU / w.abs() / 20.0)).unwrap_or(base)
+            }), "an interval in s")?,
         };
         let g = &raw.guard;
         let guard = GuardSpec {
@@ -533,6 +567,7 @@ impl Scene {
             skin,
             output,
             guard,
+            machine,
         })
     }
 
@@ -573,7 +608,13 @@ impl Scene {
         }
         let _ = writeln!(s, "Rayleigh time: {:.4e} s", t.rayleigh_time);
         let _ = writeln!(s, "contact time at {} m/s: {:.4e} s", t.impact_speed, t.contact_time);
-        let _ = writeln!(s, "stability limit: {:.4e} s = min(0.2 t_R, 0.1 t_c)", t.limit);
+        let _ = writeln!(s, "stability limit: {:.4e} s = min(0.2 t_R, 0.1 t_c, machine period / 20)", t.limit);
+        let _ = writeln!(s, "machine: {}", match &self.machine {
+            Machine::Fixed => "fixed bowl".to_string(),
+            Machine::Prescribed { motion, .. } => format!("prescribed: circle {:.3e} m at {} rad/s, tilt {:.3} deg lagging {:.1} deg", motion.amplitude, motion.omega, motion.tilt.to_degrees(), motion.tilt_lag.to_degrees()),
+            Machine::Dynamic { container, .. } => format!("dynamic container {} kg on {} springs (vertical stiffness {:.4e} N/m){}", container.mass, container.supports.len(), container.vertical_stiffness(),
+                container.drive.as_ref().map(|d| format!(", drive {} rad/s, ramp {} s, phase {:.1} deg", d.omega, d.ramp_time, d.weights[1].angle_offset.to_degrees())).unwrap_or_default()),
+        });
         let _ = writeln!(s, "dt: {:.4e} s ({}; {:.3} t_R, t_c/{:.1}), integrator {:?}", t.dt,
             if t.auto { format!("auto = min({} t_R, {} t_c)", t.rayleigh_fraction, t.hertz_fraction) } else { "explicit".into() },
             t.dt / t.rayleigh_time, t.contact_time / t.dt, t.integrator);
@@ -609,7 +650,7 @@ fn validate_table(t: &[[f64; 2]]) -> Result<()> {
     Ok(())
 }
 
-fn finite(key: &str, x: f64) -> Result<f64> {
+pub(crate) fn finite(key: &str, x: f64) -> Result<f64> {
     if x.is_finite() {
         Ok(x)
     } else {
@@ -617,7 +658,7 @@ fn finite(key: &str, x: f64) -> Result<f64> {
     }
 }
 
-fn positive(key: &str, x: f64, what: &str) -> Result<f64> {
+pub(crate) fn positive(key: &str, x: f64, what: &str) -> Result<f64> {
     let x = finite(key, x)?;
     if x > 0.0 {
         Ok(x)
@@ -626,7 +667,7 @@ fn positive(key: &str, x: f64, what: &str) -> Result<f64> {
     }
 }
 
-fn non_negative(key: &str, x: f64, what: &str) -> Result<f64> {
+pub(crate) fn non_negative(key: &str, x: f64, what: &str) -> Result<f64> {
     let x = finite(key, x)?;
     if x >= 0.0 {
         Ok(x)
@@ -644,7 +685,7 @@ fn unit_interval(key: &str, x: f64) -> Result<f64> {
     }
 }
 
-fn vec3(key: &str, v: [f64; 3]) -> Result<DVec3> {
+pub(crate) fn vec3(key: &str, v: [f64; 3]) -> Result<DVec3> {
     for (i, x) in v.iter().enumerate() {
         finite(&format!("{key}[{i}]"), *x)?;
     }

@@ -39,6 +39,93 @@ pub struct RawScene {
     pub output: RawOutput,
     #[serde(default)]
     pub guard: RawGuard,
+    #[serde(default)]
+    pub container: Option<RawContainer>,
+    #[serde(default)]
+    pub drive: Option<RawDrive>,
+}
+
+/// The machine's container (Table 1 of the paper, in SI; see presets/paper-table1.toml).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawContainer {
+    /// "dynamic" (6-DOF on its supports), "prescribed" (moved as a function of time) or "fixed".
+    pub mode: String,
+    #[serde(default)]
+    pub mass: Option<f64>,
+    /// Inertia about the CG in body axes [kg m^2]: principal values...
+    #[serde(default)]
+    pub inertia_diagonal: Option<[f64; 3]>,
+    /// ...or the full tensor.
+    #[serde(default)]
+    pub inertia: Option<[[f64; 3]; 3]>,
+    /// Centre of gravity in the bowl frame [m].
+    #[serde(default)]
+    pub centre_of_gravity: Option<[f64; 3]>,
+    #[serde(default)]
+    pub supports: Vec<RawSupport>,
+    #[serde(default)]
+    pub support_rings: Vec<RawSupportRing>,
+    #[serde(default)]
+    pub prescribed: Option<RawPrescribed>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSupport {
+    /// Attachment point, bowl frame [m].
+    pub point: [f64; 3],
+    pub direction: [f64; 3],
+    pub stiffness: f64,
+    pub damping: f64,
+}
+
+/// `count` equi-spaced supports on a circle about the axis. "vertical": one spring along z each;
+/// "horizontal": a mount stiff in every horizontal direction (a radial and a tangential spring, each with
+/// the given stiffness and damping).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSupportRing {
+    pub kind: String,
+    pub count: usize,
+    pub radius: f64,
+    /// Height of the attachments, bowl frame [m].
+    pub z: f64,
+    pub stiffness: f64,
+    pub damping: f64,
+    #[serde(default)]
+    pub angle_deg: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPrescribed {
+    pub amplitude: f64,
+    pub omega: f64,
+    #[serde(default)]
+    pub tilt_deg: f64,
+    #[serde(default)]
+    pub tilt_lag_deg: f64,
+    #[serde(default)]
+    pub pivot_z: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDrive {
+    /// Shaft speed [rad/s].
+    pub omega: f64,
+    #[serde(default)]
+    pub ramp_time: f64,
+    /// Bottom weight's lead over the top weight in the direction of rotation [deg].
+    pub phase_deg: f64,
+    pub arm_radius: f64,
+    pub top_mass: f64,
+    /// Above the CG [m].
+    pub top_height: f64,
+    pub bottom_mass: f64,
+    /// Above the CG [m] (negative: below).
+    pub bottom_height: f64,
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -117,6 +204,9 @@ pub enum RawWall {
         material: String,
         #[serde(default)]
         motion: Option<RawMotion>,
+        /// Carried by the container (moves with the machine).
+        #[serde(default)]
+        on_container: bool,
     },
     Bowl {
         inner_radius: f64,
@@ -125,6 +215,9 @@ pub enum RawWall {
         material: String,
         #[serde(default)]
         motion: Option<RawMotion>,
+        /// Carried by the container (moves with the machine).
+        #[serde(default)]
+        on_container: bool,
     },
     Mesh {
         /// STL path, relative to the scene file.
@@ -137,6 +230,9 @@ pub enum RawWall {
         material: String,
         #[serde(default)]
         motion: Option<RawMotion>,
+        /// Carried by the container (moves with the machine).
+        #[serde(default)]
+        on_container: bool,
     },
     /// An open box (floor and four sides) as a triangle mesh, built in memory.
     BoxMesh {
@@ -148,6 +244,9 @@ pub enum RawWall {
         material: String,
         #[serde(default)]
         motion: Option<RawMotion>,
+        /// Carried by the container (moves with the machine).
+        #[serde(default)]
+        on_container: bool,
     },
 }
 

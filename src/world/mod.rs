@@ -222,4 +222,6 @@ pub struct World {
     /// Simulated time [s].
     pub time: f64,
     pub step: u64,
+    /// The machine that moves the carried walls.
+    pub machine: crate::machine::Machine,
 }

@@ -1,0 +1,94 @@
+//! A settled state written at the end of the fill (`settled.json`) and read back by `run --start-from`:
+//! the particles, the machine (container pose and velocities) and the time. Contact histories are not
+//! kept: a settled bed rebuilds them within a few steps.
+
+use crate::error::{Error, Result};
+use crate::machine::Machine;
+use crate::world::{ParticleInit, World};
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The format version of settled-state files.
+pub const STATE_VERSION: u32 = 1;
+
+#[derive(Debug, Serialize, Deserialize)]
+pub struct SettledState {
+    pub format: String,
+    pub version: u32,
+    pub time: f64,
+    pub particles: Vec<ParticleState>,
+    pub machine: Machine,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+pub struct ParticleState {
+    pub id: u32,
+    pub pos: DVec3,
+    pub vel: DVec3,
+    pub omega: DVec3,
+    pub radius: f64,
+    pub density: f64,
+    pub material: u16,
+}
+
+impl SettledState {
+    pub fn of(world: &World) -> Self {
+        let p = &world.particles;
+        let mut order = Vec::new();
+        p.by_id(&mut order);
+        SettledState {
+            format: "vibrobowl settled state".into(),
+            version: STATE_VERSION,
+            time: world.time,
+            particles: order
+                .iter()
+                .map(|&k| {
+                    let k = k as usize;
+                    let r = p.radius[k];
+                    ParticleState {
+                        id: p.id[k],
+                        pos: p.pos[k],
+                        vel: p.vel[k],
+                        omega: p.omega[k],
+                        radius: r,
+                        density: p.mass[k] / (4.0 / 3.0 * std::f64::consts::PI * r.powi(3)),
+                        material: p.material[k],
+                    }
+                })
+                .collect(),
+            machine: world.machine.clone(),
+        }
+    }
+
+    pub fn write(&self, path: &Path) -> Result<()> {
+        crate::io::write_json(path, self)
+    }
+
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        let s: SettledState = serde_json::from_str(&text).map_err(|e| {
+            Error::invalid("--start-from", path.display(), format!("not a settled-state file: {e}"), "give the settled.json that a run with a fill wrote")
+        })?;
+        if s.version != STATE_VERSION {
+            return Err(Error::invalid("--start-from", path.display(), format!("state format version {} (this build reads {STATE_VERSION})", s.version), "re-run the fill with this build"));
+        }
+        Ok(s)
+    }
+
+    /// Replaces the world's particles, machine and time with this state's.
+    pub fn apply(&self, world: &mut World, material_count: usize) -> Result<()> {
+        let mut particles = crate::world::Particles::default();
+        for (k, p) in self.particles.iter().enumerate() {
+            if p.id as usize != k || p.material as usize >= material_count || !(p.radius > 0.0) {
+                return Err(Error::invalid("--start-from", format!("particle {k}"), "ids must run 0..n, materials exist and radii be positive", "use a settled.json written for this scene"));
+            }
+            particles.push(&ParticleInit { pos: p.pos, vel: p.vel, omega: p.omega, radius: p.radius, density: p.density, material: p.material });
+        }
+        world.particles = particles;
+        world.machine = self.machine.clone();
+        world.time = self.time;
+        world.machine.place_walls(&mut world.walls, world.time);
+        Ok(())
+    }
+}
