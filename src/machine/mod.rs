@@ -95,6 +95,9 @@ pub struct Container {
     /// Work done on the container by the drive so far, and by the support dampers (<= 0) [J].
     pub drive_work: f64,
     pub damper_work: f64,
+    /// Drive and damper load of the previous evaluation, for the trapezoidal work sum.
+    #[serde(default)]
+    pub last_loads: [DVec3; 3],
 }
 
 impl Container {
@@ -134,13 +137,18 @@ impl Container {
             f += fs;
             m += (p - self.position).cross(fs);
         }
-        let mut drive_power = 0.0;
+        let (mut fd, mut md) = (DVec3::ZERO, DVec3::ZERO);
         if let (Some(d), true) = (&self.drive, self.drive_on) {
-            let (fd, md) = d.load(t, self.rotation);
+            (fd, md) = d.load(t, self.rotation);
             f += fd;
             m += md;
-            drive_power = fd.dot(self.velocity) + md.dot(self.angular_velocity);
         }
+        // Work over the step just taken: the mean of the loads at its two ends times the displacement
+        // (v and w are the half-step velocities that moved the container), the sum that matches velocity
+        // Verlet's discrete energy to O(dt^3) per step.
+        let [f_prev, m_prev, _] = self.last_loads;
+        let drive_power = 0.5 * ((f_prev + fd).dot(self.velocity) + (m_prev + md).dot(self.angular_velocity));
+        self.last_loads = [fd, md, DVec3::ZERO];
         for &w in carried {
             let wall = &walls[w];
             f += wall.reaction_force;

@@ -147,6 +147,7 @@ pub fn build(container: Option<&RawContainer>, drive: Option<&RawDrive>, carried
                 torque: DVec3::ZERO,
                 drive_work: 0.0,
                 damper_work: 0.0,
+                last_loads: [DVec3::ZERO; 3],
             };
             container.settle_statically(gravity, 0.0);
             Ok(Machine::Dynamic { container: Box::new(container), carried })
