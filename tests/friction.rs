@@ -194,3 +194,38 @@ fn frictional_impacts_conserve_linear_and_angular_momentum() {
     assert!((p1 - p0).length() < 1e-12 * p_scale, "momentum {p0} -> {p1}");
     assert!((l1 - l0).length() < 1e-12 * l_scale, "angular momentum {l0} -> {l1}");
 }
+
+/// Tangential history survives neighbour rebuilds and re-sorting: a sticking oblique impact (mu = 10) of two
+/// spheres, and one of a third sphere on a plane, run once with a 1 mm skin (no rebuild during the
+/// contacts) and once with a 1e-12 m skin (a rebuild, and a re-sort, at every step). Had a rebuild dropped or
+/// misplaced a history, the sticking contacts would slip and the spins differ at order one; kept, they
+/// agree to round-off (1e-9 relative: the summation order changes with the particle order).
+#[test]
+fn tangential_history_survives_rebuilds() {
+    let run = |skin: &str| {
+        let text = format!(
+            "format_version = 1\nduration = 1.0\ngravity = [0, 0, 0]\n[neighbour]\nskin = {skin}\n{}{}\
+             [[walls]]\ntype = \"plane\"\npoint = [0, 0, -0.05]\nnormal = [0, 0, 1]\nmaterial = \"m\"\n\
+             [[particles]]\nposition = [-0.0100001, 0, 0]\nvelocity = [0.5, 0.1, 0]\nradius = 0.01\nmaterial = \"m\"\n\
+             [[particles]]\nposition = [0.0100001, 0, 0]\nvelocity = [-0.5, -0.1, 0]\nradius = 0.01\nmaterial = \"m\"\n\
+             [[particles]]\nposition = [0.1, 0.1, -0.0399999]\nvelocity = [0.1, 0, -0.5]\nradius = 0.01\nmaterial = \"m\"\n",
+            material("m", 48e9, 0.2, 2800.0, 0.8, 10.0),
+            ""
+        );
+        let sc = scene(&text);
+        let mut s = stepper(&sc, 1);
+        s.step_n(2000).unwrap();
+        let builds = s.neighbour_builds();
+        ((0..3).map(|id| (vel(s.as_ref(), id), omega(s.as_ref(), id))).collect::<Vec<_>>(), builds)
+    };
+    let (a, builds_a) = run("1e-3");
+    let (b, builds_b) = run("1e-12");
+    assert!(builds_b > 1000 && builds_a < 5, "rebuilds: {builds_a} vs {builds_b}");
+    for id in 0..3 {
+        let (va, wa) = a[id];
+        let (vb, wb) = b[id];
+        assert!(wa.length() > 1.0, "particle {id} did not spin up: the contact did not act");
+        assert!((va - vb).length() < 1e-9 * va.length(), "particle {id}: v {va} vs {vb}");
+        assert!((wa - wb).length() < 1e-9 * wa.length(), "particle {id}: w {wa} vs {wb}");
+    }
+}

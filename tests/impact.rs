@@ -189,3 +189,20 @@ fn chung_ooi_7_equal_and_opposite_spins_do_not_slip() {
     assert!((v0.x + v).abs() < 1e-4 * v, "normal velocity reversed: {v0}");
     assert!(v0.y.abs() + v0.z.abs() < 1e-9 * v, "no tangential velocity: {v0}");
 }
+
+/// Symplectic Euler, the first-order integrator, also reproduces Chung & Ooi test 1 at t_c/1000 (its
+/// O(dt) error is ~1e-3 there; the 1 %).
+#[test]
+fn chung_ooi_1_with_symplectic_euler() {
+    let (r, v): (f64, f64) = (0.01, 10.0);
+    let m = 2800.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let (m_eff, r_eff, e_star) = (m / 2.0, r / 2.0, 48e9 / (2.0 * (1.0 - 0.04)));
+    let d_max = hertz_max_overlap(m_eff, r_eff, e_star, 2.0 * v);
+    let t_c = 2.0 * hertz_duration_integral() * d_max / (2.0 * v);
+    let text = two_spheres(r, v, &material("m", 48e9, 0.2, 2800.0, 1.0, 0.0), t_c / 1000.0, "");
+    let text = text.replace("[time_step]\n", "[time_step]\nintegrator = \"symplectic_euler\"\n");
+    let got = measure(&text, pair_overlap(r));
+    assert!(rel(got.duration, t_c) < 0.01, "duration {} vs {t_c}", got.duration);
+    assert!(rel(got.peak_force, hertz_max_force(m_eff, r_eff, e_star, 2.0 * v)) < 0.01);
+    assert!(rel(got.peak_overlap, d_max) < 0.01);
+}
