@@ -81,6 +81,24 @@ pub trait RollingModel: Send + Sync + Clone + Default + 'static {
     ) -> DVec3;
 }
 
+/// Turns a history vector into the tangent plane of `n`, keeping its length: the contact frame turns
+/// with the pair, and the spring's stretch must turn with it (LIGGGHTS' shear-history rotation).
+#[inline(always)]
+pub fn turn_into_tangent_plane(v: DVec3, n: DVec3) -> DVec3 {
+    let normal_part = v.dot(n);
+    if normal_part == 0.0 {
+        return v;
+    }
+    let len2 = v.length_squared();
+    let t = v - n * normal_part;
+    let new_len2 = t.length_squared();
+    if new_len2 > 0.0 {
+        t * (len2 / new_len2).sqrt()
+    } else {
+        t
+    }
+}
+
 /// No friction: no code, no history.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct TangentialOff;

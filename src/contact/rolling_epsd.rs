@@ -5,7 +5,7 @@
 //! below its limit a viscous torque `-eta_r 2 sqrt(I_r k_r) w_r` damps the elastic rocking (Ai et al.'s
 //! damping with f = 0 at full mobilisation); eta_r = 0.3 by default, the value Ai et al. recommend.
 
-use super::RollingModel;
+use super::{turn_into_tangent_plane, RollingModel};
 use crate::scene::material::PairParams;
 use glam::DVec3;
 
@@ -40,15 +40,7 @@ impl RollingModel for Epsd {
         dt: f64,
     ) -> DVec3 {
         let w_r = w_rel - n * w_rel.dot(n);
-        let mut t = *m;
-        let len2 = t.length_squared();
-        if len2 > 0.0 {
-            t -= n * t.dot(n);
-            let new_len2 = t.length_squared();
-            if new_len2 > 0.0 {
-                t *= (len2 / new_len2).sqrt();
-            }
-        }
+        let mut t = turn_into_tangent_plane(*m, n);
         let mu_r_r = pair.rolling_friction * r_eff;
         let k_r = 2.25 * s_n * mu_r_r * mu_r_r;
         t -= w_r * (k_r * dt);

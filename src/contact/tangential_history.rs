@@ -6,7 +6,7 @@
 //! `xi += v_t dt`, `F_t = -S_t xi - gamma_t v_t`. If the spring force exceeds `mu |F_n|` the contact slides:
 //! the force is the spring force scaled to the cap and `xi` is reset to match it (`xi = -F_t / S_t`).
 
-use super::TangentialModel;
+use super::{turn_into_tangent_plane, TangentialModel};
 use glam::DVec3;
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -28,17 +28,7 @@ impl TangentialModel for MindlinHistory {
         friction_cap: f64,
         dt: f64,
     ) -> DVec3 {
-        let mut x = *xi;
-        let normal_part = x.dot(n);
-        if normal_part != 0.0 {
-            let len2 = x.length_squared();
-            x -= n * normal_part;
-            let new_len2 = x.length_squared();
-            if new_len2 > 0.0 {
-                x *= (len2 / new_len2).sqrt();
-            }
-        }
-        x += v_t * dt;
+        let x = turn_into_tangent_plane(*xi, n) + v_t * dt;
         let spring = x * -s_t;
         let spring2 = spring.length_squared();
         if spring2 > friction_cap * friction_cap {

@@ -176,17 +176,13 @@ impl TriangleMesh {
         lo -= DVec3::splat(margin);
         hi += DVec3::splat(margin);
         let extent = hi - lo;
-        // Cell about two sphere diameters, but no more than ~2^21 cells in all.
-        let mut cell = (2.5 * margin).max(extent.max_element() / 256.0).max(1e-9);
-        loop {
-            let dims = (extent / cell).ceil().max(DVec3::ONE);
-            let total = dims.x * dims.y * dims.z;
-            if total <= (1u64 << 21) as f64 {
-                self.grid_dims = [dims.x as usize, dims.y as usize, dims.z as usize];
-                break;
-            }
-            cell *= 1.26;
-        }
+        // Cells of about a sphere diameter and a quarter, but no more than ~2^21 in all.
+        let (cell, dims) = crate::neighbour::fit_grid(
+            extent,
+            (2.5 * margin).max(extent.max_element() / 256.0).max(1e-9),
+            (1u64 << 21) as f64,
+        );
+        self.grid_dims = dims;
         self.grid_origin = lo;
         self.grid_cell = cell;
         let [nx, ny, nz] = self.grid_dims;

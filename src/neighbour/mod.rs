@@ -33,6 +33,19 @@ pub struct CellGrid {
 /// cells bigger, never the memory larger).
 const MAX_CELLS_PER_PARTICLE: f64 = 4.0;
 
+/// The smallest cell of at least `min_cell` for which a grid over `extent` has at most `budget` cells
+/// (cells grow by 2^(1/3) at a time), and the grid's dimensions.
+pub fn fit_grid(extent: DVec3, min_cell: f64, budget: f64) -> (f64, [usize; 3]) {
+    let mut cell = min_cell.max(1e-12);
+    loop {
+        let d = (extent / cell).floor() + DVec3::ONE;
+        if d.x * d.y * d.z <= budget {
+            return (cell, [d.x as usize, d.y as usize, d.z as usize]);
+        }
+        cell *= 1.26;
+    }
+}
+
 impl CellGrid {
     /// Bins `pos` into cells of at least `min_cell`; afterwards `order()` lists particle indices by cell.
     pub fn build(&mut self, pos: &[DVec3], min_cell: f64) {
@@ -47,16 +60,9 @@ impl CellGrid {
             hi = DVec3::ZERO;
         }
         let extent = (hi - lo).max(DVec3::splat(0.0));
-        let mut cell = min_cell.max(1e-12);
         let budget = (MAX_CELLS_PER_PARTICLE * n as f64).max(64.0);
-        loop {
-            let d = (extent / cell).floor() + DVec3::ONE;
-            if d.x * d.y * d.z <= budget {
-                self.dims = [d.x as usize, d.y as usize, d.z as usize];
-                break;
-            }
-            cell *= 1.26;
-        }
+        let (cell, dims) = fit_grid(extent, min_cell, budget);
+        self.dims = dims;
         self.origin = lo;
         self.cell = cell;
         let [nx, ny, _] = self.dims;

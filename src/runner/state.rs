@@ -5,7 +5,6 @@
 use crate::error::{Error, Result};
 use crate::machine::Machine;
 use crate::world::{ParticleInit, World};
-use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -17,19 +16,9 @@ pub struct SettledState {
     pub format: String,
     pub version: u32,
     pub time: f64,
-    pub particles: Vec<ParticleState>,
+    /// In id order (the id is the index).
+    pub particles: Vec<ParticleInit>,
     pub machine: Machine,
-}
-
-#[derive(Debug, Serialize, Deserialize)]
-pub struct ParticleState {
-    pub id: u32,
-    pub pos: DVec3,
-    pub vel: DVec3,
-    pub omega: DVec3,
-    pub radius: f64,
-    pub density: f64,
-    pub material: u16,
 }
 
 impl SettledState {
@@ -41,22 +30,7 @@ impl SettledState {
             format: "vibrobowl settled state".into(),
             version: STATE_VERSION,
             time: world.time,
-            particles: order
-                .iter()
-                .map(|&k| {
-                    let k = k as usize;
-                    let r = p.radius[k];
-                    ParticleState {
-                        id: p.id[k],
-                        pos: p.pos[k],
-                        vel: p.vel[k],
-                        omega: p.omega[k],
-                        radius: r,
-                        density: p.mass[k] / (4.0 / 3.0 * std::f64::consts::PI * r.powi(3)),
-                        material: p.material[k],
-                    }
-                })
-                .collect(),
+            particles: order.iter().map(|&k| p.init_of(k as usize)).collect(),
             machine: world.machine.clone(),
         }
     }
@@ -80,10 +54,10 @@ impl SettledState {
     pub fn apply(&self, world: &mut World, material_count: usize) -> Result<()> {
         let mut particles = crate::world::Particles::default();
         for (k, p) in self.particles.iter().enumerate() {
-            if p.id as usize != k || p.material as usize >= material_count || !(p.radius > 0.0) {
-                return Err(Error::invalid("--start-from", format!("particle {k}"), "ids must run 0..n, materials exist and radii be positive", "use a settled.json written for this scene"));
+            if p.material as usize >= material_count || !(p.radius > 0.0 && p.density > 0.0) {
+                return Err(Error::invalid("--start-from", format!("particle {k}"), "its material does not exist in this scene, or its radius or density is not positive", "use a settled.json written for this scene"));
             }
-            particles.push(&ParticleInit { pos: p.pos, vel: p.vel, omega: p.omega, radius: p.radius, density: p.density, material: p.material });
+            particles.push(p);
         }
         world.particles = particles;
         world.machine = self.machine.clone();

@@ -25,8 +25,8 @@ pub struct Particles {
     pub material: Vec<u16>,
 }
 
-/// A sphere as a user gives it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// A sphere as a user gives it (and as a settled state stores it).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ParticleInit {
     pub pos: DVec3,
     pub vel: DVec3,
@@ -37,6 +37,19 @@ pub struct ParticleInit {
 }
 
 impl Particles {
+    /// The particle at index k as an initial state.
+    pub fn init_of(&self, k: usize) -> ParticleInit {
+        let r = self.radius[k];
+        ParticleInit {
+            pos: self.pos[k],
+            vel: self.vel[k],
+            omega: self.omega[k],
+            radius: r,
+            density: self.mass[k] / (4.0 / 3.0 * std::f64::consts::PI * r.powi(3)),
+            material: self.material[k],
+        }
+    }
+
     pub fn len(&self) -> usize {
         self.pos.len()
     }
