@@ -137,3 +137,41 @@ fn every_bad_scene_gets_an_error_that_names_the_problem() {
     }
     assert!(n >= 20, "only {n} bad scenes");
 }
+
+/// One fill, two spins: `--start-from` takes particles and container state from settled.json and the
+/// drive from the scene (its `--set`), so a different phase angle gives a different container motion.
+#[test]
+fn start_from_a_settled_state_with_another_phase() {
+    let fill = tempfile::tempdir().unwrap();
+    let small = preset("bowl-small.toml");
+    let st = vibrobowl()
+        .args(["run", &small, "--headless", "--quiet", "--duration", "1e-4", "--set", "fill.count=60"])
+        .arg("--out")
+        .arg(fill.path())
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let state = fill.path().join("settled.json");
+    let spin = |phase: &str| {
+        let out = tempfile::tempdir().unwrap();
+        let st = vibrobowl()
+            .args(["run", &small, "--headless", "--quiet", "--duration", "0.3", "--set", "fill.count=60"])
+            .args(["--set", "drive.ramp_time=0.0", "--set"])
+            .arg(format!("drive.phase_deg={phase}"))
+            .arg("--start-from")
+            .arg(&state)
+            .arg("--out")
+            .arg(out.path())
+            .status()
+            .unwrap();
+        assert!(st.success());
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.path().join("summary.json")).unwrap()).unwrap();
+        assert!(s["settle"].is_null(), "a run from a settled state does not settle again");
+        s["machine"]["amplitude"][3].as_f64().unwrap()
+    };
+    let (tilt_0, tilt_180) = (spin("0"), spin("180"));
+    // at 0 deg the weights' moments partly cancel (134 - 261 N m); at 180 deg they add (395 N m), though
+    // their forces then nearly cancel and the sway's coupling into tilt is lost: the tilt must grow clearly
+    // (had the drive been read from the state file, the two runs would be identical)
+    assert!(tilt_180 > 1.3 * tilt_0, "tilt amplitude at 180 deg {tilt_180} vs 0 deg {tilt_0}");
+}

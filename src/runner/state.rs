@@ -1,5 +1,6 @@
 //! A settled state written at the end of the fill (`settled.json`) and read back by `run --start-from`:
-//! the particles, the machine (container pose and velocities) and the time. Contact histories are not
+//! the particles, the container's pose and velocities, and the time (the container's build and the drive
+//! are taken from the scene, so one fill serves runs at several phase angles or speeds). Contact histories are not
 //! kept: a settled bed rebuilds them within a few steps.
 
 use crate::error::{Error, Result};
@@ -60,7 +61,20 @@ impl SettledState {
             particles.push(p);
         }
         world.particles = particles;
-        world.machine = self.machine.clone();
+        // only the container's motion state comes from the file: its build (mass, supports) and the drive
+        // (speed, phase) are the scene's, so that a settled fill can be spun under other conditions
+        match (world.machine.container_mut(), self.machine.container()) {
+            (Some(c), Some(saved)) => {
+                c.position = saved.position;
+                c.rotation = saved.rotation;
+                c.velocity = saved.velocity;
+                c.angular_velocity = saved.angular_velocity;
+            }
+            (None, None) => {}
+            _ => {
+                return Err(Error::invalid("--start-from", "machine", "the state's container mode differs from the scene's", "start from a state written by a run of the same scene"));
+            }
+        }
         world.time = self.time;
         world.machine.place_walls(&mut world.walls, world.time);
         Ok(())
