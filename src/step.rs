@@ -250,9 +250,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.times.neighbours += t0.elapsed().as_secs_f64();
     }
 
-    /// Contact forces and torques on every particle, and the walls' reactions.
-    fn compute_forces(&mut self) {
-        if self.nlist.needs_rebuild(&self.world.particles.pos) {
+    /// Contact forces and torques on every particle, and the walls' reactions; then, with `kick`, the
+    /// particles' closing half kick. `moved`: whether the drift took a particle past half the skin
+    /// (`None`: find out).
+    fn compute_forces(&mut self, moved: Option<bool>, kick: Option<f64>) {
+        let moved = moved.unwrap_or_else(|| self.nlist.needs_rebuild(&self.world.particles.pos));
+        if moved || self.nlist.build_positions().len() != self.world.particles.len() {
             self.rebuild();
         }
         let t0 = Instant::now();
@@ -265,11 +268,11 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         };
         let t1 = Instant::now();
         let wall_stats = if let Some(pool) = self.pool.take() {
-            let s = pool.install(|| self.wall_forces(true));
+            let s = pool.install(|| self.particle_pass(true, kick));
             self.pool = Some(pool);
             s
         } else {
-            self.wall_forces(false)
+            self.particle_pass(false, kick)
         };
         self.times.pair_forces += (t1 - t0).as_secs_f64();
         self.times.wall_forces += t1.elapsed().as_secs_f64();
@@ -384,16 +387,43 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 s
             })
             .reduce(ChunkStats::default, ChunkStats::merge);
-        // gather in serial order: column pairs (as j, subtract) then row pairs (as i, add)
-        let pp = &mut self.world.particles;
-        let out = &self.pair_out;
-        pp.force
-            .par_chunks_mut(CHUNK)
-            .zip(pp.torque.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(c, (f, t))| {
-                for k in 0..f.len() {
-                    let g = c * CHUNK + k;
+        stats
+    }
+
+    /// The per-particle pass after the pair loop, in fixed chunks of particles (serially or in parallel,
+    /// same sums): in parallel, gathers each particle's pair forces in the serial loop's order (column
+    /// pairs, subtracted, then row pairs, added); then its wall contacts; then, when `kick` is given, the
+    /// closing half kick of velocity Verlet, while the particle is still in cache.
+    fn particle_pass(&mut self, parallel: bool, kick: Option<f64>) -> ChunkStats {
+        let nw = self.world.walls.len();
+        let stride = nw.max(1);
+        let n = self.world.particles.len();
+        let chunks = n.div_ceil(CHUNK);
+        self.wall_partials.clear();
+        self.wall_partials.resize(chunks * stride, [DVec3::ZERO; 2]);
+        let walls = &self.world.walls;
+        let (law, table, dt, nl, out) = (&self.law, &self.pairs, self.dt, &self.nlist, &self.pair_out);
+        let per = nw * MAX_CONTACTS_PER_WALL;
+        let keeps = Self::KEEPS_HISTORY && nw > 0;
+        let record = self.record_impacts && keeps;
+        let gravity = self.world.gravity;
+        let Particles { pos, vel, omega, force, torque, radius, mass, inv_mass, inv_inertia, material, .. } =
+            &mut self.world.particles;
+        let (pos, radius, mass, material, inv_mass, inv_inertia) =
+            (&*pos, &*radius, &*mass, &*material, &*inv_mass, &*inv_inertia);
+        let body = |c: usize,
+                    force: &mut [DVec3],
+                    torque: &mut [DVec3],
+                    vel: &mut [DVec3],
+                    omega: &mut [DVec3],
+                    slots: &mut [WallSlot<History<T, R>>],
+                    partial: &mut [[DVec3; 2]]|
+         -> ChunkStats {
+            let mut s = ChunkStats::default();
+            let mut buf = ContactBuf::default();
+            for k in 0..force.len() {
+                let g = c * CHUNK + k;
+                if parallel {
                     let mut fs = DVec3::ZERO;
                     let mut ts = DVec3::ZERO;
                     for &q in &nl.col_pairs[nl.col_start[g] as usize..nl.col_start[g + 1] as usize] {
@@ -405,41 +435,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         fs += o.force;
                         ts += o.torque_i;
                     }
-                    f[k] = fs;
-                    t[k] = ts;
+                    force[k] = fs;
+                    torque[k] = ts;
                 }
-            });
-        stats
-    }
-
-    /// Sphere-wall contacts, in fixed chunks of particles (serially or in parallel, same sums).
-    fn wall_forces(&mut self, parallel: bool) -> ChunkStats {
-        let nw = self.world.walls.len();
-        if nw == 0 {
-            return ChunkStats::default();
-        }
-        let n = self.world.particles.len();
-        let chunks = n.div_ceil(CHUNK);
-        self.wall_partials.clear();
-        self.wall_partials.resize(chunks * nw, [DVec3::ZERO; 2]);
-        let walls = &self.world.walls;
-        let (law, table, dt) = (&self.law, &self.pairs, self.dt);
-        let per = nw * MAX_CONTACTS_PER_WALL;
-        let keeps = Self::KEEPS_HISTORY;
-        let record = self.record_impacts && keeps;
-        let p = &mut self.world.particles;
-        let (pos, vel, omega, radius, mass, material) =
-            (&p.pos, &p.vel, &p.omega, &p.radius, &p.mass, &p.material);
-        let body = |c: usize,
-                    force: &mut [DVec3],
-                    torque: &mut [DVec3],
-                    slots: &mut [WallSlot<History<T, R>>],
-                    partial: &mut [[DVec3; 2]]|
-         -> ChunkStats {
-            let mut s = ChunkStats::default();
-            let mut buf = ContactBuf::default();
-            for k in 0..force.len() {
-                let g = c * CHUNK + k;
                 let (x, r) = (pos[g], radius[g]);
                 for (w, wall) in walls.iter().enumerate() {
                     buf.clear();
@@ -479,13 +477,13 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         let nrm = wall.rotation * wc.normal;
                         let point = wall.translation + wall.rotation * wc.point;
                         let a = r - wc.overlap;
-                        let wv = omega[g];
+                        let wv = omega[k];
                         let kin = ContactKinematics {
                             n: nrm,
                             overlap: wc.overlap,
                             r_eff: r,
                             m_eff: mass[g],
-                            v_rel: vel[g] - (wv * a).cross(nrm) - wall.velocity_at(point),
+                            v_rel: vel[k] - (wv * a).cross(nrm) - wall.velocity_at(point),
                             w_rel: wv - wall.angular_velocity,
                             rolling_inertia: 1.4 * mass[g] * r * r,
                         };
@@ -514,33 +512,38 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         if R::ENABLED {
                             pw[1] -= resp.rolling_torque;
                         }
-                        fresh[ci] = WallSlot { key: wc.key, history: h };
+                        if ci < MAX_CONTACTS_PER_WALL {
+                            fresh[ci] = WallSlot { key: wc.key, history: h };
+                        }
                     }
                     if keeps {
                         my_slots.copy_from_slice(&fresh);
                     }
+                }
+                if let Some(h) = kick {
+                    vel[k] += (force[k] * inv_mass[g] + gravity) * h;
+                    omega[k] += torque[k] * (inv_inertia[g] * h);
                 }
             }
             s
         };
         let slots_per_chunk = if keeps { CHUNK * per } else { 0 };
         let stats = if parallel {
+            let chunks_of = force
+                .par_chunks_mut(CHUNK)
+                .zip(torque.par_chunks_mut(CHUNK))
+                .zip(vel.par_chunks_mut(CHUNK))
+                .zip(omega.par_chunks_mut(CHUNK))
+                .zip(self.wall_partials.par_chunks_mut(stride))
+                .enumerate();
             if keeps {
-                p.force
-                    .par_chunks_mut(CHUNK)
-                    .zip(p.torque.par_chunks_mut(CHUNK))
+                chunks_of
                     .zip(self.wall_slots.par_chunks_mut(slots_per_chunk))
-                    .zip(self.wall_partials.par_chunks_mut(nw))
-                    .enumerate()
-                    .map(|(c, (((f, t), sl), pa))| body(c, f, t, sl, pa))
+                    .map(|((c, ((((f, t), v), w), pa)), sl)| body(c, f, t, v, w, sl, pa))
                     .reduce(ChunkStats::default, ChunkStats::merge)
             } else {
-                p.force
-                    .par_chunks_mut(CHUNK)
-                    .zip(p.torque.par_chunks_mut(CHUNK))
-                    .zip(self.wall_partials.par_chunks_mut(nw))
-                    .enumerate()
-                    .map(|(c, ((f, t), pa))| body(c, f, t, &mut [], pa))
+                chunks_of
+                    .map(|(c, ((((f, t), v), w), pa))| body(c, f, t, v, w, &mut [], pa))
                     .reduce(ChunkStats::default, ChunkStats::merge)
             }
         } else {
@@ -555,10 +558,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 };
                 let r = body(
                     c,
-                    &mut p.force[lo..hi],
-                    &mut p.torque[lo..hi],
+                    &mut force[lo..hi],
+                    &mut torque[lo..hi],
+                    &mut vel[lo..hi],
+                    &mut omega[lo..hi],
                     sl,
-                    &mut self.wall_partials[c * nw..(c + 1) * nw],
+                    &mut self.wall_partials[c * stride..(c + 1) * stride],
                 );
                 s = s.merge(r);
             }
@@ -568,8 +573,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             let mut f = DVec3::ZERO;
             let mut t = DVec3::ZERO;
             for c in 0..chunks {
-                f += self.wall_partials[c * nw + w][0];
-                t += self.wall_partials[c * nw + w][1];
+                f += self.wall_partials[c * stride + w][0];
+                t += self.wall_partials[c * stride + w][1];
             }
             wall.reaction_force = f;
             wall.reaction_torque = t;
@@ -577,26 +582,20 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         stats
     }
 
-    fn kick(&mut self, h: f64) {
+    /// Kick by `h`, drift by dt; returns whether a particle moved past half the skin.
+    fn kick_drift(&mut self, h: f64) -> bool {
         let par = self.parallel();
-        let p = &mut self.world.particles;
         let g = self.world.gravity;
+        let dt = self.dt;
+        let limit = 0.5 * self.nlist.skin;
+        let reference = self.nlist.build_positions();
+        let p = &mut self.world.particles;
         let run = |p: &mut Particles| {
-            integrate::kick(&mut p.vel, &mut p.omega, &p.force, &p.torque, &p.inv_mass, &p.inv_inertia, g, h, par)
+            integrate::kick_drift(&mut p.pos, &mut p.vel, &mut p.omega, &p.force, &p.torque, &p.inv_mass, &p.inv_inertia, g, h, dt, reference, limit, par)
         };
         match &self.pool {
             Some(pool) => pool.install(|| run(p)),
             None => run(p),
-        }
-    }
-
-    fn drift(&mut self) {
-        let par = self.parallel();
-        let p = &mut self.world.particles;
-        let dt = self.dt;
-        match &self.pool {
-            Some(pool) => pool.install(|| integrate::drift(&mut p.pos, &p.vel, dt, par)),
-            None => integrate::drift(&mut p.pos, &p.vel, dt, par),
         }
     }
 
@@ -637,31 +636,27 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         match self.integrator {
             Integrator::VelocityVerlet => {
                 if !self.forces_current {
-                    self.compute_forces();
+                    self.compute_forces(None, None);
                     self.container_forces(0.0);
                 }
                 let t0 = Instant::now();
-                self.kick(0.5 * self.dt);
+                let moved = self.kick_drift(0.5 * self.dt);
                 self.container_kick(0.5 * self.dt);
-                self.drift();
                 self.container_drift();
                 self.world.step += 1;
                 self.advance_walls();
                 self.times.integration += t0.elapsed().as_secs_f64();
-                self.compute_forces();
-                let t1 = Instant::now();
+                // forces, and the particles' closing half kick in the same pass
+                self.compute_forces(Some(moved), Some(0.5 * self.dt));
                 self.container_forces(self.dt);
-                self.kick(0.5 * self.dt);
                 self.container_kick(0.5 * self.dt);
-                self.times.integration += t1.elapsed().as_secs_f64();
             }
             Integrator::SymplecticEuler => {
-                self.compute_forces();
+                self.compute_forces(None, None);
                 self.container_forces(self.dt);
                 let t0 = Instant::now();
-                self.kick(self.dt);
+                self.kick_drift(self.dt);
                 self.container_kick(self.dt);
-                self.drift();
                 self.container_drift();
                 self.world.step += 1;
                 self.advance_walls();

@@ -14,9 +14,11 @@ use rayon::prelude::*;
 /// depend on the thread count.
 pub const CHUNK: usize = 1024;
 
-/// `v += h (F/m + g)`, `w += h T/I`.
+/// `v += h (F/m + g)`, `w += h T/I`, then `x += dt v`, in one pass; returns whether a particle is now
+/// farther than `limit` from its position in `reference` (the neighbour list's build positions).
 #[allow(clippy::too_many_arguments)]
-pub fn kick(
+pub fn kick_drift(
+    pos: &mut [DVec3],
     vel: &mut [DVec3],
     omega: &mut [DVec3],
     force: &[DVec3],
@@ -25,37 +27,39 @@ pub fn kick(
     inv_inertia: &[f64],
     gravity: DVec3,
     h: f64,
+    dt: f64,
+    reference: &[DVec3],
+    limit: f64,
     parallel: bool,
-) {
-    let body = |(k0, (v, w)): (usize, (&mut [DVec3], &mut [DVec3]))| {
-        for k in 0..v.len() {
-            let g = k0 * CHUNK + k;
+) -> bool {
+    let lim2 = limit * limit;
+    let check = reference.len() == pos.len();
+    let body = |(c, ((x, v), w)): (usize, ((&mut [DVec3], &mut [DVec3]), &mut [DVec3]))| -> bool {
+        let mut moved = !check;
+        for k in 0..x.len() {
+            let g = c * CHUNK + k;
             v[k] += (force[g] * inv_mass[g] + gravity) * h;
             w[k] += torque[g] * (inv_inertia[g] * h);
+            x[k] += v[k] * dt;
+            if check {
+                moved |= (x[k] - reference[g]).length_squared() > lim2;
+            }
         }
+        moved
     };
     if parallel {
-        vel.par_chunks_mut(CHUNK)
+        pos.par_chunks_mut(CHUNK)
+            .zip(vel.par_chunks_mut(CHUNK))
             .zip(omega.par_chunks_mut(CHUNK))
             .enumerate()
-            .for_each(body);
+            .map(body)
+            .reduce(|| false, |a, b| a | b)
     } else {
-        vel.chunks_mut(CHUNK)
+        pos.chunks_mut(CHUNK)
+            .zip(vel.chunks_mut(CHUNK))
             .zip(omega.chunks_mut(CHUNK))
             .enumerate()
-            .for_each(body);
-    }
-}
-
-/// `x += dt v`.
-pub fn drift(pos: &mut [DVec3], vel: &[DVec3], dt: f64, parallel: bool) {
-    if parallel {
-        pos.par_iter_mut()
-            .zip(vel.par_iter())
-            .for_each(|(x, v)| *x += *v * dt);
-    } else {
-        for (x, v) in pos.iter_mut().zip(vel) {
-            *x += *v * dt;
-        }
+            .map(body)
+            .fold(false, |a, b| a | b)
     }
 }

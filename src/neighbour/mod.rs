@@ -149,6 +149,11 @@ impl NeighbourList {
         self.pair_i.len()
     }
 
+    /// Positions at the last build (empty before the first).
+    pub fn build_positions(&self) -> &[DVec3] {
+        &self.pos_at_build
+    }
+
     /// Whether a particle has moved more than skin/2 since the last build.
     pub fn needs_rebuild(&self, pos: &[DVec3]) -> bool {
         if self.pos_at_build.len() != pos.len() {
