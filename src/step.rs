@@ -26,7 +26,8 @@ use std::time::Instant;
 pub struct StageTimes {
     pub neighbours: f64,
     pub pair_forces: f64,
-    pub wall_forces: f64,
+    /// The per-particle pass: gathering pair forces (threads > 1), wall contacts and the closing half kick.
+    pub walls_and_kick: f64,
     pub integration: f64,
 }
 
@@ -275,7 +276,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             self.particle_pass(false, kick)
         };
         self.times.pair_forces += (t1 - t0).as_secs_f64();
-        self.times.wall_forces += t1.elapsed().as_secs_f64();
+        self.times.walls_and_kick += t1.elapsed().as_secs_f64();
         self.stats = StepStats {
             contacts: pair_stats.contacts,
             wall_contacts: wall_stats.contacts,

@@ -129,7 +129,7 @@ pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
             let stages = [
                 after.neighbours - before.neighbours,
                 after.pair_forces - before.pair_forces,
-                after.wall_forces - before.wall_forces,
+                after.walls_and_kick - before.walls_and_kick,
                 after.integration - before.integration,
             ];
             let total: f64 = stages.iter().sum::<f64>().max(1e-12);
@@ -157,7 +157,7 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
         let results = measure(n, opts)?;
         for r in &results {
             println!(
-                "bench box-bed N={} threads={} friction={} steps={} wall_s={:.3} particle_steps_per_s={:.3e} neigh_builds={} listed_pairs_per_particle={:.2} bytes_per_particle={:.0} stages: neighbours {:.0}% pairs {:.0}% walls {:.0}% integration {:.0}%",
+                "bench box-bed N={} threads={} friction={} steps={} wall_s={:.3} particle_steps_per_s={:.3e} neigh_builds={} listed_pairs_per_particle={:.2} bytes_per_particle={:.0} stages: neighbours {:.0}% pairs {:.0}% walls+kick {:.0}% integration {:.0}%",
                 r.particles, r.threads, r.friction, r.steps, r.wall_seconds, r.particle_steps_per_second, r.neighbour_builds,
                 r.pairs_per_particle, r.bytes_per_particle,
                 100.0 * r.stage_share[0], 100.0 * r.stage_share[1], 100.0 * r.stage_share[2], 100.0 * r.stage_share[3]
