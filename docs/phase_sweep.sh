@@ -26,7 +26,7 @@ print("averages over the whole shaft periods of the second half of each run). Ci
 print("velocity in the bowl frame, positive in the shaft's sense (counter-clockwise from above). Roll-over: mean")
 print("velocity round the bed's centroid in the trough cross-section, positive up the outer wall. Amplitudes:")
 print("first harmonic at the shaft speed of the CG displacement and rotation. Phase: the bottom weight leads.\n")
-print("| phase (deg) | circulation (mm/s) | roll-over (mm/s) | CG x, y, z (mm) | tilt x, y (mrad) | impacts/s | impact speed mean, p90 (m/s) | wall force mean (N) | wall s |")
+print("| phase (deg) | circulation (mm/s) | roll-over (mm/s) | CG x, y, z (mm) | tilt x, y (mrad) | impacts/s | impact speed mean, p90 (m/s) | wall force mean (N) | wall s (two runs at a time) |")
 print("|---|---|---|---|---|---|---|---|---|")
 for p in phases:
     s = json.load(open(f"{out}/phase-{p}/summary.json"))
