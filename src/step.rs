@@ -110,6 +110,7 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     slot_scratch: Vec<WallSlot<History<T, R>>>,
     permute_scratch: PermuteScratch,
     pool: Option<rayon::ThreadPool>,
+    threads: usize,
     max_radius: f64,
     stats: StepStats,
     max_overlap_since_check: f64,
@@ -159,6 +160,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             slot_scratch: Vec::new(),
             permute_scratch: PermuteScratch::default(),
             pool,
+            threads,
             max_radius,
             stats: StepStats::default(),
             max_overlap_since_check: 0.0,
@@ -191,8 +193,10 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
 
     const KEEPS_HISTORY: bool = std::mem::size_of::<History<T, R>>() > 0;
 
+    /// Whether the parallel code paths run (more than one thread). The whole batch of steps runs inside
+    /// the engine's pool ([`Stepper::step_n`]), so a parallel loop costs no hand-off between threads.
     fn parallel(&self) -> bool {
-        self.pool.is_some()
+        self.threads > 1
     }
 
     fn rebuild(&mut self) {
@@ -260,21 +264,13 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             self.rebuild();
         }
         let t0 = Instant::now();
-        let pair_stats = if let Some(pool) = self.pool.take() {
-            let s = pool.install(|| self.pair_forces_parallel());
-            self.pool = Some(pool);
-            s
+        let pair_stats = if self.parallel() {
+            self.pair_forces_parallel()
         } else {
             self.pair_forces_serial()
         };
         let t1 = Instant::now();
-        let wall_stats = if let Some(pool) = self.pool.take() {
-            let s = pool.install(|| self.particle_pass(true, kick));
-            self.pool = Some(pool);
-            s
-        } else {
-            self.particle_pass(false, kick)
-        };
+        let wall_stats = self.particle_pass(self.parallel(), kick);
         self.times.pair_forces += (t1 - t0).as_secs_f64();
         self.times.walls_and_kick += t1.elapsed().as_secs_f64();
         self.stats = StepStats {
@@ -591,13 +587,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let limit = 0.5 * self.nlist.skin;
         let reference = self.nlist.build_positions();
         let p = &mut self.world.particles;
-        let run = |p: &mut Particles| {
-            integrate::kick_drift(&mut p.pos, &mut p.vel, &mut p.omega, &p.force, &p.torque, &p.inv_mass, &p.inv_inertia, g, h, dt, reference, limit, par)
-        };
-        match &self.pool {
-            Some(pool) => pool.install(|| run(p)),
-            None => run(p),
-        }
+        integrate::kick_drift(&mut p.pos, &mut p.vel, &mut p.omega, &p.force, &p.torque, &p.inv_mass, &p.inv_inertia, g, h, dt, reference, limit, par)
     }
 
     fn advance_walls(&mut self) {
@@ -632,8 +622,18 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         }
     }
 
-    /// One step.
+    /// One step (inside the engine's thread pool when it has one).
     pub fn step(&mut self) {
+        match self.pool.take() {
+            Some(pool) => {
+                pool.install(|| self.step_inner());
+                self.pool = Some(pool);
+            }
+            None => self.step_inner(),
+        }
+    }
+
+    fn step_inner(&mut self) {
         match self.integrator {
             Integrator::VelocityVerlet => {
                 if !self.forces_current {
@@ -709,13 +709,23 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
 
 impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, T, R> {
     fn step_n(&mut self, n: u64) -> Result<()> {
-        for _ in 0..n {
-            self.step();
-            if self.world.step % self.guard.check_every == 0 {
-                self.check_guards()?;
+        let run = |e: &mut Self| -> Result<()> {
+            for _ in 0..n {
+                e.step_inner();
+                if e.world.step % e.guard.check_every == 0 {
+                    e.check_guards()?;
+                }
             }
+            Ok(())
+        };
+        match self.pool.take() {
+            Some(pool) => {
+                let r = pool.install(|| run(self));
+                self.pool = Some(pool);
+                r
+            }
+            None => run(self),
         }
-        Ok(())
     }
     fn world(&self) -> &World {
         &self.world
