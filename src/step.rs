@@ -1,10 +1,12 @@
 //! One time step: integrate, move walls, neighbours, contact forces, integrate.
 //!
 //! [`Engine`] is generic over the contact law's parts, so each supported combination is its own compiled
-//! loop. The pair loop evaluates each pair once and accumulates on both bodies (Newton's third law exactly).
-//! With more than one thread the pair forces are written per pair and gathered per particle in the order a
-//! serial loop would add them (see [`crate::neighbour`]); wall forces and reactions are summed in fixed
-//! chunks. Results are therefore bit-identical for any thread count.
+//! loop. Particles are processed in fixed chunks of [`CHUNK`] (in cell order). The pair loop evaluates each
+//! pair once: both shares go straight into the chunk's forces when the two bodies are in the same chunk,
+//! and the second body's share of a pair crossing into a later chunk waits in a buffer that the
+//! per-particle pass adds in ascending pair order (see [`crate::neighbour`]). Wall reactions are summed
+//! per chunk, then over chunks in order. The arithmetic is the same whether the chunks run on one thread
+//! or many, so results are bit-identical for any thread count.
 
 use crate::contact::{
     ContactKinematics, ContactLaw, History, NormalModel, RollingModel, TangentialModel,
@@ -69,6 +71,24 @@ struct PairOut {
     torque_j: DVec3,
 }
 
+/// The second body's share of a pair that crosses into a later chunk.
+#[derive(Debug, Clone, Copy, Default)]
+struct CrossShare {
+    force: DVec3,
+    torque: DVec3,
+}
+
+/// Read-only particle state the pair kernel needs.
+#[derive(Clone, Copy)]
+struct ParticleView<'a> {
+    pos: &'a [DVec3],
+    vel: &'a [DVec3],
+    omega: &'a [DVec3],
+    radius: &'a [f64],
+    mass: &'a [f64],
+    material: &'a [u16],
+}
+
 #[derive(Debug, Clone, Copy, Default)]
 struct ChunkStats {
     contacts: usize,
@@ -98,10 +118,12 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     pub integrator: Integrator,
     pub guard: GuardSpec,
     nlist: NeighbourList,
-    pair_history: Vec<History<T, R>>,
+    /// Per chunk of particles: the history of the pairs in its rows.
+    pair_history: Vec<Vec<History<T, R>>>,
     /// n_particles x n_walls x MAX_CONTACTS_PER_WALL slots (empty when the law keeps no history).
     wall_slots: Vec<WallSlot<History<T, R>>>,
-    pair_out: Vec<PairOut>,
+    /// Per chunk: second-body shares of its pairs that cross into a later chunk (indexed like the history).
+    pair_cross: Vec<Vec<CrossShare>>,
     /// per chunk, per wall: reaction force and moment
     wall_partials: Vec<[DVec3; 2]>,
     order: Vec<u32>,
@@ -152,7 +174,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             nlist: NeighbourList::new(skin),
             pair_history: Vec::new(),
             wall_slots: Vec::new(),
-            pair_out: Vec::new(),
+            pair_cross: Vec::new(),
             wall_partials: Vec::new(),
             order: Vec::new(),
             inverse: Vec::new(),
@@ -214,12 +236,14 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.carry.clear();
         if Self::KEEPS_HISTORY {
             let zero = History::<T, R>::default();
-            for p in 0..self.pair_history.len() {
-                let h = self.pair_history[p];
-                if h != zero {
-                    let a = self.inverse[self.nlist.pair_i[p] as usize];
-                    let b = self.inverse[self.nlist.pair_j[p] as usize];
-                    self.carry.push((a.min(b), a.max(b), h));
+            for (c, hist) in self.pair_history.iter().enumerate() {
+                let p0 = self.nlist.row_start[c * CHUNK] as usize;
+                for (local, &h) in hist.iter().enumerate() {
+                    if h != zero {
+                        let a = self.inverse[self.nlist.pair_i[p0 + local] as usize];
+                        let b = self.inverse[self.nlist.pair_j[p0 + local] as usize];
+                        self.carry.push((a.min(b), a.max(b), h));
+                    }
                 }
             }
             // wall slots move with their particle
@@ -238,19 +262,25 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             .particles
             .permute(&self.order, &mut self.permute_scratch);
         self.nlist
-            .build_sorted(&self.world.particles.pos, &self.world.particles.radius);
-        self.pair_history.clear();
-        self.pair_history
-            .resize(self.nlist.pair_count(), Default::default());
+            .build_sorted(&self.world.particles.pos, &self.world.particles.radius, CHUNK);
+        // per-chunk pair storage, reusing the inner vectors' memory
+        let chunks = n.div_ceil(CHUNK);
+        self.pair_history.resize_with(chunks, Vec::new);
+        self.pair_cross.resize_with(chunks, Vec::new);
+        for c in 0..chunks {
+            let (lo, hi) = (self.nlist.row_start[c * CHUNK] as usize, self.nlist.row_start[((c + 1) * CHUNK).min(n)] as usize);
+            self.pair_history[c].clear();
+            self.pair_history[c].resize(hi - lo, Default::default());
+            let crossing = (self.nlist.cross_chunk_start[c + 1] - self.nlist.cross_chunk_start[c]) as usize;
+            self.pair_cross[c].clear();
+            self.pair_cross[c].resize(crossing, CrossShare::default());
+        }
         for &(a, b, h) in &self.carry {
             // a pair that left the list is farther apart than the skin: not in contact
             if let Some(p) = self.nlist.find(a, b) {
-                self.pair_history[p] = h;
+                let c = a as usize / CHUNK;
+                self.pair_history[c][p - self.nlist.row_start[c * CHUNK] as usize] = h;
             }
-        }
-        if self.parallel() {
-            self.pair_out
-                .resize(self.nlist.pair_count(), PairOut::default());
         }
         self.times.neighbours += t0.elapsed().as_secs_f64();
     }
@@ -264,11 +294,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             self.rebuild();
         }
         let t0 = Instant::now();
-        let pair_stats = if self.parallel() {
-            self.pair_forces_parallel()
-        } else {
-            self.pair_forces_serial()
-        };
+        let pair_stats = self.pair_pass(self.parallel());
         let t1 = Instant::now();
         let wall_stats = self.particle_pass(self.parallel(), kick);
         self.times.pair_forces += (t1 - t0).as_secs_f64();
@@ -290,7 +316,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
     fn pair_kernel(
         law: &ContactLaw<N, T, R>,
         table: &PairTable,
-        p: &Particles,
+        p: ParticleView,
         i: usize,
         j: usize,
         history: &mut History<T, R>,
@@ -345,52 +371,80 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         Some(out)
     }
 
-    fn pair_forces_serial(&mut self) -> ChunkStats {
-        let p = &mut self.world.particles;
-        p.force.fill(DVec3::ZERO);
-        p.torque.fill(DVec3::ZERO);
-        let mut stats = ChunkStats::default();
-        for (k, h) in self.pair_history.iter_mut().enumerate() {
-            let i = self.nlist.pair_i[k] as usize;
-            let j = self.nlist.pair_j[k] as usize;
-            if let Some(o) = Self::pair_kernel(&self.law, &self.pairs, p, i, j, h, self.dt, &mut stats) {
-                p.force[i] += o.force;
-                p.force[j] -= o.force;
-                if T::ENABLED || R::ENABLED {
-                    p.torque[i] += o.torque_i;
-                    p.torque[j] += o.torque_j;
+    /// The pair loop, by chunks of particles' rows (serially or in parallel, the same sums).
+    fn pair_pass(&mut self, parallel: bool) -> ChunkStats {
+        let (law, table, dt, nl) = (&self.law, &self.pairs, self.dt, &self.nlist);
+        let Particles { pos, vel, omega, force, torque, radius, mass, material, .. } = &mut self.world.particles;
+        let view = ParticleView { pos, vel, omega, radius, mass, material };
+        let body = |c: usize,
+                    f: &mut [DVec3],
+                    t: &mut [DVec3],
+                    hist: &mut [History<T, R>],
+                    cross: &mut [CrossShare]|
+         -> ChunkStats {
+            let mut s = ChunkStats::default();
+            f.fill(DVec3::ZERO);
+            t.fill(DVec3::ZERO);
+            let lo = c * CHUNK;
+            let p0 = nl.row_start[lo] as usize;
+            let mut slot = 0;
+            for i in lo..lo + f.len() {
+                let (s0, split, s1) = (nl.row_start[i] as usize, nl.row_split[i] as usize, nl.row_start[i + 1] as usize);
+                // partners in this chunk: both shares here
+                for p in s0..split {
+                    let j = nl.pair_j[p] as usize;
+                    if let Some(o) = Self::pair_kernel(law, table, view, i, j, &mut hist[p - p0], dt, &mut s) {
+                        f[i - lo] += o.force;
+                        f[j - lo] -= o.force;
+                        if T::ENABLED || R::ENABLED {
+                            t[i - lo] += o.torque_i;
+                            t[j - lo] += o.torque_j;
+                        }
+                    }
+                }
+                // partners in later chunks: their share waits in the chunk's cross buffer
+                for p in split..s1 {
+                    let j = nl.pair_j[p] as usize;
+                    cross[slot] = match Self::pair_kernel(law, table, view, i, j, &mut hist[p - p0], dt, &mut s) {
+                        Some(o) => {
+                            f[i - lo] += o.force;
+                            if T::ENABLED || R::ENABLED {
+                                t[i - lo] += o.torque_i;
+                            }
+                            CrossShare { force: o.force, torque: o.torque_j }
+                        }
+                        None => CrossShare::default(),
+                    };
+                    slot += 1;
                 }
             }
+            s
+        };
+        if parallel {
+            force
+                .par_chunks_mut(CHUNK)
+                .zip(torque.par_chunks_mut(CHUNK))
+                .zip(self.pair_history.par_iter_mut())
+                .zip(self.pair_cross.par_iter_mut())
+                .enumerate()
+                .map(|(c, (((f, t), h), x))| body(c, f, t, h, x))
+                .reduce(ChunkStats::default, ChunkStats::merge)
+        } else {
+            force
+                .chunks_mut(CHUNK)
+                .zip(torque.chunks_mut(CHUNK))
+                .zip(self.pair_history.iter_mut())
+                .zip(self.pair_cross.iter_mut())
+                .enumerate()
+                .map(|(c, (((f, t), h), x))| body(c, f, t, h, x))
+                .fold(ChunkStats::default(), ChunkStats::merge)
         }
-        stats
-    }
-
-    fn pair_forces_parallel(&mut self) -> ChunkStats {
-        let p = &self.world.particles;
-        let (law, table, dt, nl) = (&self.law, &self.pairs, self.dt, &self.nlist);
-        let stats = self
-            .pair_history
-            .par_chunks_mut(4 * CHUNK)
-            .zip(self.pair_out.par_chunks_mut(4 * CHUNK))
-            .enumerate()
-            .map(|(c, (hist, out))| {
-                let mut s = ChunkStats::default();
-                for k in 0..hist.len() {
-                    let pk = c * 4 * CHUNK + k;
-                    let (i, j) = (nl.pair_i[pk] as usize, nl.pair_j[pk] as usize);
-                    out[k] = Self::pair_kernel(law, table, p, i, j, &mut hist[k], dt, &mut s)
-                        .unwrap_or_default();
-                }
-                s
-            })
-            .reduce(ChunkStats::default, ChunkStats::merge);
-        stats
     }
 
     /// The per-particle pass after the pair loop, in fixed chunks of particles (serially or in parallel,
-    /// same sums): in parallel, gathers each particle's pair forces in the serial loop's order (column
-    /// pairs, subtracted, then row pairs, added); then its wall contacts; then, when `kick` is given, the
-    /// closing half kick of velocity Verlet, while the particle is still in cache.
+    /// same sums): adds each particle's shares of pairs crossing in from earlier chunks, in ascending pair
+    /// order; then its wall contacts; then, when `kick` is given, the closing half kick of velocity
+    /// Verlet, while the particle is still in cache.
     fn particle_pass(&mut self, parallel: bool, kick: Option<f64>) -> ChunkStats {
         let nw = self.world.walls.len();
         let stride = nw.max(1);
@@ -399,7 +453,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.wall_partials.clear();
         self.wall_partials.resize(chunks * stride, [DVec3::ZERO; 2]);
         let walls = &self.world.walls;
-        let (law, table, dt, nl, out) = (&self.law, &self.pairs, self.dt, &self.nlist, &self.pair_out);
+        let (law, table, dt, nl, cross) = (&self.law, &self.pairs, self.dt, &self.nlist, &self.pair_cross);
         let per = nw * MAX_CONTACTS_PER_WALL;
         let keeps = Self::KEEPS_HISTORY && nw > 0;
         let record = self.record_impacts && keeps;
@@ -420,20 +474,10 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             let mut buf = ContactBuf::default();
             for k in 0..force.len() {
                 let g = c * CHUNK + k;
-                if parallel {
-                    let mut fs = DVec3::ZERO;
-                    let mut ts = DVec3::ZERO;
-                    for &q in &nl.col_pairs[nl.col_start[g] as usize..nl.col_start[g + 1] as usize] {
-                        let o = &out[q as usize];
-                        fs -= o.force;
-                        ts += o.torque_j;
-                    }
-                    for o in &out[nl.row_start[g] as usize..nl.row_start[g + 1] as usize] {
-                        fs += o.force;
-                        ts += o.torque_i;
-                    }
-                    force[k] = fs;
-                    torque[k] = ts;
+                for &(ci, local) in &nl.cross_slots[nl.cross_start[g] as usize..nl.cross_start[g + 1] as usize] {
+                    let o = &cross[ci as usize][local as usize];
+                    force[k] -= o.force;
+                    torque[k] += o.torque;
                 }
                 let (x, r) = (pos[g], radius[g]);
                 for (w, wall) in walls.iter().enumerate() {
@@ -792,8 +836,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             + p.material.capacity() * 2;
         let pairs = self.nlist.pair_i.capacity() * 4 * 3
             + self.nlist.row_start.capacity() * 8
-            + self.pair_history.capacity() * size_of::<History<T, R>>()
-            + self.pair_out.capacity() * size_of::<PairOut>()
+            + self.pair_history.iter().map(|h| h.capacity()).sum::<usize>() * size_of::<History<T, R>>()
+            + self.pair_cross.iter().map(|h| h.capacity()).sum::<usize>() * size_of::<CrossShare>()
             + self.wall_slots.capacity() * size_of::<WallSlot<History<T, R>>>();
         per_particle + pairs
     }

@@ -95,7 +95,7 @@ proptest! {
         let order: Vec<u32> = nl.cell_order(&pos, rmax).to_vec();
         let sorted_pos: Vec<DVec3> = order.iter().map(|&o| pos[o as usize]).collect();
         let sorted_r: Vec<f64> = order.iter().map(|&o| radius[o as usize]).collect();
-        nl.build_sorted(&sorted_pos, &sorted_r);
+        nl.build_sorted(&sorted_pos, &sorted_r, 16);
         let mut got: Vec<(u32, u32)> = (0..nl.pair_count())
             .map(|p| {
                 let (a, b) = (order[nl.pair_i[p] as usize], order[nl.pair_j[p] as usize]);
@@ -105,7 +105,9 @@ proptest! {
         got.sort();
         let want = brute::pairs_within(&pos, &radius, skin);
         prop_assert_eq!(got, want);
-        // the transposed index lists every pair once under its second body
-        prop_assert_eq!(nl.col_pairs.len(), nl.pair_count());
+        // the cross index lists exactly the pairs whose bodies lie in different chunks of 16
+        let crossing = (0..nl.pair_count()).filter(|&p| nl.pair_i[p] / 16 != nl.pair_j[p] / 16).count();
+        prop_assert_eq!(nl.cross_slots.len(), crossing);
+        prop_assert_eq!(*nl.cross_chunk_start.last().unwrap() as usize, crossing);
     }
 }

@@ -5,10 +5,11 @@
 //! the skin between them), which [`NeighbourList::needs_rebuild`] checks.
 //!
 //! The list is half (each pair once) and in rows: row i holds i's partners j > i in ascending order, so
-//! pair p lies in row `pair_i[p]` and rows are contiguous. The transposed index (`col_*`) lists, for each j,
-//! the pairs where it is the second body, in ascending pair order: gathering a particle's force as
-//! "column pairs then row pairs" adds the terms in exactly the order of a serial pair loop, so the parallel
-//! sum is bit-identical to the serial one whatever the thread count.
+//! pair p lies in row `pair_i[p]` and rows are contiguous. The engine works on fixed chunks of particles;
+//! a pair whose two bodies lie in the same chunk is summed into both directly, and a pair that crosses
+//! into a later chunk leaves its second body's share in a buffer. The cross index (`cross_*`) lists, for
+//! each particle, the crossing pairs where it is the second body, in ascending pair order, so that every
+//! particle's force is summed in one fixed order whatever the thread count.
 //!
 //! Cell order is also the particle order: the engine sorts particles by cell at each rebuild
 //! ([`CellGrid::sort_order`]) so that neighbours lie close in memory.
@@ -127,10 +128,17 @@ pub struct NeighbourList {
     pub pair_j: Vec<u32>,
     /// Row starts, len n + 1.
     pub row_start: Vec<u32>,
-    /// Column starts, len n + 1, into `col_pairs`.
-    pub col_start: Vec<u32>,
-    /// Pair indices by second body, ascending within a column.
-    pub col_pairs: Vec<u32>,
+    /// Where each row's pairs into later chunks begin (rows are sorted by j, so they are its tail).
+    pub row_split: Vec<u32>,
+    /// Number of crossing pairs in the rows of chunks before each chunk (len chunks + 1).
+    pub cross_chunk_start: Vec<u32>,
+    /// Starts, len n + 1, into `cross_slots`.
+    pub cross_start: Vec<u32>,
+    /// For each particle, its crossing pairs as second body in ascending pair order, each as (chunk of the
+    /// first body, index among that chunk's crossing pairs).
+    pub cross_slots: Vec<(u32, u32)>,
+    /// Particles per chunk for `cross_*`.
+    pub chunk: usize,
     /// Positions at the last build.
     pos_at_build: Vec<DVec3>,
     pub builds: u64,
@@ -172,8 +180,10 @@ impl NeighbourList {
         self.grid.sort_order()
     }
 
-    /// Builds the list for particles already in cell order (as from `cell_order` on these positions).
-    pub fn build_sorted(&mut self, pos: &[DVec3], radius: &[f64]) {
+    /// Builds the list for particles already in cell order (as from `cell_order` on these positions);
+    /// `chunk` is the engine's particles per chunk (for the cross index).
+    pub fn build_sorted(&mut self, pos: &[DVec3], radius: &[f64], chunk: usize) {
+        self.chunk = chunk.max(1);
         let n = pos.len();
         let g = &self.grid;
         debug_assert_eq!(g.cell_of.len(), n);
@@ -213,22 +223,47 @@ impl NeighbourList {
             }
         }
         self.row_start.push(self.pair_i.len() as u32);
-        // transposed index, by counting sort on j (stable: ascending pair index within a column)
-        self.col_start.clear();
-        self.col_start.resize(n + 1, 0);
-        for &j in &self.pair_j {
-            self.col_start[j as usize + 1] += 1;
+        // crossing pairs: the tail of each row whose j lies in a later chunk; numbered per chunk in pair
+        // order; indexed by j (counting sort, stable: ascending pair order for each j)
+        let c = self.chunk;
+        let chunks = n.div_ceil(c);
+        self.row_split.clear();
+        self.cross_chunk_start.clear();
+        self.cross_chunk_start.push(0);
+        self.cross_start.clear();
+        self.cross_start.resize(n + 1, 0);
+        let mut total = 0u32;
+        for ch in 0..chunks {
+            let hi = ((ch + 1) * c).min(n) as u32;
+            for i in ch * c..((ch + 1) * c).min(n) {
+                let (s0, s1) = (self.row_start[i] as usize, self.row_start[i + 1] as usize);
+                let split = s0 + self.pair_j[s0..s1].partition_point(|&j| j < hi);
+                self.row_split.push(split as u32);
+                for &j in &self.pair_j[split..s1] {
+                    self.cross_start[j as usize + 1] += 1;
+                }
+                total += (s1 - split) as u32;
+            }
+            self.cross_chunk_start.push(total);
         }
         for k in 0..n {
-            self.col_start[k + 1] += self.col_start[k];
+            self.cross_start[k + 1] += self.cross_start[k];
         }
-        self.col_pairs.clear();
-        self.col_pairs.resize(self.pair_j.len(), 0);
-        let mut next = self.col_start[..n].to_vec();
-        for (p, &j) in self.pair_j.iter().enumerate() {
-            self.col_pairs[next[j as usize] as usize] = p as u32;
-            next[j as usize] += 1;
+        let mut slots = std::mem::take(&mut self.cross_slots);
+        slots.clear();
+        slots.resize(total as usize, (0, 0));
+        let mut next = self.cross_start[..n].to_vec();
+        for ch in 0..chunks {
+            let mut local = 0u32;
+            for i in ch * c..((ch + 1) * c).min(n) {
+                for &j in &self.pair_j[self.row_split[i] as usize..self.row_start[i + 1] as usize] {
+                    slots[next[j as usize] as usize] = (ch as u32, local);
+                    next[j as usize] += 1;
+                    local += 1;
+                }
+            }
         }
+        self.cross_slots = slots;
         self.pos_at_build.clear();
         self.pos_at_build.extend_from_slice(pos);
         self.builds += 1;
