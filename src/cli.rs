@@ -61,9 +61,13 @@ pub enum Command {
         /// Timed shaking steps.
         #[arg(long, default_value_t = 4000)]
         timed_steps: u64,
-        /// Also time the same bed without friction.
+        /// Also time the same bed without friction (mu = 0 through the history law, and the law with its
+        /// tangential part off, which follow the same trajectories).
         #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
         frictionless: bool,
+        /// Timed runs of each variant, interleaved; the median is reported.
+        #[arg(long, default_value_t = 1)]
+        repeats: usize,
     },
     /// Open the interactive app (needs a build with the `gui` feature).
     Gui { scene: Option<PathBuf> },

@@ -39,8 +39,8 @@ fn main() -> ExitCode {
                 })
             })
         }
-        Some(Command::Bench { particles, threads, settle_steps, warm_steps, timed_steps, frictionless }) => {
-            runner::bench::run(&runner::bench::BenchOptions { particles, threads, settle_steps, warm_steps, timed_steps, frictionless })
+        Some(Command::Bench { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats }) => {
+            runner::bench::run(&runner::bench::BenchOptions { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats })
         }
     };
     match result {

@@ -175,3 +175,18 @@ fn start_from_a_settled_state_with_another_phase() {
     // (had the drive been read from the state file, the two runs would be identical)
     assert!(tilt_180 > 1.3 * tilt_0, "tilt amplitude at 180 deg {tilt_180} vs 0 deg {tilt_0}");
 }
+
+/// The benchmark runs and prints its figures and ratios (a smoke test: speed is not asserted).
+#[test]
+fn bench_runs_and_prints_its_figures() {
+    let o = vibrobowl()
+        .args(["bench", "--particles", "300", "--settle-steps", "300", "--warm-steps", "50", "--timed-steps", "300", "--threads", "1"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let s = String::from_utf8(o.stdout).unwrap();
+    for law in ["hertz+history mu=0.35", "hertz+history mu=0", "hertz, tangential off"] {
+        assert!(s.lines().any(|l| l.contains(&format!("law=\"{law}\"")) && l.contains("particle_steps_per_s=")), "{law}:\n{s}");
+    }
+    assert!(s.contains("ratio N=300: tangential off / history with mu=0"));
+}

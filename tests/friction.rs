@@ -229,3 +229,27 @@ fn tangential_history_survives_rebuilds() {
         assert!((wa - wb).length() < 1e-9 * wa.length(), "particle {id}: w {wa} vs {wb}");
     }
 }
+
+/// The history law with mu = 0 and the law with its tangential part off give the same trajectories (a
+/// Coulomb cap of zero leaves no tangential force): what the benchmark's "same trajectories" comparison
+/// of their speeds rests on. Bitwise equal positions after 20000 steps of a bed settling in a box.
+#[test]
+fn friction_zero_and_tangential_off_follow_the_same_trajectories() {
+    let text = |tangential: &str| {
+        format!(
+            "format_version = 1\nseed = 3\nduration = 1.0\n[contact]\ntangential = \"{tangential}\"\n{}\
+             [[walls]]\ntype = \"box_mesh\"\nmin = [-0.03, -0.03, 0]\nmax = [0.03, 0.03, 0.2]\nmaterial = \"m\"\n\
+             [fill]\ncount = 150\nmaterial = \"m\"\nradius_min = 0.003\nradius_max = 0.004\n\
+             region = {{ type = \"box\", min = [-0.03, -0.03, 0], max = [0.03, 0.03, 0.2] }}\narrangement = \"lattice\"\n",
+            material("m", 5e7, 0.3, 2500.0, 0.5, 0.0)
+        )
+    };
+    let run = |t: &str| {
+        let sc = scene(&text(t));
+        let mut s = stepper(&sc, 1);
+        s.step_n(20000).unwrap();
+        assert!(s.stats().contacts > 50, "the bed has contacts: {}", s.stats().contacts);
+        s.world().particles.pos.clone()
+    };
+    assert_eq!(run("history"), run("off"));
+}

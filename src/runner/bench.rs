@@ -25,6 +25,30 @@ pub struct BenchOptions {
     pub warm_steps: u64,
     pub timed_steps: u64,
     pub frictionless: bool,
+    /// Timed runs of each variant, interleaved; the median is reported.
+    pub repeats: usize,
+}
+
+/// What a timed variant runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum Variant {
+    /// Hertz + tangential history, mu = 0.35 (the peer's scene).
+    Friction,
+    /// Hertz + tangential history with mu = 0: frictionless physics through the full frictional code.
+    HistoryMuZero,
+    /// Hertz with the tangential part off: the same trajectories as `HistoryMuZero` (a Coulomb cap of 0
+    /// leaves no tangential force), without the tangential code or its history.
+    TangentialOff,
+}
+
+impl Variant {
+    fn name(self) -> &'static str {
+        match self {
+            Variant::Friction => "hertz+history mu=0.35",
+            Variant::HistoryMuZero => "hertz+history mu=0",
+            Variant::TangentialOff => "hertz, tangential off",
+        }
+    }
 }
 
 pub const OMEGA: f64 = 146.9;
@@ -81,7 +105,7 @@ check_every = 1000
 pub struct BenchResult {
     pub particles: usize,
     pub threads: usize,
-    pub friction: bool,
+    pub variant: Variant,
     pub steps: u64,
     pub wall_seconds: f64,
     pub particle_steps_per_second: f64,
@@ -91,8 +115,8 @@ pub struct BenchResult {
     pub stage_share: [f64; 4],
 }
 
-/// Settles the bed, then times the shaken bed for every thread count (and frictionless), from the same
-/// settled state.
+/// Settles the bed, then times the shaken bed for every variant and thread count, from the same settled
+/// state.
 pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
     let scene = Scene::from_toml(&box_bed_toml(n), "bench", std::path::Path::new("."), &[])?;
     let world = build_world(&scene)?;
@@ -109,45 +133,58 @@ pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
             phase: -OMEGA * t0,
         };
     }
-    let mut out = Vec::new();
-    let mut variants = vec![(true, scene.clone())];
+    let mut variants = vec![(Variant::Friction, scene.clone())];
     if opts.frictionless {
-        let mut f = scene.clone();
-        f.contact.tangential = TangentialKind::Off;
-        variants.push((false, f));
+        let mu0 = ["materials[0].friction=0.0".to_string()];
+        variants.push((Variant::HistoryMuZero, Scene::from_toml(&box_bed_toml(n), "bench", std::path::Path::new("."), &mu0)?));
+        let mut off = scene.clone();
+        off.contact.tangential = TangentialKind::Off;
+        variants.push((Variant::TangentialOff, off));
     }
-    for (friction, sc) in &variants {
-        for &threads in &opts.threads {
-            let mut s = build_stepper(sc, settled.clone(), threads);
-            s.step_n(opts.warm_steps)?;
-            let before = s.stage_times();
-            let builds = s.neighbour_builds();
-            let start = Instant::now();
-            s.step_n(opts.timed_steps)?;
-            let wall = start.elapsed().as_secs_f64();
-            let after = s.stage_times();
-            let stages = [
-                after.neighbours - before.neighbours,
-                after.pair_forces - before.pair_forces,
-                after.walls_and_kick - before.walls_and_kick,
-                after.integration - before.integration,
-            ];
-            let total: f64 = stages.iter().sum::<f64>().max(1e-12);
-            let np = s.world().particles.len();
-            out.push(BenchResult {
-                particles: np,
-                threads,
-                friction: *friction,
-                steps: opts.timed_steps,
-                wall_seconds: wall,
-                particle_steps_per_second: np as f64 * opts.timed_steps as f64 / wall,
-                neighbour_builds: s.neighbour_builds() - builds,
-                pairs_per_particle: s.neighbour_pairs() as f64 / np as f64,
-                bytes_per_particle: s.memory_bytes() as f64 / np as f64,
-                stage_share: stages.map(|x| x / total),
-            });
+    // every (variant, threads) timed `repeats` times, interleaved so that a slow spell of a shared machine
+    // hits all of them alike; the median run is kept
+    let mut runs: Vec<Vec<BenchResult>> = vec![Vec::new(); variants.len() * opts.threads.len()];
+    for _ in 0..opts.repeats.max(1) {
+        for (v, (variant, sc)) in variants.iter().enumerate() {
+            for (t, &threads) in opts.threads.iter().enumerate() {
+                let mut s = build_stepper(sc, settled.clone(), threads);
+                s.step_n(opts.warm_steps)?;
+                let before = s.stage_times();
+                let builds = s.neighbour_builds();
+                let start = Instant::now();
+                s.step_n(opts.timed_steps)?;
+                let wall = start.elapsed().as_secs_f64();
+                let after = s.stage_times();
+                let stages = [
+                    after.neighbours - before.neighbours,
+                    after.pair_forces - before.pair_forces,
+                    after.walls_and_kick - before.walls_and_kick,
+                    after.integration - before.integration,
+                ];
+                let total: f64 = stages.iter().sum::<f64>().max(1e-12);
+                let np = s.world().particles.len();
+                runs[v * opts.threads.len() + t].push(BenchResult {
+                    particles: np,
+                    threads,
+                    variant: *variant,
+                    steps: opts.timed_steps,
+                    wall_seconds: wall,
+                    particle_steps_per_second: np as f64 * opts.timed_steps as f64 / wall,
+                    neighbour_builds: s.neighbour_builds() - builds,
+                    pairs_per_particle: s.neighbour_pairs() as f64 / np as f64,
+                    bytes_per_particle: s.memory_bytes() as f64 / np as f64,
+                    stage_share: stages.map(|x| x / total),
+                });
+            }
         }
     }
+    let out = runs
+        .into_iter()
+        .map(|mut r| {
+            r.sort_by(|a, b| a.wall_seconds.total_cmp(&b.wall_seconds));
+            r.swap_remove(r.len() / 2)
+        })
+        .collect();
     Ok(out)
 }
 
@@ -157,18 +194,24 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
         let results = measure(n, opts)?;
         for r in &results {
             println!(
-                "bench box-bed N={} threads={} friction={} steps={} wall_s={:.3} particle_steps_per_s={:.3e} neigh_builds={} listed_pairs_per_particle={:.2} bytes_per_particle={:.0} stages: neighbours {:.0}% pairs {:.0}% walls+kick {:.0}% integration {:.0}%",
-                r.particles, r.threads, r.friction, r.steps, r.wall_seconds, r.particle_steps_per_second, r.neighbour_builds,
+                "bench box-bed N={} threads={} law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} neigh_builds={} listed_pairs_per_particle={:.2} bytes_per_particle={:.0} stages: neighbours {:.0}% pairs {:.0}% walls+kick {:.0}% integration {:.0}%",
+                r.particles, r.threads, r.variant.name(), r.steps, r.wall_seconds, r.particle_steps_per_second, r.neighbour_builds,
                 r.pairs_per_particle, r.bytes_per_particle,
                 100.0 * r.stage_share[0], 100.0 * r.stage_share[1], 100.0 * r.stage_share[2], 100.0 * r.stage_share[3]
             );
         }
-        let find = |f: bool, t: usize| results.iter().find(|r| r.friction == f && r.threads == t);
-        if let (Some(a), Some(b)) = (find(true, 1), find(true, 2)) {
-            println!("ratio N={n}: 2 threads / 1 thread = {:.2}", b.particle_steps_per_second / a.particle_steps_per_second);
+        let find = |v: Variant, t: usize| results.iter().find(|r| r.variant == v && r.threads == t);
+        let rate = |r: &BenchResult| r.particle_steps_per_second;
+        if let (Some(a), Some(b)) = (find(Variant::Friction, 1), find(Variant::Friction, 2)) {
+            println!("ratio N={n}: 2 threads / 1 thread (friction) = {:.2}", rate(b) / rate(a));
         }
-        if let (Some(a), Some(b)) = (find(true, 1), find(false, 1)) {
-            println!("ratio N={n}: frictionless / frictional (1 thread) = {:.2}", b.particle_steps_per_second / a.particle_steps_per_second);
+        for t in [1, 2] {
+            if let (Some(a), Some(b)) = (find(Variant::HistoryMuZero, t), find(Variant::TangentialOff, t)) {
+                println!("ratio N={n}: tangential off / history with mu=0, same trajectories ({t} thread{}) = {:.2}", if t > 1 { "s" } else { "" }, rate(b) / rate(a));
+            }
+            if let (Some(a), Some(b)) = (find(Variant::Friction, t), find(Variant::TangentialOff, t)) {
+                println!("ratio N={n}: frictionless (tangential off) / friction mu=0.35 ({t} thread{}) = {:.2}", if t > 1 { "s" } else { "" }, rate(b) / rate(a));
+            }
         }
     }
     Ok(())
