@@ -25,6 +25,10 @@ fn main() -> ExitCode {
             println!("placed: {} particles without overlap", world.particles.len());
             Ok(())
         }),
+        Some(Command::Run { threads, .. }) if threads > 256 => {
+            eprintln!("error: --threads {threads}: at most 256 worker threads\n  fix: use the number of cores, e.g. --threads 2");
+            return ExitCode::FAILURE;
+        }
         Some(Command::Run { scene, headless, out, duration, threads, set, quiet, start_from }) => {
             if !headless {
                 eprintln!("note: no app in this build (feature `gui`); running headless");

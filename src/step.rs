@@ -28,7 +28,7 @@ use std::time::Instant;
 pub struct StageTimes {
     pub neighbours: f64,
     pub pair_forces: f64,
-    /// The per-particle pass: gathering pair forces (threads > 1), wall contacts and the closing half kick.
+    /// The per-particle pass: adding shares of pairs from earlier chunks, wall contacts, closing half kick.
     pub walls_and_kick: f64,
     pub integration: f64,
 }
@@ -122,9 +122,9 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     pair_history: Vec<Vec<History<T, R>>>,
     /// n_particles x n_walls x MAX_CONTACTS_PER_WALL slots (empty when the law keeps no history).
     wall_slots: Vec<WallSlot<History<T, R>>>,
-    /// Per chunk: second-body shares of its pairs that cross into a later chunk (indexed like the history).
+    /// Per chunk: second-body shares of its pairs that cross into a later chunk, in pair order.
     pair_cross: Vec<Vec<CrossShare>>,
-    /// per chunk, per wall: reaction force and moment
+    /// Per chunk, per wall: reaction force and moment.
     wall_partials: Vec<[DVec3; 2]>,
     order: Vec<u32>,
     inverse: Vec<u32>,

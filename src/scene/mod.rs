@@ -552,7 +552,7 @@ impl Scene {
         if steps > 1e12 {
             return Err(Error::invalid("duration", duration, format!("would take {steps:.2e} steps of {dt:.2e} s"), "shorten duration or enlarge the time step"));
         }
-        Ok(Scene {
+        let scene = Scene {
             name: raw.name.unwrap_or_else(|| "unnamed".into()),
             seed: raw.seed,
             gravity,
@@ -568,7 +568,17 @@ impl Scene {
             output,
             guard,
             machine,
-        })
+        };
+        const MEMORY_LIMIT: usize = 16 << 30;
+        if scene.memory_estimate() > MEMORY_LIMIT {
+            return Err(Error::invalid(
+                "fill.count",
+                scene.particle_count(),
+                format!("the run would need about {:.0} GiB of memory (limit {} GiB)", scene.memory_estimate() as f64 / (1u64 << 30) as f64, MEMORY_LIMIT >> 30),
+                "use fewer particles",
+            ));
+        }
+        Ok(scene)
     }
 
     /// Largest number of particles the scene will have.
