@@ -128,6 +128,11 @@ pub fn place(
             let lower = bounds.0 - DVec3::splat(spec.radius_max);
             let n = ((bounds.1 - lower) / a).floor() + DVec3::ONE;
             let (nx, ny, nz) = (n.x as usize, n.y as usize, n.z as usize);
+            // a region far larger than the fill (most sites outside the bowl, say) would be walked site by
+            // site: refuse before that takes for ever
+            if n.x * n.y * n.z > 1e3 * spec.count as f64 + 1e7 {
+                return Err(Error::invalid("fill.region", format!("{nx} x {ny} x {nz} lattice sites"), format!("far more sites than the {} spheres to place", spec.count), "make the fill region fit the fill (a few times its volume)"));
+            }
             'outer: for k in 0..nz {
                 for j in 0..ny {
                     for i in 0..nx {
