@@ -37,6 +37,15 @@ pub enum Command {
         /// Start from the settled.json of an earlier run (skips the fill and settle).
         #[arg(long, value_name = "FILE")]
         start_from: Option<PathBuf>,
+        /// Write DIR/checkpoint.vbck every SECS of simulated run time.
+        #[arg(long, value_name = "SECS")]
+        checkpoint_every: Option<f64>,
+        /// Continue from a checkpoint; give the same scene, --set values and --out as the run that wrote it.
+        #[arg(long, value_name = "FILE")]
+        resume: Option<PathBuf>,
+        /// Write ParaView frames (DIR/vtk/*.vtp, DIR/particles.pvd, DIR/walls.pvd) every SECS.
+        #[arg(long, value_name = "SECS")]
+        vtk_every: Option<f64>,
     },
     /// Validate a scene and print derived values (pair parameters, Rayleigh and contact times, dt, memory).
     Check {

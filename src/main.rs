@@ -29,12 +29,17 @@ fn main() -> ExitCode {
             eprintln!("error: --threads {threads}: at most 256 worker threads\n  fix: use the number of cores, e.g. --threads 2");
             return ExitCode::FAILURE;
         }
-        Some(Command::Run { scene, headless, out, duration, threads, set, quiet, start_from }) => {
+        Some(Command::Run { scene, headless, out, duration, threads, set, quiet, start_from, checkpoint_every, resume, vtk_every }) => {
             if !headless {
                 eprintln!("note: no app in this build (feature `gui`); running headless");
             }
             Scene::load(&scene, &set).and_then(|s| {
-                let opts = RunOptions { out_dir: out.clone(), duration, threads: threads.max(1), progress: !quiet, start_from };
+                for (name, v) in [("--checkpoint-every", checkpoint_every), ("--vtk-every", vtk_every), ("--duration", duration)] {
+                    if let Some(x) = v.filter(|x| !(x.is_finite() && *x > 0.0)) {
+                        return Err(vibrobowl::Error::invalid(name, x, "must be a positive number of seconds", "give e.g. 0.1"));
+                    }
+                }
+                let opts = RunOptions { out_dir: out.clone(), duration, threads: threads.max(1), progress: !quiet, start_from, checkpoint_every, resume, vtk_every };
                 runner::run_headless(&s, &opts).map(|sum| {
                     println!(
                         "{}: {} particles, {} steps of {:.3e} s, {:.3} s simulated in {:.2} s wall, {:.3e} particle-steps/s; output in {}",

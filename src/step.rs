@@ -54,6 +54,34 @@ pub trait Stepper: Send {
     fn contact_elastic_energy(&self) -> f64;
     /// Starts (or stops) gathering wall-impact statistics; returns what was gathered so far.
     fn record_impacts(&mut self, on: bool) -> ImpactHistogram;
+    /// Everything needed to continue exactly (postcard bytes of an [`EngineState`]).
+    fn save_state(&self) -> Vec<u8>;
+    /// Restores a state saved by an engine of the same scene and contact law.
+    fn load_state(&mut self, bytes: &[u8]) -> Result<()>;
+}
+
+/// The engine's whole state between two steps. The neighbour list is rebuilt from the positions it was
+/// built at (cell order makes that rebuild give the same list), so a restored run repeats the original
+/// bit for bit. There is no random-number state to keep: randomness is only used to place the fill.
+#[derive(serde::Serialize, serde::Deserialize)]
+pub struct EngineState {
+    pub law: String,
+    pub particles: Particles,
+    pub walls: Vec<crate::world::WallState>,
+    pub machine: crate::machine::Machine,
+    pub time: f64,
+    pub step: u64,
+    pub time_origin: f64,
+    pub step_origin: u64,
+    pub dt: f64,
+    pub build_positions: Vec<DVec3>,
+    /// postcard of the per-chunk pair histories and the wall slots as (key, history)
+    pub histories: Vec<u8>,
+    pub forces_current: bool,
+    pub max_overlap_since_check: f64,
+    pub record_impacts: bool,
+    pub impacts: (Vec<u32>, u64, f64, Vec<u32>, u64, f64),
+    pub stats: StepStats,
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -798,6 +826,90 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
     fn record_impacts(&mut self, on: bool) -> ImpactHistogram {
         self.record_impacts = on;
         self.impacts
+    }
+    fn save_state(&self) -> Vec<u8> {
+        let slots: Vec<(u32, History<T, R>)> = self.wall_slots.iter().map(|s| (s.key, s.history)).collect();
+        let histories = postcard::to_allocvec(&(&self.pair_history, &slots)).expect("histories serialise");
+        let w = &self.world;
+        let state = EngineState {
+            law: self.law.name(),
+            particles: w.particles.clone(),
+            walls: w.walls.iter().map(|x| x.state()).collect(),
+            machine: w.machine.clone(),
+            time: w.time,
+            step: w.step,
+            time_origin: self.time_origin,
+            step_origin: self.step_origin,
+            dt: self.dt,
+            build_positions: self.nlist.build_positions().to_vec(),
+            histories,
+            forces_current: self.forces_current,
+            max_overlap_since_check: self.max_overlap_since_check,
+            record_impacts: self.record_impacts,
+            impacts: self.impacts.to_parts(),
+            stats: self.stats,
+        };
+        postcard::to_allocvec(&state).expect("engine state serialises")
+    }
+    fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
+        let bad = |problem: String| Error::invalid("--resume", "checkpoint", problem, "resume with the scene (and --set values) of the run that wrote the checkpoint");
+        let st: EngineState = postcard::from_bytes(bytes).map_err(|e| bad(format!("the engine state does not decode: {e}")))?;
+        if st.law != self.law.name() {
+            return Err(bad(format!("written with contact law `{}`, this scene uses `{}`", st.law, self.law.name())));
+        }
+        if st.walls.len() != self.world.walls.len() {
+            return Err(bad(format!("written with {} walls, this scene has {}", st.walls.len(), self.world.walls.len())));
+        }
+        if st.dt != self.dt {
+            return Err(bad(format!("written with dt = {:e} s, this scene's dt is {:e} s", st.dt, self.dt)));
+        }
+        let (pair_history, slots): (Vec<Vec<History<T, R>>>, Vec<(u32, History<T, R>)>) =
+            postcard::from_bytes(&st.histories).map_err(|e| bad(format!("the contact histories do not decode: {e}")))?;
+        let n = st.particles.len();
+        self.world.particles = st.particles;
+        for (w, s) in self.world.walls.iter_mut().zip(&st.walls) {
+            w.set_state(s);
+        }
+        self.world.machine = st.machine;
+        self.world.time = st.time;
+        self.world.step = st.step;
+        self.time_origin = st.time_origin;
+        self.step_origin = st.step_origin;
+        self.max_radius = self.world.particles.radius.iter().cloned().fold(0.0, f64::max);
+        // the neighbour list as it was built: same positions in cell order give the same list
+        self.nlist = NeighbourList::new(self.nlist.skin);
+        if st.build_positions.len() == n && n > 0 {
+            let order = self.nlist.cell_order(&st.build_positions, self.max_radius);
+            if order.iter().enumerate().any(|(k, &o)| o as usize != k) {
+                return Err(bad("its particles are not in the cell order of their neighbour list".into()));
+            }
+            self.nlist.build_sorted(&st.build_positions, &self.world.particles.radius, CHUNK);
+            let chunks = n.div_ceil(CHUNK);
+            if pair_history.len() != chunks
+                || (0..chunks).any(|c| {
+                    pair_history[c].len()
+                        != (self.nlist.row_start[((c + 1) * CHUNK).min(n)] - self.nlist.row_start[c * CHUNK]) as usize
+                })
+            {
+                return Err(bad("its contact histories do not match its neighbour list".into()));
+            }
+            self.pair_history = pair_history;
+            self.pair_cross = (0..chunks)
+                .map(|c| vec![CrossShare::default(); (self.nlist.cross_chunk_start[c + 1] - self.nlist.cross_chunk_start[c]) as usize])
+                .collect();
+        }
+        if Self::KEEPS_HISTORY {
+            if slots.len() != n * self.world.walls.len() * MAX_CONTACTS_PER_WALL {
+                return Err(bad("its wall-contact histories do not match the particles and walls".into()));
+            }
+            self.wall_slots = slots.into_iter().map(|(key, history)| WallSlot { key, history }).collect();
+        }
+        self.forces_current = st.forces_current;
+        self.max_overlap_since_check = st.max_overlap_since_check;
+        self.record_impacts = st.record_impacts;
+        self.impacts = ImpactHistogram::from_parts(&st.impacts).ok_or_else(|| bad("its impact statistics do not decode".into()))?;
+        self.stats = st.stats;
+        Ok(())
     }
     fn machine_mut(&mut self) -> &mut crate::machine::Machine {
         self.forces_current = false;

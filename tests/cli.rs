@@ -135,7 +135,7 @@ fn every_bad_scene_gets_an_error_that_names_the_problem() {
         assert!(!e.contains("panicked"), "{}", path.display());
         n += 1;
     }
-    assert!(n >= 20, "only {n} bad scenes");
+    assert!(n >= 50, "only {n} bad scenes");
 }
 
 /// One fill, two spins: `--start-from` takes particles and container state from settled.json and the

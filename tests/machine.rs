@@ -297,7 +297,7 @@ fn resting_media_load_the_supports_with_their_weight() {
 fn the_small_bowl_circulates_in_a_steady_direction() {
     let out = tempfile::tempdir().unwrap();
     let sc = vibrobowl::scene::Scene::load(std::path::Path::new(&format!("{}/presets/bowl-small.toml", env!("CARGO_MANIFEST_DIR"))), &[]).unwrap();
-    let opts = vibrobowl::runner::RunOptions { out_dir: out.path().to_path_buf(), duration: None, threads: 1, progress: false, start_from: None };
+    let opts = vibrobowl::runner::RunOptions::new(out.path());
     let sum = vibrobowl::runner::run_headless(&sc, &opts).unwrap();
     let m = sum.machine.unwrap();
     assert!(m.periods_averaged >= 8);

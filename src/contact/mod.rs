@@ -46,7 +46,7 @@ pub trait NormalModel: Send + Sync + Clone + 'static {
 pub trait TangentialModel: Send + Sync + Clone + Default + 'static {
     const NAME: &'static str;
     const ENABLED: bool;
-    type History: Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + 'static;
+    type History: Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + serde::Serialize + serde::de::DeserializeOwned + 'static;
     /// Returns the tangential force on i. `s_t` stiffness, `gamma_t` damping coefficient.
     #[allow(clippy::too_many_arguments)]
     fn force(
@@ -65,7 +65,7 @@ pub trait TangentialModel: Send + Sync + Clone + Default + 'static {
 pub trait RollingModel: Send + Sync + Clone + Default + 'static {
     const NAME: &'static str;
     const ENABLED: bool;
-    type History: Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + 'static;
+    type History: Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + serde::Serialize + serde::de::DeserializeOwned + 'static;
     #[allow(clippy::too_many_arguments)]
     fn torque(
         &self,

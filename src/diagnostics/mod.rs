@@ -33,7 +33,7 @@ pub fn linear_contact_time(m_eff: f64, stiffness: f64) -> f64 {
 }
 
 /// Statistics of one step that the guards and outputs read.
-#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct StepStats {
     /// Particle-particle contacts (overlap > 0).
     pub contacts: usize,
@@ -81,6 +81,22 @@ fn bin(x: f64, lo: f64, n: usize) -> usize {
 }
 
 impl ImpactHistogram {
+    /// As plain vectors and sums, for a checkpoint (serde has no impls for arrays this long).
+    pub fn to_parts(&self) -> (Vec<u32>, u64, f64, Vec<u32>, u64, f64) {
+        (self.speed_bins.to_vec(), self.speed_count, self.speed_sum, self.force_bins.to_vec(), self.force_count, self.force_sum)
+    }
+
+    pub fn from_parts(p: &(Vec<u32>, u64, f64, Vec<u32>, u64, f64)) -> Option<Self> {
+        Some(ImpactHistogram {
+            speed_bins: p.0.clone().try_into().ok()?,
+            speed_count: p.1,
+            speed_sum: p.2,
+            force_bins: p.3.clone().try_into().ok()?,
+            force_count: p.4,
+            force_sum: p.5,
+        })
+    }
+
     #[inline]
     pub fn add_impact(&mut self, speed: f64) {
         self.speed_bins[bin(speed, SPEED_LO, SPEED_BINS)] += 1;

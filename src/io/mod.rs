@@ -3,6 +3,9 @@
 //! Every row is flushed when written, so a run that is interrupted or blows up leaves complete rows; the
 //! summary is written at the end, whatever the end was.
 
+pub mod checkpoint;
+pub mod vtk;
+
 use crate::error::{Error, Result};
 use crate::world::World;
 use std::fs::File;
@@ -27,6 +30,22 @@ impl CsvSink {
         };
         s.write_flushed(|w| writeln!(w, "{header}"))?;
         Ok(s)
+    }
+
+    /// Opens an existing CSV file for appending after cutting it back to `len` bytes (a resume drops the
+    /// rows written after its checkpoint).
+    pub fn append(path: &Path, len: u64) -> Result<Self> {
+        let err = |source| Error::Output { path: path.to_path_buf(), source };
+        let file = std::fs::OpenOptions::new().write(true).open(path).map_err(err)?;
+        file.set_len(len).map_err(err)?;
+        drop(file);
+        let file = std::fs::OpenOptions::new().append(true).open(path).map_err(err)?;
+        Ok(CsvSink { path: path.to_path_buf(), out: BufWriter::new(file) })
+    }
+
+    /// Bytes written so far (everything is flushed after each write).
+    pub fn len(&self) -> Result<u64> {
+        self.out.get_ref().metadata().map(|m| m.len()).map_err(|source| Error::Output { path: self.path.clone(), source })
     }
 
     /// Writes with `f` and flushes, mapping I/O errors to [`Error::Output`].
@@ -103,21 +122,22 @@ impl Sample {
 
 /// Appends one frame of all particles, in id order. `order` is a reused buffer.
 pub fn write_particles(sink: &mut CsvSink, world: &World, order: &mut Vec<u32>) -> Result<()> {
+    use std::fmt::Write as _;
     let p = &world.particles;
     p.by_id(order);
     let t = world.time;
-    sink.write_flushed(|w| {
-        for &k in order.iter() {
-            let k = k as usize;
-            let (x, v, o) = (p.pos[k], p.vel[k], p.omega[k]);
-            writeln!(
-                w,
-                "{t:.9e},{},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
-                p.id[k], x.x, x.y, x.z, v.x, v.y, v.z, o.x, o.y, o.z, p.radius[k]
-            )?;
-        }
-        Ok(())
-    })
+    // the whole frame in one buffer and one write: a kill leaves whole frames, never half a row
+    let mut text = String::with_capacity(p.len() * 190);
+    for &k in order.iter() {
+        let k = k as usize;
+        let (x, v, o) = (p.pos[k], p.vel[k], p.omega[k]);
+        let _ = writeln!(
+            text,
+            "{t:.9e},{},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
+            p.id[k], x.x, x.y, x.z, v.x, v.y, v.z, o.x, o.y, o.z, p.radius[k]
+        );
+    }
+    sink.write_flushed(|w| w.write_all(text.as_bytes()))
 }
 
 /// Writes `value` as pretty JSON to `path` through a temporary file and a rename, so a reader never sees

@@ -225,6 +225,20 @@ pub struct RunOptions {
     pub progress: bool,
     /// Start from a settled state (skips fill and settle).
     pub start_from: Option<PathBuf>,
+    /// Write `checkpoint.vbck` every this many simulated seconds of the run stage.
+    pub checkpoint_every: Option<f64>,
+    /// Continue a run from its checkpoint (in the same output folder: its CSVs are cut back to the
+    /// checkpoint and appended to).
+    pub resume: Option<PathBuf>,
+    /// Write ParaView frames every this many simulated seconds of the run stage.
+    pub vtk_every: Option<f64>,
+}
+
+impl RunOptions {
+    /// Headless, quiet, one thread, nothing optional.
+    pub fn new(out_dir: impl Into<PathBuf>) -> Self {
+        RunOptions { out_dir: out_dir.into(), duration: None, threads: 1, progress: false, start_from: None, checkpoint_every: None, resume: None, vtk_every: None }
+    }
 }
 
 /// Lets the fill settle under gravity until its kinetic energy is below 1/2 M v_s^2 or the time limit.
@@ -263,6 +277,17 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     let out = &opts.out_dir;
     std::fs::create_dir_all(out).map_err(|source| Error::Output { path: out.clone(), source })?;
     std::fs::write(out.join("scene.txt"), scene.report()).map_err(|source| Error::Output { path: out.join("scene.txt"), source })?;
+    let report = scene.report();
+    let resume = match &opts.resume {
+        Some(path) => {
+            let ck = io::checkpoint::read(path)?;
+            if ck.scene_fingerprint != io::checkpoint::fingerprint(&report) {
+                return Err(Error::invalid("--resume", path.display(), format!("the checkpoint was written by a run of another scene (or other --set values) than `{}`", scene.name), format!("resume with the scene and --set values of scene `{}`", ck.scene_name)));
+            }
+            Some(ck)
+        }
+        None => None,
+    };
     let mut world = build_world(scene)?;
     if let Some(path) = &opts.start_from {
         state::SettledState::read(path)?.apply(&mut world, scene.materials.len())?;
@@ -270,13 +295,28 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     let moving = !matches!(world.machine, crate::machine::Machine::Fixed);
     let bowl = world.walls.iter().position(|w| matches!(w.shape, crate::geometry::WallShape::Bowl(_)));
     let mut stepper = build_stepper(scene, world, opts.threads);
+    if let Some(ck) = &resume {
+        stepper.load_state(&ck.engine)?;
+    }
     let header = if moving { format!("{},{}", io::TIMESERIES_HEADER, MACHINE_COLUMNS) } else { io::TIMESERIES_HEADER.to_string() };
-    let mut ts = CsvSink::create(&out.join("timeseries.csv"), &header)?;
-    let mut frames = match scene.output.particles_every {
-        Some(_) => Some(CsvSink::create(&out.join("particles.csv"), io::PARTICLES_HEADER)?),
-        None => None,
+    let (mut ts, mut frames) = match &resume {
+        None => (
+            CsvSink::create(&out.join("timeseries.csv"), &header)?,
+            match scene.output.particles_every {
+                Some(_) => Some(CsvSink::create(&out.join("particles.csv"), io::PARTICLES_HEADER)?),
+                None => None,
+            },
+        ),
+        Some(ck) => (
+            CsvSink::append(&out.join("timeseries.csv"), ck.timeseries_bytes)?,
+            match ck.particles_bytes {
+                Some(len) => Some(CsvSink::append(&out.join("particles.csv"), len)?),
+                None => None,
+            },
+        ),
     };
     let started = Instant::now();
+    let first_step = stepper.world().step;
     let dt = stepper.dt();
     let n = stepper.world().particles.len();
     let mut summary = Summary {
@@ -301,7 +341,11 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         stage_seconds: StageTimes::default(),
         machine: None,
     };
-    let mut samples: Vec<MachineSample> = Vec::new();
+    let mut samples: Vec<MachineSample> = match &resume {
+        Some(ck) => ck.samples.iter().map(|&(t, shaft, coords, circulation, rollover)| MachineSample { t, shaft, coords, flow: crate::diagnostics::BowlFlow { circulation, rollover } }).collect(),
+        None => Vec::new(),
+    };
+    let mut vtk_frames: Vec<(f64, String)> = resume.as_ref().map(|ck| ck.vtk_frames.clone()).unwrap_or_default();
     let write_row = |ts: &mut CsvSink, s: &dyn Stepper, stage: &str| -> Result<Option<MachineSample>> {
         let row = Sample::of(s.world(), s.stats());
         if !moving {
@@ -315,32 +359,44 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         ))?;
         Ok(Some(m))
     };
+    let steps_of = |secs: f64| ((secs / dt).round() as u64).max(1);
     let result = (|| -> Result<()> {
-        write_row(&mut ts, stepper.as_ref(), "start")?;
-        if opts.start_from.is_none() {
-            summary.settle = settle(scene, stepper.as_mut(), &mut |s| write_row(&mut ts, s, "settle").map(|_| ()))?;
-            if scene.fill.is_some() {
-                state::SettledState::of(stepper.world()).write(&out.join("settled.json"))?;
-            }
-        }
-        let t_spin = stepper.world().time;
-        stepper.machine_mut().start_spin(t_spin);
-        stepper.record_impacts(true);
-        let duration = opts.duration.unwrap_or(scene.duration);
-        let run_steps = (duration / dt).round().max(1.0) as u64;
-        let every_ts = ((scene.output.timeseries_every / dt).round() as u64).max(1);
-        let every_frame = scene.output.particles_every.map(|e| ((e / dt).round() as u64).max(1));
         let mut order = Vec::new();
-        if let Some(f) = frames.as_mut() {
-            io::write_particles(f, stepper.world(), &mut order)?;
-        }
+        let (first, run_steps, mut done) = match &resume {
+            Some(ck) => (ck.run_first_step, opts.duration.map(|d| steps_of(d)).unwrap_or(ck.run_steps), ck.done),
+            None => {
+                write_row(&mut ts, stepper.as_ref(), "start")?;
+                if opts.start_from.is_none() {
+                    summary.settle = settle(scene, stepper.as_mut(), &mut |s| write_row(&mut ts, s, "settle").map(|_| ()))?;
+                    if scene.fill.is_some() {
+                        state::SettledState::of(stepper.world()).write(&out.join("settled.json"))?;
+                    }
+                }
+                let t_spin = stepper.world().time;
+                stepper.machine_mut().start_spin(t_spin);
+                stepper.record_impacts(true);
+                if let Some(f) = frames.as_mut() {
+                    io::write_particles(f, stepper.world(), &mut order)?;
+                }
+                if opts.vtk_every.is_some() {
+                    io::vtk::write_frame(out, stepper.world(), &mut vtk_frames)?;
+                }
+                (stepper.world().step, steps_of(opts.duration.unwrap_or(scene.duration)), 0)
+            }
+        };
+        let every_ts = steps_of(scene.output.timeseries_every);
+        let every_frame = scene.output.particles_every.map(steps_of);
+        let every_vtk = opts.vtk_every.map(steps_of);
+        let every_ck = opts.checkpoint_every.map(steps_of);
+        let to_next = |done: u64, e: Option<u64>| e.map(|e| e - done % e).unwrap_or(u64::MAX);
         let mut progress = Progress::new(opts.progress, run_steps, n);
-        let first = stepper.world().step;
-        let mut done = 0;
         while done < run_steps {
-            let to_ts = every_ts - done % every_ts;
-            let to_frame = every_frame.map(|e| e - done % e).unwrap_or(u64::MAX);
-            let batch = to_ts.min(to_frame).min(run_steps - done).min(5000);
+            let batch = (every_ts - done % every_ts)
+                .min(to_next(done, every_frame))
+                .min(to_next(done, every_vtk))
+                .min(to_next(done, every_ck))
+                .min(run_steps - done)
+                .min(5000);
             stepper.step_n(batch)?;
             done = stepper.world().step - first;
             if done % every_ts == 0 || done == run_steps {
@@ -353,6 +409,24 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
                     io::write_particles(f, stepper.world(), &mut order)?;
                 }
             }
+            if every_vtk.is_some_and(|e| done % e == 0) {
+                io::vtk::write_frame(out, stepper.world(), &mut vtk_frames)?;
+            }
+            if every_ck.is_some_and(|e| done % e == 0) && done < run_steps {
+                let ck = io::checkpoint::Checkpoint {
+                    scene_fingerprint: io::checkpoint::fingerprint(&report),
+                    scene_name: scene.name.clone(),
+                    run_first_step: first,
+                    run_steps,
+                    done,
+                    timeseries_bytes: ts.len()?,
+                    particles_bytes: frames.as_ref().map(|f| f.len()).transpose()?,
+                    vtk_frames: vtk_frames.clone(),
+                    engine: stepper.save_state(),
+                    samples: samples.iter().map(|m| (m.t, m.shaft, m.coords, m.flow.circulation, m.flow.rollover)).collect(),
+                };
+                io::checkpoint::write(&out.join("checkpoint.vbck"), &ck)?;
+            }
             progress.update(done, stepper.world().time);
         }
         progress.finish();
@@ -364,7 +438,8 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     summary.steps = w.step;
     summary.sim_time = w.time;
     summary.wall_seconds = wall;
-    summary.particle_steps_per_second = n as f64 * w.step as f64 / wall.max(1e-9);
+    // the steps of this invocation (a resumed run counts from its checkpoint)
+    summary.particle_steps_per_second = n as f64 * (w.step - first_step) as f64 / wall.max(1e-9);
     summary.kinetic_energy = ke;
     summary.rotational_energy = re;
     summary.contacts = stepper.stats().contacts;

@@ -9,7 +9,7 @@ use crate::geometry::WallShape;
 use glam::{DQuat, DVec3};
 
 /// Spheres as a structure of arrays (f64).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
     pub id: Vec<u32>,
     pub pos: Vec<DVec3>,
@@ -151,7 +151,7 @@ pub struct PermuteScratch {
 
 /// Prescribed motion of a wall (as LIGGGHTS' `fix move/mesh wiggle`): the wall's origin is displaced by
 /// `amplitude sin(omega t + phase)`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum WallMotion {
     Fixed,
     Sine {
@@ -223,6 +223,45 @@ impl Wall {
 
     pub fn is_moving(&self) -> bool {
         !matches!(self.motion, WallMotion::Fixed)
+    }
+}
+
+/// A wall's state apart from its shape (which comes from the scene): what a checkpoint keeps.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct WallState {
+    pub rotation: DQuat,
+    pub translation: DVec3,
+    pub velocity: DVec3,
+    pub angular_velocity: DVec3,
+    pub rest_translation: DVec3,
+    pub motion: WallMotion,
+    pub reaction_force: DVec3,
+    pub reaction_torque: DVec3,
+}
+
+impl Wall {
+    pub fn state(&self) -> WallState {
+        WallState {
+            rotation: self.rotation,
+            translation: self.translation,
+            velocity: self.velocity,
+            angular_velocity: self.angular_velocity,
+            rest_translation: self.rest_translation,
+            motion: self.motion,
+            reaction_force: self.reaction_force,
+            reaction_torque: self.reaction_torque,
+        }
+    }
+
+    pub fn set_state(&mut self, s: &WallState) {
+        self.rotation = s.rotation;
+        self.translation = s.translation;
+        self.velocity = s.velocity;
+        self.angular_velocity = s.angular_velocity;
+        self.rest_translation = s.rest_translation;
+        self.motion = s.motion;
+        self.reaction_force = s.reaction_force;
+        self.reaction_torque = s.reaction_torque;
     }
 }
 

@@ -1,0 +1,77 @@
+//! Checkpoint files: `VIBROBOWL-CKPT\n`, the format version (u32, little endian), the crate version
+//! (u16 length + UTF-8), then a postcard body ([`Checkpoint`]). Written to a temporary name and renamed, so
+//! a kill during a write never spoils the last good checkpoint.
+
+use crate::error::{Error, Result};
+use std::path::Path;
+
+pub const MAGIC: &[u8; 15] = b"VIBROBOWL-CKPT\n";
+/// Bump when the body's layout changes; older files are then refused with a clear message.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// What a headless run needs to continue: the engine's state and where the run and its outputs stood.
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+pub struct Checkpoint {
+    /// FNV-1a of the scene's `check` report: a resume with another scene (or other --set values) is refused.
+    pub scene_fingerprint: u64,
+    pub scene_name: String,
+    /// Step at which the run stage began, its length in steps, and how many are done.
+    pub run_first_step: u64,
+    pub run_steps: u64,
+    pub done: u64,
+    /// Lengths of timeseries.csv and particles.csv when the checkpoint was taken (a resume cuts them back
+    /// to these, dropping rows written after it, then appends).
+    pub timeseries_bytes: u64,
+    pub particles_bytes: Option<u64>,
+    pub vtk_frames: Vec<(f64, String)>,
+    pub engine: Vec<u8>,
+    /// Run-stage machine samples so far (for the summary's period averages).
+    pub samples: Vec<(f64, f64, [f64; 6], f64, f64)>,
+}
+
+/// FNV-1a, 64 bit: a fingerprint, not a security hash.
+pub fn fingerprint(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+}
+
+pub fn write(path: &Path, ck: &Checkpoint) -> Result<()> {
+    let mut bytes = Vec::with_capacity(ck.engine.len() + 1024);
+    bytes.extend_from_slice(MAGIC);
+    bytes.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    let version = env!("CARGO_PKG_VERSION").as_bytes();
+    bytes.extend_from_slice(&(version.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(version);
+    bytes.extend_from_slice(&postcard::to_allocvec(ck).expect("checkpoint serialises"));
+    let tmp = path.with_extension("tmp");
+    let io = |source| Error::Output { path: path.to_path_buf(), source };
+    {
+        use std::io::Write;
+        let mut f = std::fs::File::create(&tmp).map_err(io)?;
+        f.write_all(&bytes).map_err(io)?;
+        f.sync_all().map_err(io)?;
+    }
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+pub fn read(path: &Path) -> Result<Checkpoint> {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    let bad = |problem: String, fix: &str| Error::invalid("--resume", path.display(), problem, fix);
+    if bytes.len() < MAGIC.len() + 6 || &bytes[..MAGIC.len()] != MAGIC {
+        return Err(bad("not a vibrobowl checkpoint (wrong magic)".into(), "give a checkpoint.vbck written by `vibrobowl run --checkpoint-every`"));
+    }
+    let mut at = MAGIC.len();
+    let version = u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap());
+    at += 4;
+    let len = u16::from_le_bytes(bytes[at..at + 2].try_into().unwrap()) as usize;
+    at += 2;
+    let crate_version = String::from_utf8_lossy(bytes.get(at..at + len).unwrap_or_default()).to_string();
+    at += len;
+    if version != FORMAT_VERSION {
+        return Err(bad(
+            format!("checkpoint format version {version} (written by vibrobowl {crate_version}); this build reads version {FORMAT_VERSION}"),
+            "resume with the vibrobowl version that wrote it, or start the run again",
+        ));
+    }
+    postcard::from_bytes(bytes.get(at..).unwrap_or_default())
+        .map_err(|e| bad(format!("the checkpoint body does not decode ({e}); the file may be truncated"), "use the last complete checkpoint, or start the run again"))
+}

@@ -1,0 +1,147 @@
+//! ParaView output: one VTK XML PolyData file (`.vtp`, ASCII) per frame for the particles (points with
+//! radius, velocity, angular velocity, force, material and id) and one for the walls in their pose
+//! (triangles: meshes as they are, the analytic bowl tessellated, planes as a square patch), and a `.pvd`
+//! collection of each with the simulated times, rewritten after every frame so it is always complete.
+
+use crate::error::{Error, Result};
+use crate::geometry::WallShape;
+use crate::world::World;
+use glam::DVec3;
+use std::fmt::Write as _;
+use std::path::Path;
+
+fn write_atomic(path: &Path, text: &str) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|source| Error::Output { path: path.to_path_buf(), source })
+}
+
+fn data_array(out: &mut String, name: &str, kind: &str, comps: usize, values: impl Iterator<Item = String>) {
+    let _ = write!(out, "<DataArray type=\"{kind}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"ascii\">\n");
+    for v in values {
+        out.push_str(&v);
+        out.push('\n');
+    }
+    out.push_str("</DataArray>\n");
+}
+
+fn v3(v: DVec3) -> String {
+    format!("{:e} {:e} {:e}", v.x, v.y, v.z)
+}
+
+/// The particles as points (with a vertex cell each, so they show without a glyph filter).
+pub fn particles_vtp(world: &World) -> String {
+    let p = &world.particles;
+    let mut order = Vec::new();
+    p.by_id(&mut order);
+    let n = p.len();
+    let mut s = String::with_capacity(n * 200);
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>\n");
+    let _ = writeln!(s, "<Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{n}\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">");
+    s.push_str("<Points>\n");
+    data_array(&mut s, "Points", "Float64", 3, order.iter().map(|&k| v3(p.pos[k as usize])));
+    s.push_str("</Points>\n<PointData Scalars=\"radius\" Vectors=\"velocity\">\n");
+    data_array(&mut s, "radius", "Float64", 1, order.iter().map(|&k| format!("{:e}", p.radius[k as usize])));
+    data_array(&mut s, "velocity", "Float64", 3, order.iter().map(|&k| v3(p.vel[k as usize])));
+    data_array(&mut s, "angular_velocity", "Float64", 3, order.iter().map(|&k| v3(p.omega[k as usize])));
+    data_array(&mut s, "force", "Float64", 3, order.iter().map(|&k| v3(p.force[k as usize])));
+    data_array(&mut s, "material", "Int32", 1, order.iter().map(|&k| p.material[k as usize].to_string()));
+    data_array(&mut s, "id", "Int32", 1, order.iter().map(|&k| p.id[k as usize].to_string()));
+    s.push_str("</PointData>\n<Verts>\n");
+    data_array(&mut s, "connectivity", "Int32", 1, (0..n).map(|k| k.to_string()));
+    data_array(&mut s, "offsets", "Int32", 1, (1..=n).map(|k| k.to_string()));
+    s.push_str("</Verts>\n</Piece>\n</PolyData>\n</VTKFile>\n");
+    s
+}
+
+/// Triangles of every wall in the world frame.
+pub fn wall_triangles(world: &World) -> (Vec<DVec3>, Vec<[usize; 3]>) {
+    let mut pts = Vec::new();
+    let mut tris = Vec::new();
+    for w in &world.walls {
+        let to_world = |x: DVec3| w.translation + w.rotation * x;
+        let base = pts.len();
+        match &w.shape {
+            WallShape::Mesh(m) => {
+                pts.extend(m.vertices.iter().map(|v| to_world(*v)));
+                tris.extend(m.triangles.iter().map(|t| t.map(|k| base + k as usize)));
+            }
+            WallShape::Plane(p) => {
+                let u = p.normal.any_orthonormal_vector();
+                let v = p.normal.cross(u);
+                let h = 0.5;
+                for (a, b) in [(-h, -h), (h, -h), (h, h), (-h, h)] {
+                    pts.push(to_world(p.point + u * a + v * b));
+                }
+                tris.push([base, base + 1, base + 2]);
+                tris.push([base, base + 2, base + 3]);
+            }
+            WallShape::Bowl(b) => {
+                // the U profile in (r, z): column from the top down, half circle, outer wall up; the walls
+                // drawn up to one trough width above the bend
+                let (a, rc, zb) = (b.half_width(), b.centre_radius(), b.bend_z());
+                let top = zb + 2.0 * a;
+                let mut profile = vec![(b.inner_radius, top)];
+                for k in 0..=24 {
+                    let th = std::f64::consts::PI * (1.0 + k as f64 / 24.0);
+                    profile.push((rc + a * th.cos(), zb + a * th.sin()));
+                }
+                profile.push((b.outer_radius, top));
+                let m = 72;
+                for k in 0..m {
+                    let ph = std::f64::consts::TAU * k as f64 / m as f64;
+                    for &(r, z) in &profile {
+                        pts.push(to_world(DVec3::new(r * ph.cos(), r * ph.sin(), z)));
+                    }
+                }
+                let np = profile.len();
+                for k in 0..m {
+                    let (c0, c1) = (base + k * np, base + ((k + 1) % m) * np);
+                    for j in 0..np - 1 {
+                        tris.push([c0 + j, c1 + j, c1 + j + 1]);
+                        tris.push([c0 + j, c1 + j + 1, c0 + j + 1]);
+                    }
+                }
+            }
+        }
+    }
+    (pts, tris)
+}
+
+pub fn walls_vtp(world: &World) -> String {
+    let (pts, tris) = wall_triangles(world);
+    let mut s = String::new();
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>\n");
+    let _ = writeln!(s, "<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{}\">", pts.len(), tris.len());
+    s.push_str("<Points>\n");
+    data_array(&mut s, "Points", "Float64", 3, pts.iter().map(|p| v3(*p)));
+    s.push_str("</Points>\n<Polys>\n");
+    data_array(&mut s, "connectivity", "Int32", 1, tris.iter().map(|t| format!("{} {} {}", t[0], t[1], t[2])));
+    data_array(&mut s, "offsets", "Int32", 1, (1..=tris.len()).map(|k| (3 * k).to_string()));
+    s.push_str("</Polys>\n</Piece>\n</PolyData>\n</VTKFile>\n");
+    s
+}
+
+fn pvd(frames: &[(f64, String)]) -> String {
+    let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n");
+    for (t, file) in frames {
+        let _ = writeln!(s, "<DataSet timestep=\"{t:e}\" part=\"0\" file=\"{file}\"/>");
+    }
+    s.push_str("</Collection>\n</VTKFile>\n");
+    s
+}
+
+/// Writes frame `index` into `dir/vtk/` and rewrites `dir/particles.pvd` and `dir/walls.pvd`; `frames`
+/// collects (time, frame name) pairs.
+pub fn write_frame(dir: &Path, world: &World, frames: &mut Vec<(f64, String)>) -> Result<()> {
+    let vtk = dir.join("vtk");
+    std::fs::create_dir_all(&vtk).map_err(|source| Error::Output { path: vtk.clone(), source })?;
+    let name = format!("{:06}", frames.len());
+    write_atomic(&vtk.join(format!("particles_{name}.vtp")), &particles_vtp(world))?;
+    write_atomic(&vtk.join(format!("walls_{name}.vtp")), &walls_vtp(world))?;
+    frames.push((world.time, name));
+    let list = |kind: &str| -> Vec<(f64, String)> { frames.iter().map(|(t, n)| (*t, format!("vtk/{kind}_{n}.vtp"))).collect() };
+    write_atomic(&dir.join("particles.pvd"), &pvd(&list("particles")))?;
+    write_atomic(&dir.join("walls.pvd"), &pvd(&list("walls")))
+}
