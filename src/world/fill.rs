@@ -70,6 +70,14 @@ pub fn place(
         true
     };
     let bounds = region_bounds(spec, walls);
+    if !(bounds.1 - bounds.0).cmpge(DVec3::ZERO).all() || !(bounds.1 - bounds.0).is_finite() {
+        return Err(Error::invalid(
+            "fill.region",
+            format!("centres between {:?} and {:?}", bounds.0.to_array(), bounds.1.to_array()),
+            "the region leaves no room for a sphere (for a bowl: z_max must be above the trough floor by a diameter)",
+            "enlarge the fill region (fill.region.max, or fill.region.z_max)",
+        ));
+    }
     let radius = |rng: &mut ChaCha8Rng| {
         if spec.radius_max > spec.radius_min {
             rng.random_range(spec.radius_min..spec.radius_max)
