@@ -18,7 +18,7 @@ use crate::integrate::{self, CHUNK};
 use crate::neighbour::NeighbourList;
 use crate::scene::material::PairTable;
 use crate::scene::{GuardSpec, Integrator};
-use crate::world::{Particles, PermuteScratch, Wall, World};
+use crate::world::{Particles, PermuteScratch, World};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -38,8 +38,6 @@ pub trait Stepper: Send {
     /// Advances `n` steps; stops with [`Error::BlowUp`] when a guard trips.
     fn step_n(&mut self, n: u64) -> Result<()>;
     fn world(&self) -> &World;
-    /// Walls may be moved between steps (their owner sets pose and velocity).
-    fn walls_mut(&mut self) -> &mut [Wall];
     fn stats(&self) -> StepStats;
     fn law_name(&self) -> String;
     fn dt(&self) -> f64;
@@ -510,10 +508,10 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 let (x, r) = (pos[g], radius[g]);
                 for (w, wall) in walls.iter().enumerate() {
                     buf.clear();
-                    let local = if wall.rotation == glam::DQuat::IDENTITY {
-                        x - wall.translation
+                    let local = if wall.state.rotation == glam::DQuat::IDENTITY {
+                        x - wall.state.translation
                     } else {
-                        wall.rotation.inverse() * (x - wall.translation)
+                        wall.state.rotation.inverse() * (x - wall.state.translation)
                     };
                     wall.shape.contacts(local, r, &mut buf);
                     let my_slots = if keeps {
@@ -543,8 +541,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         };
                         let onset = known.is_none();
                         let mut h = known.unwrap_or_default();
-                        let nrm = wall.rotation * wc.normal;
-                        let point = wall.translation + wall.rotation * wc.point;
+                        let nrm = wall.state.rotation * wc.normal;
+                        let point = wall.state.translation + wall.state.rotation * wc.point;
                         let a = r - wc.overlap;
                         let wv = omega[k];
                         let kin = ContactKinematics {
@@ -553,7 +551,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                             r_eff: r,
                             m_eff: mass[g],
                             v_rel: vel[k] - (wv * a).cross(nrm) - wall.velocity_at(point),
-                            w_rel: wv - wall.angular_velocity,
+                            w_rel: wv - wall.state.angular_velocity,
                             rolling_inertia: 1.4 * mass[g] * r * r,
                         };
                         s.contacts += 1;
@@ -577,7 +575,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         // reaction on the wall, moment about its origin
                         let pw = &mut partial[w];
                         pw[0] -= resp.force;
-                        pw[1] -= (point - wall.translation).cross(resp.force);
+                        pw[1] -= (point - wall.state.translation).cross(resp.force);
                         if R::ENABLED {
                             pw[1] -= resp.rolling_torque;
                         }
@@ -645,8 +643,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 f += self.wall_partials[c * stride + w][0];
                 t += self.wall_partials[c * stride + w][1];
             }
-            wall.reaction_force = f;
-            wall.reaction_torque = t;
+            wall.state.reaction_force = f;
+            wall.state.reaction_torque = t;
         }
         stats
     }
@@ -802,9 +800,6 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
     fn world(&self) -> &World {
         &self.world
     }
-    fn walls_mut(&mut self) -> &mut [Wall] {
-        &mut self.world.walls
-    }
     fn stats(&self) -> StepStats {
         self.stats
     }
@@ -834,7 +829,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         let state = EngineState {
             law: self.law.name(),
             particles: w.particles.clone(),
-            walls: w.walls.iter().map(|x| x.state()).collect(),
+            walls: w.walls.iter().map(|x| x.state).collect(),
             machine: w.machine.clone(),
             time: w.time,
             step: w.step,
@@ -868,7 +863,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         let n = st.particles.len();
         self.world.particles = st.particles;
         for (w, s) in self.world.walls.iter_mut().zip(&st.walls) {
-            w.set_state(s);
+            w.state = *s;
         }
         self.world.machine = st.machine;
         self.world.time = st.time;
@@ -931,7 +926,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         for k in 0..p.len() {
             for wall in &self.world.walls {
                 buf.clear();
-                wall.shape.contacts(wall.rotation.inverse() * (p.pos[k] - wall.translation), p.radius[k], &mut buf);
+                wall.shape.contacts(wall.state.rotation.inverse() * (p.pos[k] - wall.state.translation), p.radius[k], &mut buf);
                 for c in buf.as_slice() {
                     e += self.law.normal.potential(self.pairs.get(p.material[k], wall.material), c.overlap, p.radius[k]);
                 }

@@ -74,7 +74,7 @@ fn results_do_not_depend_on_the_thread_count() {
     assert_eq!(a.particles.pos, b.particles.pos);
     assert_eq!(a.particles.vel, b.particles.vel);
     assert_eq!(a.particles.omega, b.particles.omega);
-    assert_eq!(a.walls[0].reaction_force, b.walls[0].reaction_force);
+    assert_eq!(a.walls[0].state.reaction_force, b.walls[0].state.reaction_force);
 }
 
 proptest! {

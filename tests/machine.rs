@@ -7,7 +7,7 @@ mod common;
 use common::*;
 use glam::{DQuat, DVec3};
 use nalgebra::{Complex, DMatrix, DVector, SymmetricEigen};
-use vibrobowl::machine::{Container, Machine};
+use vibrobowl::machine::Container;
 use vibrobowl::step::Stepper;
 
 fn preset_text(name: &str) -> String {
@@ -338,6 +338,4 @@ fn prescribed_motion_follows_its_definition() {
         let wfd = (r1 * r0.inverse()).to_scaled_axis() / (2.0 * h);
         assert!((wfd - w).length() < 0.01 * w.length() + 1e-9, "angular velocity {w} vs {wfd} (first order in the tilt)");
     }
-    // the machine enum places carried walls on that pose, and a fixed machine does nothing
-    assert!(matches!(Machine::default(), Machine::Fixed));
 }

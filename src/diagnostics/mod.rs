@@ -187,12 +187,12 @@ pub fn bowl_flow(p: &crate::world::Particles, wall: &crate::world::Wall) -> Bowl
     if n == 0 {
         return BowlFlow::default();
     }
-    let inv = wall.rotation.inverse();
+    let inv = wall.state.rotation.inverse();
     let mut cyl = Vec::with_capacity(n);
     let (mut rc, mut zc) = (0.0, 0.0);
     let mut circ = 0.0;
     for k in 0..n {
-        let x = inv * (p.pos[k] - wall.translation);
+        let x = inv * (p.pos[k] - wall.state.translation);
         let v = inv * (p.vel[k] - wall.velocity_at(p.pos[k]));
         let r = (x.x * x.x + x.y * x.y).sqrt().max(1e-12);
         let (er, et) = (glam::DVec3::new(x.x / r, x.y / r, 0.0), glam::DVec3::new(-x.y / r, x.x / r, 0.0));

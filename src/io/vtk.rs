@@ -60,7 +60,7 @@ pub fn wall_triangles(world: &World) -> (Vec<DVec3>, Vec<[usize; 3]>) {
     let mut pts = Vec::new();
     let mut tris = Vec::new();
     for w in &world.walls {
-        let to_world = |x: DVec3| w.translation + w.rotation * x;
+        let to_world = |x: DVec3| w.state.translation + w.state.rotation * x;
         let base = pts.len();
         match &w.shape {
             WallShape::Mesh(m) => {

@@ -151,8 +151,8 @@ impl Container {
         self.last_loads = [fd, md, DVec3::ZERO];
         for &w in carried {
             let wall = &walls[w];
-            f += wall.reaction_force;
-            m += wall.reaction_torque + (wall.translation - self.position).cross(wall.reaction_force);
+            f += wall.state.reaction_force;
+            m += wall.state.reaction_torque + (wall.state.translation - self.position).cross(wall.state.reaction_force);
         }
         self.force = f;
         self.torque = m;
@@ -245,10 +245,10 @@ impl Machine {
                 for (k, &i) in carried.iter().enumerate() {
                     let (r0, t0) = rest[k];
                     let wall = &mut walls[i];
-                    wall.rotation = r * r0;
-                    wall.translation = tr + r * t0;
-                    wall.velocity = v + w.cross(wall.translation - tr);
-                    wall.angular_velocity = w;
+                    wall.state.rotation = r * r0;
+                    wall.state.translation = tr + r * t0;
+                    wall.state.velocity = v + w.cross(wall.state.translation - tr);
+                    wall.state.angular_velocity = w;
                 }
             }
             Machine::Dynamic { container, carried } => {
@@ -256,10 +256,10 @@ impl Machine {
                 let v0 = container.point_velocity(DVec3::ZERO);
                 for &i in carried {
                     let wall = &mut walls[i];
-                    wall.rotation = r;
-                    wall.translation = origin;
-                    wall.velocity = v0;
-                    wall.angular_velocity = container.angular_velocity;
+                    wall.state.rotation = r;
+                    wall.state.translation = origin;
+                    wall.state.velocity = v0;
+                    wall.state.angular_velocity = container.angular_velocity;
                 }
             }
         }

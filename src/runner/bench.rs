@@ -126,8 +126,8 @@ pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
     let mut settled = s.world().clone();
     let t0 = settled.time;
     for w in &mut settled.walls {
-        w.rest_translation = w.translation;
-        w.motion = WallMotion::Sine {
+        w.state.rest_translation = w.state.translation;
+        w.state.motion = WallMotion::Sine {
             amplitude: DVec3::new(0.0, 0.0, AMPLITUDE),
             omega: OMEGA,
             phase: -OMEGA * t0,

@@ -14,7 +14,7 @@ use crate::scene::{NormalSpec, RollingKind, Scene, TangentialKind};
 use crate::step::{Engine, StageTimes, Stepper};
 use crate::world::{fill, Particles, World};
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// The world at the start of a scene: walls at rest, explicit particles, and the fill placed (not settled).
@@ -25,11 +25,11 @@ pub fn build_world(scene: &Scene) -> Result<World> {
     }
     let mut walls = scene.walls.clone();
     for w in &mut walls {
-        w.rest_translation = w.translation;
+        w.state.rest_translation = w.state.translation;
     }
     let mut machine = scene.machine.clone();
     if let crate::machine::Machine::Prescribed { carried, rest, .. } = &mut machine {
-        *rest = carried.iter().map(|&i| (walls[i].rotation, walls[i].translation)).collect();
+        *rest = carried.iter().map(|&i| (walls[i].state.rotation, walls[i].state.translation)).collect();
     }
     machine.place_walls(&mut walls, 0.0);
     if let Some(f) = &scene.fill {
@@ -171,8 +171,8 @@ fn machine_sample(s: &dyn Stepper, bowl: Option<usize>) -> MachineSample {
         }
         crate::machine::Machine::Prescribed { motion, carried, rest, running } => {
             let wall = &w.walls[carried[0]];
-            let d = wall.translation - rest[0].1;
-            let r = (wall.rotation * rest[0].0.inverse()).to_scaled_axis();
+            let d = wall.state.translation - rest[0].1;
+            let r = (wall.state.rotation * rest[0].0.inverse()).to_scaled_axis();
             let shaft = if *running { motion.omega * (w.time - motion.start_time) } else { 0.0 };
             ([d.x, d.y, d.z, r.x, r.y, r.z], shaft)
         }
@@ -544,9 +544,4 @@ impl Progress {
             b.finish();
         }
     }
-}
-
-/// Loads a scene with overrides (for the CLI and tests).
-pub fn load_scene(path: &Path, overrides: &[String]) -> Result<Scene> {
-    Scene::load(path, overrides)
 }

@@ -441,7 +441,7 @@ impl Scene {
             }
             let mut wall = Wall::new(shape, material_id(&key("material"), material)?);
             if let Some(RawMotion::Sine { amplitude, omega, phase_deg }) = motion {
-                wall.motion = WallMotion::Sine {
+                wall.state.motion = WallMotion::Sine {
                     amplitude: vec3(&key("motion.amplitude"), *amplitude)?,
                     omega: finite(&key("motion.omega"), *omega)?,
                     phase: finite(&key("motion.phase_deg"), *phase_deg)?.to_radians(),

@@ -45,7 +45,7 @@ pub fn place(
     let fits = |placed: &[ParticleInit], grid: &HashMap<(i64, i64, i64), Vec<usize>>, p: DVec3, r: f64, buf: &mut ContactBuf| {
         for w in walls {
             buf.clear();
-            let local = w.rotation.inverse() * (p - w.translation);
+            let local = w.state.rotation.inverse() * (p - w.state.translation);
             w.shape.contacts(local, r, buf);
             if !buf.is_empty() {
                 return false;
@@ -91,7 +91,7 @@ pub fn place(
         }
         FillRegion::Bowl { wall, z_max } => {
             let w = &walls[wall];
-            let local = w.rotation.inverse() * (p - w.translation);
+            let local = w.state.rotation.inverse() * (p - w.state.translation);
             match &w.shape {
                 WallShape::Bowl(b) => local.z + r <= z_max && b.signed_distance(local).0 >= r,
                 _ => false,
@@ -195,7 +195,7 @@ fn region_bounds(spec: &FillSpec, walls: &[Wall]) -> (DVec3, DVec3) {
             let lo = DVec3::new(-ro, -ro, b.floor_z + r);
             let hi = DVec3::new(ro, ro, z_max - r);
             // bowls are placed by translation only when filled (at rest)
-            (lo + w.translation, hi + w.translation)
+            (lo + w.state.translation, hi + w.state.translation)
         }
     }
 }

@@ -163,11 +163,10 @@ pub enum WallMotion {
     },
 }
 
-/// A wall: a shape in its own frame, placed in the world by a pose its owner sets each step.
-#[derive(Debug, Clone)]
-pub struct Wall {
-    pub shape: WallShape,
-    pub material: u16,
+/// Where a wall is and how it moves: everything about a wall but its shape and material (what a checkpoint
+/// keeps; the shape comes from the scene).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct WallState {
     /// Rotation of the wall frame into the world.
     pub rotation: DQuat,
     /// Position of the wall frame's origin in the world [m].
@@ -185,83 +184,46 @@ pub struct Wall {
     pub reaction_torque: DVec3,
 }
 
+/// A wall: a shape in its own frame, placed in the world by a pose its owner sets each step.
+#[derive(Debug, Clone)]
+pub struct Wall {
+    pub shape: WallShape,
+    pub material: u16,
+    pub state: WallState,
+}
+
 impl Wall {
     pub fn new(shape: WallShape, material: u16) -> Self {
         Wall {
             shape,
             material,
-            rotation: DQuat::IDENTITY,
-            translation: DVec3::ZERO,
-            velocity: DVec3::ZERO,
-            angular_velocity: DVec3::ZERO,
-            rest_translation: DVec3::ZERO,
-            motion: WallMotion::Fixed,
-            reaction_force: DVec3::ZERO,
-            reaction_torque: DVec3::ZERO,
+            state: WallState {
+                rotation: DQuat::IDENTITY,
+                translation: DVec3::ZERO,
+                velocity: DVec3::ZERO,
+                angular_velocity: DVec3::ZERO,
+                rest_translation: DVec3::ZERO,
+                motion: WallMotion::Fixed,
+                reaction_force: DVec3::ZERO,
+                reaction_torque: DVec3::ZERO,
+            },
         }
     }
 
     /// Sets pose and velocity from the prescribed motion at time `t`.
     pub fn apply_motion(&mut self, t: f64) {
-        if let WallMotion::Sine {
-            amplitude,
-            omega,
-            phase,
-        } = self.motion
-        {
+        let s = &mut self.state;
+        if let WallMotion::Sine { amplitude, omega, phase } = s.motion {
             let arg = omega * t + phase;
-            self.translation = self.rest_translation + amplitude * arg.sin();
-            self.velocity = amplitude * (omega * arg.cos());
+            s.translation = s.rest_translation + amplitude * arg.sin();
+            s.velocity = amplitude * (omega * arg.cos());
         }
     }
 
     /// Velocity of the wall material at a world point.
     #[inline]
     pub fn velocity_at(&self, world_point: DVec3) -> DVec3 {
-        self.velocity + self.angular_velocity.cross(world_point - self.translation)
-    }
-
-    pub fn is_moving(&self) -> bool {
-        !matches!(self.motion, WallMotion::Fixed)
-    }
-}
-
-/// A wall's state apart from its shape (which comes from the scene): what a checkpoint keeps.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct WallState {
-    pub rotation: DQuat,
-    pub translation: DVec3,
-    pub velocity: DVec3,
-    pub angular_velocity: DVec3,
-    pub rest_translation: DVec3,
-    pub motion: WallMotion,
-    pub reaction_force: DVec3,
-    pub reaction_torque: DVec3,
-}
-
-impl Wall {
-    pub fn state(&self) -> WallState {
-        WallState {
-            rotation: self.rotation,
-            translation: self.translation,
-            velocity: self.velocity,
-            angular_velocity: self.angular_velocity,
-            rest_translation: self.rest_translation,
-            motion: self.motion,
-            reaction_force: self.reaction_force,
-            reaction_torque: self.reaction_torque,
-        }
-    }
-
-    pub fn set_state(&mut self, s: &WallState) {
-        self.rotation = s.rotation;
-        self.translation = s.translation;
-        self.velocity = s.velocity;
-        self.angular_velocity = s.angular_velocity;
-        self.rest_translation = s.rest_translation;
-        self.motion = s.motion;
-        self.reaction_force = s.reaction_force;
-        self.reaction_torque = s.reaction_torque;
+        self.state.velocity + self.state.angular_velocity.cross(world_point - self.state.translation)
     }
 }
 
