@@ -78,6 +78,12 @@ pub enum Command {
         #[arg(long, default_value_t = 1)]
         repeats: usize,
     },
-    /// Open the interactive app (needs a build with the `gui` feature).
-    Gui { scene: Option<PathBuf> },
+    /// Open the interactive app (needs a build with the `gui` feature); the default scene is
+    /// presets/bowl-small.toml.
+    Gui {
+        scene: Option<PathBuf>,
+        /// Worker threads of the simulation.
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+    },
 }

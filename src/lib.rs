@@ -22,6 +22,8 @@
 //! scene's combination is picked once per run ([`runner::build_stepper`]). An `Off` part is a zero-sized
 //! type with `()` history: no code and no memory in the loop.
 
+#[cfg(feature = "gui")]
+pub mod app;
 pub mod contact;
 pub mod diagnostics;
 pub mod error;

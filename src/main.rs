@@ -8,15 +8,36 @@ use std::process::ExitCode;
 use vibrobowl::runner::{self, RunOptions};
 use vibrobowl::scene::Scene;
 
+#[cfg(not(feature = "gui"))]
 const NO_APP: &str = "this build of vibrobowl has no interactive app (cargo feature `gui`).\n\
   Run a scene headless instead:\n    cargo run --release -- run presets/box-settle.toml --headless --out out/box-settle";
+
+#[cfg(feature = "gui")]
+fn open_app(scene: Option<std::path::PathBuf>, threads: usize) -> ExitCode {
+    match vibrobowl::app::run(scene, threads) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+#[cfg(not(feature = "gui"))]
+fn open_app(_scene: Option<std::path::PathBuf>, _threads: usize) -> ExitCode {
+    eprintln!("{NO_APP}");
+    ExitCode::from(2)
+}
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         None | Some(Command::Gui { .. }) => {
-            eprintln!("{NO_APP}");
-            return ExitCode::from(2);
+            let (scene, threads) = match cli.command {
+                Some(Command::Gui { scene, threads }) => (scene, threads.clamp(1, 256)),
+                _ => (None, 1),
+            };
+            return open_app(scene, threads);
         }
         Some(Command::Check { scene, set }) => Scene::load(&scene, &set).and_then(|s| {
             // placing the fill is part of the check: a fill that cannot fit is refused here
@@ -31,6 +52,9 @@ fn main() -> ExitCode {
         }
         Some(Command::Run { scene, headless, out, duration, threads, set, quiet, start_from, checkpoint_every, resume, vtk_every }) => {
             if !headless {
+                #[cfg(feature = "gui")]
+                return open_app(Some(scene), threads);
+                #[cfg(not(feature = "gui"))]
                 eprintln!("note: no app in this build (feature `gui`); running headless");
             }
             Scene::load(&scene, &set).and_then(|s| {

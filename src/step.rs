@@ -56,6 +56,25 @@ pub trait Stepper: Send {
     fn save_state(&self) -> Vec<u8>;
     /// Restores a state saved by an engine of the same scene and contact law.
     fn load_state(&mut self, bytes: &[u8]) -> Result<()>;
+    /// Takes new pair parameters and a new time step between two steps (a live change of materials in the
+    /// app). Contact histories, positions and velocities are kept; the forces are recomputed before the
+    /// next step, so velocity Verlet goes on consistently with the new dt.
+    fn retune(&mut self, pairs: PairTable, dt: f64);
+    /// Appends the contacts now carrying an elastic normal force of at least `min_force` [N] (for the
+    /// contact-force network). Loops over every neighbour pair and wall: a diagnostic, not for every step.
+    fn contact_forces(&self, min_force: f64, out: &mut Vec<ContactForce>);
+}
+
+/// One contact of the force network: the centres of the two spheres (for a wall contact, the sphere's
+/// centre and its contact point on the wall) and the elastic normal force [N].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactForce {
+    pub a: DVec3,
+    pub b: DVec3,
+    /// Index of the sphere(s) in the world's current (cell) order; `j` is `None` for a wall.
+    pub i: u32,
+    pub j: Option<u32>,
+    pub force: f64,
 }
 
 /// The engine's whole state between two steps. The neighbour list is rebuilt from the positions it was
@@ -905,6 +924,45 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         self.impacts = ImpactHistogram::from_parts(&st.impacts).ok_or_else(|| bad("its impact statistics do not decode".into()))?;
         self.stats = st.stats;
         Ok(())
+    }
+    fn retune(&mut self, pairs: PairTable, dt: f64) {
+        assert_eq!(pairs.material_count(), self.pairs.material_count(), "retune keeps the scene's materials");
+        self.pairs = pairs;
+        if dt != self.dt {
+            // time is counted from the last change of dt (see advance_walls)
+            self.time_origin = self.world.time;
+            self.step_origin = self.world.step;
+            self.dt = dt;
+        }
+        self.forces_current = false;
+    }
+    fn contact_forces(&self, min_force: f64, out: &mut Vec<ContactForce>) {
+        let p = &self.world.particles;
+        for k in 0..self.nlist.pair_count() {
+            let (i, j) = (self.nlist.pair_i[k] as usize, self.nlist.pair_j[k] as usize);
+            let rs = p.radius[i] + p.radius[j];
+            let d = rs - (p.pos[i] - p.pos[j]).length();
+            if d > 0.0 {
+                let (f, _) = self.law.normal.elastic(self.pairs.get(p.material[i], p.material[j]), d, p.radius[i] * p.radius[j] / rs);
+                if f >= min_force {
+                    out.push(ContactForce { a: p.pos[i], b: p.pos[j], i: i as u32, j: Some(j as u32), force: f });
+                }
+            }
+        }
+        let mut buf = ContactBuf::default();
+        for k in 0..p.len() {
+            for wall in &self.world.walls {
+                buf.clear();
+                wall.shape.contacts(wall.state.rotation.inverse() * (p.pos[k] - wall.state.translation), p.radius[k], &mut buf);
+                for c in buf.as_slice() {
+                    let (f, _) = self.law.normal.elastic(self.pairs.get(p.material[k], wall.material), c.overlap, p.radius[k]);
+                    if f >= min_force {
+                        let b = wall.state.rotation * c.point + wall.state.translation;
+                        out.push(ContactForce { a: p.pos[k], b, i: k as u32, j: None, force: f });
+                    }
+                }
+            }
+        }
     }
     fn machine_mut(&mut self) -> &mut crate::machine::Machine {
         self.forces_current = false;

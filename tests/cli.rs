@@ -107,11 +107,13 @@ fn a_blow_up_is_caught_named_and_leaves_readable_outputs() {
 }
 
 #[test]
-fn no_arguments_explains_there_is_no_app_and_points_to_the_headless_run() {
-    let o = vibrobowl().output().unwrap();
+fn no_arguments_without_a_display_says_so_and_points_to_the_headless_run() {
+    // no arguments opens the app; with no display (or a build without `gui`) it must say why not
+    let o = vibrobowl().env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").output().unwrap();
     assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8(o.stderr).unwrap();
     assert!(e.contains("--headless"), "{e}");
+    assert!(e.contains(if cfg!(feature = "gui") { "no display" } else { "no interactive app" }), "{e}");
 }
 
 /// Each file in tests/bad_scenes/ starts with `# expect: TEXT`; loading it must fail (never panic) with an

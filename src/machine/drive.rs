@@ -45,6 +45,32 @@ impl EccentricDrive {
         }
     }
 
+    /// Changes the shaft speed at time t without a jump of the shaft angle (a live change in the app): the
+    /// shaft goes on at the new speed from its present angle, with no ramp.
+    pub fn set_speed(&mut self, t: f64, omega: f64) {
+        let (psi, _, _) = self.shaft(t);
+        let psi = psi.rem_euclid(std::f64::consts::TAU);
+        self.omega = omega;
+        self.ramp_time = 0.0;
+        self.start_time = if omega > 0.0 { t - psi / omega } else { t };
+    }
+
+    /// The angle by which the bottom weight leads the top one [rad] (the paper's phase angle), when the
+    /// drive has the two weights of the paper's machine.
+    pub fn phase(&self) -> Option<f64> {
+        match self.weights.as_slice() {
+            [top, bottom] => Some(bottom.angle_offset - top.angle_offset),
+            _ => None,
+        }
+    }
+
+    /// Sets the bottom weight's lead over the top one [rad].
+    pub fn set_phase(&mut self, phase: f64) {
+        if let [top, bottom] = self.weights.as_mut_slice() {
+            bottom.angle_offset = top.angle_offset + phase;
+        }
+    }
+
     /// Force on the container [N] and its moment about the CG [N m], world frame.
     pub fn load(&self, t: f64, rotation: DQuat) -> (DVec3, DVec3) {
         let (psi, w, alpha) = self.shaft(t);

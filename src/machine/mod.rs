@@ -296,6 +296,41 @@ impl Machine {
         }
     }
 
+    /// Takes the shaft speed and phase angle of `other` (the same machine re-read with new operating
+    /// conditions) at time t: the shaft angle goes on without a jump (see [`EccentricDrive::set_speed`]).
+    /// The container's state (pose, velocity) and everything else are kept.
+    pub fn take_operating_point(&mut self, other: &Machine, t: f64) {
+        match (self, other) {
+            (Machine::Dynamic { container, .. }, Machine::Dynamic { container: new, .. }) => {
+                if let (Some(d), Some(n)) = (container.drive.as_mut(), new.drive.as_ref()) {
+                    if d.omega != n.omega {
+                        if container.drive_on {
+                            d.set_speed(t, n.omega);
+                        } else {
+                            d.omega = n.omega;
+                        }
+                    }
+                    if let Some(phase) = n.phase() {
+                        d.set_phase(phase);
+                    }
+                }
+            }
+            (Machine::Prescribed { motion, running, .. }, Machine::Prescribed { motion: new, .. }) => {
+                if motion.omega != new.omega && *running && new.omega > 0.0 {
+                    let psi = (motion.omega * (t - motion.start_time).max(0.0)).rem_euclid(std::f64::consts::TAU);
+                    motion.start_time = t - psi / new.omega;
+                }
+                motion.omega = new.omega;
+            }
+            _ => {}
+        }
+    }
+
+    /// Phase angle of the drive [rad], where it has one.
+    pub fn phase(&self) -> Option<f64> {
+        self.container().and_then(|c| c.drive.as_ref()).and_then(|d| d.phase())
+    }
+
     /// Shaft speed [rad/s] when spinning, for period averages.
     pub fn omega(&self) -> Option<f64> {
         match self {

@@ -2,6 +2,7 @@
 //! fill-and-settle stage, and the headless loop with its outputs and progress.
 
 pub mod bench;
+pub mod live;
 pub mod state;
 
 use crate::contact::{

@@ -1,0 +1,420 @@
+//! The interactive app (feature `gui`): eframe on its wgpu backend. One state struct ([`AppState`]) with
+//! the panels as `*_ui` functions, the way egui's own apps are written; the simulation runs in its own
+//! thread ([`crate::runner::live`]) and the app only reads its snapshots and sends it commands, so a slow
+//! frame never holds the simulation back.
+//!
+//! The 3D viewport ([`render`], [`view`]) draws into an offscreen texture that egui shows as an image.
+
+pub mod render;
+pub mod view;
+
+use crate::runner::live::{Command, LiveHandle, LiveOptions, OperatingPoint, SceneSource, Snapshot, Stage};
+use eframe::egui;
+use egui_plot::{Legend, Line, Plot};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use view::{ColourBy, OrbitCamera, ViewSettings};
+
+/// The scene the app opens when none is given.
+pub const DEFAULT_SCENE: &str = "presets/bowl-small.toml";
+
+/// Time series for the plots (one point per new snapshot, thinned when long).
+#[derive(Default, Debug, Clone)]
+pub struct History {
+    pub time: Vec<f64>,
+    /// Container displacement [m] and tilt (rotation vector) [rad].
+    pub displacement: Vec<[f64; 3]>,
+    pub tilt: Vec<[f64; 3]>,
+    /// [m/s]
+    pub circulation: Vec<f64>,
+    pub rollover: Vec<f64>,
+    /// [J]
+    pub kinetic_energy: Vec<f64>,
+}
+
+impl History {
+    const MAX: usize = 4000;
+
+    fn push(&mut self, s: &Snapshot) {
+        if self.time.last().is_some_and(|&t| s.time <= t) {
+            if s.time < self.time[self.time.len() - 1] {
+                *self = History::default(); // a reset went back in time
+            } else {
+                return;
+            }
+        }
+        let c = s.container.unwrap_or(crate::runner::live::ContainerView { displacement: Default::default(), tilt: Default::default(), shaft_angle: 0.0 });
+        self.time.push(s.time);
+        self.displacement.push(c.displacement.to_array());
+        self.tilt.push(c.tilt.to_array());
+        self.circulation.push(s.circulation);
+        self.rollover.push(s.rollover);
+        self.kinetic_energy.push(s.kinetic_energy);
+        if self.time.len() > Self::MAX {
+            // keep every other point of the older half
+            fn keep<T>(v: &mut Vec<T>) {
+                let half = v.len() / 2;
+                let mut k = 0;
+                v.retain(|_| {
+                    k += 1;
+                    k > half || k % 2 == 0
+                });
+            }
+            keep(&mut self.time);
+            keep(&mut self.displacement);
+            keep(&mut self.tilt);
+            keep(&mut self.circulation);
+            keep(&mut self.rollover);
+            keep(&mut self.kinetic_energy);
+        }
+    }
+
+    fn series(&self, f: impl Fn(usize) -> f64) -> Vec<[f64; 2]> {
+        (0..self.time.len()).map(|k| [self.time[k], f(k)]).collect()
+    }
+}
+
+/// The slider values (what the user asks for; the snapshot says what the engine runs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Controls {
+    pub op: OperatingPoint,
+    pub media_count: usize,
+    pub contact_threshold: f64,
+}
+
+/// Everything the app shows and controls, without the GPU parts (so the panels test without a GPU).
+pub struct AppState {
+    pub presets: Vec<PathBuf>,
+    pub scene_path: PathBuf,
+    pub sim: LiveHandle,
+    pub latest: Arc<Snapshot>,
+    pub controls: Option<Controls>,
+    pub view: ViewSettings,
+    pub camera: OrbitCamera,
+    camera_framed: bool,
+    pub history: History,
+    pub threads: usize,
+}
+
+impl AppState {
+    pub fn new(scene_path: &Path, threads: usize) -> Self {
+        let presets = list_presets(scene_path);
+        let sim = spawn(scene_path, threads);
+        let latest = sim.latest();
+        AppState {
+            presets,
+            scene_path: scene_path.to_path_buf(),
+            sim,
+            latest,
+            controls: None,
+            view: ViewSettings::default(),
+            camera: OrbitCamera::default(),
+            camera_framed: false,
+            history: History::default(),
+            threads,
+        }
+    }
+
+    /// Takes the latest snapshot (call once a frame).
+    pub fn poll(&mut self) {
+        let s = self.sim.latest();
+        if s.seq != self.latest.seq {
+            self.history.push(&s);
+            if self.controls.is_none() {
+                if let Some(op) = s.operating_point {
+                    self.controls = Some(Controls { op, media_count: s.positions.len().max(1), contact_threshold: 0.5 });
+                }
+            }
+            if !self.camera_framed && !s.positions.is_empty() {
+                let (lo, hi) = view::media_bounds(&s);
+                self.camera.frame(lo, hi);
+                self.camera_framed = true;
+            }
+            self.latest = s;
+        }
+    }
+
+    fn open(&mut self, path: PathBuf) {
+        self.sim = spawn(&path, self.threads);
+        self.scene_path = path;
+        self.latest = self.sim.latest();
+        self.controls = None;
+        self.camera_framed = false;
+        self.history = History::default();
+    }
+
+    /// Scene picker, run controls and the sliders.
+    pub fn controls_ui(&mut self, ui: &mut egui::Ui) {
+        ui.heading("Scene");
+        let mut pick = None;
+        egui::ComboBox::from_label("preset")
+            .selected_text(self.scene_path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default())
+            .show_ui(ui, |ui| {
+                for p in &self.presets {
+                    let name = p.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+                    if ui.selectable_label(*p == self.scene_path, name).clicked() {
+                        pick = Some(p.clone());
+                    }
+                }
+            });
+        if let Some(p) = pick.filter(|p| *p != self.scene_path) {
+            self.open(p);
+        }
+        ui.label(&self.latest.scene_name);
+        ui.horizontal(|ui| {
+            let running = self.latest.running;
+            if ui.button(if running { "Pause" } else { "Play" }).clicked() {
+                self.sim.send(if running { Command::Pause } else { Command::Play });
+            }
+            if ui.button("Step").on_hover_text("advance 10 steps").clicked() {
+                self.sim.send(Command::Step(10));
+            }
+            if ui.button("Reset").clicked() {
+                self.sim.send(Command::Reset);
+            }
+        });
+        let Some(mut c) = self.controls else {
+            ui.label("waiting for the simulation...");
+            return;
+        };
+        ui.horizontal(|ui| {
+            ui.add(egui::DragValue::new(&mut c.media_count).range(1..=1_000_000).prefix("media "));
+            if ui.button("Refill").clicked() {
+                self.sim.send(Command::Refill { count: c.media_count });
+            }
+        });
+        ui.separator();
+        ui.heading("Operating point");
+        let before = c.op;
+        if let Some(phase) = c.op.phase_deg.as_mut() {
+            ui.add(egui::Slider::new(phase, 0.0..=180.0).text("phase angle").suffix(" deg"));
+        }
+        if let Some(omega) = c.op.omega.as_mut() {
+            ui.add(egui::Slider::new(omega, 10.0..=400.0).text("shaft speed").suffix(" rad/s"));
+            ui.label(format!("      = {:.0} rpm", *omega * 60.0 / std::f64::consts::TAU));
+        }
+        ui.add(egui::Slider::new(&mut c.op.young_modulus, 1e5..=2e11).logarithmic(true).text("Young's modulus").suffix(" Pa"));
+        ui.add(egui::Slider::new(&mut c.op.friction_media, 0.0..=1.0).text("friction media-media"));
+        ui.add(egui::Slider::new(&mut c.op.friction_wall, 0.0..=1.0).text("friction media-wall"));
+        ui.add(egui::Slider::new(&mut c.op.restitution, 0.01..=1.0).text("restitution"));
+        if c.op != before {
+            self.sim.send(Command::SetOperatingPoint(c.op));
+        }
+        let threshold_before = c.contact_threshold;
+        ui.add(egui::Slider::new(&mut c.contact_threshold, 0.0..=50.0).text("force network from").suffix(" N"));
+        if c.contact_threshold != threshold_before {
+            self.sim.send(Command::SetContactThreshold(c.contact_threshold));
+        }
+        self.controls = Some(c);
+        ui.separator();
+        ui.heading("View");
+        ui.horizontal(|ui| {
+            ui.label("colour by");
+            ui.selectable_value(&mut self.view.colour_by, ColourBy::Speed, "speed");
+            ui.selectable_value(&mut self.view.colour_by, ColourBy::ContactForce, "force");
+            ui.selectable_value(&mut self.view.colour_by, ColourBy::Height, "height");
+        });
+        ui.checkbox(&mut self.view.show_contacts, "contact-force network");
+        ui.checkbox(&mut self.view.show_grid, "ground grid and axes");
+        ui.add(egui::Slider::new(&mut self.view.magnification, 1.0..=100.0).logarithmic(true).text("container motion x"));
+    }
+
+    /// Simulated time, rates, dt and what the engine reports back.
+    pub fn readouts_ui(&self, ui: &mut egui::Ui) {
+        let s = &self.latest;
+        ui.heading("Simulation");
+        let stage = match s.stage {
+            Stage::Filling => "filling under gravity",
+            Stage::Spinning => "shaft spinning",
+        };
+        egui::Grid::new("readouts").num_columns(2).show(ui, |ui| {
+            let mut row = |k: &str, v: String| {
+                ui.label(k);
+                ui.label(v);
+                ui.end_row();
+            };
+            row("stage", format!("{stage}{}", if s.running { "" } else { " (paused)" }));
+            row("simulated time", format!("{:.4} s", s.time));
+            row("real-time factor", format!("{:.3}", s.real_time_factor));
+            row("dt", format!("{:.3e} s (limit {:.3e} s)", s.dt, s.dt_limit));
+            row("steps/s", format!("{:.0}", s.steps_per_second));
+            row("particle-steps/s", format!("{:.3e}", s.particle_steps_per_second));
+            row("media", format!("{}", s.positions.len()));
+            row("contacts", format!("{} ({} drawn)", s.contact_count, s.contacts.len()));
+            if let Some(op) = s.operating_point {
+                if let Some(p) = op.phase_deg {
+                    row("phase angle (engine)", format!("{p:.1} deg"));
+                }
+                if let Some(w) = op.omega {
+                    row("shaft speed (engine)", format!("{w:.1} rad/s"));
+                }
+            }
+            if let Some(c) = s.container {
+                row("displacement", format!("{:.2} {:.2} {:.2} mm", c.displacement.x * 1e3, c.displacement.y * 1e3, c.displacement.z * 1e3));
+            }
+            row("circulation", format!("{:.1} mm/s", s.circulation * 1e3));
+        });
+        if let Some(n) = &s.notice {
+            ui.label(n);
+        }
+        if let Some(e) = &s.error {
+            ui.colored_label(egui::Color32::from_rgb(255, 110, 90), format!("stopped: {e}"));
+            ui.label("Reset (or refill, or change the operating point and reset) to go on.");
+        }
+    }
+
+    /// Container displacement and tilt, flow speeds and kinetic energy against simulated time.
+    pub fn plots_ui(&self, ui: &mut egui::Ui) {
+        let h = &self.history;
+        let height = (ui.available_height() / 3.0 - 8.0).max(60.0);
+        ui.columns(3, |cols| {
+            Plot::new("container").height(height).legend(Legend::default()).x_axis_label("t [s]").show(&mut cols[0], |p| {
+                for (k, name) in ["x [mm]", "y [mm]", "z [mm]"].iter().enumerate() {
+                    p.line(Line::new(*name, h.series(|i| h.displacement[i][k] * 1e3)));
+                }
+                for (k, name) in ["tilt x [mrad]", "tilt y [mrad]"].iter().enumerate() {
+                    p.line(Line::new(*name, h.series(|i| h.tilt[i][k] * 1e3)));
+                }
+            });
+            Plot::new("flow").height(height).legend(Legend::default()).x_axis_label("t [s]").show(&mut cols[1], |p| {
+                p.line(Line::new("circulation [mm/s]", h.series(|i| h.circulation[i] * 1e3)));
+                p.line(Line::new("roll-over [mm/s]", h.series(|i| h.rollover[i] * 1e3)));
+            });
+            Plot::new("energy").height(height).legend(Legend::default()).x_axis_label("t [s]").show(&mut cols[2], |p| {
+                p.line(Line::new("kinetic energy [J]", h.series(|i| h.kinetic_energy[i])));
+            });
+        });
+    }
+
+    /// Orbit (primary drag), pan (secondary or middle drag), zoom (scroll) on the viewport's response.
+    pub fn camera_input(&mut self, ui: &egui::Ui, response: &egui::Response) {
+        let d = response.drag_delta();
+        if response.dragged_by(egui::PointerButton::Primary) {
+            self.camera.orbit(d.x, d.y);
+        } else if response.dragged_by(egui::PointerButton::Secondary) || response.dragged_by(egui::PointerButton::Middle) {
+            self.camera.pan(d.x, d.y, response.rect.height());
+        }
+        if response.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                self.camera.zoom(scroll);
+            }
+        }
+        if response.double_clicked() {
+            self.camera_framed = false;
+        }
+    }
+}
+
+fn spawn(path: &Path, threads: usize) -> LiveHandle {
+    let source = SceneSource::from_file(path).unwrap_or_else(|e| SceneSource {
+        // an unreadable file still opens the app: the error shows in the window
+        text: format!("# {e}"),
+        origin: path.display().to_string(),
+        base_dir: PathBuf::new(),
+    });
+    LiveHandle::spawn(source, LiveOptions { threads, ..Default::default() })
+}
+
+/// The presets next to the scene (and in presets/), for the picker.
+fn list_presets(scene: &Path) -> Vec<PathBuf> {
+    let mut out = vec![scene.to_path_buf()];
+    for dir in [scene.parent().map(Path::to_path_buf).unwrap_or_default(), PathBuf::from("presets")] {
+        if let Ok(entries) = std::fs::read_dir(&dir) {
+            for e in entries.flatten() {
+                let p = e.path();
+                if p.extension().is_some_and(|x| x == "toml") && !out.iter().any(|q| same_file(q, &p)) {
+                    out.push(p);
+                }
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    }
+}
+
+/// The eframe app: the state and the viewport's GPU side.
+pub struct VibrobowlApp {
+    pub state: AppState,
+    renderer: Option<render::SceneRenderer>,
+    texture: Option<egui::TextureId>,
+    spheres: Vec<render::SphereInstance>,
+    lines: Vec<render::LineInstance>,
+}
+
+impl VibrobowlApp {
+    pub fn new(cc: &eframe::CreationContext<'_>, scene: &Path, threads: usize) -> Self {
+        let renderer = cc.wgpu_render_state.as_ref().map(|rs| render::SceneRenderer::new(&rs.device));
+        VibrobowlApp { state: AppState::new(scene, threads), renderer, texture: None, spheres: Vec::new(), lines: Vec::new() }
+    }
+
+    fn viewport_ui(&mut self, ui: &mut egui::Ui, frame: &eframe::Frame) {
+        let size = ui.available_size();
+        let (rect, response) = ui.allocate_exact_size(size, egui::Sense::click_and_drag());
+        self.state.camera_input(ui, &response);
+        let (Some(renderer), Some(rs)) = (self.renderer.as_mut(), frame.wgpu_render_state()) else {
+            ui.painter().text(rect.center(), egui::Align2::CENTER_CENTER, "no wgpu device: the 3D view is off", egui::FontId::proportional(16.0), egui::Color32::LIGHT_GRAY);
+            return;
+        };
+        let ppp = ui.pixels_per_point();
+        let px = [(rect.width() * ppp).round() as u32, (rect.height() * ppp).round() as u32];
+        let camera = view::build_frame(&self.state.latest, &self.state.view, &self.state.camera, px, &mut self.spheres, &mut self.lines);
+        let f = render::Frame { camera, spheres: &self.spheres, lines: &self.lines, background: [0.02, 0.02, 0.025, 1.0] };
+        let remade = renderer.render(&rs.device, &rs.queue, px, &f);
+        let view = renderer.view().expect("rendered");
+        let mut egui_renderer = rs.renderer.write();
+        match self.texture {
+            Some(id) if remade => egui_renderer.update_egui_texture_from_wgpu_texture(&rs.device, view, eframe::wgpu::FilterMode::Linear, id),
+            Some(_) => {}
+            None => self.texture = Some(egui_renderer.register_native_texture(&rs.device, view, eframe::wgpu::FilterMode::Linear)),
+        }
+        drop(egui_renderer);
+        if let Some(id) = self.texture {
+            ui.painter().image(id, rect, egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0)), egui::Color32::WHITE);
+        }
+    }
+}
+
+impl eframe::App for VibrobowlApp {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        self.state.poll();
+        egui::Panel::left("controls").default_size(300.0).show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                self.state.controls_ui(ui);
+                ui.separator();
+                self.state.readouts_ui(ui);
+            });
+        });
+        egui::Panel::bottom("plots").default_size(200.0).resizable(true).show(ui, |ui| self.state.plots_ui(ui));
+        egui::CentralPanel::no_frame().show(ui, |ui| self.viewport_ui(ui, frame));
+        // the simulation publishes about 30 times a second; draw as they come
+        ui.ctx().request_repaint_after(std::time::Duration::from_millis(30));
+    }
+}
+
+/// Opens the window. Without a display, says so and points to the headless run.
+pub fn run(scene: Option<PathBuf>, threads: usize) -> Result<(), String> {
+    let scene = scene.unwrap_or_else(|| PathBuf::from(DEFAULT_SCENE));
+    if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
+        return Err(format!(
+            "no display (neither DISPLAY nor WAYLAND_DISPLAY is set), so the app cannot open a window.\n  \
+             Run the scene headless instead:\n    cargo run --release -- run {} --headless --out out/app-scene\n  \
+             or start a virtual display: xvfb-run -a cargo run --release",
+            scene.display()
+        ));
+    }
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default().with_title("vibrobowl").with_inner_size([1400.0, 900.0]),
+        renderer: eframe::Renderer::Wgpu,
+        ..Default::default()
+    };
+    eframe::run_native("vibrobowl", options, Box::new(move |cc| Ok(Box::new(VibrobowlApp::new(cc, &scene, threads)))))
+        .map_err(|e| format!("the window did not open: {e}\n  run headless instead: cargo run --release -- run {} --headless", DEFAULT_SCENE))
+}

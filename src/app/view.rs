@@ -1,0 +1,277 @@
+//! What the viewport shows, built on the CPU from a [`Snapshot`]: the orbit camera, the colour maps, the
+//! sphere instances, the contact-force network, the walls' wireframes (carried walls drawn with the
+//! magnified container pose), and the ground grid and axes. No GPU work here, so it is tested alone.
+
+use super::render::{CameraUniform, LineInstance, SphereInstance};
+use crate::geometry::WallShape;
+use crate::runner::live::{Snapshot, WallView};
+use glam::{DQuat, DVec3, Mat4, Vec3};
+
+/// An orbit camera round a target point, z up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrbitCamera {
+    pub target: Vec3,
+    /// Azimuth about z [rad].
+    pub yaw: f32,
+    /// Elevation above the xy plane [rad].
+    pub pitch: f32,
+    /// Distance from the target [m].
+    pub distance: f32,
+    /// Vertical field of view [rad].
+    pub fov_y: f32,
+}
+
+impl Default for OrbitCamera {
+    fn default() -> Self {
+        OrbitCamera { target: Vec3::ZERO, yaw: -0.9, pitch: 0.6, distance: 1.0, fov_y: 40f32.to_radians() }
+    }
+}
+
+impl OrbitCamera {
+    pub fn eye(&self) -> Vec3 {
+        let (sy, cy) = self.yaw.sin_cos();
+        let (sp, cp) = self.pitch.sin_cos();
+        self.target + Vec3::new(cp * cy, cp * sy, sp) * self.distance
+    }
+
+    pub fn view(&self) -> Mat4 {
+        Mat4::look_at_rh(self.eye(), self.target, Vec3::Z)
+    }
+
+    pub fn proj(&self, aspect: f32) -> Mat4 {
+        Mat4::perspective_rh(self.fov_y, aspect.max(1e-3), self.distance * 0.01, self.distance * 20.0)
+    }
+
+    /// Drag with the primary button: orbit (pixels -> radians).
+    pub fn orbit(&mut self, dx: f32, dy: f32) {
+        self.yaw -= dx * 0.008;
+        self.pitch = (self.pitch + dy * 0.008).clamp(-1.55, 1.55);
+    }
+
+    /// Drag with the secondary or middle button: move the target in the view plane.
+    pub fn pan(&mut self, dx: f32, dy: f32, viewport_height: f32) {
+        let view = self.view();
+        let right = Vec3::new(view.x_axis.x, view.y_axis.x, view.z_axis.x);
+        let up = Vec3::new(view.x_axis.y, view.y_axis.y, view.z_axis.y);
+        let per_pixel = 2.0 * self.distance * (0.5 * self.fov_y).tan() / viewport_height.max(1.0);
+        self.target += (-right * dx + up * dy) * per_pixel;
+    }
+
+    /// Scroll: zoom by a factor per notch.
+    pub fn zoom(&mut self, scroll: f32) {
+        self.distance = (self.distance * (-scroll * 0.002).exp()).clamp(1e-3, 1e3);
+    }
+
+    /// Frames a bounding box.
+    pub fn frame(&mut self, min: Vec3, max: Vec3) {
+        self.target = 0.5 * (min + max);
+        let radius = 0.5 * (max - min).length().max(1e-3);
+        self.distance = radius / (0.5 * self.fov_y).tan() * 1.1;
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ColourBy {
+    Speed,
+    ContactForce,
+    Height,
+}
+
+/// How the viewport draws.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewSettings {
+    pub colour_by: ColourBy,
+    /// Colour-map range of the chosen quantity (m/s, N or m); `None`: the frame's own range.
+    pub range: Option<(f32, f32)>,
+    pub show_contacts: bool,
+    /// The container's displacement is drawn this many times larger (1: true scale).
+    pub magnification: f32,
+    pub show_grid: bool,
+}
+
+impl Default for ViewSettings {
+    fn default() -> Self {
+        ViewSettings { colour_by: ColourBy::Speed, range: None, show_contacts: true, magnification: 1.0, show_grid: true }
+    }
+}
+
+/// A perceptually ordered map (viridis control points), t in [0, 1] -> linear RGB.
+pub fn colour_map(t: f32) -> [f32; 3] {
+    const STOPS: [[f32; 3]; 5] = [[0.267, 0.005, 0.329], [0.229, 0.322, 0.546], [0.128, 0.567, 0.551], [0.369, 0.789, 0.383], [0.993, 0.906, 0.144]];
+    let t = t.clamp(0.0, 1.0) * 4.0;
+    let k = (t.floor() as usize).min(3);
+    let f = t - k as f32;
+    let (a, b) = (STOPS[k], STOPS[k + 1]);
+    let srgb = [a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f, a[2] + (b[2] - a[2]) * f];
+    // the stops are sRGB; the render target is sRGB, so the shader takes linear values
+    srgb.map(|c| c.powf(2.2))
+}
+
+/// The drawn pose of what the container carries, from its simulated pose: the displacement from rest
+/// scaled by `k`. Returns world_from_drawn_carried such that drawn = M * simulated.
+pub fn magnified_carried(snapshot: &Snapshot, k: f32) -> Mat4 {
+    let Some(wall) = snapshot.walls.iter().find(|w| w.on_container) else {
+        return Mat4::IDENTITY;
+    };
+    if (k - 1.0).abs() < 1e-6 {
+        return Mat4::IDENTITY;
+    }
+    let k = k as f64;
+    let rot = wall.rotation;
+    let rest = wall.rest_translation;
+    let drawn_rot = DQuat::from_scaled_axis(rot.to_scaled_axis() * k);
+    let drawn_tr = rest + (wall.translation - rest) * k;
+    // drawn = T_drawn * T_sim^-1 * simulated
+    let sim = glam::DMat4::from_rotation_translation(rot, wall.translation);
+    let drawn = glam::DMat4::from_rotation_translation(drawn_rot, drawn_tr);
+    (drawn * sim.inverse()).as_mat4()
+}
+
+fn line(a: Vec3, b: Vec3, width: f32, carried: bool, colour: [f32; 4]) -> LineInstance {
+    LineInstance { a: a.to_array(), width, b: b.to_array(), carried: if carried { 1.0 } else { 0.0 }, colour }
+}
+
+/// Wall wireframe segments in the world frame at the wall's simulated pose. `z_top` bounds open walls.
+pub fn wall_wireframe(wall: &WallView, z_top: f64, out: &mut Vec<LineInstance>) {
+    let colour = [0.75, 0.75, 0.8, 1.0];
+    let carried = wall.on_container;
+    let to_world = |p: DVec3| (wall.rotation * p + wall.translation).as_vec3();
+    let seg = |a: DVec3, b: DVec3, out: &mut Vec<LineInstance>| out.push(line(to_world(a), to_world(b), 1.5, carried, colour));
+    match &wall.shape {
+        WallShape::Bowl(b) => {
+            let (a, rc, zb) = (b.half_width(), b.centre_radius(), b.bend_z());
+            let top = z_top.max(zb + a);
+            // the U profile in the r-z plane: inner wall down, half circle, outer wall up
+            let mut profile = vec![(b.inner_radius, top), (b.inner_radius, zb)];
+            for k in 1..12 {
+                let th = std::f64::consts::PI * k as f64 / 12.0;
+                profile.push((rc - a * th.cos(), zb - a * th.sin()));
+            }
+            profile.push((b.outer_radius, zb));
+            profile.push((b.outer_radius, top));
+            let around = 48;
+            let at = |(r, z): (f64, f64), k: usize| {
+                let phi = std::f64::consts::TAU * k as f64 / around as f64;
+                DVec3::new(r * phi.cos(), r * phi.sin(), z)
+            };
+            for k in (0..around).step_by(4) {
+                for w in profile.windows(2) {
+                    seg(at(w[0], k), at(w[1], k), out);
+                }
+            }
+            for &pt in profile.iter().skip(1).step_by(2).chain([profile[0], profile[profile.len() - 1]].iter()) {
+                for k in 0..around {
+                    seg(at(pt, k), at(pt, k + 1), out);
+                }
+            }
+        }
+        WallShape::Plane(p) => {
+            let n = p.normal.normalize();
+            let u = n.any_orthonormal_vector();
+            let v = n.cross(u);
+            let half = 0.3;
+            for k in 0..=6 {
+                let s = -half + 2.0 * half * k as f64 / 6.0;
+                seg(p.point + u * s - v * half, p.point + u * s + v * half, out);
+                seg(p.point + v * s - u * half, p.point + v * s + u * half, out);
+            }
+        }
+        WallShape::Mesh(m) => {
+            // every edge once; a huge mesh is thinned to keep the frame cheap
+            let mut edges: Vec<(u32, u32)> = m.triangles.iter().flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]).map(|(a, b)| (a.min(b), a.max(b))).collect();
+            edges.sort_unstable();
+            edges.dedup();
+            let stride = edges.len().div_ceil(20_000).max(1);
+            for &(a, b) in edges.iter().step_by(stride) {
+                seg(m.vertices[a as usize], m.vertices[b as usize], out);
+            }
+        }
+    }
+}
+
+/// Ground grid under the scene and the world axes at the origin (x red, y green, z blue).
+pub fn grid_and_axes(centre: Vec3, z: f32, half: f32, spacing: f32, out: &mut Vec<LineInstance>) {
+    let grey = [0.35, 0.35, 0.38, 1.0];
+    let n = (half / spacing).ceil() as i32;
+    for k in -n..=n {
+        let s = k as f32 * spacing;
+        out.push(line(Vec3::new(centre.x + s, centre.y - half, z), Vec3::new(centre.x + s, centre.y + half, z), 1.0, false, grey));
+        out.push(line(Vec3::new(centre.x - half, centre.y + s, z), Vec3::new(centre.x + half, centre.y + s, z), 1.0, false, grey));
+    }
+    let len = spacing * 2.0;
+    out.push(line(Vec3::ZERO, Vec3::X * len, 3.0, false, [0.9, 0.2, 0.2, 1.0]));
+    out.push(line(Vec3::ZERO, Vec3::Y * len, 3.0, false, [0.2, 0.8, 0.2, 1.0]));
+    out.push(line(Vec3::ZERO, Vec3::Z * len, 3.0, false, [0.25, 0.4, 1.0, 1.0]));
+}
+
+/// Bounds of the media (or of a default box when there are none).
+pub fn media_bounds(s: &Snapshot) -> (Vec3, Vec3) {
+    if s.positions.is_empty() {
+        return (Vec3::splat(-0.3), Vec3::splat(0.3));
+    }
+    let mut lo = Vec3::splat(f32::MAX);
+    let mut hi = Vec3::splat(f32::MIN);
+    for (p, r) in s.positions.iter().zip(&s.radii) {
+        lo = lo.min(Vec3::from_array(*p) - *r);
+        hi = hi.max(Vec3::from_array(*p) + *r);
+    }
+    for w in &s.walls {
+        if let WallShape::Bowl(b) = &w.shape {
+            let c = w.translation.as_vec3();
+            lo = lo.min(c + Vec3::new(-b.outer_radius as f32, -b.outer_radius as f32, b.floor_z as f32));
+            hi = hi.max(c + Vec3::new(b.outer_radius as f32, b.outer_radius as f32, b.floor_z as f32));
+        }
+    }
+    (lo, hi)
+}
+
+/// The colour-map range used for a frame: the settings' or the frame's own.
+pub fn colour_range(s: &Snapshot, settings: &ViewSettings) -> (f32, f32) {
+    if let Some(r) = settings.range {
+        return r;
+    }
+    let values: Box<dyn Iterator<Item = f32>> = match settings.colour_by {
+        ColourBy::Speed => Box::new(s.speeds.iter().copied()),
+        ColourBy::ContactForce => Box::new(s.contact_load.iter().copied()),
+        ColourBy::Height => Box::new(s.positions.iter().map(|p| p[2])),
+    };
+    let (lo, hi) = values.fold((f32::MAX, f32::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if lo > hi { (0.0, 1.0) } else if hi - lo < 1e-9 { (lo, lo + 1.0) } else { (lo, hi) }
+}
+
+/// Everything one frame draws.
+pub fn build_frame(s: &Snapshot, settings: &ViewSettings, camera: &OrbitCamera, size: [u32; 2], spheres: &mut Vec<SphereInstance>, lines: &mut Vec<LineInstance>) -> CameraUniform {
+    spheres.clear();
+    lines.clear();
+    let (lo, hi) = colour_range(s, settings);
+    let span = (hi - lo).max(1e-12);
+    for k in 0..s.positions.len() {
+        let v = match settings.colour_by {
+            ColourBy::Speed => s.speeds[k],
+            ColourBy::ContactForce => s.contact_load[k],
+            ColourBy::Height => s.positions[k][2],
+        };
+        let [r, g, b] = colour_map((v - lo) / span);
+        spheres.push(SphereInstance { centre: s.positions[k], radius: s.radii[k], colour: [r, g, b, 1.0] });
+    }
+    if settings.show_contacts && !s.contacts.is_empty() {
+        let f_max = s.contacts.iter().map(|c| c.force).fold(0.0f32, f32::max).max(1e-12);
+        for c in &s.contacts {
+            let t = c.force / f_max;
+            // width and colour by force: thin and orange for weak, thick and red-white for strong
+            let colour = [1.0, 0.55 * (1.0 - t) + 0.9 * t * t, 0.1 + 0.8 * t * t, 0.9];
+            lines.push(line(Vec3::from_array(c.a), Vec3::from_array(c.b), 1.0 + 5.0 * t, true, colour));
+        }
+    }
+    let (mlo, mhi) = media_bounds(s);
+    for w in &s.walls {
+        wall_wireframe(w, (mhi.z as f64).max(mlo.z as f64 + 0.05), lines);
+    }
+    if settings.show_grid {
+        let half = ((mhi - mlo).max_element() * 0.75).max(0.1);
+        let spacing = 10f32.powf((half / 5.0).log10().floor());
+        grid_and_axes(0.5 * (mlo + mhi), mlo.z - 0.02 * half, half, spacing, lines);
+    }
+    let aspect = size[0] as f32 / size[1].max(1) as f32;
+    CameraUniform::new(camera.view(), camera.proj(aspect), magnified_carried(s, settings.magnification), size)
+}

@@ -1,0 +1,673 @@
+//! The live simulation: a thread that owns the engine, takes [`Command`]s from a bounded channel at step
+//! boundaries and publishes [`Snapshot`]s through a latest-value handoff ([`arc_swap::ArcSwap`]), so that
+//! neither the simulation nor a viewer ever waits on the other. The app (feature `gui`) and live sinks are
+//! thin readers of these snapshots; nothing here knows of windows.
+//!
+//! Operating conditions ([`OperatingPoint`]) change live: the preset is re-read with the new values, so
+//! they are validated like any preset and the time step is re-derived (auto dt); the running engine then
+//! takes the new pair table and dt ([`Stepper::retune`]) and the drive its new speed and phase
+//! ([`Machine::take_operating_point`]), keeping positions, velocities and contact histories.
+
+use crate::error::{Error, Result};
+use crate::machine::Machine;
+use crate::scene::Scene;
+use crate::step::{ContactForce, Stepper};
+use crate::world::World;
+use arc_swap::ArcSwap;
+use glam::{DQuat, DVec3};
+use std::path::PathBuf;
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The preset text a live simulation is built from (kept, so that a change re-reads it).
+#[derive(Debug, Clone)]
+pub struct SceneSource {
+    pub text: String,
+    /// Where it came from, for messages.
+    pub origin: String,
+    /// Resolves relative mesh paths.
+    pub base_dir: PathBuf,
+}
+
+impl SceneSource {
+    pub fn from_file(path: &std::path::Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        Ok(SceneSource { text, origin: path.display().to_string(), base_dir: path.parent().map(PathBuf::from).unwrap_or_default() })
+    }
+
+    fn table(&self) -> Result<toml::Table> {
+        toml::from_str(&self.text).map_err(|e| Error::Toml { origin: self.origin.clone(), message: e.to_string() })
+    }
+
+    /// The scene with the operating point and media count applied (`None`: as the preset has them).
+    pub fn scene(&self, op: Option<&OperatingPoint>, count: Option<usize>) -> Result<Scene> {
+        let mut table = self.table()?;
+        if let Some(op) = op {
+            op.apply(&mut table)?;
+        }
+        if let Some(n) = count {
+            let fill = table.get_mut("fill").and_then(|f| f.as_table_mut()).ok_or_else(|| {
+                Error::invalid("fill.count", n, "this scene has no [fill] to refill", "pick a preset with a [fill] table")
+            })?;
+            fill.insert("count".into(), toml::Value::Integer(n as i64));
+        }
+        let text = toml::to_string(&table).map_err(|e| Error::Toml { origin: self.origin.clone(), message: e.to_string() })?;
+        Scene::from_toml(&text, &self.origin, &self.base_dir, &[])
+    }
+}
+
+/// The operating conditions the app's sliders set. SI units; the phase angle in degrees as in the preset.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OperatingPoint {
+    /// Lead of the bottom weight over the top one [deg] (paper Table 1: 67); `None` without a drive.
+    pub phase_deg: Option<f64>,
+    /// Shaft speed [rad/s]; `None` without a drive.
+    pub omega: Option<f64>,
+    /// Young's modulus of every material [Pa] (the presets use one modulus so the wall does not set dt).
+    pub young_modulus: f64,
+    /// Media-media friction coefficient.
+    pub friction_media: f64,
+    /// Media-wall friction coefficient (paper: 0.35).
+    pub friction_wall: f64,
+    /// Coefficient of restitution of every pair.
+    pub restitution: f64,
+}
+
+impl OperatingPoint {
+    /// The operating point a scene runs at.
+    pub fn of(scene: &Scene) -> Self {
+        let media = media_material(scene);
+        let wall = scene.walls.first().map(|w| w.material).unwrap_or(media);
+        let mm = scene.pairs.get(media, media);
+        OperatingPoint {
+            phase_deg: scene.machine.phase().map(f64::to_degrees),
+            omega: scene.machine.omega(),
+            young_modulus: scene.materials[media as usize].young_modulus,
+            friction_media: mm.friction,
+            friction_wall: scene.pairs.get(media, wall).friction,
+            restitution: mm.restitution,
+        }
+    }
+
+    /// Writes the values into a parsed preset: the drive's keys, every material's modulus and
+    /// restitution, the media's friction, and a `[[material_pairs]]` entry for media and each wall
+    /// material (added where the preset has none).
+    pub fn apply(&self, table: &mut toml::Table) -> Result<()> {
+        let float = |x: f64| toml::Value::Float(x);
+        let no_drive = |key: &str| Error::invalid(key, "(live change)", "this scene has no [drive]", "pick a preset with a drive, or leave the slider");
+        if let Some(p) = self.phase_deg {
+            table.get_mut("drive").and_then(|d| d.as_table_mut()).ok_or_else(|| no_drive("drive.phase_deg"))?.insert("phase_deg".into(), float(p));
+        }
+        if let Some(w) = self.omega {
+            if let Some(d) = table.get_mut("drive").and_then(|d| d.as_table_mut()) {
+                d.insert("omega".into(), float(w));
+            } else if let Some(c) = table.get_mut("container").and_then(|d| d.as_table_mut()).filter(|c| c.contains_key("omega")) {
+                c.insert("omega".into(), float(w));
+            } else {
+                return Err(no_drive("drive.omega"));
+            }
+        }
+        let media_name = table
+            .get("fill")
+            .and_then(|f| f.get("material"))
+            .and_then(|m| m.as_str())
+            .map(str::to_string)
+            .or_else(|| table.get("materials").and_then(|m| m.get(0)).and_then(|m| m.get("name")).and_then(|n| n.as_str()).map(str::to_string))
+            .ok_or_else(|| Error::invalid("materials", "(live change)", "no material to change", "give the preset a [[materials]] entry"))?;
+        let wall_names: Vec<String> = match table.get("walls").and_then(|w| w.as_array()) {
+            Some(walls) => walls.iter().filter_map(|w| w.get("material").and_then(|m| m.as_str()).map(str::to_string)).collect(),
+            None => Vec::new(),
+        };
+        if let Some(materials) = table.get_mut("materials").and_then(|m| m.as_array_mut()) {
+            for m in materials.iter_mut().filter_map(|m| m.as_table_mut()) {
+                m.insert("young_modulus".into(), float(self.young_modulus));
+                m.insert("restitution".into(), float(self.restitution));
+                if m.get("name").and_then(|n| n.as_str()) == Some(media_name.as_str()) {
+                    m.insert("friction".into(), float(self.friction_media));
+                }
+            }
+        }
+        let pairs = table.entry("material_pairs").or_insert_with(|| toml::Value::Array(Vec::new()));
+        let pairs = pairs.as_array_mut().ok_or_else(|| Error::invalid("material_pairs", "(as written)", "not a list of tables", "write [[material_pairs]] entries"))?;
+        let names_of = |p: &toml::Value| (p.get("a").and_then(|a| a.as_str()).map(str::to_string), p.get("b").and_then(|b| b.as_str()).map(str::to_string));
+        for p in pairs.iter_mut() {
+            let (a, b) = names_of(p);
+            if let Some(t) = p.as_table_mut() {
+                t.insert("restitution".into(), float(self.restitution));
+                if a.as_deref() == Some(&media_name) && b.as_deref() == Some(&media_name) {
+                    t.insert("friction".into(), float(self.friction_media));
+                }
+            }
+        }
+        for w in wall_names.iter().filter(|w| **w != media_name) {
+            let is_pair = |p: &toml::Value| {
+                let (a, b) = names_of(p);
+                (a.as_deref() == Some(&media_name) && b.as_deref() == Some(w)) || (a.as_deref() == Some(w) && b.as_deref() == Some(&media_name))
+            };
+            match pairs.iter_mut().find(|p| is_pair(p)).and_then(|p| p.as_table_mut()) {
+                Some(t) => {
+                    t.insert("friction".into(), float(self.friction_wall));
+                }
+                None => {
+                    let mut t = toml::Table::new();
+                    t.insert("a".into(), toml::Value::String(media_name.clone()));
+                    t.insert("b".into(), toml::Value::String(w.clone()));
+                    t.insert("friction".into(), float(self.friction_wall));
+                    t.insert("restitution".into(), float(self.restitution));
+                    pairs.push(toml::Value::Table(t));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The media's material: the fill's, else the first particle's, else the first.
+fn media_material(scene: &Scene) -> u16 {
+    scene.fill.map(|f| f.material).or_else(|| scene.particles.first().map(|p| p.material)).unwrap_or(0)
+}
+
+/// What a viewer asks of the simulation; taken between steps.
+#[derive(Debug, Clone)]
+pub enum Command {
+    Play,
+    Pause,
+    /// Advance this many steps, then pause.
+    Step(u64),
+    /// Back to the start of the scene (fill placed again, same seed and media count).
+    Reset,
+    /// Fill again with this many media.
+    Refill { count: usize },
+    SetOperatingPoint(OperatingPoint),
+    /// Smallest contact force [N] included in snapshots (the force network).
+    SetContactThreshold(f64),
+    /// End the thread.
+    Shutdown,
+}
+
+/// Where the scene is: the media fall into the bowl under gravity, then the shaft spins (paper sec. 3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    Filling,
+    Spinning,
+}
+
+/// One contact of the force network, in single precision for drawing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactLine {
+    pub a: [f32; 3],
+    pub b: [f32; 3],
+    /// Elastic normal force [N].
+    pub force: f32,
+    pub wall: bool,
+}
+
+/// A wall as drawn: its shape and pose now, and its rest pose (for the magnified displacement).
+#[derive(Debug, Clone)]
+pub struct WallView {
+    pub shape: crate::geometry::WallShape,
+    pub rotation: DQuat,
+    pub translation: DVec3,
+    pub rest_translation: DVec3,
+    pub on_container: bool,
+}
+
+/// The container's motion (present only for a dynamic or prescribed machine).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContainerView {
+    /// Displacement of the container's reference point from rest [m].
+    pub displacement: DVec3,
+    /// Rotation vector from rest [rad] (tilt about x and y, yaw about z).
+    pub tilt: DVec3,
+    /// Shaft angle [rad] (0 before the spin).
+    pub shaft_angle: f64,
+}
+
+/// Everything a viewer shows of one moment; published whole, never mutated after.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    /// Counts publications (a viewer sees whether it is new).
+    pub seq: u64,
+    pub scene_name: String,
+    pub running: bool,
+    pub stage: Stage,
+    pub time: f64,
+    pub step: u64,
+    pub dt: f64,
+    /// The stability limit of the scene at this operating point [s].
+    pub dt_limit: f64,
+    /// Centres [m], radii [m] and speeds [m/s], in the engine's order.
+    pub positions: Vec<[f32; 3]>,
+    pub radii: Vec<f32>,
+    pub speeds: Vec<f32>,
+    /// Sum of the normal contact forces on each sphere [N] (colour by contact force).
+    pub contact_load: Vec<f32>,
+    /// Contacts above the threshold.
+    pub contacts: Vec<ContactLine>,
+    /// Contacts in all (above any threshold).
+    pub contact_count: usize,
+    pub walls: Vec<WallView>,
+    pub container: Option<ContainerView>,
+    pub kinetic_energy: f64,
+    /// Period-free instantaneous mean circulation and roll-over speed in the bowl [m/s].
+    pub circulation: f64,
+    pub rollover: f64,
+    pub steps_per_second: f64,
+    pub particle_steps_per_second: f64,
+    /// Simulated seconds per wall second.
+    pub real_time_factor: f64,
+    /// The operating point in effect, read back from the engine (the phase from the drive's weights).
+    pub operating_point: Option<OperatingPoint>,
+    /// A blow-up or a refused change, with its cause and fix; the app shows it and stays up.
+    pub error: Option<String>,
+    /// The last notice (e.g. a re-derived dt).
+    pub notice: Option<String>,
+}
+
+impl Snapshot {
+    fn empty(scene_name: String) -> Self {
+        Snapshot {
+            seq: 0,
+            scene_name,
+            running: false,
+            stage: Stage::Filling,
+            time: 0.0,
+            step: 0,
+            dt: 0.0,
+            dt_limit: 0.0,
+            positions: Vec::new(),
+            radii: Vec::new(),
+            speeds: Vec::new(),
+            contact_load: Vec::new(),
+            contacts: Vec::new(),
+            contact_count: 0,
+            walls: Vec::new(),
+            container: None,
+            kinetic_energy: 0.0,
+            circulation: 0.0,
+            rollover: 0.0,
+            steps_per_second: 0.0,
+            particle_steps_per_second: 0.0,
+            real_time_factor: 0.0,
+            operating_point: None,
+            error: None,
+            notice: None,
+        }
+    }
+}
+
+/// Options of the live thread.
+#[derive(Debug, Clone, Copy)]
+pub struct LiveOptions {
+    pub threads: usize,
+    /// Start stepping at once.
+    pub autoplay: bool,
+    /// Snapshots per wall second at most.
+    pub publish_hz: f64,
+    /// Smallest contact force in the network [N].
+    pub contact_threshold: f64,
+    /// Media count of the first fill (`None`: the preset's).
+    pub count: Option<usize>,
+}
+
+impl Default for LiveOptions {
+    fn default() -> Self {
+        LiveOptions { threads: 1, autoplay: true, publish_hz: 30.0, contact_threshold: 0.5, count: None }
+    }
+}
+
+/// The viewer's end: send commands, read the latest snapshot.
+pub struct LiveHandle {
+    commands: SyncSender<Command>,
+    latest: Arc<ArcSwap<Snapshot>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl LiveHandle {
+    /// Starts the simulation thread on a scene. A scene that does not build is reported in the first
+    /// snapshot's `error`; the thread stays up and takes a [`Command::Reset`] or a refill.
+    pub fn spawn(source: SceneSource, options: LiveOptions) -> Self {
+        let (tx, rx) = mpsc::sync_channel(64);
+        let latest = Arc::new(ArcSwap::from_pointee(Snapshot::empty(source.origin.clone())));
+        let out = latest.clone();
+        let thread = std::thread::Builder::new()
+            .name("vibrobowl-sim".into())
+            .spawn(move || LiveSim::new(source, options, out).run(rx))
+            .expect("spawn the simulation thread");
+        LiveHandle { commands: tx, latest, thread: Some(thread) }
+    }
+
+    /// Queues a command; never blocks. Returns false when the queue is full (the command is dropped)
+    /// or the thread has ended.
+    pub fn send(&self, c: Command) -> bool {
+        match self.commands.try_send(c) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
+        }
+    }
+
+    /// The latest snapshot (cheap: an `Arc`).
+    pub fn latest(&self) -> Arc<Snapshot> {
+        self.latest.load_full()
+    }
+
+    /// Waits (polling) until `pred` holds for a snapshot, up to `timeout`; for tests and scripts.
+    pub fn wait_for(&self, timeout: Duration, pred: impl Fn(&Snapshot) -> bool) -> Option<Arc<Snapshot>> {
+        let start = Instant::now();
+        while start.elapsed() < timeout {
+            let s = self.latest();
+            if pred(&s) {
+                return Some(s);
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        None
+    }
+}
+
+impl Drop for LiveHandle {
+    fn drop(&mut self) {
+        // a full queue cannot hold the shutdown back: the channel closing ends the thread too
+        let _ = self.commands.try_send(Command::Shutdown);
+        let (tx, _) = mpsc::sync_channel(1);
+        drop(std::mem::replace(&mut self.commands, tx));
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The thread's state.
+struct LiveSim {
+    source: SceneSource,
+    options: LiveOptions,
+    out: Arc<ArcSwap<Snapshot>>,
+    scene: Option<Scene>,
+    stepper: Option<Box<dyn Stepper>>,
+    op: Option<OperatingPoint>,
+    count: Option<usize>,
+    stage: Stage,
+    fill_started: f64,
+    running: bool,
+    steps_left: Option<u64>,
+    error: Option<String>,
+    notice: Option<String>,
+    seq: u64,
+    contact_threshold: f64,
+    /// (wall time, sim time, step) at the start of the rate window.
+    rate_mark: (Instant, f64, u64),
+    rates: (f64, f64),
+    forces: Vec<ContactForce>,
+}
+
+impl LiveSim {
+    fn new(source: SceneSource, options: LiveOptions, out: Arc<ArcSwap<Snapshot>>) -> Self {
+        let mut s = LiveSim {
+            source,
+            options,
+            out,
+            scene: None,
+            stepper: None,
+            op: None,
+            count: options.count,
+            stage: Stage::Filling,
+            fill_started: 0.0,
+            running: options.autoplay,
+            steps_left: None,
+            error: None,
+            notice: None,
+            seq: 0,
+            contact_threshold: options.contact_threshold,
+            rate_mark: (Instant::now(), 0.0, 0),
+            rates: (0.0, 0.0),
+            forces: Vec::new(),
+        };
+        s.rebuild();
+        s
+    }
+
+    /// Builds the world afresh (start, reset, refill).
+    fn rebuild(&mut self) {
+        let built = self.source.scene(self.op.as_ref(), self.count).and_then(|scene| {
+            let world = super::build_world(&scene)?;
+            Ok((scene, world))
+        });
+        match built {
+            Ok((scene, world)) => {
+                let stepper = super::build_stepper(&scene, world, self.options.threads);
+                if self.op.is_none() {
+                    self.op = Some(OperatingPoint::of(&scene));
+                }
+                self.stage = if scene.fill.is_some_and(|f| f.settle_time > 0.0) { Stage::Filling } else { Stage::Spinning };
+                self.fill_started = 0.0;
+                self.scene = Some(scene);
+                self.stepper = Some(stepper);
+                if self.stage == Stage::Spinning {
+                    self.start_spin();
+                }
+                self.error = None;
+            }
+            Err(e) => {
+                self.error = Some(format!("{e}"));
+                self.running = false;
+            }
+        }
+        self.rate_mark = (Instant::now(), 0.0, 0);
+    }
+
+    fn start_spin(&mut self) {
+        if let Some(s) = self.stepper.as_mut() {
+            let t = s.world().time;
+            s.machine_mut().start_spin(t);
+            s.record_impacts(true);
+        }
+        self.stage = Stage::Spinning;
+    }
+
+    /// Applies a new operating point to the running engine: re-reads the preset with it (validation and
+    /// auto dt as for any preset), then hands the pair table, dt and drive to the engine.
+    fn retune(&mut self, op: OperatingPoint) {
+        let scene = match self.source.scene(Some(&op), self.count) {
+            Ok(s) => s,
+            Err(e) => {
+                self.notice = Some(format!("change refused: {e}"));
+                return;
+            }
+        };
+        self.op = Some(op);
+        if let Some(stepper) = self.stepper.as_mut() {
+            let old_dt = stepper.dt();
+            let new_dt = scene.time_step.dt;
+            stepper.retune(scene.pairs.clone(), new_dt);
+            let t = stepper.world().time;
+            stepper.machine_mut().take_operating_point(&scene.machine, t);
+            if new_dt != old_dt {
+                self.notice = Some(format!("time step re-derived: {old_dt:.3e} s -> {new_dt:.3e} s (limit {:.3e} s)", scene.time_step.limit));
+            }
+        }
+        self.scene = Some(scene);
+    }
+
+    fn handle(&mut self, c: Command) -> bool {
+        match c {
+            Command::Play => {
+                self.running = self.stepper.is_some() && self.error.is_none();
+                self.steps_left = None;
+            }
+            Command::Pause => self.running = false,
+            Command::Step(n) => {
+                self.running = self.stepper.is_some() && self.error.is_none();
+                self.steps_left = Some(n.max(1));
+            }
+            Command::Reset => {
+                self.rebuild();
+                self.notice = Some("reset".into());
+            }
+            Command::Refill { count } => {
+                self.count = Some(count);
+                self.rebuild();
+                self.notice = Some(format!("refilled with {count} media"));
+            }
+            Command::SetOperatingPoint(op) => self.retune(op),
+            Command::SetContactThreshold(f) => self.contact_threshold = f.max(0.0),
+            Command::Shutdown => return false,
+        }
+        true
+    }
+
+    fn run(mut self, rx: Receiver<Command>) {
+        let publish_every = Duration::from_secs_f64(1.0 / self.options.publish_hz.max(1.0));
+        let mut last_publish = Instant::now() - publish_every;
+        let mut batch: u64 = 1;
+        let mut dirty = true;
+        loop {
+            // commands at the step boundary; wait for one only while idle
+            loop {
+                let c = if self.running {
+                    match rx.try_recv() {
+                        Ok(c) => c,
+                        Err(mpsc::TryRecvError::Empty) => break,
+                        Err(mpsc::TryRecvError::Disconnected) => return,
+                    }
+                } else {
+                    match rx.recv_timeout(Duration::from_millis(50)) {
+                        Ok(c) => c,
+                        Err(RecvTimeoutError::Timeout) => break,
+                        Err(RecvTimeoutError::Disconnected) => return,
+                    }
+                };
+                if !self.handle(c) {
+                    return;
+                }
+                dirty = true;
+            }
+            if self.running {
+                let n = self.steps_left.map_or(batch, |left| left.min(batch));
+                let started = Instant::now();
+                self.advance(n);
+                // size batches to about a quarter of the publishing interval, so commands are taken soon
+                let took = started.elapsed().as_secs_f64().max(1e-6);
+                let target = publish_every.as_secs_f64() * 0.25;
+                batch = ((n as f64 * target / took).round() as u64).clamp(1, 10_000);
+                if let Some(left) = self.steps_left.as_mut() {
+                    *left -= n.min(*left);
+                    if *left == 0 {
+                        self.running = false;
+                        self.steps_left = None;
+                    }
+                }
+                dirty = true;
+            }
+            if dirty && last_publish.elapsed() >= publish_every || (dirty && !self.running) {
+                self.publish();
+                last_publish = Instant::now();
+                dirty = false;
+            }
+        }
+    }
+
+    fn advance(&mut self, n: u64) {
+        let (Some(stepper), Some(scene)) = (self.stepper.as_mut(), self.scene.as_ref()) else {
+            self.running = false;
+            return;
+        };
+        if let Err(e) = stepper.step_n(n) {
+            self.error = Some(format!("{e}"));
+            self.running = false;
+            return;
+        }
+        if self.stage == Stage::Filling {
+            if let Some(f) = scene.fill {
+                let w = stepper.world();
+                let threshold = 0.5 * w.particles.total_mass() * f.settle_rms_speed.powi(2);
+                let elapsed = w.time - self.fill_started;
+                if elapsed >= f.settle_time || (w.step > 10 && w.particles.kinetic_energy().0 < threshold) {
+                    self.start_spin();
+                    self.notice = Some(format!("filled in {elapsed:.3} s; the shaft spins"));
+                }
+            }
+        }
+        // throughput over windows of about a second
+        let (t0, sim0, step0) = self.rate_mark;
+        let w = self.stepper.as_ref().unwrap().world();
+        let wall = t0.elapsed().as_secs_f64();
+        if wall >= 1.0 || step0 == 0 {
+            if step0 != 0 && wall > 0.0 {
+                self.rates = ((w.step - step0) as f64 / wall, (w.time - sim0) / wall);
+            }
+            self.rate_mark = (Instant::now(), w.time, w.step);
+        }
+    }
+
+    fn publish(&mut self) {
+        self.seq += 1;
+        let mut s = Snapshot::empty(self.scene.as_ref().map(|s| s.name.clone()).unwrap_or_else(|| self.source.origin.clone()));
+        s.seq = self.seq;
+        s.running = self.running;
+        s.stage = self.stage;
+        s.error = self.error.clone();
+        s.notice = self.notice.clone();
+        if let (Some(stepper), Some(scene)) = (self.stepper.as_ref(), self.scene.as_ref()) {
+            let w: &World = stepper.world();
+            let p = &w.particles;
+            s.time = w.time;
+            s.step = w.step;
+            s.dt = stepper.dt();
+            s.dt_limit = scene.time_step.limit;
+            s.positions = p.pos.iter().map(|x| x.as_vec3().to_array()).collect();
+            s.radii = p.radius.iter().map(|&r| r as f32).collect();
+            s.speeds = p.vel.iter().map(|v| v.length() as f32).collect();
+            self.forces.clear();
+            stepper.contact_forces(0.0, &mut self.forces);
+            s.contact_count = self.forces.len();
+            let mut load = vec![0.0f32; p.len()];
+            for c in &self.forces {
+                load[c.i as usize] += c.force as f32;
+                if let Some(j) = c.j {
+                    load[j as usize] += c.force as f32;
+                }
+                if c.force >= self.contact_threshold {
+                    s.contacts.push(ContactLine { a: c.a.as_vec3().to_array(), b: c.b.as_vec3().to_array(), force: c.force as f32, wall: c.j.is_none() });
+                }
+            }
+            s.contact_load = load;
+            let carried: Vec<usize> = match &w.machine {
+                Machine::Dynamic { carried, .. } | Machine::Prescribed { carried, .. } => carried.clone(),
+                Machine::Fixed => Vec::new(),
+            };
+            s.walls = w
+                .walls
+                .iter()
+                .enumerate()
+                .map(|(k, wall)| WallView {
+                    shape: wall.shape.clone(),
+                    rotation: wall.state.rotation,
+                    translation: wall.state.translation,
+                    rest_translation: wall.state.rest_translation,
+                    on_container: carried.contains(&k),
+                })
+                .collect();
+            let m = super::machine_sample(stepper.as_ref(), w.walls.iter().position(|x| matches!(x.shape, crate::geometry::WallShape::Bowl(_))));
+            if !matches!(w.machine, Machine::Fixed) {
+                s.container = Some(ContainerView {
+                    displacement: DVec3::new(m.coords[0], m.coords[1], m.coords[2]),
+                    tilt: DVec3::new(m.coords[3], m.coords[4], m.coords[5]),
+                    shaft_angle: m.shaft,
+                });
+            }
+            s.circulation = m.flow.circulation;
+            s.rollover = m.flow.rollover;
+            s.kinetic_energy = p.kinetic_energy().0 + p.kinetic_energy().1;
+            s.steps_per_second = self.rates.0;
+            s.particle_steps_per_second = self.rates.0 * p.len() as f64;
+            s.real_time_factor = self.rates.1;
+            s.operating_point = self.op.map(|op| OperatingPoint {
+                phase_deg: w.machine.phase().map(f64::to_degrees).or(op.phase_deg),
+                omega: w.machine.omega().or(op.omega),
+                ..op
+            });
+        }
+        self.out.store(Arc::new(s));
+    }
+}

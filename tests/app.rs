@@ -1,0 +1,154 @@
+//! The app without a GPU: the control panel through egui_kittest (the slider reaches the simulation
+//! thread and the engine reports the value back), and the viewport rendered offscreen through wgpu on
+//! whatever adapter there is (Mesa's lavapipe on CI), checked for spheres where the camera looks.
+#![cfg(feature = "gui")]
+
+use egui_kittest::kittest::Queryable;
+use egui_kittest::Harness;
+use std::path::Path;
+use std::time::{Duration, Instant};
+use vibrobowl::app::render::{headless_device, Frame, SceneRenderer};
+use vibrobowl::app::view::{build_frame, OrbitCamera, ViewSettings};
+use vibrobowl::app::AppState;
+use vibrobowl::runner::live::{Command, LiveHandle, LiveOptions, SceneSource, Stage};
+
+#[test]
+fn moving_the_phase_slider_reaches_the_simulation_which_reports_the_new_value() {
+    let state = AppState::new(Path::new("presets/bowl-small.toml"), 1);
+    let mut harness = Harness::builder().with_size([380.0, 1000.0]).build_ui_state(
+        |ui, s: &mut AppState| {
+            s.poll();
+            s.controls_ui(ui);
+            s.readouts_ui(ui);
+        },
+        state,
+    );
+    let start = Instant::now();
+    while harness.state().controls.is_none() {
+        assert!(start.elapsed() < Duration::from_secs(60), "the simulation never reported its operating point");
+        std::thread::sleep(Duration::from_millis(20));
+        harness.run_steps(1);
+    }
+    // Table 1's phase angle, as the preset has it
+    let before = harness.state().latest.operating_point.unwrap().phase_deg.unwrap();
+    assert!((before - 67.0).abs() < 1e-9, "{before}");
+    harness.get_by_role_and_label(eframe::egui::accesskit::Role::Slider, "phase angle").set_value_accesskit(120.0);
+    harness.run_steps(2);
+    // the engine reads the phase back from the drive's weights (bottom lead over top)
+    let s = harness
+        .state()
+        .sim
+        .wait_for(Duration::from_secs(30), |s| s.operating_point.and_then(|o| o.phase_deg).is_some_and(|p| (p - 120.0).abs() < 1e-6))
+        .expect("the simulation did not report the new phase angle");
+    assert!(s.error.is_none(), "{:?}", s.error);
+    // and the panel shows what the engine reports
+    let start = Instant::now();
+    loop {
+        harness.run_steps(1);
+        if harness.query_by_label("120.0 deg").is_some() {
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(30), "the readout never showed the engine's phase angle");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_stiffer_medium_makes_the_simulation_re_derive_its_time_step() {
+    let sim = LiveHandle::spawn(SceneSource::from_file(Path::new("presets/bowl-small.toml")).unwrap(), LiveOptions::default());
+    let s0 = sim.wait_for(Duration::from_secs(60), |s| s.operating_point.is_some() && s.step > 0).expect("no first snapshot");
+    let mut op = s0.operating_point.unwrap();
+    op.young_modulus *= 100.0;
+    assert!(sim.send(Command::SetOperatingPoint(op)));
+    let s1 = sim.wait_for(Duration::from_secs(30), |s| s.operating_point.is_some_and(|o| o.young_modulus == op.young_modulus) && s.dt < s0.dt).expect("dt was not re-derived");
+    // Hertz contact time scales as E^(-2/5) and the Rayleigh time as E^(-1/2); auto dt is the smaller of
+    // fractions of both, so it must fall by a factor between 100^(2/5) = 6.3 and 100^(1/2) = 10
+    // (or hit the machine's own bound, which does not depend on E)
+    let ratio = s0.dt / s1.dt;
+    assert!(ratio > 6.3 * 0.99 && ratio < 10.0 * 1.01, "dt ratio {ratio}");
+    assert!(s1.dt <= s1.dt_limit);
+    assert!(s1.notice.as_deref().unwrap_or("").contains("re-derived"), "{:?}", s1.notice);
+    // the simulation goes on at the new dt
+    let s2 = sim.wait_for(Duration::from_secs(30), |s| s.step > s1.step + 20).expect("the simulation stopped");
+    assert!(s2.error.is_none(), "{:?}", s2.error);
+}
+
+#[test]
+fn a_blow_up_shows_its_cause_and_a_reset_goes_on() {
+    // dt 30x the limit (allowed on purpose): the guards stop the run with a named cause
+    let text = std::fs::read_to_string("presets/box-settle.toml").unwrap().replace("dt = \"auto\"", "dt = 1e-3\nallow_unstable = true");
+    assert!(text.contains("dt = 1e-3"), "box-settle.toml has no auto dt to replace");
+    let source = SceneSource { text, origin: "unstable box".into(), base_dir: ".".into() };
+    let sim = LiveHandle::spawn(source, LiveOptions::default());
+    let s = sim.wait_for(Duration::from_secs(60), |s| s.error.is_some()).expect("the blow-up was not reported");
+    let e = s.error.clone().unwrap();
+    assert!(e.contains("blew up") && e.contains("fix:"), "{e}");
+    assert!(!s.running);
+    assert!(s.positions.iter().flatten().all(|x| x.is_finite()) || s.positions.is_empty());
+    assert!(sim.send(Command::Reset));
+    let r = sim.wait_for(Duration::from_secs(30), |r| r.seq > s.seq && r.error.is_none()).expect("reset did not clear the error");
+    assert_eq!(r.step, 0);
+    assert_eq!(r.stage, Stage::Filling);
+}
+
+/// Renders the small bowl, settled, from the default camera and checks the image.
+#[test]
+fn the_viewport_renders_spheres_where_the_camera_sees_them() {
+    let (device, queue, info) = match headless_device() {
+        Ok(d) => d,
+        Err(e) if std::env::var_os("VIBROBOWL_REQUIRE_GPU_TESTS").is_none() => {
+            eprintln!("skipped: {e}");
+            return;
+        }
+        Err(e) => panic!("{e}"),
+    };
+    eprintln!("adapter: {} ({:?})", info.name, info.backend);
+    let sim = LiveHandle::spawn(SceneSource::from_file(Path::new("presets/bowl-small.toml")).unwrap(), LiveOptions { autoplay: false, ..Default::default() });
+    let s = sim.wait_for(Duration::from_secs(60), |s| !s.positions.is_empty()).expect("no snapshot");
+    let mut camera = OrbitCamera::default();
+    let (lo, hi) = vibrobowl::app::view::media_bounds(&s);
+    camera.frame(lo, hi);
+    let size = [320u32, 240u32];
+    let (mut spheres, mut lines) = (Vec::new(), Vec::new());
+    let settings = ViewSettings { show_grid: false, show_contacts: false, ..Default::default() };
+    let cam = build_frame(&s, &settings, &camera, size, &mut spheres, &mut lines);
+    let mut renderer = SceneRenderer::new(&device);
+    let background = [0.0, 0.0, 0.0, 1.0];
+    renderer.render(&device, &queue, size, &Frame { camera: cam, spheres: &spheres, lines: &[], background });
+    let (w, h, px) = renderer.read_pixels(&device, &queue).unwrap();
+    assert_eq!((w, h), (320, 240));
+    // project every centre with the same matrices: the pixel there must be lit (not background), and a
+    // pixel far from every sphere's disc must be background
+    let view = glam::Mat4::from_cols_array_2d(&cam.view);
+    let proj = glam::Mat4::from_cols_array_2d(&cam.proj);
+    let to_pixel = |p: glam::Vec3| {
+        let c = proj * view * p.extend(1.0);
+        let ndc = c.truncate() / c.w;
+        (((ndc.x + 1.0) * 0.5 * w as f32) as i32, ((1.0 - ndc.y) * 0.5 * h as f32) as i32)
+    };
+    let lit = |x: i32, y: i32| {
+        let k = ((y as u32 * w + x as u32) * 4) as usize;
+        px[k] as u32 + px[k + 1] as u32 + px[k + 2] as u32 > 30
+    };
+    let mut hits = 0;
+    let mut inside = 0;
+    for p in &s.positions {
+        let (x, y) = to_pixel(glam::Vec3::from_array(*p));
+        if x >= 0 && y >= 0 && x < w as i32 && y < h as i32 {
+            inside += 1;
+            if lit(x, y) {
+                hits += 1;
+            }
+        }
+    }
+    assert!(inside > s.positions.len() / 2, "the camera sees {inside} of {} centres", s.positions.len());
+    // a centre may be hidden behind a nearer sphere, whose pixel is lit as well: every visible centre hits
+    assert_eq!(hits, inside, "{hits} of {inside} projected centres are lit");
+    // corners are far from the framed media: background
+    for (x, y) in [(0, 0), (w as i32 - 1, 0)] {
+        assert!(!lit(x, y), "corner ({x}, {y}) is not background");
+    }
+    // and the sphere count on screen is plausible: lit area over the area of the projected discs
+    let lit_pixels = (0..h as i32).flat_map(|y| (0..w as i32).map(move |x| (x, y))).filter(|&(x, y)| lit(x, y)).count();
+    assert!(lit_pixels > 500, "only {lit_pixels} lit pixels");
+}

@@ -1,0 +1,34 @@
+//! Every WGSL file in shaders/ parses and validates with naga (the shader compiler wgpu uses), each with
+//! the shared camera block prepended as the app does. Needs no GPU.
+
+use std::path::Path;
+
+fn validate(name: &str, source: &str) {
+    let module = naga::front::wgsl::parse_str(source).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
+}
+
+#[test]
+fn every_wgsl_file_validates_with_naga() {
+    let common = std::fs::read_to_string("shaders/common.wgsl").unwrap();
+    let mut checked = 0;
+    for entry in std::fs::read_dir(Path::new("shaders")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|x| x != "wgsl") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let name = path.display().to_string();
+        if path.file_name().unwrap() == "common.wgsl" {
+            validate(&name, &text);
+        } else if text.contains("camera.") {
+            validate(&name, &format!("{common}\n{text}"));
+        } else {
+            validate(&name, &text);
+        }
+        checked += 1;
+    }
+    assert!(checked >= 3, "only {checked} shaders found");
+}
