@@ -85,5 +85,8 @@ pub enum Command {
         /// Worker threads of the simulation.
         #[arg(long, default_value_t = 1)]
         threads: usize,
+        /// Time the simulation for SECS without a window, then SECS with it, print both and close.
+        #[arg(long, value_name = "SECS")]
+        measure: Option<f64>,
     },
 }

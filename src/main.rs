@@ -13,8 +13,8 @@ const NO_APP: &str = "this build of vibrobowl has no interactive app (cargo feat
   Run a scene headless instead:\n    cargo run --release -- run presets/box-settle.toml --headless --out out/box-settle";
 
 #[cfg(feature = "gui")]
-fn open_app(scene: Option<std::path::PathBuf>, threads: usize) -> ExitCode {
-    match vibrobowl::app::run(scene, threads) {
+fn open_app(scene: Option<std::path::PathBuf>, threads: usize, measure: Option<f64>) -> ExitCode {
+    match vibrobowl::app::run(scene, threads, measure) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{e}");
@@ -24,7 +24,7 @@ fn open_app(scene: Option<std::path::PathBuf>, threads: usize) -> ExitCode {
 }
 
 #[cfg(not(feature = "gui"))]
-fn open_app(_scene: Option<std::path::PathBuf>, _threads: usize) -> ExitCode {
+fn open_app(_scene: Option<std::path::PathBuf>, _threads: usize, _measure: Option<f64>) -> ExitCode {
     eprintln!("{NO_APP}");
     ExitCode::from(2)
 }
@@ -33,11 +33,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         None | Some(Command::Gui { .. }) => {
-            let (scene, threads) = match cli.command {
-                Some(Command::Gui { scene, threads }) => (scene, threads.clamp(1, 256)),
-                _ => (None, 1),
+            let (scene, threads, measure) = match cli.command {
+                Some(Command::Gui { scene, threads, measure }) => (scene, threads.clamp(1, 256), measure),
+                _ => (None, 1, None),
             };
-            return open_app(scene, threads);
+            return open_app(scene, threads, measure);
         }
         Some(Command::Check { scene, set }) => Scene::load(&scene, &set).and_then(|s| {
             // placing the fill is part of the check: a fill that cannot fit is refused here
@@ -53,7 +53,7 @@ fn main() -> ExitCode {
         Some(Command::Run { scene, headless, out, duration, threads, set, quiet, start_from, checkpoint_every, resume, vtk_every }) => {
             if !headless {
                 #[cfg(feature = "gui")]
-                return open_app(Some(scene), threads);
+                return open_app(Some(scene), threads, None);
                 #[cfg(not(feature = "gui"))]
                 eprintln!("note: no app in this build (feature `gui`); running headless");
             }

@@ -8,7 +8,7 @@
 pub mod render;
 pub mod view;
 
-use crate::runner::live::{Command, LiveHandle, LiveOptions, OperatingPoint, SceneSource, Snapshot, Stage};
+use crate::runner::live::{Command, LiveHandle, LiveOptions, OperatingPoint, RateMeter, SceneSource, Snapshot, Stage};
 use eframe::egui;
 use egui_plot::{Legend, Line, Plot};
 use std::path::{Path, PathBuf};
@@ -122,7 +122,7 @@ impl AppState {
             self.history.push(&s);
             if self.controls.is_none() {
                 if let Some(op) = s.operating_point {
-                    self.controls = Some(Controls { op, media_count: s.positions.len().max(1), contact_threshold: 0.5 });
+                    self.controls = Some(Controls { op, media_count: s.positions.len().max(1), contact_threshold: s.contact_threshold });
                 }
             }
             if !self.camera_framed && !s.positions.is_empty() {
@@ -201,7 +201,7 @@ impl AppState {
             self.sim.send(Command::SetOperatingPoint(c.op));
         }
         let threshold_before = c.contact_threshold;
-        ui.add(egui::Slider::new(&mut c.contact_threshold, 0.0..=50.0).text("force network from").suffix(" N"));
+        ui.add(egui::Slider::new(&mut c.contact_threshold, 1e-3..=100.0).logarithmic(true).text("force network from").suffix(" N"));
         if c.contact_threshold != threshold_before {
             self.sim.send(Command::SetContactThreshold(c.contact_threshold));
         }
@@ -266,7 +266,7 @@ impl AppState {
     /// Container displacement and tilt, flow speeds and kinetic energy against simulated time.
     pub fn plots_ui(&self, ui: &mut egui::Ui) {
         let h = &self.history;
-        let height = (ui.available_height() / 3.0 - 8.0).max(60.0);
+        let height = (ui.available_height() - 4.0).max(60.0);
         ui.columns(3, |cols| {
             Plot::new("container").height(height).legend(Legend::default()).x_axis_label("t [s]").show(&mut cols[0], |p| {
                 for (k, name) in ["x [mm]", "y [mm]", "z [mm]"].iter().enumerate() {
@@ -347,12 +347,19 @@ pub struct VibrobowlApp {
     texture: Option<egui::TextureId>,
     spheres: Vec<render::SphereInstance>,
     lines: Vec<render::LineInstance>,
+    /// `--measure`: seconds to time with the window open, the meter, and the rate without a window.
+    measure: Option<(f64, RateMeter, f64)>,
+    /// Time between redraws: a software rasteriser (no GPU) takes CPU from the simulation, so it draws
+    /// less often.
+    repaint: std::time::Duration,
 }
 
 impl VibrobowlApp {
     pub fn new(cc: &eframe::CreationContext<'_>, scene: &Path, threads: usize) -> Self {
         let renderer = cc.wgpu_render_state.as_ref().map(|rs| render::SceneRenderer::new(&rs.device));
-        VibrobowlApp { state: AppState::new(scene, threads), renderer, texture: None, spheres: Vec::new(), lines: Vec::new() }
+        let software = cc.wgpu_render_state.as_ref().is_some_and(|rs| rs.adapter.get_info().device_type == eframe::wgpu::DeviceType::Cpu);
+        let repaint = std::time::Duration::from_millis(if software { 100 } else { 30 });
+        VibrobowlApp { state: AppState::new(scene, threads), renderer, texture: None, spheres: Vec::new(), lines: Vec::new(), measure: None, repaint }
     }
 
     fn viewport_ui(&mut self, ui: &mut egui::Ui, frame: &eframe::Frame) {
@@ -392,15 +399,28 @@ impl eframe::App for VibrobowlApp {
                 self.state.readouts_ui(ui);
             });
         });
-        egui::Panel::bottom("plots").default_size(200.0).resizable(true).show(ui, |ui| self.state.plots_ui(ui));
+        egui::Panel::bottom("plots").default_size(220.0).min_size(160.0).resizable(true).show(ui, |ui| self.state.plots_ui(ui));
         egui::CentralPanel::no_frame().show(ui, |ui| self.viewport_ui(ui, frame));
-        // the simulation publishes about 30 times a second; draw as they come
-        ui.ctx().request_repaint_after(std::time::Duration::from_millis(30));
+        if let Some((secs, meter, baseline)) = self.measure.as_mut() {
+            if meter.feed(&self.state.latest, *secs) {
+                let with = meter.mean();
+                println!(
+                    "viewer cost, {} ({} media, {} thread(s)): without a window {:.4e} particle-steps/s, with the window {:.4e} ({} windows of 1 s); with/without = {:.3}",
+                    self.state.latest.scene_name, self.state.latest.positions.len(), self.state.threads, baseline, with, meter.windows.len(), with / *baseline
+                );
+                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+                self.measure = None;
+            }
+        }
+        // the simulation publishes about 30 times a second; draw as they come (less often in software)
+        ui.ctx().request_repaint_after(self.repaint);
     }
 }
 
-/// Opens the window. Without a display, says so and points to the headless run.
-pub fn run(scene: Option<PathBuf>, threads: usize) -> Result<(), String> {
+/// Opens the window. Without a display, says so and points to the headless run. With `measure`, first
+/// times the live simulation for that many seconds without a window, then with it, prints both and
+/// closes (the viewer's cost, measured in one run).
+pub fn run(scene: Option<PathBuf>, threads: usize, measure: Option<f64>) -> Result<(), String> {
     let scene = scene.unwrap_or_else(|| PathBuf::from(DEFAULT_SCENE));
     if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
         return Err(format!(
@@ -410,11 +430,23 @@ pub fn run(scene: Option<PathBuf>, threads: usize) -> Result<(), String> {
             scene.display()
         ));
     }
+    let baseline = measure.map(|secs| {
+        let sim = spawn(&scene, threads);
+        let mut meter = RateMeter::default();
+        while !meter.feed(&sim.latest(), secs) {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        meter.mean()
+    });
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default().with_title("vibrobowl").with_inner_size([1400.0, 900.0]),
         renderer: eframe::Renderer::Wgpu,
         ..Default::default()
     };
-    eframe::run_native("vibrobowl", options, Box::new(move |cc| Ok(Box::new(VibrobowlApp::new(cc, &scene, threads)))))
+    eframe::run_native("vibrobowl", options, Box::new(move |cc| {
+        let mut app = VibrobowlApp::new(cc, &scene, threads);
+        app.measure = measure.zip(baseline).map(|(secs, b)| (secs, RateMeter::default(), b));
+        Ok(Box::new(app))
+    }))
         .map_err(|e| format!("the window did not open: {e}\n  run headless instead: cargo run --release -- run {} --headless", DEFAULT_SCENE))
 }

@@ -269,7 +269,7 @@ pub fn build_frame(s: &Snapshot, settings: &ViewSettings, camera: &OrbitCamera, 
     }
     if settings.show_grid {
         let half = ((mhi - mlo).max_element() * 0.75).max(0.1);
-        let spacing = 10f32.powf((half / 5.0).log10().floor());
+        let spacing = 0.5 * 10f32.powf(half.log10().floor());
         grid_and_axes(0.5 * (mlo + mhi), mlo.z - 0.02 * half, half, spacing, lines);
     }
     let aspect = size[0] as f32 / size[1].max(1) as f32;

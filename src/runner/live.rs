@@ -263,6 +263,8 @@ pub struct Snapshot {
     pub error: Option<String>,
     /// The last notice (e.g. a re-derived dt).
     pub notice: Option<String>,
+    /// Smallest contact force in `contacts` [N].
+    pub contact_threshold: f64,
 }
 
 impl Snapshot {
@@ -293,6 +295,7 @@ impl Snapshot {
             operating_point: None,
             error: None,
             notice: None,
+            contact_threshold: 0.0,
         }
     }
 }
@@ -313,7 +316,9 @@ pub struct LiveOptions {
 
 impl Default for LiveOptions {
     fn default() -> Self {
-        LiveOptions { threads: 1, autoplay: true, publish_hz: 30.0, contact_threshold: 0.5, count: None }
+        // 0.02 N: about the weight of one and a half 10 mm ceramic media, so a bed at rest shows its
+        // gravity chains and a shaken one its strong contacts
+        LiveOptions { threads: 1, autoplay: true, publish_hz: 30.0, contact_threshold: 0.02, count: None }
     }
 }
 
@@ -366,6 +371,35 @@ impl LiveHandle {
     }
 }
 
+/// Throughput of a live simulation: the mean of its one-second particle-steps/s windows over `secs` of
+/// wall time once the shaft spins (for the viewer-cost measurement of `vibrobowl gui --measure`).
+#[derive(Debug, Default, Clone)]
+pub struct RateMeter {
+    started: Option<Instant>,
+    last: f64,
+    pub windows: Vec<f64>,
+}
+
+impl RateMeter {
+    /// Feeds a snapshot; returns true once `secs` have been measured.
+    pub fn feed(&mut self, s: &Snapshot, secs: f64) -> bool {
+        if s.stage != Stage::Spinning || s.particle_steps_per_second <= 0.0 {
+            return false;
+        }
+        let started = *self.started.get_or_insert_with(Instant::now);
+        // skip the first window, which may hold the fill
+        if s.particle_steps_per_second != self.last && started.elapsed().as_secs_f64() > 1.0 {
+            self.windows.push(s.particle_steps_per_second);
+        }
+        self.last = s.particle_steps_per_second;
+        started.elapsed().as_secs_f64() >= secs
+    }
+
+    pub fn mean(&self) -> f64 {
+        self.windows.iter().sum::<f64>() / self.windows.len().max(1) as f64
+    }
+}
+
 impl Drop for LiveHandle {
     fn drop(&mut self) {
         // a full queue cannot hold the shutdown back: the channel closing ends the thread too
@@ -389,6 +423,8 @@ struct LiveSim {
     count: Option<usize>,
     stage: Stage,
     fill_started: f64,
+    /// Fill time at which the settle criterion is next looked at [s].
+    next_settle_look: f64,
     running: bool,
     steps_left: Option<u64>,
     error: Option<String>,
@@ -413,6 +449,7 @@ impl LiveSim {
             count: options.count,
             stage: Stage::Filling,
             fill_started: 0.0,
+            next_settle_look: 0.0,
             running: options.autoplay,
             steps_left: None,
             error: None,
@@ -441,6 +478,7 @@ impl LiveSim {
                 }
                 self.stage = if scene.fill.is_some_and(|f| f.settle_time > 0.0) { Stage::Filling } else { Stage::Spinning };
                 self.fill_started = 0.0;
+                self.next_settle_look = 0.0;
                 self.scene = Some(scene);
                 self.stepper = Some(stepper);
                 if self.stage == Stage::Spinning {
@@ -582,7 +620,14 @@ impl LiveSim {
                 let w = stepper.world();
                 let threshold = 0.5 * w.particles.total_mass() * f.settle_rms_speed.powi(2);
                 let elapsed = w.time - self.fill_started;
-                if elapsed >= f.settle_time || (w.step > 10 && w.particles.kinetic_energy().0 < threshold) {
+                // as the headless settle: the energy is looked at once per output interval (the media
+                // start at rest, so a look in the first steps would call them settled)
+                let interval = scene.output.timeseries_every.max(10.0 * stepper.dt());
+                let looked = elapsed >= self.next_settle_look;
+                if looked {
+                    self.next_settle_look = elapsed + interval;
+                }
+                if elapsed >= f.settle_time || (looked && elapsed >= interval && w.particles.kinetic_energy().0 < threshold) {
                     self.start_spin();
                     self.notice = Some(format!("filled in {elapsed:.3} s; the shaft spins"));
                 }
@@ -608,6 +653,7 @@ impl LiveSim {
         s.stage = self.stage;
         s.error = self.error.clone();
         s.notice = self.notice.clone();
+        s.contact_threshold = self.contact_threshold;
         if let (Some(stepper), Some(scene)) = (self.stepper.as_ref(), self.scene.as_ref()) {
             let w: &World = stepper.world();
             let p = &w.particles;
