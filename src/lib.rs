@@ -35,6 +35,7 @@ pub mod neighbour;
 pub mod runner;
 pub mod scene;
 pub mod step;
+pub mod study;
 pub mod world;
 
 pub use error::{Error, Result};

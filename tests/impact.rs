@@ -4,61 +4,10 @@
 mod common;
 use common::*;
 use vibrobowl::diagnostics::{hertz_max_force, hertz_max_overlap};
+use vibrobowl::study::impact::{pair_overlap, sphere_on_rigid_plane, two_spheres, Impact};
 
-struct Impact {
-    duration: f64,
-    peak_force: f64,
-    peak_overlap: f64,
-    rebound_speed: f64,
-}
-
-/// Steps the scene until the contact between particle 0 and the others (or a wall) has ended, measuring
-/// duration (crossing times interpolated linearly within a step), peak contact force and peak overlap.
 fn measure(text: &str, overlap_of: impl Fn(&dyn vibrobowl::step::Stepper) -> f64) -> Impact {
-    let sc = scene(text);
-    let mut s = stepper(&sc, 1);
-    let dt = s.dt();
-    let (mut start, mut end) = (None, None);
-    let (mut peak_f, mut peak_d) = (0.0f64, 0.0f64);
-    let mut prev = overlap_of(s.as_ref());
-    for _ in 0..10_000_000 {
-        s.step_n(1).unwrap();
-        let d = overlap_of(s.as_ref());
-        let t = s.world().time;
-        if prev <= 0.0 && d > 0.0 && start.is_none() {
-            start = Some(t - dt * d / (d - prev));
-        }
-        if start.is_some() {
-            peak_d = peak_d.max(d);
-            peak_f = peak_f.max(force(s.as_ref(), 0).length());
-            if prev > 0.0 && d <= 0.0 {
-                end = Some(t - dt * (-d) / (prev - d));
-                break;
-            }
-        }
-        prev = d;
-    }
-    Impact {
-        duration: end.expect("contact ended") - start.unwrap(),
-        peak_force: peak_f,
-        peak_overlap: peak_d,
-        rebound_speed: vel(s.as_ref(), 0).length(),
-    }
-}
-
-fn two_spheres(r: f64, v: f64, mat: &str, dt: f64, extra: &str) -> String {
-    format!(
-        "format_version = 1\nduration = 1.0\ngravity = [0, 0, 0]\n[time_step]\ndt = {dt:e}\n{extra}\n{mat}\n\
-         [[particles]]\nposition = [{x0}, 0, 0]\nvelocity = [{v}, 0, 0]\nradius = {r}\nmaterial = \"m\"\n\
-         [[particles]]\nposition = [{x1}, 0, 0]\nvelocity = [{mv}, 0, 0]\nradius = {r}\nmaterial = \"m\"\n",
-        x0 = -r - 1e-6,
-        x1 = r + 1e-6,
-        mv = -v
-    )
-}
-
-fn pair_overlap(r: f64) -> impl Fn(&dyn vibrobowl::step::Stepper) -> f64 {
-    move |s| 2.0 * r - (pos(s, 0) - pos(s, 1)).length()
+    vibrobowl::study::impact::measure(text, overlap_of).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Tolerance: the issue's 1 %. The integration error at dt = t_c/1000 is far below it (velocity Verlet,
@@ -82,19 +31,6 @@ fn chung_ooi_1_two_glass_spheres() {
     assert!(rel(got.peak_force, f_max) < 0.01, "force {} vs {f_max}", got.peak_force);
     assert!(rel(got.peak_overlap, d_max) < 0.01, "overlap {} vs {d_max}", got.peak_overlap);
     assert!(rel(got.rebound_speed, v) < 1e-4, "elastic rebound {}", got.rebound_speed);
-}
-
-fn sphere_on_rigid_plane(r: f64, v: f64, mat: &str, dt: f64, extra: &str, e: f64) -> String {
-    // the plane's material is effectively rigid: (1 - nu^2)/E -> 0
-    format!(
-        "format_version = 1\nduration = 1.0\ngravity = [0, 0, 0]\n[time_step]\ndt = {dt:e}\n{extra}\n{mat}\n{rigid}\n\
-         [[walls]]\ntype = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\nmaterial = \"rigid\"\n\
-         [[particles]]\nposition = [0, 0, {z}]\nvelocity = [0, 0, {mv}]\nradius = {r}\nmaterial = \"m\"\n\
-         [[material_pairs]]\na = \"m\"\nb = \"rigid\"\nrestitution = {e}\n",
-        rigid = material("rigid", 1e30, 0.3, 1.0, 1.0, 0.0),
-        z = r + 1e-7,
-        mv = -v
-    )
 }
 
 #[test]

@@ -6,8 +6,8 @@
 mod common;
 use common::*;
 use glam::{DQuat, DVec3};
-use nalgebra::{Complex, DMatrix, DVector, SymmetricEigen};
-use vibrobowl::machine::Container;
+use nalgebra::{Complex, SymmetricEigen};
+use vibrobowl::machine::{linear, Container};
 use vibrobowl::step::Stepper;
 
 fn preset_text(name: &str) -> String {
@@ -28,67 +28,8 @@ fn container(s: &dyn Stepper) -> &Container {
     s.world().machine.container().unwrap()
 }
 
-/// 6x6 mass, stiffness and damping of small motions about the static equilibrium. Stiffness: springs
-/// `sum k J^T d d^T J`, J = [I | -[r]x], plus the geometric term of the weight they carry,
-/// `sum (F0 . r) I - (F0 r^T + r F0^T)/2` in the rotation block (the second-order stretch of a preloaded
-/// spring; it is what makes a container standing on springs below its CG an inverted pendulum).
-fn linear_model(c: &Container, gravity: f64) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
-    let mut m = DMatrix::<f64>::zeros(6, 6);
-    for i in 0..3 {
-        m[(i, i)] = c.mass;
-        for j in 0..3 {
-            m[(3 + i, 3 + j)] = c.inertia.col(j)[i];
-        }
-    }
-    let mut k = DMatrix::<f64>::zeros(6, 6);
-    let mut cm = DMatrix::<f64>::zeros(6, 6);
-    let kz = c.vertical_stiffness();
-    let static_drop = c.mass * gravity / kz;
-    for s in &c.supports {
-        let r = s.point - c.cg;
-        let rd = r.cross(s.direction);
-        let j = DVector::from_vec(vec![s.direction.x, s.direction.y, s.direction.z, rd.x, rd.y, rd.z]);
-        k += &j * j.transpose() * s.stiffness;
-        cm += &j * j.transpose() * s.damping;
-        // preload at equilibrium: stretch -static_drop d_z along d
-        let f0 = s.direction * (s.stiffness * static_drop * s.direction.z);
-        let geo = glam::DMat3::from_diagonal(DVec3::splat(f0.dot(r)))
-            - 0.5 * (outer(f0, r) + outer(r, f0));
-        for a in 0..3 {
-            for b in 0..3 {
-                k[(3 + a, 3 + b)] += geo.col(b)[a];
-            }
-        }
-    }
-    (m, k, cm)
-}
-
-fn outer(a: DVec3, b: DVec3) -> glam::DMat3 {
-    glam::DMat3::from_cols(a * b.x, a * b.y, a * b.z)
-}
-
-/// Complex amplitude of the drive load: F = Re[F^ e^(i w t)], weight at angle w t + offset.
-fn drive_load(c: &Container) -> DVector<Complex<f64>> {
-    let d = c.drive.as_ref().unwrap();
-    let w = d.omega;
-    let mut f = DVector::from_element(6, Complex::new(0.0, 0.0));
-    for wt in &d.weights {
-        let a = wt.mass * wt.arm_radius * w * w;
-        let e = Complex::from_polar(a, wt.angle_offset);
-        let i = Complex::new(0.0, 1.0);
-        // force (1, -i, 0) e; moment h (i, 1, 0) e
-        f[0] += e;
-        f[1] += -i * e;
-        f[3] += i * e * wt.height;
-        f[4] += e * wt.height;
-    }
-    f
-}
-
 fn coords(c: &Container) -> [f64; 6] {
-    let (d, r) = c.displacement();
-    let eq = c.mass * 9.81 / c.vertical_stiffness();
-    [d.x, d.y, d.z + eq, r.x, r.y, r.z]
+    linear::coords(c, 9.81)
 }
 
 /// Empty container, drive on at full speed: the steady state matches the linear solution in amplitude and
@@ -102,18 +43,8 @@ fn empty_container_steady_state_matches_the_linear_solution() {
     let mut s = stepper(&sc, 1);
     let c0 = container(s.as_ref()).clone();
     let w = c0.drive.as_ref().unwrap().omega;
-    let (m, k, cm) = linear_model(&c0, 9.81);
-    let a = k.map(|x| Complex::new(x, 0.0)) - m.map(|x| Complex::new(w * w * x, 0.0)) + cm.map(|x| Complex::new(0.0, w * x));
-    let q = a.lu().solve(&drive_load(&c0)).unwrap();
-    {
-        let c = s.machine_mut().container_mut().unwrap();
-        let re = |k: usize| q[k].re;
-        let rate = |k: usize| (q[k] * Complex::new(0.0, w)).re;
-        c.position += DVec3::new(re(0), re(1), re(2));
-        c.velocity = DVec3::new(rate(0), rate(1), rate(2));
-        c.rotation = DQuat::from_scaled_axis(DVec3::new(re(3), re(4), re(5)));
-        c.angular_velocity = DVec3::new(rate(3), rate(4), rate(5));
-    }
+    let q = linear::steady_response(&c0, 9.81).unwrap();
+    linear::start_on(s.machine_mut().container_mut().unwrap(), &q);
     s.machine_mut().start_spin(0.0);
     let dt = s.dt();
     let total = (10.0 / dt) as u64;
@@ -160,7 +91,7 @@ fn natural_frequencies_match_the_eigenvalues() {
     ];
     let sc = empty_machine(&zero_damping);
     let c0 = container(stepper(&sc, 1).as_ref()).clone();
-    let (m, k, _) = linear_model(&c0, 9.81);
+    let (m, k, _) = linear::small_motion_matrices(&c0, 9.81);
     // symmetric form M^-1/2 K M^-1/2 (M block diagonal; the inertia is diagonal in this preset)
     let mh = m.map(|x| if x > 0.0 { 1.0 / x.sqrt() } else { 0.0 });
     let eig = SymmetricEigen::new(&mh * &k * &mh);

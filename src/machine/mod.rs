@@ -22,6 +22,7 @@ mod drive;
 mod support;
 
 pub use drive::{EccentricDrive, EccentricWeight};
+pub mod linear;
 pub use support::Support;
 
 use crate::world::Wall;

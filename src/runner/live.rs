@@ -559,6 +559,7 @@ impl LiveSim {
         let mut last_publish = Instant::now() - publish_every;
         let mut batch: u64 = 1;
         let mut dirty = true;
+        let mut publish_cost = Duration::ZERO;
         loop {
             // commands at the step boundary; wait for one only while idle
             loop {
@@ -597,8 +598,12 @@ impl LiveSim {
                 }
                 dirty = true;
             }
-            if dirty && last_publish.elapsed() >= publish_every || (dirty && !self.running) {
+            // a snapshot costs O(particles + contacts): publish no more often than every ten of its own
+            // costs, so that publishing takes at most about a tenth of the simulation's time
+            if dirty && (last_publish.elapsed() >= publish_every.max(publish_cost * 10) || !self.running) {
+                let t = Instant::now();
                 self.publish();
+                publish_cost = t.elapsed();
                 last_publish = Instant::now();
                 dirty = false;
             }

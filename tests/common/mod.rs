@@ -38,23 +38,5 @@ pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
 
-/// A material table line.
-pub fn material(name: &str, e: f64, nu: f64, rho: f64, rest: f64, mu: f64) -> String {
-    format!(
-        "[[materials]]\nname = \"{name}\"\nyoung_modulus = {e:e}\npoisson_ratio = {nu}\ndensity = {rho}\nrestitution = {rest}\nfriction = {mu}\n"
-    )
-}
-
-/// sum_k (1 - x^(5/2))^(-1/2) dx from 0 to 1: the Hertz impact duration is t_c = 2 I delta_max / v
-/// (Johnson 1985, sec. 11.4). Computed here by substitution x = 1 - u^2 to remove the end singularity.
-pub fn hertz_duration_integral() -> f64 {
-    let n = 200_000;
-    let mut s = 0.0;
-    for k in 0..n {
-        let u = (k as f64 + 0.5) / n as f64;
-        let x: f64 = 1.0 - u * u;
-        // dx = -2u du ; integrand 1/sqrt(1 - x^2.5)
-        s += 2.0 * u / (1.0 - x.powf(2.5)).sqrt() / n as f64;
-    }
-    s
-}
+#[allow(unused_imports)]
+pub use vibrobowl::study::impact::{hertz_duration_integral, material};
