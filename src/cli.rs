@@ -78,6 +78,11 @@ pub enum Command {
         #[arg(long, default_value_t = 1)]
         repeats: usize,
     },
+    /// Numerical studies: error against run time, and stability on stiff and extreme cases.
+    Study {
+        #[command(subcommand)]
+        study: StudyKind,
+    },
     /// Open the interactive app (needs a build with the `gui` feature); the default scene is
     /// presets/bowl-small.toml.
     Gui {
@@ -88,5 +93,31 @@ pub enum Command {
         /// Time the simulation for SECS without a window, then SECS with it, print both and close.
         #[arg(long, value_name = "SECS")]
         measure: Option<f64>,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum StudyKind {
+    /// Error against dt and wall time: Chung & Ooi impacts, the empty container, the small loaded bowl.
+    Convergence {
+        #[arg(long, default_value = "out/study-convergence")]
+        out: PathBuf,
+        /// A short ladder (for CI).
+        #[arg(long)]
+        quick: bool,
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Folder of the presets the study uses.
+        #[arg(long, default_value = "presets")]
+        presets: PathBuf,
+    },
+    /// A matrix of stiff and extreme cases, each classified stable or caught.
+    Stability {
+        #[arg(long, default_value = "out/study-stability")]
+        out: PathBuf,
+        #[arg(long)]
+        quick: bool,
+        #[arg(long, default_value = "presets")]
+        presets: PathBuf,
     },
 }

@@ -29,6 +29,32 @@ fn open_app(_scene: Option<std::path::PathBuf>, _threads: usize, _measure: Optio
     ExitCode::from(2)
 }
 
+fn run_study(study: cli::StudyKind) -> vibrobowl::Result<()> {
+    use vibrobowl::study;
+    match study {
+        cli::StudyKind::Convergence { out, quick, threads, presets } => {
+            let r = study::convergence::run(&study::convergence::Options { out: out.clone(), quick, threads: threads.clamp(1, 256), presets })?;
+            for o in &r.orders {
+                println!("{}: {}, {}: observed order {:.2}", o.problem, o.quantity, o.integrator, o.order);
+            }
+            println!("{} points; report in {}", r.rows.len(), out.join("convergence.md").display());
+            Ok(())
+        }
+        cli::StudyKind::Stability { out, quick, presets } => {
+            let r = study::stability::run(&study::stability::Options { out: out.clone(), quick, presets })?;
+            let bad = r.cases.iter().filter(|c| !c.as_expected()).count();
+            for c in &r.cases {
+                println!("{:<48} {:<8} {}", c.name, c.outcome.label(), if c.as_expected() { "as expected" } else { "NOT AS EXPECTED" });
+            }
+            println!("{} cases, {} not as expected; report in {}", r.cases.len(), bad, out.join("stability.md").display());
+            if bad > 0 {
+                return Err(vibrobowl::Error::invalid("study stability", bad, "cases did not behave as expected", "read stability.md and harden the time step or the guards"));
+            }
+            Ok(())
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -72,6 +98,7 @@ fn main() -> ExitCode {
                 })
             })
         }
+        Some(Command::Study { study }) => run_study(study),
         Some(Command::Bench { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats }) => {
             runner::bench::run(&runner::bench::BenchOptions { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats })
         }

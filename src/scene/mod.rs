@@ -544,7 +544,11 @@ impl Scene {
         };
         let g = &raw.guard;
         let guard = GuardSpec {
-            max_overlap_ratio: positive("guard.max_overlap_ratio", g.max_overlap_ratio.unwrap_or(0.3), "a fraction of the radius, e.g. 0.3")?,
+            // 0.5: half the radius is far past Hertz theory (valid to a few %), yet very soft media under
+            // load reach it honestly (the stability study: E = 1e5 Pa in a 400-sphere bed reached 0.31 R,
+            // which tripped the former 0.3); a blow-up trips the speed guard first (dt at 20x and 50x the
+            // limit in the study)
+            max_overlap_ratio: positive("guard.max_overlap_ratio", g.max_overlap_ratio.unwrap_or(0.5), "a fraction of the radius, e.g. 0.5")?,
             max_speed: positive("guard.max_speed", g.max_speed.unwrap_or(100.0), "a speed in m/s")?,
             check_every: g.check_every.unwrap_or(10).max(1),
         };

@@ -3,3 +3,6 @@
 //! (feature `plots`) and a Markdown report.
 
 pub mod impact;
+pub mod convergence;
+pub mod plot;
+pub mod stability;
