@@ -46,6 +46,15 @@ pub enum Command {
         /// Write ParaView frames (DIR/vtk/*.vtp, DIR/particles.pvd, DIR/walls.pvd) every SECS.
         #[arg(long, value_name = "SECS")]
         vtk_every: Option<f64>,
+        /// Stream to Rerun: save=FILE.rrd, spawn (a viewer on PATH) or connect=ADDR (feature `rerun`).
+        #[arg(long, value_name = "TARGET")]
+        rerun: Option<String>,
+        /// Simulated seconds between Rerun frames (default 1/30).
+        #[arg(long, value_name = "SECS", default_value_t = 1.0 / 30.0)]
+        rerun_every: f64,
+        /// Smallest contact force logged to Rerun [N].
+        #[arg(long, value_name = "NEWTONS", default_value_t = 0.02)]
+        rerun_contacts: f64,
     },
     /// Validate a scene and print derived values (pair parameters, Rayleigh and contact times, dt, memory).
     Check {

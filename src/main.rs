@@ -29,6 +29,18 @@ fn open_app(_scene: Option<std::path::PathBuf>, _threads: usize, _measure: Optio
     ExitCode::from(2)
 }
 
+#[cfg(feature = "rerun")]
+fn rerun_sink(target: &str, name: &str, interval: f64, contacts: f64) -> vibrobowl::Result<Box<dyn runner::FrameSink>> {
+    use vibrobowl::io::rerun_sink::{RerunOptions, RerunSink, RerunTarget};
+    let target: RerunTarget = target.parse()?;
+    Ok(Box::new(RerunSink::new(target, name, RerunOptions { interval, contact_threshold: contacts, ..Default::default() })?))
+}
+
+#[cfg(not(feature = "rerun"))]
+fn rerun_sink(target: &str, _name: &str, _interval: f64, _contacts: f64) -> vibrobowl::Result<Box<dyn runner::FrameSink>> {
+    Err(vibrobowl::Error::invalid("--rerun", target, "this build has no Rerun sink", "build with the `rerun` feature: cargo run --release --features rerun -- run ..."))
+}
+
 fn run_study(study: cli::StudyKind) -> vibrobowl::Result<()> {
     use vibrobowl::study;
     match study {
@@ -76,7 +88,7 @@ fn main() -> ExitCode {
             eprintln!("error: --threads {threads}: at most 256 worker threads\n  fix: use the number of cores, e.g. --threads 2");
             return ExitCode::FAILURE;
         }
-        Some(Command::Run { scene, headless, out, duration, threads, set, quiet, start_from, checkpoint_every, resume, vtk_every }) => {
+        Some(Command::Run { scene, headless, out, duration, threads, set, quiet, start_from, checkpoint_every, resume, vtk_every, rerun, rerun_every, rerun_contacts }) => {
             if !headless {
                 #[cfg(feature = "gui")]
                 return open_app(Some(scene), threads, None);
@@ -89,8 +101,22 @@ fn main() -> ExitCode {
                         return Err(vibrobowl::Error::invalid(name, x, "must be a positive number of seconds", "give e.g. 0.1"));
                     }
                 }
+                if !(rerun_every.is_finite() && rerun_every > 0.0) {
+                    return Err(vibrobowl::Error::invalid("--rerun-every", rerun_every, "must be a positive number of seconds", "give e.g. 0.0333"));
+                }
                 let opts = RunOptions { out_dir: out.clone(), duration, threads: threads.max(1), progress: !quiet, start_from, checkpoint_every, resume, vtk_every };
-                runner::run_headless(&s, &opts).map(|sum| {
+                // Ctrl-C stops between steps with the outputs (and a recording) complete; twice, at once
+                let _ = ctrlc::set_handler(|| {
+                    if runner::INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                        std::process::exit(130);
+                    }
+                });
+                let mut sink = match rerun.as_deref() {
+                    None => None,
+                    Some(target) => Some(rerun_sink(target, &s.name, rerun_every, rerun_contacts)?),
+                };
+                let sink_ref = sink.as_mut().map(|k| k.as_mut() as &mut dyn runner::FrameSink);
+                runner::run_headless_with(&s, &opts, sink_ref).map(|sum| {
                     println!(
                         "{}: {} particles, {} steps of {:.3e} s, {:.3} s simulated in {:.2} s wall, {:.3e} particle-steps/s; output in {}",
                         sum.status, sum.particles, sum.steps, sum.dt, sum.sim_time, sum.wall_seconds, sum.particle_steps_per_second, out.display()

@@ -94,6 +94,11 @@ pub struct AppState {
     camera_framed: bool,
     pub history: History,
     pub threads: usize,
+    /// The record toggle (feature `rerun`): an .rrd of the snapshots, decimated to 30 per simulated second.
+    #[cfg(feature = "rerun")]
+    pub recording: Option<(crate::io::rerun_sink::RerunSink, PathBuf, f64)>,
+    #[cfg(feature = "rerun")]
+    pub recording_error: Option<String>,
 }
 
 impl AppState {
@@ -112,6 +117,10 @@ impl AppState {
             camera_framed: false,
             history: History::default(),
             threads,
+            #[cfg(feature = "rerun")]
+            recording: None,
+            #[cfg(feature = "rerun")]
+            recording_error: None,
         }
     }
 
@@ -130,7 +139,50 @@ impl AppState {
                 self.camera.frame(lo, hi);
                 self.camera_framed = true;
             }
+            #[cfg(feature = "rerun")]
+            if let Some((sink, _, next)) = self.recording.as_mut() {
+                if s.time >= *next && !s.positions.is_empty() {
+                    *next = s.time + 1.0 / 30.0;
+                    if let Err(e) = sink.send(s.clone()) {
+                        self.recording_error = Some(e.to_string());
+                        self.recording = None;
+                    }
+                }
+            }
             self.latest = s;
+        }
+    }
+
+    /// Starts or stops recording to out/vibrobowl-<unix seconds>.rrd.
+    #[cfg(feature = "rerun")]
+    fn record_ui(&mut self, ui: &mut egui::Ui) {
+        use crate::io::rerun_sink::{RerunOptions, RerunSink, RerunTarget};
+        let mut on = self.recording.is_some();
+        if ui.checkbox(&mut on, "record to Rerun (.rrd)").changed() {
+            if on {
+                let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+                let path = PathBuf::from("out").join(format!("vibrobowl-{secs}.rrd"));
+                let _ = std::fs::create_dir_all("out");
+                match RerunSink::new(RerunTarget::Save(path.clone()), &self.latest.scene_name, RerunOptions::default()) {
+                    Ok(sink) => {
+                        self.recording = Some((sink, path, 0.0));
+                        self.recording_error = None;
+                    }
+                    Err(e) => self.recording_error = Some(e.to_string()),
+                }
+            } else if let Some((mut sink, path, _)) = self.recording.take() {
+                use crate::runner::FrameSink;
+                match sink.finish() {
+                    Ok(()) => self.recording_error = Some(format!("saved {} ({} frames): rerun {}", path.display(), sink.frames(), path.display())),
+                    Err(e) => self.recording_error = Some(e.to_string()),
+                }
+            }
+        }
+        if let Some((sink, path, _)) = &self.recording {
+            ui.label(format!("recording {} ({} frames)", path.display(), sink.frames()));
+        }
+        if let Some(e) = &self.recording_error {
+            ui.label(e);
         }
     }
 
@@ -217,6 +269,11 @@ impl AppState {
         ui.checkbox(&mut self.view.show_contacts, "contact-force network");
         ui.checkbox(&mut self.view.show_grid, "ground grid and axes");
         ui.add(egui::Slider::new(&mut self.view.magnification, 1.0..=100.0).logarithmic(true).text("container motion x"));
+        #[cfg(feature = "rerun")]
+        {
+            ui.separator();
+            self.record_ui(ui);
+        }
     }
 
     /// Simulated time, rates, dt and what the engine reports back.

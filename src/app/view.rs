@@ -95,16 +95,10 @@ impl Default for ViewSettings {
     }
 }
 
-/// A perceptually ordered map (viridis control points), t in [0, 1] -> linear RGB.
+/// The viridis map ([`crate::io::viridis`], sRGB) as linear RGB: the render target is sRGB, so the
+/// shader takes linear values.
 pub fn colour_map(t: f32) -> [f32; 3] {
-    const STOPS: [[f32; 3]; 5] = [[0.267, 0.005, 0.329], [0.229, 0.322, 0.546], [0.128, 0.567, 0.551], [0.369, 0.789, 0.383], [0.993, 0.906, 0.144]];
-    let t = t.clamp(0.0, 1.0) * 4.0;
-    let k = (t.floor() as usize).min(3);
-    let f = t - k as f32;
-    let (a, b) = (STOPS[k], STOPS[k + 1]);
-    let srgb = [a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f, a[2] + (b[2] - a[2]) * f];
-    // the stops are sRGB; the render target is sRGB, so the shader takes linear values
-    srgb.map(|c| c.powf(2.2))
+    crate::io::viridis(t).map(|c| c.powf(2.2))
 }
 
 /// The drawn pose of what the container carries, from its simulated pose: the displacement from rest

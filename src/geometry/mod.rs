@@ -104,6 +104,51 @@ impl WallShape {
         }
     }
 
+    /// A triangle mesh of the wall for display, wall frame: an open bowl is drawn up to `z_top`, a
+    /// plane as a 0.6 m square round its point.
+    pub fn display_mesh(&self, z_top: f64) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+        match self {
+            WallShape::Mesh(m) => (m.vertices.iter().map(|v| v.as_vec3().to_array()).collect(), m.triangles.clone()),
+            WallShape::Plane(p) => {
+                let n = p.normal.normalize();
+                let u = n.any_orthonormal_vector() * 0.3;
+                let v = n.cross(u);
+                let c = p.point;
+                let verts = [c - u - v, c + u - v, c + u + v, c - u + v].map(|x| x.as_vec3().to_array()).to_vec();
+                (verts, vec![[0, 1, 2], [0, 2, 3]])
+            }
+            WallShape::Bowl(b) => {
+                let (a, rc, zb) = (b.half_width(), b.centre_radius(), b.bend_z());
+                let top = z_top.max(zb + a);
+                let mut profile = vec![(b.inner_radius, top), (b.inner_radius, zb)];
+                for k in 1..16 {
+                    let th = std::f64::consts::PI * k as f64 / 16.0;
+                    profile.push((rc - a * th.cos(), zb - a * th.sin()));
+                }
+                profile.push((b.outer_radius, zb));
+                profile.push((b.outer_radius, top));
+                let around = 64u32;
+                let np = profile.len() as u32;
+                let mut verts = Vec::new();
+                for k in 0..around {
+                    let phi = std::f64::consts::TAU * k as f64 / around as f64;
+                    for &(r, z) in &profile {
+                        verts.push([(r * phi.cos()) as f32, (r * phi.sin()) as f32, z as f32]);
+                    }
+                }
+                let mut tris = Vec::new();
+                for k in 0..around {
+                    let (a0, a1) = (k * np, ((k + 1) % around) * np);
+                    for j in 0..np - 1 {
+                        tris.push([a0 + j, a1 + j, a1 + j + 1]);
+                        tris.push([a0 + j, a1 + j + 1, a0 + j + 1]);
+                    }
+                }
+                (verts, tris)
+            }
+        }
+    }
+
     pub fn kind(&self) -> &'static str {
         match self {
             WallShape::Plane(_) => "plane",

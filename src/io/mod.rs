@@ -4,6 +4,8 @@
 //! summary is written at the end, whatever the end was.
 
 pub mod checkpoint;
+#[cfg(feature = "rerun")]
+pub mod rerun_sink;
 pub mod vtk;
 
 use crate::error::{Error, Result};
@@ -151,4 +153,15 @@ pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
             path: path.to_path_buf(),
             source,
         })
+}
+
+/// A perceptually ordered colour map (viridis control points, linearly interpolated), t in [0, 1] ->
+/// sRGB in [0, 1]. Shared by the app and the Rerun sink.
+pub fn viridis(t: f32) -> [f32; 3] {
+    const STOPS: [[f32; 3]; 5] = [[0.267, 0.005, 0.329], [0.229, 0.322, 0.546], [0.128, 0.567, 0.551], [0.369, 0.789, 0.383], [0.993, 0.906, 0.144]];
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) * 4.0 } else { 0.0 };
+    let k = (t.floor() as usize).min(3);
+    let f = t - k as f32;
+    let (a, b) = (STOPS[k], STOPS[k + 1]);
+    [a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f, a[2] + (b[2] - a[2]) * f]
 }

@@ -265,10 +265,12 @@ pub struct Snapshot {
     pub notice: Option<String>,
     /// Smallest contact force in `contacts` [N].
     pub contact_threshold: f64,
+    /// Each support spring: its attachment on the container and its seat on the ground [m].
+    pub springs: Vec<[[f32; 3]; 2]>,
 }
 
 impl Snapshot {
-    fn empty(scene_name: String) -> Self {
+    pub fn empty(scene_name: String) -> Self {
         Snapshot {
             seq: 0,
             scene_name,
@@ -296,6 +298,7 @@ impl Snapshot {
             error: None,
             notice: None,
             contact_threshold: 0.0,
+            springs: Vec::new(),
         }
     }
 }
@@ -660,56 +663,9 @@ impl LiveSim {
         s.notice = self.notice.clone();
         s.contact_threshold = self.contact_threshold;
         if let (Some(stepper), Some(scene)) = (self.stepper.as_ref(), self.scene.as_ref()) {
-            let w: &World = stepper.world();
+            fill_snapshot(&mut s, stepper.as_ref(), scene, self.contact_threshold, &mut self.forces);
+            let w = stepper.world();
             let p = &w.particles;
-            s.time = w.time;
-            s.step = w.step;
-            s.dt = stepper.dt();
-            s.dt_limit = scene.time_step.limit;
-            s.positions = p.pos.iter().map(|x| x.as_vec3().to_array()).collect();
-            s.radii = p.radius.iter().map(|&r| r as f32).collect();
-            s.speeds = p.vel.iter().map(|v| v.length() as f32).collect();
-            self.forces.clear();
-            stepper.contact_forces(0.0, &mut self.forces);
-            s.contact_count = self.forces.len();
-            let mut load = vec![0.0f32; p.len()];
-            for c in &self.forces {
-                load[c.i as usize] += c.force as f32;
-                if let Some(j) = c.j {
-                    load[j as usize] += c.force as f32;
-                }
-                if c.force >= self.contact_threshold {
-                    s.contacts.push(ContactLine { a: c.a.as_vec3().to_array(), b: c.b.as_vec3().to_array(), force: c.force as f32, wall: c.j.is_none() });
-                }
-            }
-            s.contact_load = load;
-            let carried: Vec<usize> = match &w.machine {
-                Machine::Dynamic { carried, .. } | Machine::Prescribed { carried, .. } => carried.clone(),
-                Machine::Fixed => Vec::new(),
-            };
-            s.walls = w
-                .walls
-                .iter()
-                .enumerate()
-                .map(|(k, wall)| WallView {
-                    shape: wall.shape.clone(),
-                    rotation: wall.state.rotation,
-                    translation: wall.state.translation,
-                    rest_translation: wall.state.rest_translation,
-                    on_container: carried.contains(&k),
-                })
-                .collect();
-            let m = super::machine_sample(stepper.as_ref(), w.walls.iter().position(|x| matches!(x.shape, crate::geometry::WallShape::Bowl(_))));
-            if !matches!(w.machine, Machine::Fixed) {
-                s.container = Some(ContainerView {
-                    displacement: DVec3::new(m.coords[0], m.coords[1], m.coords[2]),
-                    tilt: DVec3::new(m.coords[3], m.coords[4], m.coords[5]),
-                    shaft_angle: m.shaft,
-                });
-            }
-            s.circulation = m.flow.circulation;
-            s.rollover = m.flow.rollover;
-            s.kinetic_energy = p.kinetic_energy().0 + p.kinetic_energy().1;
             s.steps_per_second = self.rates.0;
             s.particle_steps_per_second = self.rates.0 * p.len() as f64;
             s.real_time_factor = self.rates.1;
@@ -721,4 +677,71 @@ impl LiveSim {
         }
         self.out.store(Arc::new(s));
     }
+}
+
+/// Fills a snapshot's state from the engine (everything but the live thread's own fields: seq, running,
+/// rates, notices). `forces` is scratch. Used by the live thread and by the headless frame sinks.
+pub fn fill_snapshot(s: &mut Snapshot, stepper: &dyn Stepper, scene: &Scene, contact_threshold: f64, forces: &mut Vec<ContactForce>) {
+    let w: &World = stepper.world();
+    let p = &w.particles;
+    s.scene_name = scene.name.clone();
+    s.time = w.time;
+    s.step = w.step;
+    s.dt = stepper.dt();
+    s.dt_limit = scene.time_step.limit;
+    s.contact_threshold = contact_threshold;
+    s.positions = p.pos.iter().map(|x| x.as_vec3().to_array()).collect();
+    s.radii = p.radius.iter().map(|&r| r as f32).collect();
+    s.speeds = p.vel.iter().map(|v| v.length() as f32).collect();
+    forces.clear();
+    stepper.contact_forces(0.0, forces);
+    s.contact_count = forces.len();
+    let mut load = vec![0.0f32; p.len()];
+    s.contacts.clear();
+    for c in forces.iter() {
+        load[c.i as usize] += c.force as f32;
+        if let Some(j) = c.j {
+            load[j as usize] += c.force as f32;
+        }
+        if c.force >= contact_threshold {
+            s.contacts.push(ContactLine { a: c.a.as_vec3().to_array(), b: c.b.as_vec3().to_array(), force: c.force as f32, wall: c.j.is_none() });
+        }
+    }
+    s.contact_load = load;
+    let carried: Vec<usize> = match &w.machine {
+        Machine::Dynamic { carried, .. } | Machine::Prescribed { carried, .. } => carried.clone(),
+        Machine::Fixed => Vec::new(),
+    };
+    s.walls = w
+        .walls
+        .iter()
+        .enumerate()
+        .map(|(k, wall)| WallView {
+            shape: wall.shape.clone(),
+            rotation: wall.state.rotation,
+            translation: wall.state.translation,
+            rest_translation: wall.state.rest_translation,
+            on_container: carried.contains(&k),
+        })
+        .collect();
+    let m = super::machine_sample(stepper, w.walls.iter().position(|x| matches!(x.shape, crate::geometry::WallShape::Bowl(_))));
+    s.container = None;
+    s.springs.clear();
+    if !matches!(w.machine, Machine::Fixed) {
+        s.container = Some(ContainerView {
+            displacement: DVec3::new(m.coords[0], m.coords[1], m.coords[2]),
+            tilt: DVec3::new(m.coords[3], m.coords[4], m.coords[5]),
+            shaft_angle: m.shaft,
+        });
+    }
+    if let Some(c) = w.machine.container() {
+        for sp in &c.supports {
+            // drawn from the attachment to a seat 80 mm back along the spring's axis from its rest position
+            s.springs.push([c.world_point(sp.point).as_vec3().to_array(), (sp.rest_world - sp.direction * 0.08).as_vec3().to_array()]);
+        }
+    }
+    s.circulation = m.flow.circulation;
+    s.rollover = m.flow.rollover;
+    let (t, r) = p.kinetic_energy();
+    s.kinetic_energy = t + r;
 }

@@ -130,6 +130,9 @@ pub struct Summary {
     pub stage_seconds: StageTimes,
     /// The machine's response and the media's flow, when the bowl moves.
     pub machine: Option<MachineSummary>,
+    /// Seconds the run's thread spent on frame sinks (building snapshots and handing them to a Rerun
+    /// logger, which runs on its own thread).
+    pub sink_seconds: f64,
 }
 
 /// Container motion and media flow over the last shaft periods of the run.
@@ -242,6 +245,29 @@ impl RunOptions {
     }
 }
 
+/// Takes snapshots of a headless run every `interval` simulated seconds (a Rerun recording). Defined
+/// here so the runner knows no sink's crate; implemented behind features.
+pub trait FrameSink {
+    /// Simulated seconds between frames.
+    fn interval(&self) -> f64;
+    /// Smallest contact force a frame carries [N].
+    fn contact_threshold(&self) -> f64;
+    fn frame(&mut self, snapshot: live::Snapshot) -> Result<()>;
+    /// Flushes and closes (also on an error: what was written stays readable).
+    fn finish(&mut self) -> Result<()>;
+}
+
+/// Set (by the command line's Ctrl-C handler) to stop a headless run between steps, with its outputs
+/// complete up to there.
+pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+fn interrupted() -> Result<()> {
+    if INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
+        return Err(Error::Interrupted);
+    }
+    Ok(())
+}
+
 /// Lets the fill settle under gravity until its kinetic energy is below 1/2 M v_s^2 or the time limit.
 pub fn settle(scene: &Scene, stepper: &mut dyn Stepper, on_sample: &mut dyn FnMut(&dyn Stepper) -> Result<()>) -> Result<Option<SettleReport>> {
     let Some(f) = scene.fill.filter(|f| f.settle_time > 0.0) else {
@@ -275,6 +301,12 @@ pub fn settle(scene: &Scene, stepper: &mut dyn Stepper, on_sample: &mut dyn FnMu
 /// Runs a scene headless, writing `timeseries.csv`, `particles.csv` (when asked) and `summary.json` to
 /// `opts.out_dir`. On a blow-up the outputs so far stay complete and the summary names the cause.
 pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
+    run_headless_with(scene, opts, None)
+}
+
+/// [`run_headless`] with a frame sink fed every `sink.interval()` simulated seconds, in the fill as in
+/// the run; the sink is finished however the run ends.
+pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut dyn FrameSink>) -> Result<Summary> {
     let out = &opts.out_dir;
     std::fs::create_dir_all(out).map_err(|source| Error::Output { path: out.clone(), source })?;
     std::fs::write(out.join("scene.txt"), scene.report()).map_err(|source| Error::Output { path: out.join("scene.txt"), source })?;
@@ -341,6 +373,7 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         settle: None,
         stage_seconds: StageTimes::default(),
         machine: None,
+        sink_seconds: 0.0,
     };
     let mut samples: Vec<MachineSample> = match &resume {
         Some(ck) => ck.samples.iter().map(|&(t, shaft, coords, circulation, rollover)| MachineSample { t, shaft, coords, flow: crate::diagnostics::BowlFlow { circulation, rollover } }).collect(),
@@ -361,14 +394,29 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         Ok(Some(m))
     };
     let steps_of = |secs: f64| ((secs / dt).round() as u64).max(1);
+    let mut sink_forces = Vec::new();
+    let mut next_frame_time = 0.0;
     let result = (|| -> Result<()> {
         let mut order = Vec::new();
         let (first, run_steps, mut done) = match &resume {
             Some(ck) => (ck.run_first_step, opts.duration.map(|d| steps_of(d)).unwrap_or(ck.run_steps), ck.done),
             None => {
                 write_row(&mut ts, stepper.as_ref(), "start")?;
+                if let Some(k) = sink.as_deref_mut() {
+                    send_frame(k, stepper.as_ref(), scene, &mut sink_forces)?;
+                    next_frame_time = stepper.world().time + k.interval();
+                }
                 if opts.start_from.is_none() {
-                    summary.settle = settle(scene, stepper.as_mut(), &mut |s| write_row(&mut ts, s, "settle").map(|_| ()))?;
+                    summary.settle = settle(scene, stepper.as_mut(), &mut |s| {
+                        interrupted()?;
+                        if let Some(k) = sink.as_deref_mut() {
+                            if s.world().time >= next_frame_time - 1e-12 {
+                                send_frame(k, s, scene, &mut sink_forces)?;
+                                next_frame_time = s.world().time + k.interval();
+                            }
+                        }
+                        write_row(&mut ts, s, "settle").map(|_| ())
+                    })?;
                     if scene.fill.is_some() {
                         state::SettledState::of(stepper.world()).write(&out.join("settled.json"))?;
                     }
@@ -389,6 +437,7 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         let every_frame = scene.output.particles_every.map(steps_of);
         let every_vtk = opts.vtk_every.map(steps_of);
         let every_ck = opts.checkpoint_every.map(steps_of);
+        let every_sink = sink.as_ref().map(|k| steps_of(k.interval()));
         let to_next = |done: u64, e: Option<u64>| e.map(|e| e - done % e).unwrap_or(u64::MAX);
         let mut progress = Progress::new(opts.progress, run_steps, n);
         while done < run_steps {
@@ -396,10 +445,17 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
                 .min(to_next(done, every_frame))
                 .min(to_next(done, every_vtk))
                 .min(to_next(done, every_ck))
+                .min(to_next(done, every_sink))
                 .min(run_steps - done)
                 .min(5000);
+            interrupted()?;
             stepper.step_n(batch)?;
             done = stepper.world().step - first;
+            if let (Some(k), Some(e)) = (sink.as_deref_mut(), every_sink) {
+                if done % e == 0 {
+                    send_frame(k, stepper.as_ref(), scene, &mut sink_forces)?;
+                }
+            }
             if done % every_ts == 0 || done == run_steps {
                 if let Some(m) = write_row(&mut ts, stepper.as_ref(), "run")? {
                     samples.push(m);
@@ -446,19 +502,42 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     summary.contacts = stepper.stats().contacts;
     summary.neighbour_builds = stepper.neighbour_builds();
     summary.stage_seconds = stepper.stage_times();
+    summary.sink_seconds = SINK_NANOS.swap(0, std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9;
     if moving {
         summary.machine = Some(machine_summary(stepper.as_mut(), &samples));
     }
+    // the sink is closed however the run ended, so a recording is readable up to its last frame
+    let result = match (result, sink.as_deref_mut().map(|k| k.finish())) {
+        (Err(e), _) => Err(e),
+        (Ok(()), Some(Err(e))) => Err(e),
+        (Ok(()), _) => Ok(()),
+    };
     match &result {
         Ok(()) => summary.status = "completed".into(),
         Err(e) => {
-            summary.status = if matches!(e, Error::BlowUp { .. }) { "blew_up".into() } else { "failed".into() };
+            summary.status = match e {
+                Error::BlowUp { .. } => "blew_up".into(),
+                Error::Interrupted => "interrupted".into(),
+                _ => "failed".into(),
+            };
             summary.error = Some(e.to_string());
         }
     }
     io::write_json(&out.join("summary.json"), &summary)?;
     result.map(|_| summary)
 }
+
+fn send_frame(sink: &mut dyn FrameSink, s: &dyn Stepper, scene: &Scene, forces: &mut Vec<crate::step::ContactForce>) -> Result<()> {
+    let t = Instant::now();
+    let mut snap = live::Snapshot::empty(scene.name.clone());
+    live::fill_snapshot(&mut snap, s, scene, sink.contact_threshold(), forces);
+    let r = sink.frame(snap);
+    SINK_NANOS.fetch_add(t.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+    r
+}
+
+/// Time the run's thread spent building and handing over sink frames (for the summary).
+static SINK_NANOS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 /// Extra timeseries columns of a moving bowl: CG displacement [m], rotation vector [rad], flow [m/s].
 pub const MACHINE_COLUMNS: &str = "cg_dx,cg_dy,cg_dz,rot_x,rot_y,rot_z,circulation,rollover";

@@ -1,0 +1,222 @@
+//! Streaming to Rerun (feature `rerun`, the SDK only): a live viewer (`spawn`, `connect=ADDR`) or an
+//! `.rrd` recording (`save=FILE`). The logging runs on its own thread, fed snapshots through a bounded
+//! channel; the simulation only builds the snapshot.
+//!
+//! What is logged, on the timelines `sim_time` (simulated seconds) and `step`:
+//! - `world/media`: Points3D with radii, coloured by speed (viridis, 0 to `speed_scale` m/s);
+//! - `world/contacts`: LineStrips3D of the contacts above the threshold, width and colour by force;
+//! - `world/walls/K`: Transform3D of each wall's pose every frame, with its Mesh3D logged once, static,
+//!   in the wall frame (the bowl wall moves with the container this way);
+//! - `world/springs`: the support springs from their attachment on the container to their seat;
+//! - `plots/...`: container displacement [mm] and tilt [mrad], circulation and roll-over speed [mm/s],
+//!   kinetic energy [J], contacts, dt [s].
+//! A default blueprint (the 3D view beside the plots) is sent first, so a recording opens readable.
+//!
+//! A recording is written as it goes (Rerun's file sink), and [`RerunSink::finish`] flushes it, so a run
+//! stopped by an error or by Ctrl-C leaves a readable file up to its last frame.
+
+use crate::error::{Error, Result};
+use crate::runner::live::Snapshot;
+use crate::runner::FrameSink;
+use rerun::blueprint::{Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TimeSeriesView, Vertical};
+use std::path::PathBuf;
+use std::sync::mpsc::{sync_channel, SyncSender};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+
+/// Where the stream goes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RerunTarget {
+    /// Write an .rrd file.
+    Save(PathBuf),
+    /// Start a Rerun viewer (the `rerun` command on PATH) and stream to it.
+    Spawn,
+    /// Stream to a running viewer at this gRPC address (e.g. rerun+http://127.0.0.1:9876/proxy).
+    Connect(String),
+}
+
+impl std::str::FromStr for RerunTarget {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        let bad = || Error::invalid("--rerun", s, "not a Rerun target", "use --rerun save=FILE.rrd, --rerun spawn or --rerun connect=ADDR");
+        match s.split_once('=') {
+            Some(("save", f)) if !f.is_empty() => Ok(RerunTarget::Save(PathBuf::from(f))),
+            Some(("connect", a)) if !a.is_empty() => Ok(RerunTarget::Connect(a.to_string())),
+            None if s == "spawn" => Ok(RerunTarget::Spawn),
+            _ => Err(bad()),
+        }
+    }
+}
+
+/// Options of the sink.
+#[derive(Debug, Clone, Copy)]
+pub struct RerunOptions {
+    /// Simulated seconds between frames (default 1/30: about 30 frames per simulated second).
+    pub interval: f64,
+    /// Smallest contact force drawn [N].
+    pub contact_threshold: f64,
+    /// Speed of the top of the colour map [m/s].
+    pub speed_scale: f32,
+}
+
+impl Default for RerunOptions {
+    fn default() -> Self {
+        RerunOptions { interval: 1.0 / 30.0, contact_threshold: 0.02, speed_scale: 0.5 }
+    }
+}
+
+pub struct RerunSink {
+    options: RerunOptions,
+    tx: Option<SyncSender<Arc<Snapshot>>>,
+    thread: Option<JoinHandle<std::result::Result<usize, String>>>,
+    frames: usize,
+}
+
+fn rerun_error(target: &RerunTarget, e: impl std::fmt::Display) -> Error {
+    let fix = match target {
+        RerunTarget::Save(_) => "check that the folder exists and is writable",
+        RerunTarget::Spawn => "install the viewer of the same version (pip install rerun-sdk==0.36.3) so that `rerun` is on PATH, or use --rerun save=FILE.rrd",
+        RerunTarget::Connect(_) => "start a viewer (rerun) and give its address, e.g. connect=rerun+http://127.0.0.1:9876/proxy",
+    };
+    Error::invalid("--rerun", format!("{target:?}"), e.to_string(), fix)
+}
+
+impl RerunSink {
+    pub fn new(target: RerunTarget, recording_name: &str, options: RerunOptions) -> Result<Self> {
+        let builder = rerun::RecordingStreamBuilder::new("vibrobowl").recording_name(recording_name);
+        if let RerunTarget::Save(path) = &target {
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).map_err(|e| rerun_error(&target, e))?;
+            }
+        }
+        let rec = match &target {
+            RerunTarget::Save(path) => builder.save(path.clone()),
+            RerunTarget::Spawn => builder.spawn(),
+            RerunTarget::Connect(addr) => builder.connect_grpc_opts(addr.clone()),
+        }
+        .map_err(|e| rerun_error(&target, e))?;
+        default_blueprint().send(&rec, BlueprintActivation { make_active: true, make_default: true }).map_err(|e| rerun_error(&target, e))?;
+        // a few frames of slack; a slower logger holds the run back rather than dropping frames, so a
+        // recording holds every frame it was asked for
+        let (tx, rx) = sync_channel::<Arc<Snapshot>>(8);
+        let speed_scale = options.speed_scale;
+        let thread = std::thread::Builder::new()
+            .name("vibrobowl-rerun".into())
+            .spawn(move || {
+                let mut n = 0;
+                for s in rx {
+                    log_frame(&rec, &s, n == 0, speed_scale).map_err(|e| e.to_string())?;
+                    n += 1;
+                }
+                rec.flush_blocking().map_err(|e| e.to_string())?;
+                Ok(n)
+            })
+            .map_err(|e| rerun_error(&target, e))?;
+        Ok(RerunSink { options, tx: Some(tx), thread: Some(thread), frames: 0 })
+    }
+
+    /// Frames handed to the logger so far.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// Hands a snapshot to the logging thread.
+    pub fn send(&mut self, s: Arc<Snapshot>) -> Result<()> {
+        let tx = self.tx.as_ref().ok_or_else(|| Error::invalid("--rerun", "sink", "the recording is already closed", "start a new recording"))?;
+        if tx.send(s).is_err() {
+            // the logger stopped: its error comes out of finish
+            return self.finish();
+        }
+        self.frames += 1;
+        Ok(())
+    }
+}
+
+impl FrameSink for RerunSink {
+    fn interval(&self) -> f64 {
+        self.options.interval
+    }
+    fn contact_threshold(&self) -> f64 {
+        self.options.contact_threshold
+    }
+    fn frame(&mut self, s: Snapshot) -> Result<()> {
+        self.send(Arc::new(s))
+    }
+    fn finish(&mut self) -> Result<()> {
+        self.tx = None;
+        match self.thread.take().map(|t| t.join()) {
+            Some(Ok(Ok(_))) | None => Ok(()),
+            Some(Ok(Err(e))) => Err(Error::invalid("--rerun", "logging", e, "check the target (file, viewer) and run again")),
+            Some(Err(_)) => Err(Error::invalid("--rerun", "logging", "the logging thread panicked", "report this with the scene")),
+        }
+    }
+}
+
+impl Drop for RerunSink {
+    fn drop(&mut self) {
+        let _ = FrameSink::finish(self);
+    }
+}
+
+/// The 3D view of `world` beside time series of the container and the flow.
+pub fn default_blueprint() -> Blueprint {
+    Blueprint::new(Horizontal::new([
+        Spatial3DView::new("bowl").with_origin("world").into(),
+        Vertical::new([
+            TimeSeriesView::new("container displacement [mm]").with_origin("plots/displacement").into(),
+            TimeSeriesView::new("container tilt [mrad]").with_origin("plots/tilt").into(),
+            TimeSeriesView::new("flow [mm/s]").with_origin("plots/flow").into(),
+            TimeSeriesView::new("kinetic energy [J]").with_origin("plots/kinetic_energy").into(),
+        ])
+        .into(),
+    ]))
+}
+
+fn rgb(c: [f32; 3]) -> rerun::Color {
+    rerun::Color::from_rgb((c[0] * 255.0) as u8, (c[1] * 255.0) as u8, (c[2] * 255.0) as u8)
+}
+
+fn log_frame(rec: &rerun::RecordingStream, s: &Snapshot, first: bool, speed_scale: f32) -> rerun::RecordingStreamResult<()> {
+    rec.set_duration_secs("sim_time", s.time);
+    rec.set_time_sequence("step", s.step as i64);
+    if first {
+        let (lo, hi) = s.positions.iter().fold((f32::MAX, f32::MIN), |(lo, hi), p| (lo.min(p[2]), hi.max(p[2])));
+        let z_top = if lo <= hi { (hi + (hi - lo).max(0.05)) as f64 } else { 0.3 };
+        for (k, w) in s.walls.iter().enumerate() {
+            let (verts, tris) = w.shape.display_mesh(z_top);
+            let mesh = rerun::Mesh3D::new(verts)
+                .with_triangle_indices(tris.into_iter().map(glam::UVec3::from_array))
+                .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(170, 175, 190, 90));
+            rec.log_static(format!("world/walls/{k}/mesh"), &mesh)?;
+        }
+    }
+    for (k, w) in s.walls.iter().enumerate() {
+        rec.log(format!("world/walls/{k}"), &rerun::Transform3D::from_translation_rotation(w.translation.as_vec3(), w.rotation.as_quat()))?;
+    }
+    let colours: Vec<rerun::Color> = s.speeds.iter().map(|&v| rgb(crate::io::viridis(v / speed_scale))).collect();
+    rec.log("world/media", &rerun::Points3D::new(s.positions.iter().copied()).with_radii(s.radii.iter().copied()).with_colors(colours))?;
+    let f_max = s.contacts.iter().map(|c| c.force).fold(0.0f32, f32::max).max(1e-12);
+    rec.log(
+        "world/contacts",
+        &rerun::LineStrips3D::new(s.contacts.iter().map(|c| [c.a, c.b]))
+            .with_radii(s.contacts.iter().map(|c| 0.0003 + 0.0015 * c.force / f_max))
+            .with_colors(s.contacts.iter().map(|c| rgb([1.0, 0.55 * (1.0 - c.force / f_max) + 0.2, 0.1]))),
+    )?;
+    if !s.springs.is_empty() {
+        rec.log("world/springs", &rerun::LineStrips3D::new(s.springs.iter().copied()).with_colors([rerun::Color::from_rgb(230, 200, 80)]))?;
+    }
+    let scalar = |path: &str, v: f64| rec.log(path, &rerun::Scalars::single(v));
+    if let Some(c) = s.container {
+        scalar("plots/displacement/x", c.displacement.x * 1e3)?;
+        scalar("plots/displacement/y", c.displacement.y * 1e3)?;
+        scalar("plots/displacement/z", c.displacement.z * 1e3)?;
+        scalar("plots/tilt/x", c.tilt.x * 1e3)?;
+        scalar("plots/tilt/y", c.tilt.y * 1e3)?;
+    }
+    scalar("plots/flow/circulation", s.circulation * 1e3)?;
+    scalar("plots/flow/rollover", s.rollover * 1e3)?;
+    scalar("plots/kinetic_energy", s.kinetic_energy)?;
+    scalar("plots/contacts", s.contact_count as f64)?;
+    scalar("plots/dt", s.dt)?;
+    Ok(())
+}
