@@ -92,6 +92,26 @@ pub enum Command {
         #[command(subcommand)]
         study: StudyKind,
     },
+    /// Operating-condition sweeps: `sweep SWEEP.toml --out DIR` runs (or, with --slurm, submits) every
+    /// point; `sweep collect DIR` gathers the finished ones.
+    #[command(args_conflicts_with_subcommands = true)]
+    Sweep {
+        #[command(subcommand)]
+        action: Option<SweepAction>,
+        /// The sweep file.
+        file: Option<PathBuf>,
+        #[arg(long, default_value = "out/sweep")]
+        out: PathBuf,
+        /// Worker processes (default: the sweep file's `workers`).
+        #[arg(long)]
+        workers: Option<usize>,
+        /// Submit one Slurm job array instead of running locally.
+        #[arg(long)]
+        slurm: bool,
+        /// With --slurm: write DIR/sweep.sbatch, do not submit.
+        #[arg(long)]
+        dry_run: bool,
+    },
     /// Open the interactive app (needs a build with the `gui` feature); the default scene is
     /// presets/bowl-small.toml.
     Gui {
@@ -129,4 +149,12 @@ pub enum StudyKind {
         #[arg(long, default_value = "presets")]
         presets: PathBuf,
     },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SweepAction {
+    /// Gather the finished points of DIR into results.csv, results.md and results.png.
+    Collect { dir: PathBuf },
+    /// Run point INDEX of DIR/plan.json (what a Slurm array task does).
+    RunPoint { dir: PathBuf, index: usize },
 }

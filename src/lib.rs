@@ -36,6 +36,7 @@ pub mod runner;
 pub mod scene;
 pub mod step;
 pub mod study;
+pub mod sweep;
 pub mod world;
 
 pub use error::{Error, Result};

@@ -41,6 +41,51 @@ fn rerun_sink(target: &str, _name: &str, _interval: f64, _contacts: f64) -> vibr
     Err(vibrobowl::Error::invalid("--rerun", target, "this build has no Rerun sink", "build with the `rerun` feature: cargo run --release --features rerun -- run ..."))
 }
 
+fn run_sweep(action: Option<cli::SweepAction>, file: Option<std::path::PathBuf>, out: std::path::PathBuf, workers: Option<usize>, slurm: bool, dry_run: bool) -> vibrobowl::Result<()> {
+    use vibrobowl::sweep;
+    let exe = std::env::current_exe().map_err(|source| vibrobowl::Error::Io { path: "vibrobowl".into(), source })?;
+    let print = |rows: &[sweep::ResultRow], dir: &std::path::Path| {
+        let done = rows.iter().filter(|r| r.status != "not run").count();
+        let failed = rows.iter().filter(|r| r.status != "completed" && r.status != "not run").count();
+        println!("{done} of {} points finished ({failed} failed or blew up); results in {}", rows.len(), dir.join("results.md").display());
+    };
+    match (action, file) {
+        (Some(cli::SweepAction::Collect { dir }), _) => {
+            let rows = sweep::collect(&dir)?;
+            print(&rows, &dir);
+            Ok(())
+        }
+        (Some(cli::SweepAction::RunPoint { dir, index }), _) => {
+            sweep::slurm::run_point(&dir, index, &exe)?;
+            Ok(())
+        }
+        (None, Some(file)) => {
+            let plan = sweep::prepare(&file, &out, &exe)?;
+            if slurm {
+                let (sweep_file, _) = sweep::SweepFile::load(&file)?;
+                let (script, todo) = sweep::slurm::write_script(&plan, &sweep_file.slurm, &out, &exe)?;
+                if todo.is_empty() {
+                    println!("every point has finished; collect with: vibrobowl sweep collect {}", out.display());
+                } else if dry_run {
+                    println!("wrote {} ({} tasks); submit with: sbatch {}", script.display(), todo.len(), script.display());
+                } else {
+                    let job = sweep::slurm::submit(&script)?;
+                    println!("submitted job array {job} ({} tasks); collect with: vibrobowl sweep collect {}", todo.len(), out.display());
+                }
+                return Ok(());
+            }
+            let (sweep_file, _) = sweep::SweepFile::load(&file)?;
+            let workers = workers.unwrap_or(sweep_file.workers as usize).clamp(1, 256);
+            let (ran, skipped, failed) = sweep::run_local(&plan, &out, &exe, workers, |line| eprintln!("{line}"))?;
+            eprintln!("ran {ran} points ({failed} failed), skipped {skipped} finished before");
+            let rows = sweep::collect(&out)?;
+            print(&rows, &out);
+            Ok(())
+        }
+        (None, None) => Err(vibrobowl::Error::invalid("sweep", "(nothing)", "no sweep file and no action", "run `vibrobowl sweep SWEEP.toml --out DIR` or `vibrobowl sweep collect DIR`")),
+    }
+}
+
 fn run_study(study: cli::StudyKind) -> vibrobowl::Result<()> {
     use vibrobowl::study;
     match study {
@@ -125,6 +170,7 @@ fn main() -> ExitCode {
             })
         }
         Some(Command::Study { study }) => run_study(study),
+        Some(Command::Sweep { action, file, out, workers, slurm, dry_run }) => run_sweep(action, file, out, workers, slurm, dry_run),
         Some(Command::Bench { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats }) => {
             runner::bench::run(&runner::bench::BenchOptions { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats })
         }

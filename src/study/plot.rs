@@ -1,7 +1,9 @@
 //! Log-log line plots to PNG (plotters' bitmap backend). The font is embedded (assets/fonts, DejaVu Sans),
 //! so no system font library is needed. Without the `plots` feature the studies skip their PNGs.
 
-use crate::error::{Error, Result};
+#[cfg(feature = "plots")]
+use crate::error::Error;
+use crate::error::Result;
 use std::path::Path;
 
 /// One plotted series: its legend and (x, y) points, both positive.
@@ -10,8 +12,22 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
+/// Log-log axes (errors against dt or wall time).
 #[cfg(feature = "plots")]
 pub fn loglog(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Result<()> {
+    chart(path, title, x_label, y_label, series, true)
+}
+
+/// Linear axes (sweep outputs against an input).
+#[cfg(feature = "plots")]
+pub fn lines(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Result<()> {
+    chart(path, title, x_label, y_label, series, false)
+}
+
+#[cfg(feature = "plots")]
+fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series], log: bool) -> Result<()> {
+    use plotters::coord::ranged1d::{Ranged, ValueFormatter};
+    use plotters::coord::types::RangedCoordf64;
     use plotters::prelude::*;
     static FONT: std::sync::Once = std::sync::Once::new();
     FONT.call_once(|| {
@@ -19,7 +35,8 @@ pub fn loglog(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, bytes);
     });
     let fail = |e: String| Error::invalid("plot", path.display(), e, "check that the output folder is writable");
-    let pts: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(|&(x, y)| x > 0.0 && y > 0.0 && x.is_finite() && y.is_finite()).collect();
+    let ok = |&(x, y): &(f64, f64)| x.is_finite() && y.is_finite() && (!log || (x > 0.0 && y > 0.0));
+    let pts: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(ok).collect();
     if pts.is_empty() {
         return Ok(());
     }
@@ -30,49 +47,49 @@ pub fn loglog(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[
         y0 = y0.min(y);
         y1 = y1.max(y);
     }
-    let (x0, x1, y0, y1) = (x0 / 1.5, x1 * 1.5, y0 / 3.0, y1 * 3.0);
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-        .map_err(|e| fail(e.to_string()))?;
-    chart
-        .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
-        .x_label_formatter(&|x| format!("{x:.0e}"))
-        .y_label_formatter(&|y| format!("{y:.0e}"))
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(|e| fail(e.to_string()))?;
-    for (k, s) in series.iter().enumerate() {
-        let colour = Palette99::pick(k).to_rgba();
-        let points: Vec<(f64, f64)> = s.points.iter().copied().filter(|&(x, y)| x > 0.0 && y > 0.0 && x.is_finite() && y.is_finite()).collect();
-        chart
-            .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
-            .map_err(|e| fail(e.to_string()))?
-            .label(s.label.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
-        chart.draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled()))).map_err(|e| fail(e.to_string()))?;
+    let mut builder = ChartBuilder::on(&root);
+    builder.caption(title, ("sans-serif", 22)).margin(12).x_label_area_size(45).y_label_area_size(70);
+
+    fn draw<'a, X, Y>(mut chart: ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>, x_label: &str, y_label: &str, series: &[Series], ok: &dyn Fn(&(f64, f64)) -> bool, fmt: &dyn Fn(&f64) -> String) -> std::result::Result<(), String>
+    where
+        X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+        Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    {
+        chart.configure_mesh().x_desc(x_label).y_desc(y_label).x_label_formatter(fmt).y_label_formatter(fmt).label_style(("sans-serif", 14)).draw().map_err(|e| e.to_string())?;
+        for (k, s) in series.iter().enumerate() {
+            let colour = Palette99::pick(k).to_rgba();
+            let points: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| ok(p)).collect();
+            chart
+                .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
+                .map_err(|e| e.to_string())?
+                .label(s.label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+            chart.draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled()))).map_err(|e| e.to_string())?;
+        }
+        chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 13)).position(SeriesLabelPosition::LowerRight).draw().map_err(|e| e.to_string())?;
+        Ok(())
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .position(SeriesLabelPosition::LowerRight)
-        .draw()
-        .map_err(|e| fail(e.to_string()))?;
+    if log {
+        let c = builder.build_cartesian_2d((x0 / 1.5..x1 * 1.5).log_scale(), (y0 / 3.0..y1 * 3.0).log_scale()).map_err(|e| fail(e.to_string()))?;
+        draw(c, x_label, y_label, series, &ok, &|v| format!("{v:.0e}")).map_err(fail)?;
+    } else {
+        let (dx, dy) = ((x1 - x0).abs().max(1e-12) * 0.05, (y1 - y0).abs().max(1e-12) * 0.1);
+        let c = builder.build_cartesian_2d::<RangedCoordf64, RangedCoordf64>((x0 - dx..x1 + dx).into(), (y0 - dy..y1 + dy).into()).map_err(|e| fail(e.to_string()))?;
+        draw(c, x_label, y_label, series, &ok, &|v| format!("{v:.3}")).map_err(fail)?;
+    }
     root.present().map_err(|e| fail(e.to_string()))?;
     Ok(())
 }
 
 #[cfg(not(feature = "plots"))]
 pub fn loglog(_path: &Path, _title: &str, _x_label: &str, _y_label: &str, _series: &[Series]) -> Result<()> {
+    Ok(())
+}
+
+#[cfg(not(feature = "plots"))]
+pub fn lines(_path: &Path, _title: &str, _x_label: &str, _y_label: &str, _series: &[Series]) -> Result<()> {
     Ok(())
 }
 

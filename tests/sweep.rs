@@ -1,0 +1,133 @@
+//! Sweeps end to end: a small local grid, a killed sweep that resumes without redoing finished points, a
+//! failing point that is reported while the others complete, and a job array on a real Slurm (the
+//! one-node cluster `.ci/run` starts with scripts/slurm-local.sh).
+
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn vibrobowl() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vibrobowl"))
+}
+
+/// A sweep file over the small bowl with 40 media, a short fill and 0.15 s of spin at full speed.
+fn sweep_file(dir: &Path, vary: &str, extra: &str) -> PathBuf {
+    let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/bowl-small.toml");
+    let text = format!(
+        "base = \"{}\"\nduration = 0.15\nset = [\"fill.count=40\", \"fill.settle_time=0.05\", \"drive.ramp_time=0.0\"{extra}]\nworkers = 2\n{vary}",
+        base.display()
+    );
+    let path = dir.join("sweep.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn results(dir: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    text.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect()
+}
+
+#[test]
+fn a_small_grid_runs_end_to_end() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = sweep_file(tmp.path(), "[[vary]]\nkey = \"drive.phase_deg\"\nvalues = [0, 90]\n[[vary]]\nkey = \"drive.omega\"\nrange = { from = 120.0, to = 160.0, steps = 2 }\n", "");
+    let out = tmp.path().join("out");
+    let o = vibrobowl().arg("sweep").arg(&file).arg("--out").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = results(&out);
+    assert_eq!(rows.len(), 4);
+    // the full grid, in order: phase outer, omega inner
+    let inputs: Vec<(String, String)> = rows.iter().map(|r| (r[2].clone(), r[3].clone())).collect();
+    assert_eq!(inputs, [("0", "120"), ("0", "160"), ("90", "120"), ("90", "160")].map(|(a, b)| (a.to_string(), b.to_string())));
+    for r in &rows {
+        assert_eq!(r[4], "completed", "{r:?}");
+        // one whole period in the second half of 0.15 s at >= 120 rad/s: a finite, nonzero circulation
+        let circulation: f64 = r[5].parse().unwrap();
+        assert!(circulation.is_finite() && circulation != 0.0, "{r:?}");
+    }
+    // each point's inputs reached its scene
+    let scene = std::fs::read_to_string(out.join("points/p0003/summary.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&scene).unwrap();
+    assert!((v["machine"]["omega"].as_f64().unwrap() - 160.0).abs() < 1e-9);
+    assert!(out.join("results.md").exists());
+    if cfg!(feature = "plots") {
+        assert!(std::fs::read(out.join("results.png")).unwrap().starts_with(b"\x89PNG"));
+    }
+}
+
+#[test]
+fn a_killed_sweep_resumes_without_redoing_finished_points() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = sweep_file(tmp.path(), "workers = 1\n[[vary]]\nkey = \"drive.phase_deg\"\nvalues = [0, 45, 90, 135]\n", "").to_path_buf();
+    // one worker, so the points finish one after another
+    // 0.6 s of spin a point (~0.5 s of work each), so there is time to kill after the first
+    let text = std::fs::read_to_string(&file).unwrap().replace("workers = 2\n", "").replace("duration = 0.15", "duration = 0.6");
+    std::fs::write(&file, text).unwrap();
+    let out = tmp.path().join("out");
+    let mut child = vibrobowl().arg("sweep").arg(&file).arg("--out").arg(&out).stderr(std::process::Stdio::null()).process_group(0).spawn().unwrap();
+    let first = out.join("points/p0000/summary.json");
+    let start = Instant::now();
+    while !first.exists() {
+        assert!(start.elapsed() < Duration::from_secs(120), "the first point never finished");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // kill the sweep and its worker at once
+    Command::new("kill").args(["-KILL", "--", &format!("-{}", child.id())]).status().unwrap();
+    let _ = child.wait();
+    let before = std::fs::metadata(&first).unwrap().modified().unwrap();
+    let finished_before = (0..4).filter(|k| out.join(format!("points/p000{k}/summary.json")).exists()).count();
+    assert!(finished_before < 4, "the sweep finished before it could be killed");
+    let o = vibrobowl().arg("sweep").arg(&file).arg("--out").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(log.contains(&format!("skipped {finished_before} finished before")), "{log}");
+    assert_eq!(std::fs::metadata(&first).unwrap().modified().unwrap(), before, "a finished point was run again");
+    assert!(results(&out).iter().all(|r| r[3] == "completed"), "{:?}", results(&out));
+}
+
+#[test]
+fn a_failing_point_is_reported_and_the_others_complete() {
+    let tmp = tempfile::tempdir().unwrap();
+    // dt 30x the limit (allowed on purpose) blows up; "auto" runs
+    let file = sweep_file(tmp.path(), "[[vary]]\nkey = \"time_step.dt\"\nvalues = [\"auto\", 4e-4]\n", ", \"time_step.allow_unstable=true\"");
+    let out = tmp.path().join("out");
+    let o = vibrobowl().arg("sweep").arg(&file).arg("--out").arg(&out).output().unwrap();
+    assert!(o.status.success(), "a failing point must not fail the sweep: {}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let rows = results(&out);
+    assert_eq!(rows[0][3], "completed", "{text}");
+    assert_eq!(rows[1][3], "blew_up", "{text}");
+    assert!(text.contains("blew up"), "the cause is in the table: {text}");
+}
+
+#[test]
+fn a_job_array_runs_on_slurm_and_is_collected() {
+    let up = Command::new("sinfo").args(["-h", "-o", "%T"]).output().map(|o| String::from_utf8_lossy(&o.stdout).contains("idle") || String::from_utf8_lossy(&o.stdout).contains("mix")).unwrap_or(false);
+    if !up {
+        assert!(std::env::var_os("VIBROBOWL_REQUIRE_SLURM").is_none(), "VIBROBOWL_REQUIRE_SLURM is set but no Slurm node is up (scripts/slurm-local.sh)");
+        eprintln!("skipped: no Slurm cluster (start one with scripts/slurm-local.sh)");
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let file = sweep_file(tmp.path(), "[[vary]]\nkey = \"drive.phase_deg\"\nvalues = [0, 90]\n[slurm]\ntime = \"00:10:00\"\n", "");
+    let out = tmp.path().join("out");
+    let o = vibrobowl().arg("sweep").arg(&file).arg("--out").arg(&out).arg("--slurm").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let said = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(said.contains("submitted job array"), "{said}");
+    let script = std::fs::read_to_string(out.join("sweep.sbatch")).unwrap();
+    assert!(script.contains("#SBATCH --array=0,1") && script.contains("#SBATCH --time=00:10:00"), "{script}");
+    let start = Instant::now();
+    while !(out.join("points/p0000/summary.json").exists() && out.join("points/p0001/summary.json").exists()) {
+        assert!(start.elapsed() < Duration::from_secs(300), "the job array did not finish: {:?}", Command::new("squeue").output().map(|o| String::from_utf8_lossy(&o.stdout).to_string()));
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let o = vibrobowl().args(["sweep", "collect"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = results(&out);
+    assert_eq!(rows.len(), 2);
+    assert!(rows.iter().all(|r| r[3] == "completed"), "{rows:?}");
+    // the tasks ran under Slurm: their logs are in DIR/slurm
+    assert_eq!(std::fs::read_dir(out.join("slurm")).unwrap().count(), 2);
+}
