@@ -133,16 +133,7 @@ pub fn wall_wireframe(wall: &WallView, z_top: f64, out: &mut Vec<LineInstance>) 
     let seg = |a: DVec3, b: DVec3, out: &mut Vec<LineInstance>| out.push(line(to_world(a), to_world(b), 1.5, carried, colour));
     match &wall.shape {
         WallShape::Bowl(b) => {
-            let (a, rc, zb) = (b.half_width(), b.centre_radius(), b.bend_z());
-            let top = z_top.max(zb + a);
-            // the U profile in the r-z plane: inner wall down, half circle, outer wall up
-            let mut profile = vec![(b.inner_radius, top), (b.inner_radius, zb)];
-            for k in 1..12 {
-                let th = std::f64::consts::PI * k as f64 / 12.0;
-                profile.push((rc - a * th.cos(), zb - a * th.sin()));
-            }
-            profile.push((b.outer_radius, zb));
-            profile.push((b.outer_radius, top));
+            let profile = b.profile(12, z_top);
             let around = 48;
             let at = |(r, z): (f64, f64), k: usize| {
                 let phi = std::f64::consts::TAU * k as f64 / around as f64;

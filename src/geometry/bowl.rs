@@ -27,6 +27,21 @@ impl AnnularBowl {
     pub fn centre_radius(&self) -> f64 {
         0.5 * (self.outer_radius + self.inner_radius)
     }
+    /// The U cross-section in the r-z half-plane for drawing: down the inner wall from `z_top`, round the
+    /// half circle in `segments` pieces, up the outer wall to `z_top` (at least a half-width above the bend).
+    pub fn profile(&self, segments: usize, z_top: f64) -> Vec<(f64, f64)> {
+        let (a, rc, zb) = (self.half_width(), self.centre_radius(), self.bend_z());
+        let top = z_top.max(zb + a);
+        let mut profile = vec![(self.inner_radius, top), (self.inner_radius, zb)];
+        for k in 1..segments {
+            let th = std::f64::consts::PI * k as f64 / segments as f64;
+            profile.push((rc - a * th.cos(), zb - a * th.sin()));
+        }
+        profile.push((self.outer_radius, zb));
+        profile.push((self.outer_radius, top));
+        profile
+    }
+
     /// z of the centre of the bottom half circle.
     pub fn bend_z(&self) -> f64 {
         self.floor_z + self.half_width()

@@ -118,15 +118,7 @@ impl WallShape {
                 (verts, vec![[0, 1, 2], [0, 2, 3]])
             }
             WallShape::Bowl(b) => {
-                let (a, rc, zb) = (b.half_width(), b.centre_radius(), b.bend_z());
-                let top = z_top.max(zb + a);
-                let mut profile = vec![(b.inner_radius, top), (b.inner_radius, zb)];
-                for k in 1..16 {
-                    let th = std::f64::consts::PI * k as f64 / 16.0;
-                    profile.push((rc - a * th.cos(), zb - a * th.sin()));
-                }
-                profile.push((b.outer_radius, zb));
-                profile.push((b.outer_radius, top));
+                let profile = b.profile(16, z_top);
                 let around = 64u32;
                 let np = profile.len() as u32;
                 let mut verts = Vec::new();

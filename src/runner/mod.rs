@@ -395,6 +395,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     };
     let steps_of = |secs: f64| ((secs / dt).round() as u64).max(1);
     let mut sink_forces = Vec::new();
+    let mut sink_seconds = 0.0;
     let mut next_frame_time = 0.0;
     let result = (|| -> Result<()> {
         let mut order = Vec::new();
@@ -403,7 +404,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
             None => {
                 write_row(&mut ts, stepper.as_ref(), "start")?;
                 if let Some(k) = sink.as_deref_mut() {
-                    send_frame(k, stepper.as_ref(), scene, &mut sink_forces)?;
+                    send_frame(k, stepper.as_ref(), scene, &mut sink_forces, &mut sink_seconds)?;
                     next_frame_time = stepper.world().time + k.interval();
                 }
                 if opts.start_from.is_none() {
@@ -411,7 +412,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                         interrupted()?;
                         if let Some(k) = sink.as_deref_mut() {
                             if s.world().time >= next_frame_time - 1e-12 {
-                                send_frame(k, s, scene, &mut sink_forces)?;
+                                send_frame(k, s, scene, &mut sink_forces, &mut sink_seconds)?;
                                 next_frame_time = s.world().time + k.interval();
                             }
                         }
@@ -453,7 +454,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
             done = stepper.world().step - first;
             if let (Some(k), Some(e)) = (sink.as_deref_mut(), every_sink) {
                 if done % e == 0 {
-                    send_frame(k, stepper.as_ref(), scene, &mut sink_forces)?;
+                    send_frame(k, stepper.as_ref(), scene, &mut sink_forces, &mut sink_seconds)?;
                 }
             }
             if done % every_ts == 0 || done == run_steps {
@@ -502,7 +503,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     summary.contacts = stepper.stats().contacts;
     summary.neighbour_builds = stepper.neighbour_builds();
     summary.stage_seconds = stepper.stage_times();
-    summary.sink_seconds = SINK_NANOS.swap(0, std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9;
+    summary.sink_seconds = sink_seconds;
     if moving {
         summary.machine = Some(machine_summary(stepper.as_mut(), &samples));
     }
@@ -527,17 +528,15 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     result.map(|_| summary)
 }
 
-fn send_frame(sink: &mut dyn FrameSink, s: &dyn Stepper, scene: &Scene, forces: &mut Vec<crate::step::ContactForce>) -> Result<()> {
+/// Builds a snapshot and hands it to the sink; adds the time it took to `seconds`.
+fn send_frame(sink: &mut dyn FrameSink, s: &dyn Stepper, scene: &Scene, forces: &mut Vec<crate::step::ContactForce>, seconds: &mut f64) -> Result<()> {
     let t = Instant::now();
     let mut snap = live::Snapshot::empty(scene.name.clone());
     live::fill_snapshot(&mut snap, s, scene, sink.contact_threshold(), forces);
     let r = sink.frame(snap);
-    SINK_NANOS.fetch_add(t.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+    *seconds += t.elapsed().as_secs_f64();
     r
 }
-
-/// Time the run's thread spent building and handing over sink frames (for the summary).
-static SINK_NANOS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 /// Extra timeseries columns of a moving bowl: CG displacement [m], rotation vector [rad], flow [m/s].
 pub const MACHINE_COLUMNS: &str = "cg_dx,cg_dy,cg_dz,rot_x,rot_y,rot_z,circulation,rollover";
