@@ -52,6 +52,9 @@ pub enum Command {
         /// Simulated seconds between Rerun frames (default 1/30).
         #[arg(long, value_name = "SECS", default_value_t = 1.0 / 30.0)]
         rerun_every: f64,
+        /// Log every K-th step instead of every --rerun-every seconds.
+        #[arg(long, value_name = "K")]
+        rerun_every_steps: Option<u64>,
         /// Smallest contact force logged to Rerun [N].
         #[arg(long, value_name = "NEWTONS", default_value_t = 0.02)]
         rerun_contacts: f64,

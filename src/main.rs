@@ -133,7 +133,7 @@ fn main() -> ExitCode {
             eprintln!("error: --threads {threads}: at most 256 worker threads\n  fix: use the number of cores, e.g. --threads 2");
             return ExitCode::FAILURE;
         }
-        Some(Command::Run { scene, headless, out, duration, threads, set, quiet, start_from, checkpoint_every, resume, vtk_every, rerun, rerun_every, rerun_contacts }) => {
+        Some(Command::Run { scene, headless, out, duration, threads, set, quiet, start_from, checkpoint_every, resume, vtk_every, rerun, rerun_every, rerun_every_steps, rerun_contacts }) => {
             if !headless {
                 #[cfg(feature = "gui")]
                 return open_app(Some(scene), threads, None);
@@ -156,9 +156,14 @@ fn main() -> ExitCode {
                         std::process::exit(130);
                     }
                 });
+                let interval = match rerun_every_steps {
+                    Some(0) => return Err(vibrobowl::Error::invalid("--rerun-every-steps", 0, "must be at least 1", "give e.g. 100")),
+                    Some(k) => k as f64 * s.time_step.dt,
+                    None => rerun_every,
+                };
                 let mut sink = match rerun.as_deref() {
                     None => None,
-                    Some(target) => Some(rerun_sink(target, &s.name, rerun_every, rerun_contacts)?),
+                    Some(target) => Some(rerun_sink(target, &s.name, interval, rerun_contacts)?),
                 };
                 let sink_ref = sink.as_mut().map(|k| k.as_mut() as &mut dyn runner::FrameSink);
                 runner::run_headless_with(&s, &opts, sink_ref).map(|sum| {

@@ -97,3 +97,28 @@ fn a_run_that_blows_up_leaves_a_readable_recording() {
     assert!(!media.is_empty(), "no frame before the blow-up");
     assert!(media.values().all(|&n| n == 500));
 }
+
+#[test]
+fn decimation_by_steps_logs_every_kth_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("k.rrd");
+    let o = vibrobowl()
+        .args(["run", "presets/bowl-small.toml", "--headless", "--quiet", "--duration", "0.02", "--rerun-every-steps", "50"])
+        .args(["--set", "fill.count=30", "--set", "fill.settle_time=0.0", "--out"])
+        .arg(dir.path().join("out"))
+        .arg("--rerun")
+        .arg(format!("save={}", rrd.display()))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (_, media) = read(&rrd);
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/summary.json")).unwrap()).unwrap();
+    let steps = summary["steps"].as_u64().unwrap();
+    // the start frame, then one every 50 steps
+    assert_eq!(media.len() as u64, 1 + steps / 50, "{media:?}");
+    let dt = summary["dt"].as_f64().unwrap();
+    let times: Vec<i64> = media.keys().copied().collect();
+    for w in times.windows(2) {
+        assert!(((w[1] - w[0]) as f64 * 1e-9 - 50.0 * dt).abs() < 1e-9, "{times:?}");
+    }
+}
