@@ -89,6 +89,8 @@ pub struct AppState {
     pub sim: LiveHandle,
     pub latest: Arc<Snapshot>,
     pub controls: Option<Controls>,
+    /// An operating point the queue has not taken yet.
+    pending_op: Option<OperatingPoint>,
     pub view: ViewSettings,
     pub camera: OrbitCamera,
     camera_framed: bool,
@@ -112,6 +114,7 @@ impl AppState {
             sim,
             latest,
             controls: None,
+            pending_op: None,
             view: ViewSettings::default(),
             camera: OrbitCamera::default(),
             camera_framed: false,
@@ -191,6 +194,7 @@ impl AppState {
         self.scene_path = path;
         self.latest = self.sim.latest();
         self.controls = None;
+        self.pending_op = None;
         self.camera_framed = false;
         self.history = History::default();
     }
@@ -250,7 +254,13 @@ impl AppState {
         ui.add(egui::Slider::new(&mut c.op.friction_wall, 0.0..=1.0).text("friction media-wall"));
         ui.add(egui::Slider::new(&mut c.op.restitution, 0.01..=1.0).text("restitution"));
         if c.op != before {
-            self.sim.send(Command::SetOperatingPoint(c.op));
+            self.pending_op = Some(c.op);
+        }
+        // sent until the bounded queue takes it, so the last value of a drag is never lost
+        if let Some(op) = self.pending_op {
+            if self.sim.send(Command::SetOperatingPoint(op)) {
+                self.pending_op = None;
+            }
         }
         let threshold_before = c.contact_threshold;
         ui.add(egui::Slider::new(&mut c.contact_threshold, 1e-3..=100.0).logarithmic(true).text("force network from").suffix(" N"));
