@@ -131,3 +131,14 @@ fn a_job_array_runs_on_slurm_and_is_collected() {
     // the tasks ran under Slurm: their logs are in DIR/slurm
     assert_eq!(std::fs::read_dir(out.join("slurm")).unwrap().count(), 2);
 }
+
+#[test]
+fn the_phase_sweep_preset_plans_the_phase_study() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/sweeps/phase.toml");
+    let (sweep, dir) = vibrobowl::sweep::SweepFile::load(&path).unwrap();
+    let plan = sweep.plan(&path, &dir).unwrap();
+    let phases: Vec<&str> = plan.points.iter().map(|p| p.inputs[0].1.as_str()).collect();
+    assert_eq!(phases, ["0", "45", "67", "90", "135"]);
+    assert!(plan.shared_fill && plan.base.ends_with("presets/paper-table1.toml"));
+    assert_eq!(plan.duration, Some(3.0));
+}
