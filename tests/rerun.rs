@@ -37,22 +37,25 @@ fn read(path: &Path) -> (BTreeSet<String>, BTreeMap<i64, usize>) {
     (paths, media)
 }
 
-fn vibrobowl() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_vibrobowl"))
+/// Runs `vibrobowl run SCENE --headless --quiet ARGS --out DIR/out --rerun save=DIR/NAME`.
+fn record(dir: &Path, scene: &str, name: &str, args: &[&str]) -> (std::process::Output, std::path::PathBuf) {
+    let rrd = dir.join(name);
+    let o = Command::new(env!("CARGO_BIN_EXE_vibrobowl"))
+        .args(["run", scene, "--headless", "--quiet"])
+        .args(args)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .arg("--rerun")
+        .arg(format!("save={}", rrd.display()))
+        .output()
+        .unwrap();
+    (o, rrd)
 }
 
 #[test]
 fn a_recording_reads_back_with_every_frame_and_particle() {
     let dir = tempfile::tempdir().unwrap();
-    let rrd = dir.path().join("bowl.rrd");
-    let o = vibrobowl()
-        .args(["run", "presets/bowl-small.toml", "--headless", "--quiet", "--duration", "0.1", "--rerun-every", "0.01"])
-        .args(["--set", "fill.count=60", "--set", "fill.settle_time=0.05", "--out"])
-        .arg(dir.path().join("out"))
-        .arg("--rerun")
-        .arg(format!("save={}", rrd.display()))
-        .output()
-        .unwrap();
+    let (o, rrd) = record(dir.path(), "presets/bowl-small.toml", "bowl.rrd", &["--duration", "0.1", "--rerun-every", "0.01", "--set", "fill.count=60", "--set", "fill.settle_time=0.05"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (paths, media) = read(&rrd);
     for p in ["/world/media", "/world/contacts", "/world/walls/0", "/world/walls/0/mesh", "/world/springs", "/plots/displacement/x", "/plots/tilt/x", "/plots/flow/circulation", "/plots/kinetic_energy", "/plots/contacts", "/plots/dt"] {
@@ -81,15 +84,7 @@ fn a_recording_reads_back_with_every_frame_and_particle() {
 #[test]
 fn a_run_that_blows_up_leaves_a_readable_recording() {
     let dir = tempfile::tempdir().unwrap();
-    let rrd = dir.path().join("blow.rrd");
-    let o = vibrobowl()
-        .args(["run", "presets/box-settle.toml", "--headless", "--quiet", "--rerun-every", "0.002"])
-        .args(["--set", "time_step.dt=1e-3", "--set", "time_step.allow_unstable=true", "--out"])
-        .arg(dir.path().join("out"))
-        .arg("--rerun")
-        .arg(format!("save={}", rrd.display()))
-        .output()
-        .unwrap();
+    let (o, rrd) = record(dir.path(), "presets/box-settle.toml", "blow.rrd", &["--rerun-every", "0.002", "--set", "time_step.dt=1e-3", "--set", "time_step.allow_unstable=true"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("blew up"));
     let (paths, media) = read(&rrd);
@@ -101,15 +96,7 @@ fn a_run_that_blows_up_leaves_a_readable_recording() {
 #[test]
 fn decimation_by_steps_logs_every_kth_step() {
     let dir = tempfile::tempdir().unwrap();
-    let rrd = dir.path().join("k.rrd");
-    let o = vibrobowl()
-        .args(["run", "presets/bowl-small.toml", "--headless", "--quiet", "--duration", "0.02", "--rerun-every-steps", "50"])
-        .args(["--set", "fill.count=30", "--set", "fill.settle_time=0.0", "--out"])
-        .arg(dir.path().join("out"))
-        .arg("--rerun")
-        .arg(format!("save={}", rrd.display()))
-        .output()
-        .unwrap();
+    let (o, rrd) = record(dir.path(), "presets/bowl-small.toml", "k.rrd", &["--duration", "0.02", "--rerun-every-steps", "50", "--set", "fill.count=30", "--set", "fill.settle_time=0.0"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (_, media) = read(&rrd);
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/summary.json")).unwrap()).unwrap();

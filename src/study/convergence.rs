@@ -52,6 +52,26 @@ pub struct Row {
     pub wall_seconds: f64,
 }
 
+impl Row {
+    /// A point compared with `reference` (relative error), no seed.
+    #[allow(clippy::too_many_arguments)]
+    fn new(problem: &str, quantity: &str, integrator: &str, reference_kind: &str, ratio: f64, dt: f64, value: f64, reference: f64, wall_seconds: f64) -> Row {
+        Row {
+            problem: problem.into(),
+            quantity: quantity.into(),
+            integrator: integrator.into(),
+            reference_kind: reference_kind.into(),
+            ratio,
+            dt,
+            seed: None,
+            value,
+            reference,
+            error: (value - reference).abs() / reference.abs(),
+            wall_seconds,
+        }
+    }
+}
+
 /// The observed order of one series.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Order {
@@ -86,21 +106,7 @@ fn impacts(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
                 let started = Instant::now();
                 let got = case.run(dt, &extra)?;
                 let wall = started.elapsed().as_secs_f64();
-                let mut push = |quantity: &str, kind: &str, value: f64, reference: f64| {
-                    rows.push(Row {
-                        problem: case.name.into(),
-                        quantity: quantity.into(),
-                        integrator: name.into(),
-                        reference_kind: kind.into(),
-                        ratio: n,
-                        dt,
-                        seed: None,
-                        value,
-                        reference,
-                        error: (value - reference).abs() / reference.abs(),
-                        wall_seconds: wall,
-                    })
-                };
+                let mut push = |quantity: &str, kind: &str, value: f64, reference: f64| rows.push(Row::new(case.name, quantity, name, kind, n, dt, value, reference, wall));
                 if case.restitution < 1.0 {
                     push("restitution", "input e", got.rebound_speed / case.speed, case.restitution);
                     reb.push((n, dt, got.rebound_speed / case.speed, got.duration, wall));
@@ -116,19 +122,7 @@ fn impacts(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
                 let finest = case.run(case.contact_time / (4.0 * n_max), &extra)?;
                 for &(n, dt, e, duration, wall) in &reb {
                     for (quantity, value, reference) in [("restitution", e, finest.rebound_speed / case.speed), ("damped contact duration", duration, finest.duration)] {
-                        rows.push(Row {
-                            problem: case.name.into(),
-                            quantity: quantity.into(),
-                            integrator: name.into(),
-                            reference_kind: "finest dt".into(),
-                            ratio: n,
-                            dt,
-                            seed: None,
-                            value,
-                            reference,
-                            error: (value - reference).abs() / reference.abs(),
-                            wall_seconds: wall,
-                        });
+                        rows.push(Row::new(case.name, quantity, name, "finest dt", n, dt, value, reference, wall));
                     }
                 }
             }
@@ -187,18 +181,10 @@ fn machine(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
         }
         let finest = results.last().expect("a ladder").2;
         for &(n, dt, sim, lin, wall) in &results {
+            // the error of the complex amplitude (amplitude and phase together)
             let row = |kind: &str, reference: Complex<f64>| Row {
-                problem: "empty container under the drive".into(),
-                quantity: "sway amplitude x".into(),
-                integrator: name.into(),
-                reference_kind: kind.into(),
-                ratio: n,
-                dt,
-                seed: None,
-                value: sim.norm(),
-                reference: reference.norm(),
                 error: (sim - reference).norm() / reference.norm(),
-                wall_seconds: wall,
+                ..Row::new("empty container under the drive", "sway amplitude x", name, kind, n, dt, sim.norm(), reference.norm(), wall)
             };
             rows.push(row("linear theory", lin));
             if n != results.last().unwrap().0 {
@@ -244,19 +230,7 @@ fn bowl(opts: &Options, rows: &mut Vec<Row>, spread: &mut Vec<(String, f64, f64,
             let (m, sd) = mean_sd(&at(f));
             spread.push((quantity.to_string(), 1.0 / f, m, sd));
             let wall: f64 = results.iter().filter(|r| r.0 == f).map(|r| r.4).sum::<f64>() / seeds.len() as f64;
-            rows.push(Row {
-                problem: "small loaded bowl (mean over seeds)".into(),
-                quantity: quantity.to_string(),
-                integrator: "velocity Verlet".into(),
-                reference_kind: "dt/4 run".into(),
-                ratio: 1.0 / f,
-                dt: auto_dt * f,
-                seed: None,
-                value: m,
-                reference: ref_mean,
-                error: (m - ref_mean).abs() / ref_mean.abs(),
-                wall_seconds: wall,
-            });
+            rows.push(Row::new("small loaded bowl (mean over seeds)", quantity, "velocity Verlet", "dt/4 run", 1.0 / f, auto_dt * f, m, ref_mean, wall));
         }
     }
     Ok(())
