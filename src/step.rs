@@ -16,7 +16,7 @@ use crate::error::{Error, Result};
 use crate::geometry::{ContactBuf, MAX_CONTACTS_PER_WALL};
 use crate::integrate::{self, CHUNK};
 use crate::neighbour::NeighbourList;
-use crate::scene::material::PairTable;
+use crate::scene::material::{PairParams, PairTable};
 use crate::scene::{GuardSpec, Integrator};
 use crate::world::{Particles, PermuteScratch, World};
 use glam::DVec3;
@@ -756,6 +756,32 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         }
     }
 
+    /// Every contact now (a diagnostic: loops over every listed pair and every wall): sphere i, sphere j or
+    /// `None` for a wall, the pair's parameters, the overlap, the effective radius, and the contact's
+    /// other end (sphere j's centre, or the contact point on the wall).
+    fn for_each_contact(&self, mut f: impl FnMut(usize, Option<usize>, &PairParams, f64, f64, DVec3)) {
+        let p = &self.world.particles;
+        for k in 0..self.nlist.pair_count() {
+            let (i, j) = (self.nlist.pair_i[k] as usize, self.nlist.pair_j[k] as usize);
+            let rs = p.radius[i] + p.radius[j];
+            let d = rs - (p.pos[i] - p.pos[j]).length();
+            if d > 0.0 {
+                f(i, Some(j), self.pairs.get(p.material[i], p.material[j]), d, p.radius[i] * p.radius[j] / rs, p.pos[j]);
+            }
+        }
+        let mut buf = ContactBuf::default();
+        for k in 0..p.len() {
+            for wall in &self.world.walls {
+                buf.clear();
+                wall.shape.contacts(wall.state.rotation.inverse() * (p.pos[k] - wall.state.translation), p.radius[k], &mut buf);
+                for c in buf.as_slice() {
+                    let point = wall.state.rotation * c.point + wall.state.translation;
+                    f(k, None, self.pairs.get(p.material[k], wall.material), c.overlap, p.radius[k], point);
+                }
+            }
+        }
+    }
+
     /// Checks the blow-up guards; names the first that tripped.
     pub fn check_guards(&mut self) -> Result<()> {
         let p = &self.world.particles;
@@ -937,59 +963,21 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         self.forces_current = false;
     }
     fn contact_forces(&self, min_force: f64, out: &mut Vec<ContactForce>) {
-        let p = &self.world.particles;
-        for k in 0..self.nlist.pair_count() {
-            let (i, j) = (self.nlist.pair_i[k] as usize, self.nlist.pair_j[k] as usize);
-            let rs = p.radius[i] + p.radius[j];
-            let d = rs - (p.pos[i] - p.pos[j]).length();
-            if d > 0.0 {
-                let (f, _) = self.law.normal.elastic(self.pairs.get(p.material[i], p.material[j]), d, p.radius[i] * p.radius[j] / rs);
-                if f >= min_force {
-                    out.push(ContactForce { a: p.pos[i], b: p.pos[j], i: i as u32, j: Some(j as u32), force: f });
-                }
+        let pos = &self.world.particles.pos;
+        self.for_each_contact(|i, j, pair, overlap, r_eff, b| {
+            let (f, _) = self.law.normal.elastic(pair, overlap, r_eff);
+            if f >= min_force {
+                out.push(ContactForce { a: pos[i], b, i: i as u32, j: j.map(|j| j as u32), force: f });
             }
-        }
-        let mut buf = ContactBuf::default();
-        for k in 0..p.len() {
-            for wall in &self.world.walls {
-                buf.clear();
-                wall.shape.contacts(wall.state.rotation.inverse() * (p.pos[k] - wall.state.translation), p.radius[k], &mut buf);
-                for c in buf.as_slice() {
-                    let (f, _) = self.law.normal.elastic(self.pairs.get(p.material[k], wall.material), c.overlap, p.radius[k]);
-                    if f >= min_force {
-                        let b = wall.state.rotation * c.point + wall.state.translation;
-                        out.push(ContactForce { a: p.pos[k], b, i: k as u32, j: None, force: f });
-                    }
-                }
-            }
-        }
+        });
     }
     fn machine_mut(&mut self) -> &mut crate::machine::Machine {
         self.forces_current = false;
         &mut self.world.machine
     }
     fn contact_elastic_energy(&self) -> f64 {
-        let p = &self.world.particles;
         let mut e = 0.0;
-        for k in 0..self.nlist.pair_count() {
-            let (i, j) = (self.nlist.pair_i[k] as usize, self.nlist.pair_j[k] as usize);
-            let rs = p.radius[i] + p.radius[j];
-            let d = rs - (p.pos[i] - p.pos[j]).length();
-            if d > 0.0 {
-                let pair = self.pairs.get(p.material[i], p.material[j]);
-                e += self.law.normal.potential(pair, d, p.radius[i] * p.radius[j] / rs);
-            }
-        }
-        let mut buf = ContactBuf::default();
-        for k in 0..p.len() {
-            for wall in &self.world.walls {
-                buf.clear();
-                wall.shape.contacts(wall.state.rotation.inverse() * (p.pos[k] - wall.state.translation), p.radius[k], &mut buf);
-                for c in buf.as_slice() {
-                    e += self.law.normal.potential(self.pairs.get(p.material[k], wall.material), c.overlap, p.radius[k]);
-                }
-            }
-        }
+        self.for_each_contact(|_, _, pair, overlap, r_eff, _| e += self.law.normal.potential(pair, overlap, r_eff));
         e
     }
     fn memory_bytes(&self) -> usize {

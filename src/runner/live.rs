@@ -425,7 +425,6 @@ struct LiveSim {
     op: Option<OperatingPoint>,
     count: Option<usize>,
     stage: Stage,
-    fill_started: f64,
     /// Fill time at which the settle criterion is next looked at [s].
     next_settle_look: f64,
     running: bool,
@@ -451,7 +450,6 @@ impl LiveSim {
             op: None,
             count: options.count,
             stage: Stage::Filling,
-            fill_started: 0.0,
             next_settle_look: 0.0,
             running: options.autoplay,
             steps_left: None,
@@ -480,7 +478,6 @@ impl LiveSim {
                     self.op = Some(OperatingPoint::of(&scene));
                 }
                 self.stage = if scene.fill.is_some_and(|f| f.settle_time > 0.0) { Stage::Filling } else { Stage::Spinning };
-                self.fill_started = 0.0;
                 self.next_settle_look = 0.0;
                 self.scene = Some(scene);
                 self.stepper = Some(stepper);
@@ -626,8 +623,9 @@ impl LiveSim {
         if self.stage == Stage::Filling {
             if let Some(f) = scene.fill {
                 let w = stepper.world();
-                let threshold = 0.5 * w.particles.total_mass() * f.settle_rms_speed.powi(2);
-                let elapsed = w.time - self.fill_started;
+                let threshold = super::settle_energy(w, &f);
+                // a fill starts at t = 0 (every rebuild makes a new world)
+                let elapsed = w.time;
                 // as the headless settle: the energy is looked at once per output interval (the media
                 // start at rest, so a look in the first steps would call them settled)
                 let interval = scene.output.timeseries_every.max(10.0 * stepper.dt());
@@ -661,7 +659,6 @@ impl LiveSim {
         s.stage = self.stage;
         s.error = self.error.clone();
         s.notice = self.notice.clone();
-        s.contact_threshold = self.contact_threshold;
         if let (Some(stepper), Some(scene)) = (self.stepper.as_ref(), self.scene.as_ref()) {
             fill_snapshot(&mut s, stepper.as_ref(), scene, self.contact_threshold, &mut self.forces);
             let w = stepper.world();

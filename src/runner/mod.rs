@@ -268,6 +268,11 @@ fn interrupted() -> Result<()> {
     Ok(())
 }
 
+/// The kinetic energy below which a fill counts as settled: 1/2 M v_s^2 (v_s = fill.settle_rms_speed).
+pub(crate) fn settle_energy(w: &World, f: &crate::scene::FillSpec) -> f64 {
+    0.5 * w.particles.total_mass() * f.settle_rms_speed.powi(2)
+}
+
 /// Lets the fill settle under gravity until its kinetic energy is below 1/2 M v_s^2 or the time limit.
 pub fn settle(scene: &Scene, stepper: &mut dyn Stepper, on_sample: &mut dyn FnMut(&dyn Stepper) -> Result<()>) -> Result<Option<SettleReport>> {
     let Some(f) = scene.fill.filter(|f| f.settle_time > 0.0) else {
@@ -275,7 +280,7 @@ pub fn settle(scene: &Scene, stepper: &mut dyn Stepper, on_sample: &mut dyn FnMu
     };
     let dt = stepper.dt();
     let total = (f.settle_time / dt).ceil() as u64;
-    let threshold = 0.5 * stepper.world().particles.total_mass() * f.settle_rms_speed.powi(2);
+    let threshold = settle_energy(stepper.world(), &f);
     let check = ((scene.output.timeseries_every / dt).round() as u64).clamp(1, 1000);
     let start = stepper.world().step;
     let mut settled = false;

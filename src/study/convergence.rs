@@ -98,11 +98,11 @@ fn impacts(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
     let cases = [ImpactCase::chung_ooi_1(), ImpactCase::chung_ooi_2(), ImpactCase::chung_ooi_3(0.5)];
     for case in cases {
         for (name, key) in INTEGRATORS {
+            // the study walks past the stability limit on purpose
+            let extra = format!("integrator = \"{key}\"\nallow_unstable = true");
             let mut reb = Vec::new();
             for &n in ladder {
                 let dt = case.contact_time / n;
-                // the study walks past the stability limit on purpose
-                let extra = format!("integrator = \"{key}\"\nallow_unstable = true");
                 let started = Instant::now();
                 let got = case.run(dt, &extra)?;
                 let wall = started.elapsed().as_secs_f64();
@@ -118,7 +118,6 @@ fn impacts(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
             // Against a run at a 4x finer dt than the ladder's finest: the restitution (its error against
             // the input e shows where it stops improving) and the damped contact's duration.
             if let Some(&(n_max, ..)) = reb.last() {
-                let extra = format!("integrator = \"{key}\"\nallow_unstable = true");
                 let finest = case.run(case.contact_time / (4.0 * n_max), &extra)?;
                 for &(n, dt, e, duration, wall) in &reb {
                     for (quantity, value, reference) in [("restitution", e, finest.rebound_speed / case.speed), ("damped contact duration", duration, finest.duration)] {
