@@ -1,12 +1,12 @@
 //! One time step: integrate, move walls, neighbours, contact forces, integrate.
 //!
 //! [`Engine`] is generic over the contact law's parts, so each supported combination is its own compiled
-//! loop. Particles are processed in fixed chunks of [`CHUNK`] (in cell order). The pair loop evaluates each
-//! pair once: both shares go straight into the chunk's forces when the two bodies are in the same chunk,
-//! and the second body's share of a pair crossing into a later chunk waits in a buffer that the
-//! per-particle pass adds in ascending pair order (see [`crate::neighbour`]). Wall reactions are summed
-//! per chunk, then over chunks in order. The arithmetic is the same whether the chunks run on one thread
-//! or many, so results are bit-identical for any thread count.
+//! loop. Particles are kept in cell order. The pair loop evaluates each pair once and adds both shares at
+//! once; it runs over the neighbour list's chunks of rows colour by colour, so that the chunks running
+//! together write disjoint particles (see [`crate::neighbour`]). The per-particle passes run in fixed
+//! chunks of [`CHUNK`]. Wall reactions are summed per chunk, then over chunks in order. The arithmetic
+//! is the same whether the chunks run on one thread or many, so results are bit-identical for any thread
+//! count.
 
 use crate::contact::{
     ContactKinematics, ContactLaw, History, NormalModel, RollingModel, TangentialModel,
@@ -14,13 +14,13 @@ use crate::contact::{
 use crate::diagnostics::{ImpactHistogram, StepStats};
 use crate::error::{Error, Result};
 use crate::geometry::{ContactBuf, MAX_CONTACTS_PER_WALL};
+use crate::integrate::team::{for_each_task, DisjointMut, Team};
 use crate::integrate::{self, CHUNK};
 use crate::neighbour::NeighbourList;
 use crate::scene::material::{PairParams, PairTable};
 use crate::scene::{GuardSpec, Integrator};
 use crate::world::{Particles, PermuteScratch, World};
 use glam::DVec3;
-use rayon::prelude::*;
 use std::time::Instant;
 
 /// Wall-clock seconds spent per stage since the engine was made.
@@ -101,6 +101,36 @@ pub struct EngineState {
     pub stats: StepStats,
 }
 
+/// Where a sphere's centre was (wall frame, f32) when its clearance from a wall was last known, and how
+/// far it may move from there without touching the wall (`slack`, negative: query every step) [m].
+#[derive(Debug, Clone, Copy)]
+struct WallSkip {
+    at: [f32; 3],
+    slack: f32,
+}
+
+impl WallSkip {
+    const QUERY: WallSkip = WallSkip { at: [0.0; 3], slack: -1.0 };
+
+    /// From a clearance bound (see [`crate::geometry::WallShape::contacts`]). The f32 position is off by at
+    /// most 2^-24 |x| per axis, and the slack by as much again: taking 1e-9 m + 4e-7 |x| off covers both.
+    #[inline]
+    fn new(local: DVec3, clearance: f64, r: f64) -> WallSkip {
+        let at = local.as_vec3();
+        let slack = clearance - r - 1e-9 - 4e-7 * local.abs().max_element();
+        WallSkip { at: at.to_array(), slack: slack as f32 }
+    }
+
+    /// Whether the centre, now at `local`, is still too far from the wall to touch it.
+    #[inline]
+    fn clear(&self, local: DVec3) -> bool {
+        self.slack > 0.0 && {
+            let d = local - glam::DVec3::new(self.at[0] as f64, self.at[1] as f64, self.at[2] as f64);
+            d.length_squared() < (self.slack as f64) * (self.slack as f64)
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, Default)]
 struct WallSlot<H> {
     key: u32,
@@ -109,18 +139,15 @@ struct WallSlot<H> {
 
 const EMPTY: u32 = u32::MAX;
 
+/// Fewest rows per chunk of the pair loop: small enough for even shares between threads, large enough
+/// that a task's scheduling is noise (the neighbour list makes chunks larger where its reach needs it).
+const PAIR_CHUNK: usize = 256;
+
 #[derive(Debug, Clone, Copy, Default)]
 struct PairOut {
     force: DVec3,
     torque_i: DVec3,
     torque_j: DVec3,
-}
-
-/// The second body's share of a pair that crosses into a later chunk.
-#[derive(Debug, Clone, Copy, Default)]
-struct CrossShare {
-    force: DVec3,
-    torque: DVec3,
 }
 
 /// Read-only particle state the pair kernel needs.
@@ -163,12 +190,13 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     pub integrator: Integrator,
     pub guard: GuardSpec,
     nlist: NeighbourList,
-    /// Per chunk of particles: the history of the pairs in its rows.
-    pair_history: Vec<Vec<History<T, R>>>,
+    /// The history of each listed pair (indexed like the neighbour list's pairs).
+    pair_history: Vec<History<T, R>>,
     /// n_particles x n_walls x MAX_CONTACTS_PER_WALL slots (empty when the law keeps no history).
     wall_slots: Vec<WallSlot<History<T, R>>>,
-    /// Per chunk: second-body shares of its pairs that cross into a later chunk, in pair order.
-    pair_cross: Vec<Vec<CrossShare>>,
+    /// n_particles x max(n_walls, 1): when each sphere next needs to look for contacts with each wall.
+    /// Reset at every neighbour rebuild (which reorders the spheres).
+    wall_skip: Vec<WallSkip>,
     /// Per chunk, per wall: reaction force and moment.
     wall_partials: Vec<[DVec3; 2]>,
     order: Vec<u32>,
@@ -176,8 +204,10 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     carry: Vec<(u32, u32, History<T, R>)>,
     slot_scratch: Vec<WallSlot<History<T, R>>>,
     permute_scratch: PermuteScratch,
-    pool: Option<rayon::ThreadPool>,
-    threads: usize,
+    /// Worker threads (none for one thread).
+    team: Option<Team>,
+    /// One result per task of a parallel loop, reduced in task order.
+    task_stats: Vec<ChunkStats>,
     max_radius: f64,
     stats: StepStats,
     max_overlap_since_check: f64,
@@ -203,12 +233,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         threads: usize,
     ) -> Self {
         let max_radius = world.particles.radius.iter().cloned().fold(0.0, f64::max);
-        let pool = (threads > 1).then(|| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("a rayon thread pool")
-        });
+        let team = (threads > 1).then(|| Team::new(threads));
         let mut e = Engine {
             law,
             world,
@@ -219,15 +244,15 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             nlist: NeighbourList::new(skin),
             pair_history: Vec::new(),
             wall_slots: Vec::new(),
-            pair_cross: Vec::new(),
+            wall_skip: Vec::new(),
             wall_partials: Vec::new(),
             order: Vec::new(),
             inverse: Vec::new(),
             carry: Vec::new(),
             slot_scratch: Vec::new(),
             permute_scratch: PermuteScratch::default(),
-            pool,
-            threads,
+            team,
+            task_stats: Vec::new(),
             max_radius,
             stats: StepStats::default(),
             max_overlap_since_check: 0.0,
@@ -260,12 +285,6 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
 
     const KEEPS_HISTORY: bool = std::mem::size_of::<History<T, R>>() > 0;
 
-    /// Whether the parallel code paths run (more than one thread). The whole batch of steps runs inside
-    /// the engine's pool ([`Stepper::step_n`]), so a parallel loop costs no hand-off between threads.
-    fn parallel(&self) -> bool {
-        self.threads > 1
-    }
-
     fn rebuild(&mut self) {
         let t0 = Instant::now();
         let n = self.world.particles.len();
@@ -281,14 +300,11 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.carry.clear();
         if Self::KEEPS_HISTORY {
             let zero = History::<T, R>::default();
-            for (c, hist) in self.pair_history.iter().enumerate() {
-                let p0 = self.nlist.row_start[c * CHUNK] as usize;
-                for (local, &h) in hist.iter().enumerate() {
-                    if h != zero {
-                        let a = self.inverse[self.nlist.pair_i[p0 + local] as usize];
-                        let b = self.inverse[self.nlist.pair_j[p0 + local] as usize];
-                        self.carry.push((a.min(b), a.max(b), h));
-                    }
+            for (p, &h) in self.pair_history.iter().enumerate() {
+                if h != zero {
+                    let a = self.inverse[self.nlist.pair_i[p] as usize];
+                    let b = self.inverse[self.nlist.pair_j[p] as usize];
+                    self.carry.push((a.min(b), a.max(b), h));
                 }
             }
             // wall slots move with their particle
@@ -306,25 +322,16 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.world
             .particles
             .permute(&self.order, &mut self.permute_scratch);
+        self.wall_skip.clear();
+        self.wall_skip.resize(n * self.world.walls.len().max(1), WallSkip::QUERY);
         self.nlist
-            .build_sorted(&self.world.particles.pos, &self.world.particles.radius, CHUNK);
-        // per-chunk pair storage, reusing the inner vectors' memory
-        let chunks = n.div_ceil(CHUNK);
-        self.pair_history.resize_with(chunks, Vec::new);
-        self.pair_cross.resize_with(chunks, Vec::new);
-        for c in 0..chunks {
-            let (lo, hi) = (self.nlist.row_start[c * CHUNK] as usize, self.nlist.row_start[((c + 1) * CHUNK).min(n)] as usize);
-            self.pair_history[c].clear();
-            self.pair_history[c].resize(hi - lo, Default::default());
-            let crossing = (self.nlist.cross_chunk_start[c + 1] - self.nlist.cross_chunk_start[c]) as usize;
-            self.pair_cross[c].clear();
-            self.pair_cross[c].resize(crossing, CrossShare::default());
-        }
+            .build_sorted(&self.world.particles.pos, &self.world.particles.radius, PAIR_CHUNK, self.team.as_ref());
+        self.pair_history.clear();
+        self.pair_history.resize(self.nlist.pair_count(), Default::default());
         for &(a, b, h) in &self.carry {
             // a pair that left the list is farther apart than the skin: not in contact
             if let Some(p) = self.nlist.find(a, b) {
-                let c = a as usize / CHUNK;
-                self.pair_history[c][p - self.nlist.row_start[c * CHUNK] as usize] = h;
+                self.pair_history[p] = h;
             }
         }
         self.times.neighbours += t0.elapsed().as_secs_f64();
@@ -339,9 +346,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             self.rebuild();
         }
         let t0 = Instant::now();
-        let pair_stats = self.pair_pass(self.parallel());
+        let pair_stats = self.pair_pass();
         let t1 = Instant::now();
-        let wall_stats = self.particle_pass(self.parallel(), kick);
+        let wall_stats = self.particle_pass(kick);
         self.times.pair_forces += (t1 - t0).as_secs_f64();
         self.times.walls_and_kick += t1.elapsed().as_secs_f64();
         self.stats = StepStats {
@@ -377,10 +384,15 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             return None;
         }
         let dist = dist2.sqrt();
-        let n = d / dist;
+        // one division, not three (glam divides each component)
+        let n = d * (1.0 / dist);
         let overlap = rs - dist;
         stats.contacts += 1;
-        stats.max_overlap_ratio = stats.max_overlap_ratio.max(overlap / ri.min(rj));
+        // the ratio's division only when it may be a new largest (rarely)
+        let r_min = ri.min(rj);
+        if overlap > stats.max_overlap_ratio * r_min {
+            stats.max_overlap_ratio = overlap / r_min;
+        }
         let (mi, mj) = (p.mass[i], p.mass[j]);
         let (ai, aj) = (ri - 0.5 * overlap, rj - 0.5 * overlap);
         let (wi, wj) = (p.omega[i], p.omega[j]);
@@ -416,89 +428,87 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         Some(out)
     }
 
-    /// The pair loop, by chunks of particles' rows (serially or in parallel, the same sums).
-    fn pair_pass(&mut self, parallel: bool) -> ChunkStats {
+    /// The pair loop over the neighbour list's chunks of rows, colour by colour (serially or in parallel,
+    /// the same sums in the same order).
+    fn pair_pass(&mut self) -> ChunkStats {
         let (law, table, dt, nl) = (&self.law, &self.pairs, self.dt, &self.nlist);
         let Particles { pos, vel, omega, force, torque, radius, mass, material, .. } = &mut self.world.particles;
         let view = ParticleView { pos, vel, omega, radius, mass, material };
-        let body = |c: usize,
-                    f: &mut [DVec3],
-                    t: &mut [DVec3],
-                    hist: &mut [History<T, R>],
-                    cross: &mut [CrossShare]|
-         -> ChunkStats {
+        let team = self.team.as_ref();
+        let n = force.len();
+        {
+            let (fs, ts) = (DisjointMut::new(force), DisjointMut::new(torque));
+            for_each_task(team, n.div_ceil(CHUNK), &|c| {
+                let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+                // SAFETY: each task takes its own chunk
+                unsafe {
+                    fs.range(lo, hi).fill(DVec3::ZERO);
+                    ts.range(lo, hi).fill(DVec3::ZERO);
+                }
+            });
+        }
+        let (force, torque, hist) = (DisjointMut::new(force), DisjointMut::new(torque), DisjointMut::new(&mut self.pair_history));
+        let body = |c: usize| -> ChunkStats {
             let mut s = ChunkStats::default();
-            f.fill(DVec3::ZERO);
-            t.fill(DVec3::ZERO);
-            let lo = c * CHUNK;
-            let p0 = nl.row_start[lo] as usize;
-            let mut slot = 0;
-            for i in lo..lo + f.len() {
-                let (s0, split, s1) = (nl.row_start[i] as usize, nl.row_split[i] as usize, nl.row_start[i + 1] as usize);
-                // partners in this chunk: both shares here
-                for p in s0..split {
+            let (lo, hi) = (nl.chunk_start[c] as usize, nl.chunk_start[c + 1] as usize);
+            let (w0, w1) = nl.chunk_window(c);
+            let (p0, p1) = (nl.row_start[lo] as usize, nl.row_start[hi] as usize);
+            // SAFETY: the chunks running together are of one colour, whose windows [w0, w1) are disjoint
+            // (neighbour module notes); pair ranges of different chunks never overlap; `force`, `torque`
+            // and `pair_history` outlive the pass.
+            let (f, t, hist) = unsafe { (force.range(w0, w1), torque.range(w0, w1), hist.range(p0, p1)) };
+            for i in lo..hi {
+                // i's sums stay in registers over its row (j > i never aliases i)
+                let (mut fi, mut ti) = (f[i - w0], t[i - w0]);
+                for p in nl.row_start[i] as usize..nl.row_start[i + 1] as usize {
                     let j = nl.pair_j[p] as usize;
                     if let Some(o) = Self::pair_kernel(law, table, view, i, j, &mut hist[p - p0], dt, &mut s) {
-                        f[i - lo] += o.force;
-                        f[j - lo] -= o.force;
+                        fi += o.force;
+                        f[j - w0] -= o.force;
                         if T::ENABLED || R::ENABLED {
-                            t[i - lo] += o.torque_i;
-                            t[j - lo] += o.torque_j;
+                            ti += o.torque_i;
+                            t[j - w0] += o.torque_j;
                         }
                     }
                 }
-                // partners in later chunks: their share waits in the chunk's cross buffer
-                for p in split..s1 {
-                    let j = nl.pair_j[p] as usize;
-                    cross[slot] = match Self::pair_kernel(law, table, view, i, j, &mut hist[p - p0], dt, &mut s) {
-                        Some(o) => {
-                            f[i - lo] += o.force;
-                            if T::ENABLED || R::ENABLED {
-                                t[i - lo] += o.torque_i;
-                            }
-                            CrossShare { force: o.force, torque: o.torque_j }
-                        }
-                        None => CrossShare::default(),
-                    };
-                    slot += 1;
-                }
+                f[i - w0] = fi;
+                t[i - w0] = ti;
             }
             s
         };
-        if parallel {
-            force
-                .par_chunks_mut(CHUNK)
-                .zip(torque.par_chunks_mut(CHUNK))
-                .zip(self.pair_history.par_iter_mut())
-                .zip(self.pair_cross.par_iter_mut())
-                .enumerate()
-                .map(|(c, (((f, t), h), x))| body(c, f, t, h, x))
-                .reduce(ChunkStats::default, ChunkStats::merge)
-        } else {
-            force
-                .chunks_mut(CHUNK)
-                .zip(torque.chunks_mut(CHUNK))
-                .zip(self.pair_history.iter_mut())
-                .zip(self.pair_cross.iter_mut())
-                .enumerate()
-                .map(|(c, (((f, t), h), x))| body(c, f, t, h, x))
-                .fold(ChunkStats::default(), ChunkStats::merge)
+        let chunks = nl.chunk_start.len().saturating_sub(1);
+        let k = nl.colours;
+        if self.task_stats.len() < chunks {
+            self.task_stats.resize(chunks, ChunkStats::default());
         }
+        let out = DisjointMut::new(&mut self.task_stats);
+        for colour in 0..k.min(chunks) {
+            for_each_task(team, (chunks - colour).div_ceil(k), &|t| {
+                let c = colour + t * k;
+                // SAFETY: one slot per chunk
+                unsafe { out.range(c, c + 1)[0] = body(c) };
+            });
+        }
+        self.task_stats[..chunks].iter().fold(ChunkStats::default(), |a, b| a.merge(*b))
     }
 
     /// The per-particle pass after the pair loop, in fixed chunks of particles (serially or in parallel,
-    /// same sums): adds each particle's shares of pairs crossing in from earlier chunks, in ascending pair
-    /// order; then its wall contacts; then, when `kick` is given, the closing half kick of velocity
-    /// Verlet, while the particle is still in cache.
-    fn particle_pass(&mut self, parallel: bool, kick: Option<f64>) -> ChunkStats {
+    /// same sums): each particle's wall contacts; then, when `kick` is given, the closing half kick of
+    /// velocity Verlet, while the particle is still in cache.
+    fn particle_pass(&mut self, kick: Option<f64>) -> ChunkStats {
         let nw = self.world.walls.len();
         let stride = nw.max(1);
         let n = self.world.particles.len();
         let chunks = n.div_ceil(CHUNK);
         self.wall_partials.clear();
         self.wall_partials.resize(chunks * stride, [DVec3::ZERO; 2]);
+        if self.wall_skip.len() != n * stride {
+            // a restored state keeps its neighbour list, so no rebuild has sized this yet
+            self.wall_skip.clear();
+            self.wall_skip.resize(n * stride, WallSkip::QUERY);
+        }
         let walls = &self.world.walls;
-        let (law, table, dt, nl, cross) = (&self.law, &self.pairs, self.dt, &self.nlist, &self.pair_cross);
+        let (law, table, dt) = (&self.law, &self.pairs, self.dt);
         let per = nw * MAX_CONTACTS_PER_WALL;
         let keeps = Self::KEEPS_HISTORY && nw > 0;
         let record = self.record_impacts && keeps;
@@ -513,17 +523,13 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     vel: &mut [DVec3],
                     omega: &mut [DVec3],
                     slots: &mut [WallSlot<History<T, R>>],
+                    skips: &mut [WallSkip],
                     partial: &mut [[DVec3; 2]]|
          -> ChunkStats {
             let mut s = ChunkStats::default();
             let mut buf = ContactBuf::default();
             for k in 0..force.len() {
                 let g = c * CHUNK + k;
-                for &(ci, local) in &nl.cross_slots[nl.cross_start[g] as usize..nl.cross_start[g + 1] as usize] {
-                    let o = &cross[ci as usize][local as usize];
-                    force[k] -= o.force;
-                    torque[k] += o.torque;
-                }
                 let (x, r) = (pos[g], radius[g]);
                 for (w, wall) in walls.iter().enumerate() {
                     buf.clear();
@@ -532,15 +538,23 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     } else {
                         wall.state.rotation.inverse() * (x - wall.state.translation)
                     };
-                    wall.shape.contacts(local, r, &mut buf);
+                    let skip = &mut skips[k * stride + w];
+                    if skip.clear(local) {
+                        // a positive slack is only ever stored with no contact, when the slots were emptied
+                        continue;
+                    }
+                    let was_near = skip.slack <= 0.0;
+                    let clearance = wall.shape.contacts(local, r, &mut buf);
+                    *skip = WallSkip::new(local, clearance, r);
                     let my_slots = if keeps {
                         &mut slots[k * per + w * MAX_CONTACTS_PER_WALL..][..MAX_CONTACTS_PER_WALL]
                     } else {
                         &mut []
                     };
                     if buf.is_empty() {
-                        // slots are filled from the front: the first tells whether any is in use
-                        if keeps && my_slots[0].key != EMPTY {
+                        // slots are filled from the front: the first tells whether any is in use (and
+                        // none is unless the sphere was near the wall)
+                        if keeps && was_near && my_slots[0].key != EMPTY {
                             for sl in my_slots.iter_mut() {
                                 sl.key = EMPTY;
                             }
@@ -613,48 +627,32 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             }
             s
         };
-        let slots_per_chunk = if keeps { CHUNK * per } else { 0 };
-        let stats = if parallel {
-            let chunks_of = force
-                .par_chunks_mut(CHUNK)
-                .zip(torque.par_chunks_mut(CHUNK))
-                .zip(vel.par_chunks_mut(CHUNK))
-                .zip(omega.par_chunks_mut(CHUNK))
-                .zip(self.wall_partials.par_chunks_mut(stride))
-                .enumerate();
-            if keeps {
-                chunks_of
-                    .zip(self.wall_slots.par_chunks_mut(slots_per_chunk))
-                    .map(|((c, ((((f, t), v), w), pa)), sl)| body(c, f, t, v, w, sl, pa))
-                    .reduce(ChunkStats::default, ChunkStats::merge)
-            } else {
-                chunks_of
-                    .map(|(c, ((((f, t), v), w), pa))| body(c, f, t, v, w, &mut [], pa))
-                    .reduce(ChunkStats::default, ChunkStats::merge)
-            }
-        } else {
-            let mut s = ChunkStats::default();
-            for c in 0..chunks {
-                let lo = c * CHUNK;
-                let hi = (lo + CHUNK).min(n);
-                let sl: &mut [WallSlot<History<T, R>>] = if keeps {
-                    &mut self.wall_slots[lo * per..hi * per]
-                } else {
-                    &mut []
+        if self.task_stats.len() < chunks {
+            self.task_stats.resize(chunks, ChunkStats::default());
+        }
+        {
+            let (fs, ts, vs, ws) = (DisjointMut::new(force), DisjointMut::new(torque), DisjointMut::new(vel), DisjointMut::new(omega));
+            let (sls, sks, pas) = (DisjointMut::new(&mut self.wall_slots), DisjointMut::new(&mut self.wall_skip), DisjointMut::new(&mut self.wall_partials));
+            let out = DisjointMut::new(&mut self.task_stats);
+            let slot_stride = if keeps { per } else { 0 };
+            for_each_task(self.team.as_ref(), chunks, &|c| {
+                let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+                // SAFETY: each task takes its own chunk of every array
+                unsafe {
+                    out.range(c, c + 1)[0] = body(
+                        c,
+                        fs.range(lo, hi),
+                        ts.range(lo, hi),
+                        vs.range(lo, hi),
+                        ws.range(lo, hi),
+                        sls.range(lo * slot_stride, hi * slot_stride),
+                        sks.range(lo * stride, hi * stride),
+                        pas.range(c * stride, (c + 1) * stride),
+                    )
                 };
-                let r = body(
-                    c,
-                    &mut force[lo..hi],
-                    &mut torque[lo..hi],
-                    &mut vel[lo..hi],
-                    &mut omega[lo..hi],
-                    sl,
-                    &mut self.wall_partials[c * stride..(c + 1) * stride],
-                );
-                s = s.merge(r);
-            }
-            s
-        };
+            });
+        }
+        let stats = self.task_stats[..chunks].iter().fold(ChunkStats::default(), |a, b| a.merge(*b));
         for (w, wall) in self.world.walls.iter_mut().enumerate() {
             let mut f = DVec3::ZERO;
             let mut t = DVec3::ZERO;
@@ -670,13 +668,13 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
 
     /// Kick by `h`, drift by dt; returns whether a particle moved past half the skin.
     fn kick_drift(&mut self, h: f64) -> bool {
-        let par = self.parallel();
+        let team = self.team.as_ref();
         let g = self.world.gravity;
         let dt = self.dt;
         let limit = 0.5 * self.nlist.skin;
         let reference = self.nlist.build_positions();
         let p = &mut self.world.particles;
-        integrate::kick_drift(&mut p.pos, &mut p.vel, &mut p.omega, &p.force, &p.torque, &p.inv_mass, &p.inv_inertia, g, h, dt, reference, limit, par)
+        integrate::kick_drift(&mut p.pos, &mut p.vel, &mut p.omega, &p.force, &p.torque, &p.inv_mass, &p.inv_inertia, g, h, dt, reference, limit, team)
     }
 
     fn advance_walls(&mut self) {
@@ -711,15 +709,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         }
     }
 
-    /// One step (inside the engine's thread pool when it has one).
+    /// One step.
     pub fn step(&mut self) {
-        match self.pool.take() {
-            Some(pool) => {
-                pool.install(|| self.step_inner());
-                self.pool = Some(pool);
-            }
-            None => self.step_inner(),
-        }
+        self.step_inner()
     }
 
     fn step_inner(&mut self) {
@@ -824,23 +816,24 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
 
 impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, T, R> {
     fn step_n(&mut self, n: u64) -> Result<()> {
-        let run = |e: &mut Self| -> Result<()> {
-            for _ in 0..n {
-                e.step_inner();
-                if e.world.step % e.guard.check_every == 0 {
-                    e.check_guards()?;
+        // the workers spin through the batch, so a parallel loop costs no wake-up
+        if let Some(t) = &self.team {
+            t.spin(true);
+        }
+        let mut r = Ok(());
+        for _ in 0..n {
+            self.step_inner();
+            if self.world.step % self.guard.check_every == 0 {
+                r = self.check_guards();
+                if r.is_err() {
+                    break;
                 }
             }
-            Ok(())
-        };
-        match self.pool.take() {
-            Some(pool) => {
-                let r = pool.install(|| run(self));
-                self.pool = Some(pool);
-                r
-            }
-            None => run(self),
         }
+        if let Some(t) = &self.team {
+            t.spin(false);
+        }
+        r
     }
     fn world(&self) -> &World {
         &self.world
@@ -903,7 +896,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         if st.dt != self.dt {
             return Err(bad(format!("written with dt = {:e} s, this scene's dt is {:e} s", st.dt, self.dt)));
         }
-        let (pair_history, slots): (Vec<Vec<History<T, R>>>, Vec<(u32, History<T, R>)>) =
+        let (pair_history, slots): (Vec<History<T, R>>, Vec<(u32, History<T, R>)>) =
             postcard::from_bytes(&st.histories).map_err(|e| bad(format!("the contact histories do not decode: {e}")))?;
         let n = st.particles.len();
         self.world.particles = st.particles;
@@ -918,25 +911,17 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         self.max_radius = self.world.particles.radius.iter().cloned().fold(0.0, f64::max);
         // the neighbour list as it was built: same positions in cell order give the same list
         self.nlist = NeighbourList::new(self.nlist.skin);
+        self.wall_skip.clear();
         if st.build_positions.len() == n && n > 0 {
             let order = self.nlist.cell_order(&st.build_positions, self.max_radius);
             if order.iter().enumerate().any(|(k, &o)| o as usize != k) {
                 return Err(bad("its particles are not in the cell order of their neighbour list".into()));
             }
-            self.nlist.build_sorted(&st.build_positions, &self.world.particles.radius, CHUNK);
-            let chunks = n.div_ceil(CHUNK);
-            if pair_history.len() != chunks
-                || (0..chunks).any(|c| {
-                    pair_history[c].len()
-                        != (self.nlist.row_start[((c + 1) * CHUNK).min(n)] - self.nlist.row_start[c * CHUNK]) as usize
-                })
-            {
+            self.nlist.build_sorted(&st.build_positions, &self.world.particles.radius, PAIR_CHUNK, self.team.as_ref());
+            if pair_history.len() != self.nlist.pair_count() {
                 return Err(bad("its contact histories do not match its neighbour list".into()));
             }
             self.pair_history = pair_history;
-            self.pair_cross = (0..chunks)
-                .map(|c| vec![CrossShare::default(); (self.nlist.cross_chunk_start[c + 1] - self.nlist.cross_chunk_start[c]) as usize])
-                .collect();
         }
         if Self::KEEPS_HISTORY {
             if slots.len() != n * self.world.walls.len() * MAX_CONTACTS_PER_WALL {
@@ -989,8 +974,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             + p.material.capacity() * 2;
         let pairs = self.nlist.pair_i.capacity() * 4 * 3
             + self.nlist.row_start.capacity() * 8
-            + self.pair_history.iter().map(|h| h.capacity()).sum::<usize>() * size_of::<History<T, R>>()
-            + self.pair_cross.iter().map(|h| h.capacity()).sum::<usize>() * size_of::<CrossShare>()
+            + self.pair_history.capacity() * size_of::<History<T, R>>()
             + self.wall_slots.capacity() * size_of::<WallSlot<History<T, R>>>();
         per_particle + pairs
     }

@@ -95,7 +95,7 @@ proptest! {
         let order: Vec<u32> = nl.cell_order(&pos, rmax).to_vec();
         let sorted_pos: Vec<DVec3> = order.iter().map(|&o| pos[o as usize]).collect();
         let sorted_r: Vec<f64> = order.iter().map(|&o| radius[o as usize]).collect();
-        nl.build_sorted(&sorted_pos, &sorted_r, 16);
+        nl.build_sorted(&sorted_pos, &sorted_r, 16, None);
         let mut got: Vec<(u32, u32)> = (0..nl.pair_count())
             .map(|p| {
                 let (a, b) = (order[nl.pair_i[p] as usize], order[nl.pair_j[p] as usize]);
@@ -105,9 +105,23 @@ proptest! {
         got.sort();
         let want = brute::pairs_within(&pos, &radius, skin);
         prop_assert_eq!(got, want);
-        // the cross index lists exactly the pairs whose bodies lie in different chunks of 16
-        let crossing = (0..nl.pair_count()).filter(|&p| nl.pair_i[p] / 16 != nl.pair_j[p] / 16).count();
-        prop_assert_eq!(nl.cross_slots.len(), crossing);
-        prop_assert_eq!(*nl.cross_chunk_start.last().unwrap() as usize, crossing);
+        // the chunks cover the rows in order, and a chunk's rows reach no farther than its window (chunks
+        // of one colour then write disjoint particles, which the parallel pair loop relies on)
+        let chunks = nl.chunk_start.len() - 1;
+        prop_assert_eq!(nl.chunk_start[0], 0);
+        prop_assert_eq!(nl.chunk_start[chunks] as usize, pos.len());
+        prop_assert!(nl.colours >= 1);
+        for c in 0..chunks {
+            let (lo, hi) = (nl.chunk_start[c] as usize, nl.chunk_start[c + 1] as usize);
+            prop_assert!(lo < hi);
+            let (w0, w1) = nl.chunk_window(c);
+            prop_assert_eq!(w0, lo);
+            if c + nl.colours < chunks {
+                prop_assert!(w1 <= nl.chunk_start[c + nl.colours] as usize);
+            }
+            for p in nl.row_start[lo] as usize..nl.row_start[hi] as usize {
+                prop_assert!((nl.pair_j[p] as usize) < w1, "pair {} of chunk {} reaches {} past its window end {}", p, c, nl.pair_j[p], w1);
+            }
+        }
     }
 }

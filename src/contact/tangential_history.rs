@@ -33,7 +33,7 @@ impl TangentialModel for MindlinHistory {
         let spring2 = spring.length_squared();
         if spring2 > friction_cap * friction_cap {
             let f = spring * (friction_cap / spring2.sqrt());
-            *xi = f / -s_t;
+            *xi = f * (-1.0 / s_t);
             f
         } else {
             *xi = x;

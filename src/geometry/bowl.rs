@@ -81,7 +81,7 @@ impl AnnularBowl {
     }
 
     #[inline]
-    pub fn contacts(&self, p: DVec3, r: f64, out: &mut ContactBuf) {
+    pub fn contacts(&self, p: DVec3, r: f64, out: &mut ContactBuf) -> f64 {
         let (s, n) = self.signed_distance(p);
         if s < r {
             out.push(WallContact {
@@ -91,6 +91,7 @@ impl AnnularBowl {
                 point: p - n * s,
             });
         }
+        s
     }
 }
 

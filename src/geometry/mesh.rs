@@ -53,6 +53,11 @@ pub struct TriangleMesh {
     grid_dims: [usize; 3],
     cell_start: Vec<u32>,
     cell_tris: Vec<u32>,
+    /// Per cell without triangles: a lower bound on the distance from any point of the cell to the mesh
+    /// [m] (0 for cells with triangles); see [`TriangleMesh::contacts`].
+    cell_clearance: Vec<f32>,
+    /// The margin the grid was built with (the largest sphere radius) [m].
+    grid_margin: f64,
 }
 
 #[inline]
@@ -162,6 +167,8 @@ impl TriangleMesh {
             grid_dims: [1, 1, 1],
             cell_start: Vec::new(),
             cell_tris: Vec::new(),
+            cell_clearance: Vec::new(),
+            grid_margin: margin,
         };
         mesh.build_grid(margin)?;
         Ok(mesh)
@@ -235,7 +242,49 @@ impl TriangleMesh {
         }
         self.cell_start = start;
         self.cell_tris = tris;
+        self.cell_clearance = self.clearance_field(margin);
         Ok(())
+    }
+
+    /// Chebyshev distance (in cells) from every cell to the nearest cell holding a triangle, by a
+    /// breadth-first sweep over the 26 neighbours, turned into a clearance. Why it bounds the distance: a
+    /// triangle is listed in every cell its bounding box inflated by `margin` touches, so from a cell k
+    /// cells (Chebyshev) away from every listed cell, some axis separates the point from that inflated box
+    /// by at least (k - 1) cells, and from the triangle by (k - 1) cells + margin.
+    fn clearance_field(&self, margin: f64) -> Vec<f32> {
+        let [nx, ny, nz] = self.grid_dims;
+        let ncell = nx * ny * nz;
+        let mut steps = vec![u32::MAX; ncell];
+        let mut queue = std::collections::VecDeque::new();
+        for (c, k) in steps.iter_mut().enumerate() {
+            if self.cell_start[c + 1] > self.cell_start[c] {
+                *k = 0;
+                queue.push_back(c);
+            }
+        }
+        while let Some(c) = queue.pop_front() {
+            let (x, y, z) = (c % nx, (c / nx) % ny, c / (nx * ny));
+            let next = steps[c] + 1;
+            for dz in -1i64..=1 {
+                for dy in -1i64..=1 {
+                    for dx in -1i64..=1 {
+                        let (a, b, e) = (x as i64 + dx, y as i64 + dy, z as i64 + dz);
+                        if a < 0 || b < 0 || e < 0 || a >= nx as i64 || b >= ny as i64 || e >= nz as i64 {
+                            continue;
+                        }
+                        let d = a as usize + nx * (b as usize + ny * e as usize);
+                        if steps[d] == u32::MAX {
+                            steps[d] = next;
+                            queue.push_back(d);
+                        }
+                    }
+                }
+            }
+        }
+        steps
+            .iter()
+            .map(|&k| if k == 0 { 0.0 } else { (margin + (k - 1) as f64 * self.grid_cell) as f32 })
+            .collect()
     }
 
     pub fn edge_count(&self) -> usize {
@@ -250,22 +299,31 @@ impl TriangleMesh {
         )
     }
 
+    /// Contacts of a sphere with the mesh (see the module notes), and the centre's clearance: a lower bound
+    /// on its distance from the mesh [m]. The bound is the smallest of: the distance to the plane of each
+    /// triangle listed in the centre's cell (a triangle is never closer than its plane), and, for every
+    /// triangle not listed there, the cell's clearance plus the centre's distance to the cell's faces
+    /// (unlisted triangles are more than `margin` from the cell, see `clearance_field`). Outside the grid,
+    /// `margin` plus the distance to the grid's box.
     #[inline]
-    pub fn contacts(&self, p: DVec3, r: f64, out: &mut ContactBuf) {
+    pub fn contacts(&self, p: DVec3, r: f64, out: &mut ContactBuf) -> f64 {
         let rel = (p - self.grid_origin) / self.grid_cell;
-        if rel.x < 0.0 || rel.y < 0.0 || rel.z < 0.0 {
-            return;
+        let [nx, ny, nz] = self.grid_dims;
+        let dims = DVec3::new(nx as f64, ny as f64, nz as f64);
+        if rel.x < 0.0 || rel.y < 0.0 || rel.z < 0.0 || rel.x >= dims.x || rel.y >= dims.y || rel.z >= dims.z {
+            let outside = (-rel).max(rel - dims).max(DVec3::ZERO) * self.grid_cell;
+            return self.grid_margin + outside.length();
         }
         let (x, y, z) = (rel.x as usize, rel.y as usize, rel.z as usize);
-        let [nx, ny, nz] = self.grid_dims;
-        if x >= nx || y >= ny || z >= nz {
-            return;
-        }
         let c = x + nx * (y + ny * z);
+        // distance from the centre to the nearest face of its cell
+        let frac = rel - rel.floor();
+        let to_face = frac.min(DVec3::ONE - frac).min_element() * self.grid_cell;
         let list = &self.cell_tris[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
         if list.is_empty() {
-            return;
+            return self.cell_clearance[c] as f64 + to_face;
         }
+        let mut clearance = self.grid_margin + to_face;
 
         // Candidates of this sphere, classified; a handful at most.
         const CAP: usize = 2 * MAX_CONTACTS_PER_WALL;
@@ -275,7 +333,9 @@ impl TriangleMesh {
         for &t in list {
             // cheap reject: farther from the triangle's plane than the radius
             let (pn, off) = self.tri_planes[t as usize];
-            if (pn.dot(p) - off).abs() >= r {
+            let plane_distance = (pn.dot(p) - off).abs();
+            clearance = clearance.min(plane_distance);
+            if plane_distance >= r {
                 continue;
             }
             let [a, b, cc] = self.triangles[t as usize].map(|k| self.vertices[k as usize]);
@@ -287,7 +347,7 @@ impl TriangleMesh {
             }
         }
         if nc == 0 {
-            return;
+            return clearance;
         }
         let cand = &cand[..nc];
         let tcount = self.triangles.len() as u32;
@@ -299,7 +359,7 @@ impl TriangleMesh {
         let mut n_verts = 0;
         let emit = |t: u32, key: u32, q: DVec3, dist: f64, out: &mut ContactBuf| {
             let normal = if dist > 1e-12 * r {
-                (p - q) / dist
+                (p - q) * (1.0 / dist)
             } else {
                 let [a, b, c] = self.triangles[t as usize].map(|k| self.vertices[k as usize]);
                 (b - a).cross(c - a).normalize()
@@ -351,6 +411,7 @@ impl TriangleMesh {
                 emit(t, tcount + ecount + v, q, d, out);
             }
         }
+        clearance
     }
 
     /// Reads an STL file (ASCII or binary); `scale` converts its length unit to m (0.001 for mm).

@@ -94,9 +94,13 @@ pub enum WallShape {
 }
 
 impl WallShape {
-    /// Contacts of a sphere (wall frame) with this wall, appended to `out`.
+    /// Contacts of a sphere (wall frame) with this wall, appended to `out`. Returns the sphere centre's
+    /// clearance: a lower bound on its distance from the wall surface [m] (the exact distance for the
+    /// analytic walls). Distance to a surface is 1-Lipschitz in the point, so a sphere of radius `r` whose
+    /// centre has moved less than `clearance - r` (in the wall frame) since cannot touch the wall: the
+    /// engine skips the query until then.
     #[inline]
-    pub fn contacts(&self, p: DVec3, r: f64, out: &mut ContactBuf) {
+    pub fn contacts(&self, p: DVec3, r: f64, out: &mut ContactBuf) -> f64 {
         match self {
             WallShape::Plane(w) => w.contacts(p, r, out),
             WallShape::Bowl(w) => w.contacts(p, r, out),

@@ -12,7 +12,7 @@ pub struct Plane {
 
 impl Plane {
     #[inline]
-    pub fn contacts(&self, p: DVec3, r: f64, out: &mut ContactBuf) {
+    pub fn contacts(&self, p: DVec3, r: f64, out: &mut ContactBuf) -> f64 {
         let s = (p - self.point).dot(self.normal);
         if s < r {
             out.push(WallContact {
@@ -22,5 +22,6 @@ impl Plane {
                 point: p - self.normal * s,
             });
         }
+        s
     }
 }

@@ -7,12 +7,14 @@
 //!
 //! Gravity is applied here as an acceleration; the force arrays hold contact forces only.
 
+pub mod team;
+
 use glam::DVec3;
-use rayon::prelude::*;
+use team::{for_each_task, DisjointMut, Team};
 
 /// Particles per parallel task: large enough that scheduling is negligible, and fixed so that results do not
 /// depend on the thread count.
-pub const CHUNK: usize = 1024;
+pub const CHUNK: usize = 256;
 
 /// `v += h (F/m + g)`, `w += h T/I`, then `x += dt v`, in one pass; returns whether a particle is now
 /// farther than `limit` from its position in `reference` (the neighbour list's build positions).
@@ -30,36 +32,30 @@ pub fn kick_drift(
     dt: f64,
     reference: &[DVec3],
     limit: f64,
-    parallel: bool,
+    team: Option<&Team>,
 ) -> bool {
     let lim2 = limit * limit;
     let check = reference.len() == pos.len();
-    let body = |(c, ((x, v), w)): (usize, ((&mut [DVec3], &mut [DVec3]), &mut [DVec3]))| -> bool {
-        let mut moved = !check;
+    let n = pos.len();
+    let moved = std::sync::atomic::AtomicBool::new(!check);
+    let (xs, vs, ws) = (DisjointMut::new(pos), DisjointMut::new(vel), DisjointMut::new(omega));
+    for_each_task(team, n.div_ceil(CHUNK), &|c| {
+        let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+        // SAFETY: each task takes its own chunk [lo, hi)
+        let (x, v, w) = unsafe { (xs.range(lo, hi), vs.range(lo, hi), ws.range(lo, hi)) };
+        let mut far = false;
         for k in 0..x.len() {
-            let g = c * CHUNK + k;
+            let g = lo + k;
             v[k] += (force[g] * inv_mass[g] + gravity) * h;
             w[k] += torque[g] * (inv_inertia[g] * h);
             x[k] += v[k] * dt;
             if check {
-                moved |= (x[k] - reference[g]).length_squared() > lim2;
+                far |= (x[k] - reference[g]).length_squared() > lim2;
             }
         }
-        moved
-    };
-    if parallel {
-        pos.par_chunks_mut(CHUNK)
-            .zip(vel.par_chunks_mut(CHUNK))
-            .zip(omega.par_chunks_mut(CHUNK))
-            .enumerate()
-            .map(body)
-            .reduce(|| false, |a, b| a | b)
-    } else {
-        pos.chunks_mut(CHUNK)
-            .zip(vel.chunks_mut(CHUNK))
-            .zip(omega.chunks_mut(CHUNK))
-            .enumerate()
-            .map(body)
-            .fold(false, |a, b| a | b)
-    }
+        if far {
+            moved.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    });
+    moved.into_inner()
 }

@@ -5,17 +5,19 @@
 //! the skin between them), which [`NeighbourList::needs_rebuild`] checks.
 //!
 //! The list is half (each pair once) and in rows: row i holds i's partners j > i in ascending order, so
-//! pair p lies in row `pair_i[p]` and rows are contiguous. The engine works on fixed chunks of particles;
-//! a pair whose two bodies lie in the same chunk is summed into both directly, and a pair that crosses
-//! into a later chunk leaves its second body's share in a buffer. The cross index (`cross_*`) lists, for
-//! each particle, the crossing pairs where it is the second body, in ascending pair order, so that every
-//! particle's force is summed in one fixed order whatever the thread count.
+//! pair p lies in row `pair_i[p]` and rows are contiguous. For the pair loop the rows are cut into chunks
+//! (`chunk_start`) and the chunks given `colours`: a chunk's rows only reach particles in itself and the
+//! next `colours - 1` chunks, so chunks of one colour (c, c + colours, ...) write disjoint ranges of the
+//! force arrays and run in parallel, colour after colour. Each pair is evaluated once and both shares are
+//! added straight away; every particle's force is summed in one fixed order (chunk by chunk, row by row),
+//! whatever the thread count. Chunks and colours depend on the list alone.
 //!
 //! Cell order is also the particle order: the engine sorts particles by cell at each rebuild
 //! ([`CellGrid::sort_order`]) so that neighbours lie close in memory.
 
 pub mod brute;
 
+use crate::integrate::team::{for_each_task, DisjointMut, Team};
 use glam::DVec3;
 
 /// A uniform grid over the particles' bounding box. Buffers are kept between rebuilds.
@@ -23,6 +25,10 @@ use glam::DVec3;
 pub struct CellGrid {
     origin: DVec3,
     cell: f64,
+    /// Grid axis k is world axis `axes[k]`: the widest extent varies slowest, so that the particles of one
+    /// slab of cells (the farthest any neighbour lies in cell order) are as few as can be.
+    axes: [usize; 3],
+    /// Cells along the grid axes.
     dims: [usize; 3],
     cell_of: Vec<u32>,
     /// Start of each cell's particles in sorted order (len = cells + 1).
@@ -61,6 +67,11 @@ impl CellGrid {
             hi = DVec3::ZERO;
         }
         let extent = (hi - lo).max(DVec3::splat(0.0));
+        let mut axes = [0, 1, 2];
+        // stable: equal extents keep x, y, z
+        axes.sort_by(|&a, &b| extent[a].total_cmp(&extent[b]));
+        self.axes = axes;
+        let extent = DVec3::new(extent[axes[0]], extent[axes[1]], extent[axes[2]]);
         let budget = (MAX_CELLS_PER_PARTICLE * n as f64).max(64.0);
         let (cell, dims) = fit_grid(extent, min_cell, budget);
         self.dims = dims;
@@ -107,10 +118,11 @@ impl CellGrid {
     #[inline]
     fn coords(&self, p: DVec3) -> [usize; 3] {
         let r = ((p - self.origin) / self.cell).max(DVec3::ZERO);
+        let a = self.axes;
         [
-            (r.x as usize).min(self.dims[0] - 1),
-            (r.y as usize).min(self.dims[1] - 1),
-            (r.z as usize).min(self.dims[2] - 1),
+            (r[a[0]] as usize).min(self.dims[0] - 1),
+            (r[a[1]] as usize).min(self.dims[1] - 1),
+            (r[a[2]] as usize).min(self.dims[2] - 1),
         ]
     }
 
@@ -128,22 +140,20 @@ pub struct NeighbourList {
     pub pair_j: Vec<u32>,
     /// Row starts, len n + 1.
     pub row_start: Vec<u32>,
-    /// Where each row's pairs into later chunks begin (rows are sorted by j, so they are its tail).
-    pub row_split: Vec<u32>,
-    /// Number of crossing pairs in the rows of chunks before each chunk (len chunks + 1).
-    pub cross_chunk_start: Vec<u32>,
-    /// Starts, len n + 1, into `cross_slots`.
-    pub cross_start: Vec<u32>,
-    /// For each particle, its crossing pairs as second body in ascending pair order, each as (chunk of the
-    /// first body, index among that chunk's crossing pairs).
-    pub cross_slots: Vec<(u32, u32)>,
-    /// Particles per chunk for `cross_*`.
-    pub chunk: usize,
+    /// First particle (row) of each chunk of the pair loop, len chunks + 1.
+    pub chunk_start: Vec<u32>,
+    /// Chunks c and c + colours never write the same particle (see the module notes); at least 1.
+    pub colours: usize,
     /// Positions at the last build.
     pos_at_build: Vec<DVec3>,
     pub builds: u64,
     grid: CellGrid,
+    /// Per block of rows (built in parallel): the partners and the row lengths, kept between builds.
+    blocks: Vec<(Vec<u32>, Vec<u32>)>,
 }
+
+/// Rows per block of the parallel build.
+const BUILD_BLOCK: usize = 512;
 
 impl NeighbourList {
     pub fn new(skin: f64) -> Self {
@@ -181,92 +191,104 @@ impl NeighbourList {
     }
 
     /// Builds the list for particles already in cell order (as from `cell_order` on these positions);
-    /// `chunk` is the engine's particles per chunk (for the cross index).
-    pub fn build_sorted(&mut self, pos: &[DVec3], radius: &[f64], chunk: usize) {
-        self.chunk = chunk.max(1);
+    /// `min_chunk` is the fewest rows per chunk of the pair loop.
+    pub fn build_sorted(&mut self, pos: &[DVec3], radius: &[f64], min_chunk: usize, team: Option<&Team>) {
         let n = pos.len();
         let g = &self.grid;
         debug_assert_eq!(g.cell_of.len(), n);
         let [nx, ny, nz] = g.dims;
+        let skin = self.skin;
+        // rows in blocks, each into its own buffers (in parallel), then joined in order
+        let nblocks = n.div_ceil(BUILD_BLOCK);
+        self.blocks.resize_with(nblocks.max(self.blocks.len()), Default::default);
+        let blocks = DisjointMut::new(&mut self.blocks[..nblocks]);
+        for_each_task(team, nblocks, &|b| {
+            // SAFETY: one block per task
+            let (js, lens) = unsafe { &mut blocks.range(b, b + 1)[0] };
+            js.clear();
+            lens.clear();
+            for i in b * BUILD_BLOCK..((b + 1) * BUILD_BLOCK).min(n) {
+                let start = js.len();
+                let c = g.cell_of[i] as usize;
+                let (cx, cy, cz) = (c % nx, (c / nx) % ny, c / (nx * ny));
+                let (pi, ri) = (pos[i], radius[i]);
+                for z in cz.saturating_sub(1)..=(cz + 1).min(nz - 1) {
+                    for y in cy.saturating_sub(1)..=(cy + 1).min(ny - 1) {
+                        let base = nx * (y + ny * z);
+                        let x0 = cx.saturating_sub(1);
+                        let x1 = (cx + 1).min(nx - 1);
+                        // cells x0..=x1 in this row of the grid are contiguous in sorted order
+                        let s = g.cell_start[base + x0] as usize;
+                        let e = g.cell_start[base + x1 + 1] as usize;
+                        for j in s.max(i + 1)..e {
+                            let cut = ri + radius[j] + skin;
+                            if (pi - pos[j]).length_squared() < cut * cut {
+                                js.push(j as u32);
+                            }
+                        }
+                    }
+                }
+                js[start..].sort_unstable();
+                lens.push((js.len() - start) as u32);
+            }
+        });
         self.pair_i.clear();
         self.pair_j.clear();
         self.row_start.clear();
         self.row_start.reserve(n + 1);
-        let skin = self.skin;
-        let mut row: Vec<u32> = Vec::with_capacity(64);
-        for i in 0..n {
-            self.row_start.push(self.pair_i.len() as u32);
-            let c = g.cell_of[i] as usize;
-            let (cx, cy, cz) = (c % nx, (c / nx) % ny, c / (nx * ny));
-            row.clear();
-            let (pi, ri) = (pos[i], radius[i]);
-            for z in cz.saturating_sub(1)..=(cz + 1).min(nz - 1) {
-                for y in cy.saturating_sub(1)..=(cy + 1).min(ny - 1) {
-                    let base = nx * (y + ny * z);
-                    let x0 = cx.saturating_sub(1);
-                    let x1 = (cx + 1).min(nx - 1);
-                    // cells x0..=x1 in this row of the grid are contiguous in sorted order
-                    let s = g.cell_start[base + x0] as usize;
-                    let e = g.cell_start[base + x1 + 1] as usize;
-                    for j in s.max(i + 1)..e {
-                        let cut = ri + radius[j] + skin;
-                        if (pi - pos[j]).length_squared() < cut * cut {
-                            row.push(j as u32);
-                        }
-                    }
-                }
-            }
-            row.sort_unstable();
-            for &j in &row {
-                self.pair_i.push(i as u32);
-                self.pair_j.push(j);
+        let mut i = 0u32;
+        for (js, lens) in &self.blocks[..nblocks] {
+            self.pair_j.extend_from_slice(js);
+            for &len in lens {
+                self.row_start.push(self.pair_i.len() as u32);
+                self.pair_i.extend(std::iter::repeat_n(i, len as usize));
+                i += 1;
             }
         }
         self.row_start.push(self.pair_i.len() as u32);
-        // crossing pairs: the tail of each row whose j lies in a later chunk; numbered per chunk in pair
-        // order; indexed by j (counting sort, stable: ascending pair order for each j)
-        let c = self.chunk;
-        let chunks = n.div_ceil(c);
-        self.row_split.clear();
-        self.cross_chunk_start.clear();
-        self.cross_chunk_start.push(0);
-        self.cross_start.clear();
-        self.cross_start.resize(n + 1, 0);
-        let mut total = 0u32;
-        for ch in 0..chunks {
-            let hi = ((ch + 1) * c).min(n) as u32;
-            for i in ch * c..((ch + 1) * c).min(n) {
-                let (s0, s1) = (self.row_start[i] as usize, self.row_start[i + 1] as usize);
-                let split = s0 + self.pair_j[s0..s1].partition_point(|&j| j < hi);
-                self.row_split.push(split as u32);
-                for &j in &self.pair_j[split..s1] {
-                    self.cross_start[j as usize + 1] += 1;
-                }
-                total += (s1 - split) as u32;
-            }
-            self.cross_chunk_start.push(total);
-        }
-        for k in 0..n {
-            self.cross_start[k + 1] += self.cross_start[k];
-        }
-        let mut slots = std::mem::take(&mut self.cross_slots);
-        slots.clear();
-        slots.resize(total as usize, (0, 0));
-        let mut next = self.cross_start[..n].to_vec();
-        for ch in 0..chunks {
-            let mut local = 0u32;
-            for i in ch * c..((ch + 1) * c).min(n) {
-                for &j in &self.pair_j[self.row_split[i] as usize..self.row_start[i + 1] as usize] {
-                    slots[next[j as usize] as usize] = (ch as u32, local);
-                    next[j as usize] += 1;
-                    local += 1;
-                }
-            }
-        }
-        self.cross_slots = slots;
+        self.cut_chunks(min_chunk);
         self.pos_at_build.clear();
         self.pos_at_build.extend_from_slice(pos);
         self.builds += 1;
+    }
+
+    /// Cuts the rows into chunks of `min_chunk` rows, or a third of the list's reach (the largest j - i)
+    /// if that is more, so that a chunk's rows reach at most a few chunks ahead, and counts the colours.
+    fn cut_chunks(&mut self, min_chunk: usize) {
+        let n = self.row_start.len() - 1;
+        let reach = (0..n)
+            .map(|i| {
+                let (s, e) = (self.row_start[i] as usize, self.row_start[i + 1] as usize);
+                if e > s { self.pair_j[e - 1] as usize - i } else { 0 }
+            })
+            .max()
+            .unwrap_or(0);
+        let size = min_chunk.max(reach.div_ceil(3)).max(1);
+        self.chunk_start.clear();
+        self.chunk_start.extend((0..n.div_ceil(size)).map(|c| (c * size) as u32));
+        self.chunk_start.push(n as u32);
+        // colours: 1 + the most chunks any chunk's rows reach past itself
+        let chunks = self.chunk_start.len() - 1;
+        let mut colours = 1;
+        for c in 0..chunks {
+            let (lo, hi) = (self.chunk_start[c] as usize, self.chunk_start[c + 1] as usize);
+            let far = (lo..hi)
+                .filter(|&i| self.row_start[i + 1] > self.row_start[i])
+                .map(|i| self.pair_j[self.row_start[i + 1] as usize - 1] as usize)
+                .max();
+            if let Some(j) = far {
+                colours = colours.max(j / size - c + 1);
+            }
+        }
+        self.colours = colours;
+    }
+
+    /// The particles chunk `c` of the pair loop writes: its own and those of the next `colours - 1`
+    /// chunks.
+    #[inline]
+    pub fn chunk_window(&self, c: usize) -> (usize, usize) {
+        let chunks = self.chunk_start.len() - 1;
+        (self.chunk_start[c] as usize, self.chunk_start[(c + self.colours).min(chunks)] as usize)
     }
 
     /// Index of pair (i, j), i < j, if listed.

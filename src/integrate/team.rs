@@ -1,0 +1,232 @@
+//! A team of worker threads for the engine's per-step parallel loops.
+//!
+//! A step has a handful of short parallel loops (the drift, the pair loop's colours, the wall pass), each
+//! a few hundred microseconds long at 1e4 particles. A general pool puts its idle workers to sleep between
+//! loops, and waking a sleeping thread (a futex and, on a virtual machine, an inter-processor interrupt)
+//! costs about as much as the loop; measured here, rayon's pool spent ~13 % of a 2-thread run in the
+//! kernel's scheduler. The team's workers instead spin on one atomic ticket while the engine is inside a
+//! batch of steps ([`Team::batch`]) and park between batches, so no CPU is burnt while the app idles.
+//!
+//! A loop is `tasks` independent calls `f(0..tasks)`, claimed one at a time from the ticket; the caller
+//! works too. Which thread runs a task never changes what the task computes, and results are gathered
+//! per task and reduced in task order by the caller, so the engine stays deterministic.
+
+use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicU64, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+
+/// The job of the current loop: a type-erased `&(dyn Fn(usize) + Sync)` living on the caller's stack.
+struct Job<'a> {
+    f: &'a (dyn Fn(usize) + Sync),
+}
+
+struct Shared {
+    /// epoch (24 bits) | tasks (20 bits) | next task index (20 bits).
+    ticket: AtomicU64,
+    job: AtomicPtr<Job<'static>>,
+    done: AtomicUsize,
+    /// Set while the engine is inside a batch of steps: workers spin instead of parking.
+    active: AtomicBool,
+    quit: AtomicBool,
+    panicked: AtomicBool,
+}
+
+const FIELD: u64 = (1 << 20) - 1;
+
+fn pack(epoch: u64, tasks: u64, index: u64) -> u64 {
+    ((epoch & 0xFF_FFFF) << 40) | ((tasks & FIELD) << 20) | (index & FIELD)
+}
+
+impl Shared {
+    /// Claims and runs tasks of the current loop until none is left; true if it ran any.
+    fn work(&self) -> bool {
+        let mut ran = false;
+        loop {
+            let t = self.ticket.load(Ordering::Acquire);
+            let (tasks, index) = ((t >> 20) & FIELD, t & FIELD);
+            if index >= tasks {
+                return ran;
+            }
+            if self
+                .ticket
+                .compare_exchange_weak(t, t + 1, Ordering::AcqRel, Ordering::Acquire)
+                .is_err()
+            {
+                continue;
+            }
+            // A claimed task keeps the loop unfinished, so the caller's `Job` is alive and is the one
+            // published with this ticket (it is replaced only after every task is done).
+            let job = self.job.load(Ordering::Acquire);
+            // SAFETY: see above; the pointer was made from a live `&Job` by `Team::run`.
+            let f = unsafe { (*job).f };
+            if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(index as usize))).is_err() {
+                self.panicked.store(true, Ordering::Release);
+            }
+            self.done.fetch_add(1, Ordering::AcqRel);
+            ran = true;
+        }
+    }
+}
+
+/// Runs `f(0..tasks)` on the team, or in order on this thread without one.
+pub fn for_each_task(team: Option<&Team>, tasks: usize, f: &(dyn Fn(usize) + Sync)) {
+    match team {
+        Some(t) => t.run(tasks, f),
+        None => (0..tasks).for_each(f),
+    }
+}
+
+/// A slice that tasks of one parallel loop write in disjoint ranges.
+pub struct DisjointMut<T> {
+    ptr: *mut T,
+    len: usize,
+}
+
+// SAFETY: only handed to tasks that touch disjoint ranges (`range`'s contract).
+unsafe impl<T: Send> Send for DisjointMut<T> {}
+unsafe impl<T: Send> Sync for DisjointMut<T> {}
+
+impl<T> DisjointMut<T> {
+    pub fn new(v: &mut [T]) -> Self {
+        DisjointMut { ptr: v.as_mut_ptr(), len: v.len() }
+    }
+    /// # Safety
+    /// No two live results may overlap, and the slice it came from must outlive them.
+    #[allow(clippy::mut_from_ref)]
+    #[inline]
+    pub unsafe fn range(&self, lo: usize, hi: usize) -> &mut [T] {
+        assert!(lo <= hi && hi <= self.len);
+        // SAFETY: in bounds (checked); no overlap with another live result (the caller's contract)
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(lo), hi - lo) }
+    }
+}
+
+/// Worker threads plus the calling thread.
+pub struct Team {
+    shared: Arc<Shared>,
+    workers: Vec<JoinHandle<()>>,
+    epoch: std::cell::Cell<u64>,
+}
+
+impl Team {
+    /// A team of `threads` in all (the caller and `threads - 1` workers).
+    pub fn new(threads: usize) -> Team {
+        let shared = Arc::new(Shared {
+            ticket: AtomicU64::new(0),
+            job: AtomicPtr::new(std::ptr::null_mut()),
+            done: AtomicUsize::new(0),
+            active: AtomicBool::new(false),
+            quit: AtomicBool::new(false),
+            panicked: AtomicBool::new(false),
+        });
+        let workers = (1..threads.max(1))
+            .map(|k| {
+                let s = shared.clone();
+                std::thread::Builder::new()
+                    .name(format!("vibrobowl-worker-{k}"))
+                    .spawn(move || {
+                        let mut idle = 0u32;
+                        while !s.quit.load(Ordering::Acquire) {
+                            if s.work() {
+                                idle = 0;
+                            } else if s.active.load(Ordering::Acquire) {
+                                idle = idle.saturating_add(1);
+                                if idle < 1 << 16 {
+                                    std::hint::spin_loop();
+                                } else {
+                                    std::thread::yield_now();
+                                }
+                            } else {
+                                std::thread::park_timeout(std::time::Duration::from_millis(5));
+                            }
+                        }
+                    })
+                    .expect("a worker thread")
+            })
+            .collect();
+        Team { shared, workers, epoch: std::cell::Cell::new(0) }
+    }
+
+    pub fn threads(&self) -> usize {
+        self.workers.len() + 1
+    }
+
+    /// Keeps the workers spinning (ready for the next loop without a wake-up) until `spin(false)`; the
+    /// engine spins them for a batch of steps.
+    pub fn spin(&self, on: bool) {
+        self.shared.active.store(on, Ordering::Release);
+        if on {
+            for w in &self.workers {
+                w.thread().unpark();
+            }
+        }
+    }
+
+    /// Calls `f(k)` for k in 0..tasks, spread over the team; returns when all are done.
+    pub fn run(&self, tasks: usize, f: &(dyn Fn(usize) + Sync)) {
+        assert!(tasks as u64 <= FIELD, "too many tasks for one loop");
+        if self.workers.is_empty() || tasks <= 1 {
+            (0..tasks).for_each(f);
+            return;
+        }
+        if !self.shared.active.load(Ordering::Acquire) {
+            for w in &self.workers {
+                w.thread().unpark();
+            }
+        }
+        let job = Job { f };
+        self.shared.done.store(0, Ordering::Release);
+        // SAFETY (lifetime): the pointer is only followed by a thread holding a claimed task, and this
+        // function does not return before every task is done; afterwards no task can be claimed.
+        self.shared.job.store(&job as *const Job as *mut Job<'static>, Ordering::Release);
+        self.epoch.set(self.epoch.get() + 1);
+        self.shared.ticket.store(pack(self.epoch.get(), tasks as u64, 0), Ordering::Release);
+        self.shared.work();
+        while self.shared.done.load(Ordering::Acquire) < tasks {
+            std::hint::spin_loop();
+        }
+        if self.shared.panicked.swap(false, Ordering::AcqRel) {
+            panic!("a task of a parallel loop panicked (see the message above)");
+        }
+    }
+}
+
+impl Drop for Team {
+    fn drop(&mut self) {
+        self.shared.quit.store(true, Ordering::Release);
+        for w in self.workers.drain(..) {
+            w.thread().unpark();
+            let _ = w.join();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_task_runs_exactly_once_over_many_loops() {
+        let team = Team::new(3);
+        let hits: Vec<AtomicUsize> = (0..97).map(|_| AtomicUsize::new(0)).collect();
+        team.spin(true);
+        for _ in 0..500 {
+            team.run(hits.len(), &|k| {
+                hits[k].fetch_add(1, Ordering::Relaxed);
+            });
+        }
+        team.spin(false);
+        // and outside a batch (workers parked, woken by the loop)
+        team.run(hits.len(), &|k| {
+            hits[k].fetch_add(1, Ordering::Relaxed);
+        });
+        assert!(hits.iter().all(|h| h.load(Ordering::Relaxed) == 501));
+    }
+
+    #[test]
+    #[should_panic(expected = "a task of a parallel loop panicked")]
+    fn a_panicking_task_is_reported_to_the_caller() {
+        let team = Team::new(2);
+        team.run(64, &|k| assert!(k != 40, "task 40"));
+    }
+}
