@@ -89,6 +89,10 @@ pub enum Command {
         /// Timed runs of each variant, interleaved; the median is reported.
         #[arg(long, default_value_t = 1)]
         repeats: usize,
+        /// Time a bowl preset instead of the box bed: its media count set to each `--particles`, filled as a
+        /// dense lattice, settled for `--settle-steps`, then spun (drive on) for the warm and timed steps.
+        #[arg(long)]
+        scene: Option<std::path::PathBuf>,
     },
     /// Numerical studies: error against run time, and stability on stiff and extreme cases.
     Study {

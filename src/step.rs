@@ -30,7 +30,29 @@ pub struct StageTimes {
     pub pair_forces: f64,
     /// The per-particle pass: adding shares of pairs from earlier chunks, wall contacts, closing half kick.
     pub walls_and_kick: f64,
+    /// The particles' kick and drift.
     pub integration: f64,
+    /// The container: spring, damper and drive forces, its own integration, placing its walls.
+    pub container: f64,
+}
+
+/// Bytes held by the engine's arrays (capacity), by what they hold.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct MemoryUse {
+    /// Per-sphere state: position, velocity, angular velocity, force, torque, radius, masses, material, id.
+    pub particle_state: usize,
+    /// Neighbour list, cell grid, sort order and build positions.
+    pub neighbour_list: usize,
+    /// Per-sphere wall bookkeeping (the clearance cache) and per-chunk partial sums.
+    pub scratch: usize,
+    /// Tangential (and rolling) history of sphere pairs and sphere-wall contacts.
+    pub contact_history: usize,
+}
+
+impl MemoryUse {
+    pub fn total(&self) -> usize {
+        self.particle_state + self.neighbour_list + self.scratch + self.contact_history
+    }
 }
 
 /// What the runner needs of an engine, whatever its contact law.
@@ -44,8 +66,8 @@ pub trait Stepper: Send {
     fn neighbour_builds(&self) -> u64;
     fn neighbour_pairs(&self) -> usize;
     fn stage_times(&self) -> StageTimes;
-    /// Bytes held by per-particle and per-pair arrays (capacity).
-    fn memory_bytes(&self) -> usize;
+    /// Bytes held by the engine's arrays (capacity).
+    fn memory(&self) -> MemoryUse;
     /// The machine (container state, drive), mutable between steps.
     fn machine_mut(&mut self) -> &mut crate::machine::Machine;
     /// Elastic energy stored in the contacts now [J] (a diagnostic: loops over every contact).
@@ -157,7 +179,7 @@ struct ParticleView<'a> {
     vel: &'a [DVec3],
     omega: &'a [DVec3],
     radius: &'a [f64],
-    mass: &'a [f64],
+    inv_mass: &'a [f64],
     material: &'a [u16],
 }
 
@@ -393,19 +415,18 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         if overlap > stats.max_overlap_ratio * r_min {
             stats.max_overlap_ratio = overlap / r_min;
         }
-        let (mi, mj) = (p.mass[i], p.mass[j]);
         let (ai, aj) = (ri - 0.5 * overlap, rj - 0.5 * overlap);
         let (wi, wj) = (p.omega[i], p.omega[j]);
         let k = ContactKinematics {
             n,
             overlap,
             r_eff: ri * rj / rs,
-            m_eff: mi * mj / (mi + mj),
+            m_eff: 1.0 / (p.inv_mass[i] + p.inv_mass[j]),
             v_rel: p.vel[i] - p.vel[j] - (wi * ai + wj * aj).cross(n),
             w_rel: wi - wj,
             rolling_inertia: if R::ENABLED {
                 // I + m R^2 = 7/5 m R^2 for a solid sphere
-                let (ii, ij) = (1.4 * mi * ri * ri, 1.4 * mj * rj * rj);
+                let (ii, ij) = (1.4 * ri * ri / p.inv_mass[i], 1.4 * rj * rj / p.inv_mass[j]);
                 ii * ij / (ii + ij)
             } else {
                 0.0
@@ -432,8 +453,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
     /// the same sums in the same order).
     fn pair_pass(&mut self) -> ChunkStats {
         let (law, table, dt, nl) = (&self.law, &self.pairs, self.dt, &self.nlist);
-        let Particles { pos, vel, omega, force, torque, radius, mass, material, .. } = &mut self.world.particles;
-        let view = ParticleView { pos, vel, omega, radius, mass, material };
+        let Particles { pos, vel, omega, force, torque, radius, inv_mass, material, .. } = &mut self.world.particles;
+        let view = ParticleView { pos, vel, omega, radius, inv_mass, material };
         let team = self.team.as_ref();
         let n = force.len();
         {
@@ -513,10 +534,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let keeps = Self::KEEPS_HISTORY && nw > 0;
         let record = self.record_impacts && keeps;
         let gravity = self.world.gravity;
-        let Particles { pos, vel, omega, force, torque, radius, mass, inv_mass, inv_inertia, material, .. } =
+        let Particles { pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, material, .. } =
             &mut self.world.particles;
-        let (pos, radius, mass, material, inv_mass, inv_inertia) =
-            (&*pos, &*radius, &*mass, &*material, &*inv_mass, &*inv_inertia);
+        let (pos, radius, material, inv_mass, inv_inertia) = (&*pos, &*radius, &*material, &*inv_mass, &*inv_inertia);
         let body = |c: usize,
                     force: &mut [DVec3],
                     torque: &mut [DVec3],
@@ -582,10 +602,10 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                             n: nrm,
                             overlap: wc.overlap,
                             r_eff: r,
-                            m_eff: mass[g],
+                            m_eff: 1.0 / inv_mass[g],
                             v_rel: vel[k] - (wv * a).cross(nrm) - wall.velocity_at(point),
                             w_rel: wv - wall.state.angular_velocity,
-                            rolling_inertia: 1.4 * mass[g] * r * r,
+                            rolling_inertia: 1.4 * r * r / inv_mass[g],
                         };
                         s.contacts += 1;
                         s.max_overlap_ratio = s.max_overlap_ratio.max(wc.overlap / r);
@@ -723,15 +743,19 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 }
                 let t0 = Instant::now();
                 let moved = self.kick_drift(0.5 * self.dt);
+                let t1 = Instant::now();
                 self.container_kick(0.5 * self.dt);
                 self.container_drift();
                 self.world.step += 1;
                 self.advance_walls();
-                self.times.integration += t0.elapsed().as_secs_f64();
+                self.times.integration += (t1 - t0).as_secs_f64();
+                self.times.container += t1.elapsed().as_secs_f64();
                 // forces, and the particles' closing half kick in the same pass
                 self.compute_forces(Some(moved), Some(0.5 * self.dt));
+                let t2 = Instant::now();
                 self.container_forces(self.dt);
                 self.container_kick(0.5 * self.dt);
+                self.times.container += t2.elapsed().as_secs_f64();
             }
             Integrator::SymplecticEuler => {
                 self.compute_forces(None, None);
@@ -965,17 +989,21 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         self.for_each_contact(|_, _, pair, overlap, r_eff, _| e += self.law.normal.potential(pair, overlap, r_eff));
         e
     }
-    fn memory_bytes(&self) -> usize {
+    fn memory(&self) -> MemoryUse {
         use std::mem::size_of;
         let p = &self.world.particles;
-        let per_particle = p.pos.capacity() * size_of::<DVec3>() * 6
-            + p.radius.capacity() * 8 * 4
+        let v3 = size_of::<DVec3>();
+        let particle_state = (p.pos.capacity() + p.vel.capacity() + p.omega.capacity() + p.force.capacity() + p.torque.capacity()) * v3
+            + (p.radius.capacity() + p.inv_mass.capacity() + p.inv_inertia.capacity()) * 8
             + p.id.capacity() * 4
             + p.material.capacity() * 2;
-        let pairs = self.nlist.pair_i.capacity() * 4 * 3
-            + self.nlist.row_start.capacity() * 8
-            + self.pair_history.capacity() * size_of::<History<T, R>>()
-            + self.wall_slots.capacity() * size_of::<WallSlot<History<T, R>>>();
-        per_particle + pairs
+        let neighbour_list = self.nlist.memory() + (self.order.capacity() + self.inverse.capacity()) * 4 + self.permute_scratch.memory();
+        let scratch = self.wall_skip.capacity() * size_of::<WallSkip>()
+            + self.wall_partials.capacity() * size_of::<[DVec3; 2]>()
+            + self.task_stats.capacity() * size_of::<ChunkStats>();
+        let contact_history = self.pair_history.capacity() * size_of::<History<T, R>>()
+            + (self.wall_slots.capacity() + self.slot_scratch.capacity()) * size_of::<WallSlot<History<T, R>>>()
+            + self.carry.capacity() * size_of::<(u32, u32, History<T, R>)>();
+        MemoryUse { particle_state, neighbour_list, scratch, contact_history }
     }
 }

@@ -182,7 +182,7 @@ fn frictional_impacts_conserve_linear_and_angular_momentum() {
     let mut s = stepper(&sc, 1);
     let p = &s.world().particles;
     let (p0, l0) = (p.momentum(), p.angular_momentum());
-    let p_scale = p.mass.iter().zip(&p.vel).map(|(m, v)| m * v.length()).sum::<f64>();
+    let p_scale = (0..p.len()).map(|k| p.mass(k) * p.vel[k].length()).sum::<f64>();
     let l_scale = p_scale * 0.02 + p.omega.iter().zip(&p.inv_inertia).map(|(w, ii)| w.length() / ii).sum::<f64>();
     collide(&mut s, r);
     let p = &s.world().particles;

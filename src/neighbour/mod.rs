@@ -291,6 +291,15 @@ impl NeighbourList {
         (self.chunk_start[c] as usize, self.chunk_start[(c + self.colours).min(chunks)] as usize)
     }
 
+    /// Bytes held (capacity): pairs, rows, chunks, the build buffers, build positions and the cell grid.
+    pub fn memory(&self) -> usize {
+        let g = &self.grid;
+        (self.pair_i.capacity() + self.pair_j.capacity() + self.row_start.capacity() + self.chunk_start.capacity()) * 4
+            + self.blocks.iter().map(|(a, b)| (a.capacity() + b.capacity()) * 4).sum::<usize>()
+            + self.pos_at_build.capacity() * 24
+            + (g.cell_of.capacity() + g.cell_start.capacity() + g.order.capacity()) * 4
+    }
+
     /// Index of pair (i, j), i < j, if listed.
     #[inline]
     pub fn find(&self, i: u32, j: u32) -> Option<usize> {

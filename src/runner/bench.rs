@@ -27,6 +27,8 @@ pub struct BenchOptions {
     pub frictionless: bool,
     /// Timed runs of each variant, interleaved; the median is reported.
     pub repeats: usize,
+    /// A bowl preset to time instead of the box bed (see [`bowl_scene`]).
+    pub scene: Option<std::path::PathBuf>,
 }
 
 /// What a timed variant runs.
@@ -112,7 +114,47 @@ pub struct BenchResult {
     pub neighbour_builds: u64,
     pub pairs_per_particle: f64,
     pub bytes_per_particle: f64,
-    pub stage_share: [f64; 4],
+    pub memory: crate::step::MemoryUse,
+    /// neighbours, pair contacts, wall contacts + closing kick, integration, container.
+    pub stage_share: [f64; 5],
+}
+
+/// A preset with its media count set to `n`, filled as a dense jittered lattice (spacing 2.2 r) from the
+/// bowl's floor up to the height that holds them, so that a bench starts from a packed bed whatever `n`.
+pub fn bowl_scene(path: &std::path::Path, n: usize) -> Result<Scene> {
+    let base = Scene::load(path, &[])?;
+    let fill = base.fill.ok_or_else(|| crate::error::Error::invalid("bench --scene", path.display(), "the scene has no [fill]", "time a preset with a [fill] (presets/bowl-small.toml, presets/paper-table1.toml)"))?;
+    let crate::scene::FillRegion::Bowl { wall, .. } = fill.region else {
+        return Err(crate::error::Error::invalid("bench --scene", path.display(), "its fill region is not a bowl", "time a bowl preset (fill.region.type = \"bowl\")"));
+    };
+    let Some(crate::geometry::WallShape::Bowl(b)) = base.walls.get(wall).map(|w| &w.shape) else {
+        return Err(crate::error::Error::invalid("bench --scene", path.display(), "its fill wall is not an analytic bowl", "time a bowl preset"));
+    };
+    let a = 2.2 * fill.radius_max;
+    // sites per layer: the annulus between the walls, less a sphere radius at each side
+    let per_layer = std::f64::consts::PI * ((b.outer_radius - fill.radius_max).powi(2) - (b.inner_radius + fill.radius_max).powi(2)) / (a * a);
+    let layers = (n as f64 / per_layer.max(1.0)).ceil() + 3.0;
+    let z_max = b.floor_z + layers * a;
+    let set = [
+        format!("fill.count={n}"),
+        "fill.arrangement=\"lattice\"".to_string(),
+        format!("fill.lattice_spacing={a}"),
+        format!("fill.region.z_max={z_max}"),
+    ];
+    Scene::load(path, &set)
+}
+
+/// Times a bowl preset at `n` media: fill, settle for `settle_steps` (drive off), start the drive, then
+/// as [`measure`] for each thread count.
+pub fn measure_scene(path: &std::path::Path, n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
+    let scene = bowl_scene(path, n)?;
+    let world = build_world(&scene)?;
+    let mut s = build_stepper(&scene, world, *opts.threads.iter().max().unwrap_or(&1));
+    s.step_n(opts.settle_steps)?;
+    let t = s.world().time;
+    s.machine_mut().start_spin(t);
+    let settled = s.world().clone();
+    time_variants(&[(Variant::Friction, scene)], settled, opts)
 }
 
 /// Settles the bed, then times the shaken bed for every variant and thread count, from the same settled
@@ -141,6 +183,11 @@ pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
         off.contact.tangential = TangentialKind::Off;
         variants.push((Variant::TangentialOff, off));
     }
+    time_variants(&variants, settled, opts)
+}
+
+/// Times every (variant, threads) from the same state.
+fn time_variants(variants: &[(Variant, Scene)], settled: crate::world::World, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
     // every (variant, threads) timed `repeats` times, interleaved so that a slow spell of a shared machine
     // hits all of them alike; the median run is kept
     let mut runs: Vec<Vec<BenchResult>> = vec![Vec::new(); variants.len() * opts.threads.len()];
@@ -160,6 +207,7 @@ pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
                     after.pair_forces - before.pair_forces,
                     after.walls_and_kick - before.walls_and_kick,
                     after.integration - before.integration,
+                    after.container - before.container,
                 ];
                 let total: f64 = stages.iter().sum::<f64>().max(1e-12);
                 let np = s.world().particles.len();
@@ -172,7 +220,8 @@ pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
                     particle_steps_per_second: np as f64 * opts.timed_steps as f64 / wall,
                     neighbour_builds: s.neighbour_builds() - builds,
                     pairs_per_particle: s.neighbour_pairs() as f64 / np as f64,
-                    bytes_per_particle: s.memory_bytes() as f64 / np as f64,
+                    bytes_per_particle: s.memory().total() as f64 / np as f64,
+                    memory: s.memory(),
                     stage_share: stages.map(|x| x / total),
                 });
             }
@@ -191,26 +240,32 @@ pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
 /// Runs the benchmark and prints its figures and the ratios measured in this one run.
 pub fn run(opts: &BenchOptions) -> Result<()> {
     for &n in &opts.particles {
-        let results = measure(n, opts)?;
+        let (results, what) = match &opts.scene {
+            Some(p) => (measure_scene(p, n, opts)?, format!("scene={}", p.display())),
+            None => (measure(n, opts)?, "box-bed".to_string()),
+        };
         for r in &results {
+            let per = |b: usize| b as f64 / r.particles as f64;
             println!(
-                "bench box-bed N={} threads={} law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} neigh_builds={} listed_pairs_per_particle={:.2} bytes_per_particle={:.0} stages: neighbours {:.0}% pairs {:.0}% walls+kick {:.0}% integration {:.0}%",
-                r.particles, r.threads, r.variant.name(), r.steps, r.wall_seconds, r.particle_steps_per_second, r.neighbour_builds,
+                "bench {what} N={} threads={} law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} per_thread={:.3e} neigh_builds={} listed_pairs_per_particle={:.2} bytes_per_particle={:.0} (state {:.0}, neighbours {:.0}, scratch {:.0}, contact history {:.0}) stages: neighbours {:.0}% pair contacts {:.0}% wall contacts+kick {:.0}% integration {:.0}% container {:.0}% output 0% (none written)",
+                r.particles, r.threads, r.variant.name(), r.steps, r.wall_seconds, r.particle_steps_per_second,
+                r.particle_steps_per_second / r.threads as f64, r.neighbour_builds,
                 r.pairs_per_particle, r.bytes_per_particle,
-                100.0 * r.stage_share[0], 100.0 * r.stage_share[1], 100.0 * r.stage_share[2], 100.0 * r.stage_share[3]
+                per(r.memory.particle_state), per(r.memory.neighbour_list), per(r.memory.scratch), per(r.memory.contact_history),
+                100.0 * r.stage_share[0], 100.0 * r.stage_share[1], 100.0 * r.stage_share[2], 100.0 * r.stage_share[3], 100.0 * r.stage_share[4]
             );
         }
         let find = |v: Variant, t: usize| results.iter().find(|r| r.variant == v && r.threads == t);
         let rate = |r: &BenchResult| r.particle_steps_per_second;
         if let (Some(a), Some(b)) = (find(Variant::Friction, 1), find(Variant::Friction, 2)) {
-            println!("ratio N={n}: 2 threads / 1 thread (friction) = {:.2}", rate(b) / rate(a));
+            println!("ratio {what} N={n}: 2 threads / 1 thread (friction) = {:.2}", rate(b) / rate(a));
         }
         for t in [1, 2] {
             if let (Some(a), Some(b)) = (find(Variant::HistoryMuZero, t), find(Variant::TangentialOff, t)) {
-                println!("ratio N={n}: tangential off / history with mu=0, same trajectories ({t} thread{}) = {:.2}", if t > 1 { "s" } else { "" }, rate(b) / rate(a));
+                println!("ratio {what} N={n}: tangential off / history with mu=0, same trajectories ({t} thread{}) = {:.2}", if t > 1 { "s" } else { "" }, rate(b) / rate(a));
             }
             if let (Some(a), Some(b)) = (find(Variant::Friction, t), find(Variant::TangentialOff, t)) {
-                println!("ratio N={n}: frictionless (tangential off) / friction mu=0.35 ({t} thread{}) = {:.2}", if t > 1 { "s" } else { "" }, rate(b) / rate(a));
+                println!("ratio {what} N={n}: frictionless (tangential off) / friction mu=0.35 ({t} thread{}) = {:.2}", if t > 1 { "s" } else { "" }, rate(b) / rate(a));
             }
         }
     }

@@ -18,7 +18,7 @@ pub struct Particles {
     pub force: Vec<DVec3>,
     pub torque: Vec<DVec3>,
     pub radius: Vec<f64>,
-    pub mass: Vec<f64>,
+    /// 1 / m (the mass itself is [`Particles::mass`]; not stored, to keep the hot arrays few).
     pub inv_mass: Vec<f64>,
     /// 1 / (2/5 m r^2), a solid sphere.
     pub inv_inertia: Vec<f64>,
@@ -45,13 +45,19 @@ impl Particles {
             vel: self.vel[k],
             omega: self.omega[k],
             radius: r,
-            density: self.mass[k] / (4.0 / 3.0 * std::f64::consts::PI * r.powi(3)),
+            density: self.mass(k) / (4.0 / 3.0 * std::f64::consts::PI * r.powi(3)),
             material: self.material[k],
         }
     }
 
     pub fn len(&self) -> usize {
         self.pos.len()
+    }
+
+    /// Mass of particle k [kg].
+    #[inline]
+    pub fn mass(&self, k: usize) -> f64 {
+        1.0 / self.inv_mass[k]
     }
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
@@ -66,7 +72,6 @@ impl Particles {
         self.force.push(DVec3::ZERO);
         self.torque.push(DVec3::ZERO);
         self.radius.push(p.radius);
-        self.mass.push(m);
         self.inv_mass.push(1.0 / m);
         self.inv_inertia.push(1.0 / (0.4 * m * p.radius * p.radius));
         self.material.push(p.material);
@@ -88,7 +93,6 @@ impl Particles {
         apply(&mut self.force, order, &mut s.vecs);
         apply(&mut self.torque, order, &mut s.vecs);
         apply(&mut self.radius, order, &mut s.f64s);
-        apply(&mut self.mass, order, &mut s.f64s);
         apply(&mut self.inv_mass, order, &mut s.f64s);
         apply(&mut self.inv_inertia, order, &mut s.f64s);
         apply(&mut self.material, order, &mut s.u16s);
@@ -99,7 +103,7 @@ impl Particles {
         let mut t = 0.0;
         let mut r = 0.0;
         for k in 0..self.len() {
-            t += 0.5 * self.mass[k] * self.vel[k].length_squared();
+            t += 0.5 * self.mass(k) * self.vel[k].length_squared();
             r += 0.5 / self.inv_inertia[k] * self.omega[k].length_squared();
         }
         (t, r)
@@ -108,24 +112,24 @@ impl Particles {
     /// Gravitational potential energy relative to the origin, -m g.x [J].
     pub fn potential_energy(&self, gravity: DVec3) -> f64 {
         (0..self.len())
-            .map(|k| -self.mass[k] * gravity.dot(self.pos[k]))
+            .map(|k| -self.mass(k) * gravity.dot(self.pos[k]))
             .sum()
     }
 
     pub fn total_mass(&self) -> f64 {
-        self.mass.iter().sum()
+        (0..self.len()).map(|k| self.mass(k)).sum()
     }
 
     /// Linear momentum [kg m/s].
     pub fn momentum(&self) -> DVec3 {
-        (0..self.len()).map(|k| self.vel[k] * self.mass[k]).sum()
+        (0..self.len()).map(|k| self.vel[k] * self.mass(k)).sum()
     }
 
     /// Angular momentum about the origin, orbital plus spin [kg m^2/s].
     pub fn angular_momentum(&self) -> DVec3 {
         (0..self.len())
             .map(|k| {
-                self.pos[k].cross(self.vel[k]) * self.mass[k] + self.omega[k] / self.inv_inertia[k]
+                self.pos[k].cross(self.vel[k]) * self.mass(k) + self.omega[k] / self.inv_inertia[k]
             })
             .sum()
     }
@@ -147,6 +151,13 @@ pub struct PermuteScratch {
     u16s: Vec<u16>,
     f64s: Vec<f64>,
     vecs: Vec<DVec3>,
+}
+
+impl PermuteScratch {
+    /// Bytes held (capacity).
+    pub fn memory(&self) -> usize {
+        self.u32s.capacity() * 4 + self.u16s.capacity() * 2 + self.f64s.capacity() * 8 + self.vecs.capacity() * 24
+    }
 }
 
 /// Prescribed motion of a wall (as LIGGGHTS' `fix move/mesh wiggle`): the wall's origin is displaced by
