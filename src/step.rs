@@ -185,6 +185,8 @@ struct ParticleView<'a> {
 
 #[derive(Debug, Clone, Copy, Default)]
 struct ChunkStats {
+    /// A particle drifted past half the skin (in a pass that also drifts).
+    moved: bool,
     contacts: usize,
     dropped: usize,
     max_overlap_ratio: f64,
@@ -195,6 +197,7 @@ impl ChunkStats {
     fn merge(mut self, o: ChunkStats) -> ChunkStats {
         self.impacts.merge(&o.impacts);
         ChunkStats {
+            moved: self.moved | o.moved,
             contacts: self.contacts + o.contacts,
             dropped: self.dropped + o.dropped,
             max_overlap_ratio: self.max_overlap_ratio.max(o.max_overlap_ratio),
@@ -234,6 +237,9 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     stats: StepStats,
     max_overlap_since_check: f64,
     forces_current: bool,
+    /// Set when the last particle pass already made the next step's opening half kick and drift (with
+    /// whether a particle then moved past half the skin).
+    drifted: Option<bool>,
     times: StageTimes,
     time_origin: f64,
     step_origin: u64,
@@ -279,6 +285,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             stats: StepStats::default(),
             max_overlap_since_check: 0.0,
             forces_current: false,
+            drifted: None,
             times: StageTimes::default(),
             time_origin: 0.0,
             step_origin: 0,
@@ -322,10 +329,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.carry.clear();
         if Self::KEEPS_HISTORY {
             let zero = History::<T, R>::default();
-            for (p, &h) in self.pair_history.iter().enumerate() {
+            for ((i, j), &h) in self.nlist.pairs().zip(&self.pair_history) {
                 if h != zero {
-                    let a = self.inverse[self.nlist.pair_i[p] as usize];
-                    let b = self.inverse[self.nlist.pair_j[p] as usize];
+                    let (a, b) = (self.inverse[i], self.inverse[j]);
                     self.carry.push((a.min(b), a.max(b), h));
                 }
             }
@@ -349,6 +355,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.nlist
             .build_sorted(&self.world.particles.pos, &self.world.particles.radius, PAIR_CHUNK, self.team.as_ref());
         self.pair_history.clear();
+        crate::neighbour::reserve_with_headroom(&mut self.pair_history, self.nlist.pair_count());
         self.pair_history.resize(self.nlist.pair_count(), Default::default());
         for &(a, b, h) in &self.carry {
             // a pair that left the list is farther apart than the skin: not in contact
@@ -362,7 +369,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
     /// Contact forces and torques on every particle, and the walls' reactions; then, with `kick`, the
     /// particles' closing half kick. `moved`: whether the drift took a particle past half the skin
     /// (`None`: find out).
-    fn compute_forces(&mut self, moved: Option<bool>, kick: Option<f64>) {
+    fn compute_forces(&mut self, moved: Option<bool>, kick: Option<f64>, then_drift: bool) {
         let moved = moved.unwrap_or_else(|| self.nlist.needs_rebuild(&self.world.particles.pos));
         if moved || self.nlist.build_positions().len() != self.world.particles.len() {
             self.rebuild();
@@ -370,7 +377,10 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let t0 = Instant::now();
         let pair_stats = self.pair_pass();
         let t1 = Instant::now();
-        let wall_stats = self.particle_pass(kick);
+        let wall_stats = self.particle_pass(kick, then_drift);
+        if then_drift {
+            self.drifted = Some(wall_stats.moved);
+        }
         self.times.pair_forces += (t1 - t0).as_secs_f64();
         self.times.walls_and_kick += t1.elapsed().as_secs_f64();
         self.stats = StepStats {
@@ -406,8 +416,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             return None;
         }
         let dist = dist2.sqrt();
-        // one division, not three (glam divides each component)
-        let n = d * (1.0 / dist);
+        // 1/dist, 1/rs and 1/(1/m_i + 1/m_j) from one division (Montgomery's simultaneous inversion:
+        // q = 1/(x y z) gives 1/x = q y z and so on); divisions are the slowest part of the kernel
+        let inv_mass_sum = p.inv_mass[i] + p.inv_mass[j];
+        let q = 1.0 / (dist * rs * inv_mass_sum);
+        let inv_dist = q * rs * inv_mass_sum;
+        let n = d * inv_dist;
         let overlap = rs - dist;
         stats.contacts += 1;
         // the ratio's division only when it may be a new largest (rarely)
@@ -420,8 +434,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let k = ContactKinematics {
             n,
             overlap,
-            r_eff: ri * rj / rs,
-            m_eff: 1.0 / (p.inv_mass[i] + p.inv_mass[j]),
+            r_eff: ri * rj * (q * dist * inv_mass_sum),
+            m_eff: q * dist * rs,
             v_rel: p.vel[i] - p.vel[j] - (wi * ai + wj * aj).cross(n),
             w_rel: wi - wj,
             rolling_inertia: if R::ENABLED {
@@ -516,7 +530,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
     /// The per-particle pass after the pair loop, in fixed chunks of particles (serially or in parallel,
     /// same sums): each particle's wall contacts; then, when `kick` is given, the closing half kick of
     /// velocity Verlet, while the particle is still in cache.
-    fn particle_pass(&mut self, kick: Option<f64>) -> ChunkStats {
+    fn particle_pass(&mut self, kick: Option<f64>, then_drift: bool) -> ChunkStats {
         let nw = self.world.walls.len();
         let stride = nw.max(1);
         let n = self.world.particles.len();
@@ -536,8 +550,11 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let gravity = self.world.gravity;
         let Particles { pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, material, .. } =
             &mut self.world.particles;
-        let (pos, radius, material, inv_mass, inv_inertia) = (&*pos, &*radius, &*material, &*inv_mass, &*inv_inertia);
+        let (radius, material, inv_mass, inv_inertia) = (&*radius, &*material, &*inv_mass, &*inv_inertia);
+        let reference = self.nlist.build_positions();
+        let lim2 = 0.25 * self.nlist.skin * self.nlist.skin;
         let body = |c: usize,
+                    pos: &mut [DVec3],
                     force: &mut [DVec3],
                     torque: &mut [DVec3],
                     vel: &mut [DVec3],
@@ -550,7 +567,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             let mut buf = ContactBuf::default();
             for k in 0..force.len() {
                 let g = c * CHUNK + k;
-                let (x, r) = (pos[g], radius[g]);
+                let (x, r) = (pos[k], radius[g]);
                 for (w, wall) in walls.iter().enumerate() {
                     buf.clear();
                     let local = if wall.state.rotation == glam::DQuat::IDENTITY {
@@ -641,8 +658,17 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     }
                 }
                 if let Some(h) = kick {
-                    vel[k] += (force[k] * inv_mass[g] + gravity) * h;
-                    omega[k] += torque[k] * (inv_inertia[g] * h);
+                    let (a, alpha) = (force[k] * inv_mass[g] + gravity, torque[k] * inv_inertia[g]);
+                    vel[k] += a * h;
+                    omega[k] += alpha * h;
+                    if then_drift {
+                        // the next step's opening half kick (the same forces) and its drift, while the
+                        // particle is in cache (velocity Verlet, as `kick_drift`)
+                        vel[k] += a * h;
+                        omega[k] += alpha * h;
+                        pos[k] += vel[k] * dt;
+                        s.moved |= (pos[k] - reference[g]).length_squared() > lim2;
+                    }
                 }
             }
             s
@@ -652,6 +678,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         }
         {
             let (fs, ts, vs, ws) = (DisjointMut::new(force), DisjointMut::new(torque), DisjointMut::new(vel), DisjointMut::new(omega));
+            let xs = DisjointMut::new(pos);
             let (sls, sks, pas) = (DisjointMut::new(&mut self.wall_slots), DisjointMut::new(&mut self.wall_skip), DisjointMut::new(&mut self.wall_partials));
             let out = DisjointMut::new(&mut self.task_stats);
             let slot_stride = if keeps { per } else { 0 };
@@ -661,6 +688,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 unsafe {
                     out.range(c, c + 1)[0] = body(
                         c,
+                        xs.range(lo, hi),
                         fs.range(lo, hi),
                         ts.range(lo, hi),
                         vs.range(lo, hi),
@@ -731,18 +759,24 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
 
     /// One step.
     pub fn step(&mut self) {
-        self.step_inner()
+        self.step_inner(false)
     }
 
-    fn step_inner(&mut self) {
+    /// One step; with `fuse`, the next step's opening half kick and drift are made in this step's last
+    /// pass (so the state between the two is not a whole step's: only inside a batch).
+    fn step_inner(&mut self, fuse: bool) {
         match self.integrator {
             Integrator::VelocityVerlet => {
                 if !self.forces_current {
-                    self.compute_forces(None, None);
+                    self.compute_forces(None, None, false);
                     self.container_forces(0.0);
+                    self.drifted = None;
                 }
                 let t0 = Instant::now();
-                let moved = self.kick_drift(0.5 * self.dt);
+                let moved = match self.drifted.take() {
+                    Some(moved) => moved,
+                    None => self.kick_drift(0.5 * self.dt),
+                };
                 let t1 = Instant::now();
                 self.container_kick(0.5 * self.dt);
                 self.container_drift();
@@ -751,14 +785,14 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 self.times.integration += (t1 - t0).as_secs_f64();
                 self.times.container += t1.elapsed().as_secs_f64();
                 // forces, and the particles' closing half kick in the same pass
-                self.compute_forces(Some(moved), Some(0.5 * self.dt));
+                self.compute_forces(Some(moved), Some(0.5 * self.dt), fuse);
                 let t2 = Instant::now();
                 self.container_forces(self.dt);
                 self.container_kick(0.5 * self.dt);
                 self.times.container += t2.elapsed().as_secs_f64();
             }
             Integrator::SymplecticEuler => {
-                self.compute_forces(None, None);
+                self.compute_forces(None, None, false);
                 self.container_forces(self.dt);
                 let t0 = Instant::now();
                 self.kick_drift(self.dt);
@@ -777,8 +811,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
     /// other end (sphere j's centre, or the contact point on the wall).
     fn for_each_contact(&self, mut f: impl FnMut(usize, Option<usize>, &PairParams, f64, f64, DVec3)) {
         let p = &self.world.particles;
-        for k in 0..self.nlist.pair_count() {
-            let (i, j) = (self.nlist.pair_i[k] as usize, self.nlist.pair_j[k] as usize);
+        for (i, j) in self.nlist.pairs() {
             let rs = p.radius[i] + p.radius[j];
             let d = rs - (p.pos[i] - p.pos[j]).length();
             if d > 0.0 {
@@ -845,8 +878,11 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             t.spin(true);
         }
         let mut r = Ok(());
-        for _ in 0..n {
-            self.step_inner();
+        for k in 0..n {
+            // fused drifts only inside the batch, and never into a guard check, so that the state a caller
+            // or a check sees is always a whole step's
+            let fuse = k + 1 < n && (self.world.step + 1) % self.guard.check_every != 0;
+            self.step_inner(fuse);
             if self.world.step % self.guard.check_every == 0 {
                 r = self.check_guards();
                 if r.is_err() {

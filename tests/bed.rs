@@ -96,9 +96,10 @@ proptest! {
         let sorted_pos: Vec<DVec3> = order.iter().map(|&o| pos[o as usize]).collect();
         let sorted_r: Vec<f64> = order.iter().map(|&o| radius[o as usize]).collect();
         nl.build_sorted(&sorted_pos, &sorted_r, 16, None);
-        let mut got: Vec<(u32, u32)> = (0..nl.pair_count())
-            .map(|p| {
-                let (a, b) = (order[nl.pair_i[p] as usize], order[nl.pair_j[p] as usize]);
+        let mut got: Vec<(u32, u32)> = nl
+            .pairs()
+            .map(|(i, j)| {
+                let (a, b) = (order[i], order[j]);
                 (a.min(b), a.max(b))
             })
             .collect();

@@ -92,7 +92,14 @@ pub fn turn_into_tangent_plane(v: DVec3, n: DVec3) -> DVec3 {
     let len2 = v.length_squared();
     let t = v - n * normal_part;
     let new_len2 = t.length_squared();
-    if new_len2 > 0.0 {
+    // scale = sqrt(len2 / new_len2) = 1/sqrt(1 - u), u = normal_part^2 / len2. The normal turns by about
+    // |omega| dt a step, so u is ~1e-8, and 1 + u/2 + 3u^2/8 is exact to (5/16) u^3 < 1e-18 for u < 1e-6:
+    // no square root in the common case.
+    let np2 = normal_part * normal_part;
+    if np2 < 1e-6 * len2 {
+        let u = np2 / len2;
+        t * (1.0 + u * (0.5 + 0.375 * u))
+    } else if new_len2 > 0.0 {
         t * (len2 / new_len2).sqrt()
     } else {
         t
@@ -252,6 +259,26 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> ContactLaw<N, T, R> {
             tangential,
             rolling_torque,
             normal_force: f_n,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Both branches (series for a small turn, exact rescale for a large one) keep the length to round-off
+    /// and leave no normal part.
+    #[test]
+    fn turning_into_the_tangent_plane_keeps_the_length() {
+        let v = DVec3::new(0.3e-4, -1.1e-4, 0.7e-4);
+        for tilt in [1e-9, 1e-6, 1e-4, 3e-3, 0.2, 1.0] {
+            // a normal nearly perpendicular to v, off by `tilt` rad
+            let perp = v.any_orthonormal_vector();
+            let n = (perp + v.normalize() * tilt).normalize();
+            let t = turn_into_tangent_plane(v, n);
+            assert!((t.length() / v.length() - 1.0).abs() < 4e-15, "tilt {tilt}: length ratio {}", t.length() / v.length());
+            assert!(t.dot(n).abs() < 1e-15 * v.length(), "tilt {tilt}: normal part {}", t.dot(n));
         }
     }
 }

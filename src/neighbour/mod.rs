@@ -5,7 +5,7 @@
 //! the skin between them), which [`NeighbourList::needs_rebuild`] checks.
 //!
 //! The list is half (each pair once) and in rows: row i holds i's partners j > i in ascending order, so
-//! pair p lies in row `pair_i[p]` and rows are contiguous. For the pair loop the rows are cut into chunks
+//! the pairs of row i are `row_start[i]..row_start[i + 1]` (no per-pair first index is stored). For the pair loop the rows are cut into chunks
 //! (`chunk_start`) and the chunks given `colours`: a chunk's rows only reach particles in itself and the
 //! next `colours - 1` chunks, so chunks of one colour (c, c + colours, ...) write disjoint ranges of the
 //! force arrays and run in parallel, colour after colour. Each pair is evaluated once and both shares are
@@ -136,7 +136,6 @@ impl CellGrid {
 #[derive(Debug, Default, Clone)]
 pub struct NeighbourList {
     pub skin: f64,
-    pub pair_i: Vec<u32>,
     pub pair_j: Vec<u32>,
     /// Row starts, len n + 1.
     pub row_start: Vec<u32>,
@@ -152,6 +151,15 @@ pub struct NeighbourList {
     blocks: Vec<(Vec<u32>, Vec<u32>)>,
 }
 
+/// Makes room for `need` items in an empty `v`; when it must grow, to `need` plus an eighth (not the
+/// doubling of `Vec`'s growth), so that a list that grows slowly (a settling bed) holds little more
+/// memory than it uses.
+pub fn reserve_with_headroom<T>(v: &mut Vec<T>, need: usize) {
+    if v.capacity() < need {
+        v.reserve_exact(need + need / 8 - v.len());
+    }
+}
+
 /// Rows per block of the parallel build.
 const BUILD_BLOCK: usize = 512;
 
@@ -164,7 +172,7 @@ impl NeighbourList {
     }
 
     pub fn pair_count(&self) -> usize {
-        self.pair_i.len()
+        self.pair_j.len()
     }
 
     /// Positions at the last build (empty before the first).
@@ -232,20 +240,20 @@ impl NeighbourList {
                 lens.push((js.len() - start) as u32);
             }
         });
-        self.pair_i.clear();
         self.pair_j.clear();
         self.row_start.clear();
-        self.row_start.reserve(n + 1);
-        let mut i = 0u32;
+        let total: usize = self.blocks[..nblocks].iter().map(|b| b.0.len()).sum();
+        reserve_with_headroom(&mut self.pair_j, total);
+        reserve_with_headroom(&mut self.row_start, n + 1);
+        let mut start = 0u32;
         for (js, lens) in &self.blocks[..nblocks] {
             self.pair_j.extend_from_slice(js);
             for &len in lens {
-                self.row_start.push(self.pair_i.len() as u32);
-                self.pair_i.extend(std::iter::repeat_n(i, len as usize));
-                i += 1;
+                self.row_start.push(start);
+                start += len;
             }
         }
-        self.row_start.push(self.pair_i.len() as u32);
+        self.row_start.push(start);
         self.cut_chunks(min_chunk);
         self.pos_at_build.clear();
         self.pos_at_build.extend_from_slice(pos);
@@ -294,10 +302,17 @@ impl NeighbourList {
     /// Bytes held (capacity): pairs, rows, chunks, the build buffers, build positions and the cell grid.
     pub fn memory(&self) -> usize {
         let g = &self.grid;
-        (self.pair_i.capacity() + self.pair_j.capacity() + self.row_start.capacity() + self.chunk_start.capacity()) * 4
+        (self.pair_j.capacity() + self.row_start.capacity() + self.chunk_start.capacity()) * 4
             + self.blocks.iter().map(|(a, b)| (a.capacity() + b.capacity()) * 4).sum::<usize>()
             + self.pos_at_build.capacity() * 24
             + (g.cell_of.capacity() + g.cell_start.capacity() + g.order.capacity()) * 4
+    }
+
+    /// Every listed pair (i, j), i < j, in pair order.
+    pub fn pairs(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        (0..self.row_start.len().saturating_sub(1)).flat_map(move |i| {
+            self.pair_j[self.row_start[i] as usize..self.row_start[i + 1] as usize].iter().map(move |&j| (i, j as usize))
+        })
     }
 
     /// Index of pair (i, j), i < j, if listed.
