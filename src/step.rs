@@ -240,6 +240,8 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     /// Set when the last particle pass already made the next step's opening half kick and drift (with
     /// whether a particle then moved past half the skin).
     drifted: Option<bool>,
+    /// The last (fused) particle pass left the force and torque arrays zeroed for the next pair pass.
+    forces_zeroed: bool,
     times: StageTimes,
     time_origin: f64,
     step_origin: u64,
@@ -286,6 +288,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             max_overlap_since_check: 0.0,
             forces_current: false,
             drifted: None,
+            forces_zeroed: false,
             times: StageTimes::default(),
             time_origin: 0.0,
             step_origin: 0,
@@ -380,6 +383,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let wall_stats = self.particle_pass(kick, then_drift);
         if then_drift {
             self.drifted = Some(wall_stats.moved);
+            self.forces_zeroed = true;
         }
         self.times.pair_forces += (t1 - t0).as_secs_f64();
         self.times.walls_and_kick += t1.elapsed().as_secs_f64();
@@ -471,7 +475,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let view = ParticleView { pos, vel, omega, radius, inv_mass, material };
         let team = self.team.as_ref();
         let n = force.len();
-        {
+        if !std::mem::take(&mut self.forces_zeroed) {
             let (fs, ts) = (DisjointMut::new(force), DisjointMut::new(torque));
             for_each_task(team, n.div_ceil(CHUNK), &|c| {
                 let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
@@ -658,16 +662,21 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     }
                 }
                 if let Some(h) = kick {
-                    let (a, alpha) = (force[k] * inv_mass[g] + gravity, torque[k] * inv_inertia[g]);
-                    vel[k] += a * h;
-                    omega[k] += alpha * h;
+                    // the same arithmetic as `integrate::kick_drift`, so that a fused step is bit for bit
+                    // the unfused one
+                    let (dv, dw) = ((force[k] * inv_mass[g] + gravity) * h, torque[k] * (inv_inertia[g] * h));
+                    vel[k] += dv;
+                    omega[k] += dw;
                     if then_drift {
                         // the next step's opening half kick (the same forces) and its drift, while the
                         // particle is in cache (velocity Verlet, as `kick_drift`)
-                        vel[k] += a * h;
-                        omega[k] += alpha * h;
+                        vel[k] += dv;
+                        omega[k] += dw;
                         pos[k] += vel[k] * dt;
                         s.moved |= (pos[k] - reference[g]).length_squared() > lim2;
+                        // used for the last time: zeroed here for the next pair pass (one pass less)
+                        force[k] = DVec3::ZERO;
+                        torque[k] = DVec3::ZERO;
                     }
                 }
             }

@@ -39,7 +39,7 @@ fn dense_bed_settles_and_stays_at_rest() {
     };
     let (ke0, e0) = energy(s.as_ref());
     let mut ke_max = 0.0f64;
-    for _ in 0..100 {
+    for it in 0..100 {
         s.step_n(100).unwrap();
         ke_max = ke_max.max(energy(s.as_ref()).0);
     }
@@ -75,6 +75,27 @@ fn results_do_not_depend_on_the_thread_count() {
     assert_eq!(a.particles.vel, b.particles.vel);
     assert_eq!(a.particles.omega, b.particles.omega);
     assert_eq!(a.walls[0].state.reaction_force, b.walls[0].state.reaction_force);
+}
+
+/// A batch of steps (whose passes fuse one step's closing half kick with the next step's opening kick and
+/// drift) gives bit for bit the state of the same steps taken one at a time (unfused).
+#[test]
+fn a_batch_of_steps_equals_single_steps() {
+    let sc = scene(&bed(200, ""));
+    for threads in [1, 2] {
+        let (mut a, mut b) = (stepper(&sc, threads), stepper(&sc, threads));
+        a.step_n(2000).unwrap();
+        for _ in 0..2000 {
+            b.step_n(1).unwrap();
+        }
+        let (pa, pb) = (&a.world().particles, &b.world().particles);
+        assert!(a.neighbour_builds() > 2, "the run should cross neighbour rebuilds: {}", a.neighbour_builds());
+        assert_eq!(pa.id, pb.id);
+        assert_eq!(pa.pos, pb.pos, "{threads} threads");
+        assert_eq!(pa.vel, pb.vel);
+        assert_eq!(pa.omega, pb.omega);
+        assert_eq!(a.world().walls[0].state.reaction_force, b.world().walls[0].state.reaction_force);
+    }
 }
 
 proptest! {

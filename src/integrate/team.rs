@@ -40,19 +40,19 @@ fn pack(epoch: u64, tasks: u64, index: u64) -> u64 {
 impl Shared {
     /// Claims and runs tasks of the current loop until none is left; true if it ran any.
     fn work(&self) -> bool {
-        let mut ran = false;
+        // cheap test first, so that idle workers only read the ticket's cache line
+        let t = self.ticket.load(Ordering::Acquire);
+        if (t & FIELD) >= ((t >> 20) & FIELD) {
+            return false;
+        }
+        let mut ran = 0;
         loop {
-            let t = self.ticket.load(Ordering::Acquire);
+            // one atomic add per claim; claims past the end are harmless (the index field has room for
+            // `tasks` plus one overshoot per thread)
+            let t = self.ticket.fetch_add(1, Ordering::AcqRel);
             let (tasks, index) = ((t >> 20) & FIELD, t & FIELD);
             if index >= tasks {
-                return ran;
-            }
-            if self
-                .ticket
-                .compare_exchange_weak(t, t + 1, Ordering::AcqRel, Ordering::Acquire)
-                .is_err()
-            {
-                continue;
+                break;
             }
             // A claimed task keeps the loop unfinished, so the caller's `Job` is alive and is the one
             // published with this ticket (it is replaced only after every task is done).
@@ -62,9 +62,12 @@ impl Shared {
             if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(index as usize))).is_err() {
                 self.panicked.store(true, Ordering::Release);
             }
-            self.done.fetch_add(1, Ordering::AcqRel);
-            ran = true;
+            ran += 1;
         }
+        if ran > 0 {
+            self.done.fetch_add(ran, Ordering::AcqRel);
+        }
+        ran > 0
     }
 }
 
@@ -164,7 +167,7 @@ impl Team {
 
     /// Calls `f(k)` for k in 0..tasks, spread over the team; returns when all are done.
     pub fn run(&self, tasks: usize, f: &(dyn Fn(usize) + Sync)) {
-        assert!(tasks as u64 <= FIELD, "too many tasks for one loop");
+        assert!(((tasks + self.threads()) as u64) < FIELD, "too many tasks for one loop");
         if self.workers.is_empty() || tasks <= 1 {
             (0..tasks).for_each(f);
             return;
