@@ -172,6 +172,16 @@ struct PairOut {
     torque_j: DVec3,
 }
 
+/// One chunk's reaction on one wall: force and moment about the wall's origin. A cache line each, so that
+/// threads summing neighbouring chunks do not share one (false sharing, measured as poor 2-thread scaling
+/// of the wall pass).
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(align(64))]
+struct WallPartial {
+    force: DVec3,
+    moment: DVec3,
+}
+
 /// Read-only particle state the pair kernel needs.
 #[derive(Clone, Copy)]
 struct ParticleView<'a> {
@@ -223,7 +233,7 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     /// Reset at every neighbour rebuild (which reorders the spheres).
     wall_skip: Vec<WallSkip>,
     /// Per chunk, per wall: reaction force and moment.
-    wall_partials: Vec<[DVec3; 2]>,
+    wall_partials: Vec<WallPartial>,
     order: Vec<u32>,
     inverse: Vec<u32>,
     carry: Vec<(u32, u32, History<T, R>)>,
@@ -540,7 +550,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let n = self.world.particles.len();
         let chunks = n.div_ceil(CHUNK);
         self.wall_partials.clear();
-        self.wall_partials.resize(chunks * stride, [DVec3::ZERO; 2]);
+        self.wall_partials.resize(chunks * stride, WallPartial::default());
         if self.wall_skip.len() != n * stride {
             // a restored state keeps its neighbour list, so no rebuild has sized this yet
             self.wall_skip.clear();
@@ -565,7 +575,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     omega: &mut [DVec3],
                     slots: &mut [WallSlot<History<T, R>>],
                     skips: &mut [WallSkip],
-                    partial: &mut [[DVec3; 2]]|
+                    partial: &mut [WallPartial]|
          -> ChunkStats {
             let mut s = ChunkStats::default();
             let mut buf = ContactBuf::default();
@@ -648,10 +658,10 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         torque[k] += tq;
                         // reaction on the wall, moment about its origin
                         let pw = &mut partial[w];
-                        pw[0] -= resp.force;
-                        pw[1] -= (point - wall.state.translation).cross(resp.force);
+                        pw.force -= resp.force;
+                        pw.moment -= (point - wall.state.translation).cross(resp.force);
                         if R::ENABLED {
-                            pw[1] -= resp.rolling_torque;
+                            pw.moment -= resp.rolling_torque;
                         }
                         if ci < MAX_CONTACTS_PER_WALL {
                             fresh[ci] = WallSlot { key: wc.key, history: h };
@@ -714,8 +724,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             let mut f = DVec3::ZERO;
             let mut t = DVec3::ZERO;
             for c in 0..chunks {
-                f += self.wall_partials[c * stride + w][0];
-                t += self.wall_partials[c * stride + w][1];
+                f += self.wall_partials[c * stride + w].force;
+                t += self.wall_partials[c * stride + w].moment;
             }
             wall.state.reaction_force = f;
             wall.state.reaction_torque = t;
@@ -1044,7 +1054,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             + p.material.capacity() * 2;
         let neighbour_list = self.nlist.memory() + (self.order.capacity() + self.inverse.capacity()) * 4 + self.permute_scratch.memory();
         let scratch = self.wall_skip.capacity() * size_of::<WallSkip>()
-            + self.wall_partials.capacity() * size_of::<[DVec3; 2]>()
+            + self.wall_partials.capacity() * size_of::<WallPartial>()
             + self.task_stats.capacity() * size_of::<ChunkStats>();
         let contact_history = self.pair_history.capacity() * size_of::<History<T, R>>()
             + (self.wall_slots.capacity() + self.slot_scratch.capacity()) * size_of::<WallSlot<History<T, R>>>()

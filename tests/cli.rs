@@ -190,5 +190,27 @@ fn bench_runs_and_prints_its_figures() {
     for law in ["hertz+history mu=0.35", "hertz+history mu=0", "hertz, tangential off"] {
         assert!(s.lines().any(|l| l.contains(&format!("law=\"{law}\"")) && l.contains("particle_steps_per_s=")), "{law}:\n{s}");
     }
-    assert!(s.contains("ratio N=300: tangential off / history with mu=0"));
+    assert!(s.contains("ratio box-bed N=300: tangential off / history with mu=0"));
+    // the stage shares (five stages) add up to 100 % within the rounding of each to a whole percent, and
+    // the memory breakdown is printed
+    for l in s.lines().filter(|l| l.starts_with("bench ")) {
+        let stages = l.split("stages:").nth(1).unwrap();
+        let total: f64 = stages.split('%').filter_map(|x| x.split_whitespace().last()?.parse::<f64>().ok()).sum();
+        assert!((total - 100.0).abs() <= 3.0, "stage shares sum to {total}: {l}");
+        assert!(l.contains("(state ") && l.contains("contact history "), "{l}");
+    }
+}
+
+/// The bowl bench fills a preset's bowl with the asked number of media and spins it.
+#[test]
+fn bench_times_a_bowl_preset() {
+    let o = vibrobowl()
+        .args(["bench", "--scene", &preset("bowl-small.toml"), "--particles", "500", "--settle-steps", "200", "--warm-steps", "20", "--timed-steps", "100", "--threads", "1,2"])
+        .output()
+        .unwrap();
+    let s = String::from_utf8(o.stdout).unwrap();
+    assert!(o.status.success(), "{s}{}", String::from_utf8_lossy(&o.stderr));
+    for t in [1, 2] {
+        assert!(s.lines().any(|l| l.contains("bowl-small.toml N=500 ") && l.contains(&format!("threads={t} ")) && l.contains("particle_steps_per_s=")), "{s}");
+    }
 }
