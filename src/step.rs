@@ -165,6 +165,9 @@ const EMPTY: u32 = u32::MAX;
 /// that a task's scheduling is noise (the neighbour list makes chunks larger where its reach needs it).
 const PAIR_CHUNK: usize = 256;
 
+/// Most domains of the pair loop (see `pair_pass`): enough tasks for a few threads to share evenly.
+const PAIR_DOMAINS: usize = 16;
+
 #[derive(Debug, Clone, Copy, Default)]
 struct PairOut {
     force: DVec3,
@@ -351,18 +354,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             // wall slots move with their particle
             let per = self.world.walls.len() * MAX_CONTACTS_PER_WALL;
             if per > 0 {
-                self.slot_scratch.clear();
-                for &old in &self.order {
-                    let s = old as usize * per;
-                    self.slot_scratch
-                        .extend_from_slice(&self.wall_slots[s..s + per]);
-                }
-                std::mem::swap(&mut self.wall_slots, &mut self.slot_scratch);
+                crate::world::gather_groups(&mut self.wall_slots, &self.order, per, &mut self.slot_scratch, self.team.as_ref());
             }
         }
         self.world
             .particles
-            .permute(&self.order, &mut self.permute_scratch);
+            .permute(&self.order, &mut self.permute_scratch, self.team.as_ref());
         self.wall_skip.clear();
         self.wall_skip.resize(n * self.world.walls.len().max(1), WallSkip::QUERY);
         self.nlist
@@ -531,12 +528,25 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             self.task_stats.resize(chunks, ChunkStats::default());
         }
         let out = DisjointMut::new(&mut self.task_stats);
-        for colour in 0..k.min(chunks) {
-            for_each_task(team, (chunks - colour).div_ceil(k), &|t| {
-                let c = colour + t * k;
-                // SAFETY: one slot per chunk
-                unsafe { out.range(c, c + 1)[0] = body(c) };
+        // SAFETY (of `out`): one slot per chunk, each chunk run once
+        let run = |c: usize| unsafe { out.range(c, c + 1)[0] = body(c) };
+        let domains = (chunks / (2 * k)).min(PAIR_DOMAINS);
+        if domains >= 2 {
+            // Fixed domains of at least 2k chunks (their number depends on the list, not on the threads).
+            // First every domain's chunks but its last k - 1, whose windows stay inside the domain; then
+            // those last chunks, whose windows reach the next domain's first k - 1 chunks only. Either way
+            // the tasks running together write disjoint particles, in two loops a step whatever k is.
+            let bound = |d: usize| d * chunks / domains;
+            for_each_task(team, domains, &|d| {
+                let end = if d + 1 == domains { bound(d + 1) } else { bound(d + 1) + 1 - k };
+                (bound(d)..end).for_each(run);
             });
+            for_each_task(team, domains - 1, &|d| (bound(d + 1) + 1 - k..bound(d + 1)).for_each(run));
+        } else {
+            // too few chunks for domains: colour by colour
+            for colour in 0..k.min(chunks) {
+                for_each_task(team, (chunks - colour).div_ceil(k), &|t| run(colour + t * k));
+            }
         }
         self.task_stats[..chunks].iter().fold(ChunkStats::default(), |a, b| a.merge(*b))
     }

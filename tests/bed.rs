@@ -53,28 +53,38 @@ fn dense_bed_settles_and_stays_at_rest() {
     assert!(s.stats().contacts > 300, "only {} contacts", s.stats().contacts);
 }
 
-/// Same scene, same seed: 1 and 2 threads give bit-identical states (fixed-order reductions, see
-/// src/step.rs). Shaken so that contacts, sliding and neighbour rebuilds all happen.
+/// Same scene, same seed: 1, 2 and 3 threads give bit-identical states (fixed-order reductions, see
+/// src/step.rs). Shaken so that contacts, sliding and neighbour rebuilds all happen; a small bed (the pair
+/// loop by colours) and a wide one (by domains, see `Engine::pair_pass`).
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
-    let shaken = bed(300, "").replace(
-        "material = \"wall\"\n\n[fill]",
-        "material = \"wall\"\nmotion = { type = \"sine\", amplitude = [0.0, 0.0, 0.002], omega = 146.9 }\n[fill]",
-    );
-    let sc = scene(&shaken.replace("settle_time = 1.0", "settle_time = 0.05"));
-    let run = |threads| {
-        let mut s = stepper(&sc, threads);
-        vibrobowl::runner::settle(&sc, s.as_mut(), &mut |_| Ok(())).unwrap();
-        s.step_n(3000).unwrap();
-        assert!(s.neighbour_builds() > 2);
-        s.world().clone()
-    };
-    let (a, b) = (run(1), run(2));
-    assert_eq!(a.particles.id, b.particles.id);
-    assert_eq!(a.particles.pos, b.particles.pos);
-    assert_eq!(a.particles.vel, b.particles.vel);
-    assert_eq!(a.particles.omega, b.particles.omega);
-    assert_eq!(a.walls[0].state.reaction_force, b.walls[0].state.reaction_force);
+    for (n, half_width) in [(300, "0.05"), (3000, "0.15")] {
+        let shaken = bed(n, "")
+            .replace("-0.05, -0.05", &format!("-{half_width}, -{half_width}"))
+            .replace("0.05, 0.05", &format!("{half_width}, {half_width}"))
+            .replace(
+                "material = \"wall\"\n\n[fill]",
+                "material = \"wall\"\nmotion = { type = \"sine\", amplitude = [0.0, 0.0, 0.002], omega = 146.9 }\n[fill]",
+            );
+        let sc = scene(&shaken.replace("settle_time = 1.0", "settle_time = 0.05"));
+        let run = |threads| {
+            let mut s = stepper(&sc, threads);
+            vibrobowl::runner::settle(&sc, s.as_mut(), &mut |_| Ok(())).unwrap();
+            s.step_n(3000).unwrap();
+            assert!(s.neighbour_builds() > 2);
+            s.world().clone()
+        };
+        let a = run(1);
+        assert_eq!(a.particles.len(), n);
+        for threads in [2, 3] {
+            let b = run(threads);
+            assert_eq!(a.particles.id, b.particles.id, "N = {n}, {threads} threads");
+            assert_eq!(a.particles.pos, b.particles.pos, "N = {n}, {threads} threads");
+            assert_eq!(a.particles.vel, b.particles.vel);
+            assert_eq!(a.particles.omega, b.particles.omega);
+            assert_eq!(a.walls[0].state.reaction_force, b.walls[0].state.reaction_force);
+        }
+    }
 }
 
 /// A batch of steps (whose passes fuse one step's closing half kick with the next step's opening kick and

@@ -77,25 +77,20 @@ impl Particles {
         self.material.push(p.material);
     }
 
-    /// Reorders every array by `order` (new index k takes old index order[k]); `scratch` avoids
-    /// allocating after the first call.
-    pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32], tmp: &mut Vec<T>) {
-            tmp.clear();
-            tmp.extend(order.iter().map(|&o| v[o as usize]));
-            std::mem::swap(v, tmp);
-        }
+    /// Reorders every array by `order` (new index k takes old index order[k]), in parallel chunks on
+    /// `team` when given; `scratch` avoids allocating after the first call.
+    pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch, team: Option<&crate::integrate::team::Team>) {
         let s = scratch;
-        apply(&mut self.id, order, &mut s.u32s);
-        apply(&mut self.pos, order, &mut s.vecs);
-        apply(&mut self.vel, order, &mut s.vecs);
-        apply(&mut self.omega, order, &mut s.vecs);
-        apply(&mut self.force, order, &mut s.vecs);
-        apply(&mut self.torque, order, &mut s.vecs);
-        apply(&mut self.radius, order, &mut s.f64s);
-        apply(&mut self.inv_mass, order, &mut s.f64s);
-        apply(&mut self.inv_inertia, order, &mut s.f64s);
-        apply(&mut self.material, order, &mut s.u16s);
+        gather(&mut self.id, order, &mut s.u32s, team);
+        gather(&mut self.pos, order, &mut s.vecs, team);
+        gather(&mut self.vel, order, &mut s.vecs, team);
+        gather(&mut self.omega, order, &mut s.vecs, team);
+        gather(&mut self.force, order, &mut s.vecs, team);
+        gather(&mut self.torque, order, &mut s.vecs, team);
+        gather(&mut self.radius, order, &mut s.f64s, team);
+        gather(&mut self.inv_mass, order, &mut s.f64s, team);
+        gather(&mut self.inv_inertia, order, &mut s.f64s, team);
+        gather(&mut self.material, order, &mut s.u16s, team);
     }
 
     /// Translational and rotational kinetic energy [J].
@@ -151,6 +146,29 @@ pub struct PermuteScratch {
     u16s: Vec<u16>,
     f64s: Vec<f64>,
     vecs: Vec<DVec3>,
+}
+
+/// `v` reordered by `order` (new index k takes old index `order[k] * group .. + group`, `group` items per
+/// index), through `tmp` (whose memory is kept); in parallel chunks on `team`.
+pub fn gather_groups<T: Copy + Default + Send + Sync>(v: &mut Vec<T>, order: &[u32], group: usize, tmp: &mut Vec<T>, team: Option<&crate::integrate::team::Team>) {
+    use crate::integrate::team::{for_each_task, DisjointMut};
+    const BLOCK: usize = 2048;
+    tmp.clear();
+    tmp.resize(order.len() * group, T::default());
+    let (src, dst) = (&*v, DisjointMut::new(tmp));
+    for_each_task(team, order.len().div_ceil(BLOCK), &|b| {
+        let (lo, hi) = (b * BLOCK, ((b + 1) * BLOCK).min(order.len()));
+        // SAFETY: each task writes its own block
+        let out = unsafe { dst.range(lo * group, hi * group) };
+        for (k, &o) in order[lo..hi].iter().enumerate() {
+            out[k * group..(k + 1) * group].copy_from_slice(&src[o as usize * group..(o as usize + 1) * group]);
+        }
+    });
+    std::mem::swap(v, tmp);
+}
+
+fn gather<T: Copy + Default + Send + Sync>(v: &mut Vec<T>, order: &[u32], tmp: &mut Vec<T>, team: Option<&crate::integrate::team::Team>) {
+    gather_groups(v, order, 1, tmp, team)
 }
 
 impl PermuteScratch {
