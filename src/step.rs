@@ -235,6 +235,8 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     /// n_particles x max(n_walls, 1): when each sphere next needs to look for contacts with each wall.
     /// Reset at every neighbour rebuild (which reorders the spheres).
     wall_skip: Vec<WallSkip>,
+    /// Each wall's rotation as a matrix, made once a step.
+    wall_frames: Vec<glam::DMat3>,
     /// Per chunk, per wall: reaction force and moment.
     wall_partials: Vec<WallPartial>,
     order: Vec<u32>,
@@ -288,6 +290,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             pair_history: Vec::new(),
             wall_slots: Vec::new(),
             wall_skip: Vec::new(),
+            wall_frames: Vec::new(),
             wall_partials: Vec::new(),
             order: Vec::new(),
             inverse: Vec::new(),
@@ -523,7 +526,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             s
         };
         let chunks = nl.chunk_start.len().saturating_sub(1);
-        let k = nl.colours;
+        let k = nl.colours.max(1); // 0 before the first build (no particles)
         if self.task_stats.len() < chunks {
             self.task_stats.resize(chunks, ChunkStats::default());
         }
@@ -566,6 +569,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             self.wall_skip.clear();
             self.wall_skip.resize(n * stride, WallSkip::QUERY);
         }
+        self.wall_frames.clear();
+        self.wall_frames.extend(self.world.walls.iter().map(|w| glam::DMat3::from_quat(w.state.rotation)));
+        let frames = &self.wall_frames;
         let walls = &self.world.walls;
         let (law, table, dt) = (&self.law, &self.pairs, self.dt);
         let per = nw * MAX_CONTACTS_PER_WALL;
@@ -594,11 +600,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 let (x, r) = (pos[k], radius[g]);
                 for (w, wall) in walls.iter().enumerate() {
                     buf.clear();
-                    let local = if wall.state.rotation == glam::DQuat::IDENTITY {
-                        x - wall.state.translation
-                    } else {
-                        wall.state.rotation.inverse() * (x - wall.state.translation)
-                    };
+                    // a matrix per wall and step: cheaper per sphere than turning by the quaternion
+                    let to_world = &frames[w];
+                    let local = to_world.transpose() * (x - wall.state.translation);
                     let skip = &mut skips[k * stride + w];
                     if skip.clear(local) {
                         // a positive slack is only ever stored with no contact, when the slots were emptied
@@ -635,8 +639,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         };
                         let onset = known.is_none();
                         let mut h = known.unwrap_or_default();
-                        let nrm = wall.state.rotation * wc.normal;
-                        let point = wall.state.translation + wall.state.rotation * wc.point;
+                        let nrm = *to_world * wc.normal;
+                        let point = wall.state.translation + *to_world * wc.point;
                         let a = r - wc.overlap;
                         let wv = omega[k];
                         let kin = ContactKinematics {

@@ -167,6 +167,7 @@ impl NeighbourList {
     pub fn new(skin: f64) -> Self {
         NeighbourList {
             skin,
+            colours: 1,
             ..Default::default()
         }
     }
