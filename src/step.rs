@@ -602,7 +602,11 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     buf.clear();
                     // a matrix per wall and step: cheaper per sphere than turning by the quaternion
                     let to_world = &frames[w];
-                    let local = to_world.transpose() * (x - wall.state.translation);
+                    let local = if wall.state.rotation == glam::DQuat::IDENTITY {
+                        x - wall.state.translation
+                    } else {
+                        to_world.transpose() * (x - wall.state.translation)
+                    };
                     let skip = &mut skips[k * stride + w];
                     if skip.clear(local) {
                         // a positive slack is only ever stored with no contact, when the slots were emptied
