@@ -39,7 +39,7 @@ fn dense_bed_settles_and_stays_at_rest() {
     };
     let (ke0, e0) = energy(s.as_ref());
     let mut ke_max = 0.0f64;
-    for it in 0..100 {
+    for _ in 0..100 {
         s.step_n(100).unwrap();
         ke_max = ke_max.max(energy(s.as_ref()).0);
     }
