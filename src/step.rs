@@ -2,9 +2,9 @@
 //!
 //! [`Engine`] is generic over the contact law's parts, so each supported combination is its own compiled
 //! loop. Particles are kept in cell order. The pair loop evaluates each pair once and adds both shares at
-//! once; it runs over the neighbour list's chunks of rows colour by colour, so that the chunks running
-//! together write disjoint particles (see [`crate::neighbour`]). The per-particle passes run in fixed
-//! chunks of [`CHUNK`]. Wall reactions are summed per chunk, then over chunks in order. The arithmetic
+//! once; it runs over the neighbour list's chunks of rows by fixed domains (or, for small lists, colour
+//! by colour), so that the chunks running together write disjoint particles (see [`crate::neighbour`] and
+//! `pair_pass`). The per-particle passes run in fixed chunks of [`CHUNK`]. Wall reactions are summed per chunk, then over chunks in order. The arithmetic
 //! is the same whether the chunks run on one thread or many, so results are bit-identical for any thread
 //! count.
 
@@ -28,9 +28,10 @@ use std::time::Instant;
 pub struct StageTimes {
     pub neighbours: f64,
     pub pair_forces: f64,
-    /// The per-particle pass: adding shares of pairs from earlier chunks, wall contacts, closing half kick.
+    /// The per-particle pass: wall contacts, closing half kick (and, inside a batch, the next opening kick
+    /// and drift).
     pub walls_and_kick: f64,
-    /// The particles' kick and drift.
+    /// The particles' kick and drift when not fused into the wall pass (the first step of a batch).
     pub integration: f64,
     /// The container: spring, damper and drive forces, its own integration, placing its walls.
     pub container: f64,
