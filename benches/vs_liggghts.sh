@@ -19,13 +19,23 @@ fi
 export OUT_DIR=${OUT_DIR:-$PWD/target/liggghts-bench}
 mkdir -p "$OUT_DIR"
 cargo build --release --quiet --no-default-features
-echo "# LIGGGHTS 3.8, $RANKS rank(s)"
-L=$("$PEERS/bench_box.sh" "$N" "$RANKS" "$REPEATS")
-echo "$L"
-L=$(tail -1 <<<"$L")
-LPSS=$(sed -E 's/.*particle_steps_per_s median=([0-9.e+-]+).*/\1/' <<<"$L")
-echo "# vibrobowl, $RANKS thread(s)"
-V=$(for r in $(seq 1 "$REPEATS"); do ./target/release/vibrobowl bench --particles "$N" --threads "$RANKS" --frictionless false; done)
-echo "$V"
-VPSS=$(grep -o 'particle_steps_per_s=[0-9.e+-]*' <<<"$V" | cut -d= -f2 | sort -g | awk '{a[NR]=$1} END{print a[int((NR+1)/2)]}')
-python3 -c "print('ratio N=$N: vibrobowl $RANKS thread(s) / LIGGGHTS $RANKS rank(s) = %.2f (%.3e / %.3e particle-steps/s, medians of $REPEATS)' % ($VPSS/$LPSS, $VPSS, $LPSS))"
+# The machine drifts by tens of percent over minutes, so the two are interleaved: LIGGGHTS, vibrobowl,
+# LIGGGHTS, ... (the LIGGGHTS bed is settled once and cached; vibrobowl settles its own each run). Each
+# pair of neighbouring runs gives a ratio; the median of those is the figure.
+LS=(); VS=()
+for r in $(seq 1 "$REPEATS"); do
+  L=$("$PEERS/bench_box.sh" "$N" "$RANKS" 1 | tail -1)
+  LS+=("$(sed -E 's/.*particle_steps_per_s median=([0-9.e+-]+).*/\1/' <<<"$L")")
+  V=$(./target/release/vibrobowl bench --particles "$N" --threads "$RANKS" --frictionless false | grep -o 'particle_steps_per_s=[0-9.e+-]*' | cut -d= -f2)
+  VS+=("$V")
+  echo "round $r: LIGGGHTS $RANKS rank(s) ${LS[-1]}, vibrobowl $RANKS thread(s) $V particle-steps/s"
+done
+python3 - "$N" "$RANKS" "${#LS[@]}" "${LS[@]}" "${VS[@]}" <<'PY'
+import statistics, sys
+n, ranks, k = sys.argv[1], sys.argv[2], int(sys.argv[3])
+l = [float(x) for x in sys.argv[4:4 + k]]
+v = [float(x) for x in sys.argv[4 + k:4 + 2 * k]]
+pairs = [b / a for a, b in zip(l, v)]
+print("ratio N=%s: vibrobowl %s thread(s) / LIGGGHTS %s rank(s) = %.2f (median of %d interleaved rounds: %s; medians %.3e / %.3e particle-steps/s)"
+      % (n, ranks, ranks, statistics.median(pairs), k, " ".join("%.2f" % x for x in pairs), statistics.median(v), statistics.median(l)))
+PY
