@@ -691,9 +691,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     }
                 }
                 if let Some(h) = kick {
-                    // the same arithmetic as `integrate::kick_drift`, so that a fused step is bit for bit
+                    // the same expression as `integrate::kick_drift`, so that a fused step is bit for bit
                     // the unfused one
-                    let (dv, dw) = ((force[k] * inv_mass[g] + gravity) * h, torque[k] * (inv_inertia[g] * h));
+                    let (dv, dw) = integrate::half_kick(force[k], torque[k], inv_mass[g], inv_inertia[g], gravity, h);
                     vel[k] += dv;
                     omega[k] += dw;
                     if then_drift {

@@ -16,6 +16,13 @@ use team::{for_each_task, DisjointMut, Team};
 /// depend on the thread count.
 pub const CHUNK: usize = 256;
 
+/// The changes of velocity and angular velocity in a kick by `h`: `h (F/m + g)` and `h T/I`. One
+/// expression for the engine's fused wall pass and for [`kick_drift`], which must agree bit for bit.
+#[inline(always)]
+pub fn half_kick(force: DVec3, torque: DVec3, inv_mass: f64, inv_inertia: f64, gravity: DVec3, h: f64) -> (DVec3, DVec3) {
+    ((force * inv_mass + gravity) * h, torque * (inv_inertia * h))
+}
+
 /// `v += h (F/m + g)`, `w += h T/I`, then `x += dt v`, in one pass; returns whether a particle is now
 /// farther than `limit` from its position in `reference` (the neighbour list's build positions).
 #[allow(clippy::too_many_arguments)]
@@ -46,8 +53,9 @@ pub fn kick_drift(
         let mut far = false;
         for k in 0..x.len() {
             let g = lo + k;
-            v[k] += (force[g] * inv_mass[g] + gravity) * h;
-            w[k] += torque[g] * (inv_inertia[g] * h);
+            let (dv, dw) = half_kick(force[g], torque[g], inv_mass[g], inv_inertia[g], gravity, h);
+            v[k] += dv;
+            w[k] += dw;
             x[k] += v[k] * dt;
             if check {
                 far |= (x[k] - reference[g]).length_squared() > lim2;
