@@ -1,14 +1,14 @@
 //! A team of worker threads for the engine's per-step parallel loops.
 //!
-//! A step has a handful of short parallel loops (the drift, the pair loop's colours, the wall pass), each
+//! A step has a handful of short parallel loops (the pair loop's domains, the wall pass), each
 //! a few hundred microseconds long at 1e4 particles. A general pool puts its idle workers to sleep between
 //! loops, and waking a sleeping thread (a futex and, on a virtual machine, an inter-processor interrupt)
 //! costs about as much as the loop; measured here, rayon's pool spent ~13 % of a 2-thread run in the
 //! kernel's scheduler. The team's workers instead spin on one atomic ticket while the engine is inside a
-//! batch of steps ([`Team::batch`]) and park between batches, so no CPU is burnt while the app idles.
+//! batch of steps ([`Team::spin`]) and park between batches, so no CPU is burnt while the app idles.
 //!
-//! A loop is `tasks` independent calls `f(0..tasks)`, claimed one at a time from the ticket; the caller
-//! works too. Which thread runs a task never changes what the task computes, and results are gathered
+//! A loop is `tasks` independent calls `f(0..tasks)`, claimed one at a time from the ticket (one atomic
+//! add each); the caller works too. Which thread runs a task never changes what the task computes, and results are gathered
 //! per task and reduced in task order by the caller, so the engine stays deterministic.
 
 use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicU64, AtomicUsize, Ordering};
