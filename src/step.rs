@@ -364,8 +364,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.world
             .particles
             .permute(&self.order, &mut self.permute_scratch, self.team.as_ref());
+        // the spheres are reordered: every clearance is forgotten (the wall pass sizes the array afresh)
         self.wall_skip.clear();
-        self.wall_skip.resize(n * self.world.walls.len().max(1), WallSkip::QUERY);
         self.nlist
             .build_sorted(&self.world.particles.pos, &self.world.particles.radius, PAIR_CHUNK, self.team.as_ref());
         self.pair_history.clear();
@@ -478,8 +478,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         Some(out)
     }
 
-    /// The pair loop over the neighbour list's chunks of rows, colour by colour (serially or in parallel,
-    /// the same sums in the same order).
+    /// The pair loop over the neighbour list's chunks of rows, by fixed domains or, for a short list,
+    /// colour by colour (serially or in parallel, the same sums in the same order).
     fn pair_pass(&mut self) -> ChunkStats {
         let (law, table, dt, nl) = (&self.law, &self.pairs, self.dt, &self.nlist);
         let Particles { pos, vel, omega, force, torque, radius, inv_mass, material, .. } = &mut self.world.particles;
@@ -503,8 +503,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             let (lo, hi) = (nl.chunk_start[c] as usize, nl.chunk_start[c + 1] as usize);
             let (w0, w1) = nl.chunk_window(c);
             let (p0, p1) = (nl.row_start[lo] as usize, nl.row_start[hi] as usize);
-            // SAFETY: the chunks running together are of one colour, whose windows [w0, w1) are disjoint
-            // (neighbour module notes); pair ranges of different chunks never overlap; `force`, `torque`
+            // SAFETY: the chunks running together (one colour, or one phase of the domains below) have
+            // disjoint windows [w0, w1); pair ranges of different chunks never overlap; `force`, `torque`
             // and `pair_history` outlive the pass.
             let (f, t, hist) = unsafe { (force.range(w0, w1), torque.range(w0, w1), hist.range(p0, p1)) };
             for i in lo..hi {
@@ -566,7 +566,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.wall_partials.clear();
         self.wall_partials.resize(chunks * stride, WallPartial::default());
         if self.wall_skip.len() != n * stride {
-            // a restored state keeps its neighbour list, so no rebuild has sized this yet
+            // emptied by a neighbour rebuild or a restored state: every sphere queries its walls once
             self.wall_skip.clear();
             self.wall_skip.resize(n * stride, WallSkip::QUERY);
         }

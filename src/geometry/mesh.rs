@@ -283,7 +283,12 @@ impl TriangleMesh {
         }
         steps
             .iter()
-            .map(|&k| if k == 0 { 0.0 } else { (margin + (k - 1) as f64 * self.grid_cell) as f32 })
+            .map(|&k| {
+                let bound = if k == 0 { 0.0 } else { margin + (k - 1) as f64 * self.grid_cell };
+                // rounded down, so that the f32 stays a lower bound
+                let f = bound as f32;
+                if f as f64 > bound { f.next_down() } else { f }
+            })
             .collect()
     }
 
@@ -523,6 +528,54 @@ mod tests {
         let mut out = ContactBuf::default();
         m.contacts(DVec3::new(0.5, 0.05, 0.05), 0.1, &mut out);
         assert_eq!(out.len(), 2);
+    }
+
+    /// The clearance `contacts` returns never exceeds the true distance to the mesh (brute force over every
+    /// triangle), inside the grid and outside it, on an open box split into squares and on a tilted,
+    /// non-axis-aligned mesh (an octahedron), and is never far below it next to a face. The engine skips a
+    /// sphere's wall query on this bound, so a bound above the distance would miss contacts.
+    #[test]
+    fn the_clearance_is_a_lower_bound_on_the_distance() {
+        use rand::{RngExt, SeedableRng};
+        let octa = {
+            let v: Vec<DVec3> = [DVec3::X, -DVec3::X, DVec3::Y, -DVec3::Y, DVec3::Z, -DVec3::Z]
+                .iter()
+                .map(|&p| glam::DQuat::from_euler(glam::EulerRot::XYZ, 0.3, 0.5, 0.7) * (p * 0.1))
+                .collect();
+            let t = vec![[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]];
+            TriangleMesh::new(v, t, 0.005).unwrap()
+        };
+        let boxed = TriangleMesh::open_box(DVec3::splat(-0.1), DVec3::splat(0.1), Some(0.03), 0.005).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for mesh in [&boxed, &octa] {
+            let truth = |p: DVec3| {
+                mesh.triangles
+                    .iter()
+                    .map(|t| {
+                        let [a, b, c] = t.map(|k| mesh.vertices[k as usize]);
+                        (p - closest_point(p, a, b, c).0).length()
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let (mut near, mut ratio_sum) = (0, 0.0);
+            for _ in 0..20000 {
+                let p = DVec3::new(rng.random_range(-0.16..0.16), rng.random_range(-0.16..0.16), rng.random_range(-0.16..0.16));
+                let mut out = ContactBuf::default();
+                let clearance = mesh.contacts(p, 0.005, &mut out);
+                let d = truth(p);
+                // 1e-12 m: round-off of the plane distances
+                assert!(clearance <= d + 1e-12, "clearance {clearance} above the distance {d} at {p}");
+                if d < 0.02 {
+                    near += 1;
+                    ratio_sum += clearance.max(0.0) / d;
+                }
+            }
+            assert!(near > 500, "too few points near the surface: {near}");
+            // useful, not only safe: near the surface the bound is on average a fair part of the distance
+            // (a plane through a listed triangle may pass close to a point the triangle itself is far from)
+            let mean = ratio_sum / near as f64;
+            assert!(mean > 0.5, "the clearance is {mean:.3} of the distance on average");
+        }
     }
 
     #[test]

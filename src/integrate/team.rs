@@ -21,7 +21,7 @@ struct Job<'a> {
 }
 
 struct Shared {
-    /// epoch (24 bits) | tasks (20 bits) | next task index (20 bits).
+    /// tasks of the current loop (high 32 bits) | next task index (low 32 bits).
     ticket: AtomicU64,
     job: AtomicPtr<Job<'static>>,
     done: AtomicUsize,
@@ -31,26 +31,23 @@ struct Shared {
     panicked: AtomicBool,
 }
 
-const FIELD: u64 = (1 << 20) - 1;
-
-fn pack(epoch: u64, tasks: u64, index: u64) -> u64 {
-    ((epoch & 0xFF_FFFF) << 40) | ((tasks & FIELD) << 20) | (index & FIELD)
-}
+const INDEX: u64 = u32::MAX as u64;
 
 impl Shared {
     /// Claims and runs tasks of the current loop until none is left; true if it ran any.
     fn work(&self) -> bool {
         // cheap test first, so that idle workers only read the ticket's cache line
         let t = self.ticket.load(Ordering::Acquire);
-        if (t & FIELD) >= ((t >> 20) & FIELD) {
+        if (t & INDEX) >= (t >> 32) {
             return false;
         }
         let mut ran = 0;
         loop {
             // one atomic add per claim; claims past the end are harmless (the index field has room for
-            // `tasks` plus one overshoot per thread)
+            // `tasks` plus one overshoot per thread). A claim that lands on the next loop's ticket is a
+            // valid claim of that loop, whose job is then the one published.
             let t = self.ticket.fetch_add(1, Ordering::AcqRel);
-            let (tasks, index) = ((t >> 20) & FIELD, t & FIELD);
+            let (tasks, index) = (t >> 32, t & INDEX);
             if index >= tasks {
                 break;
             }
@@ -108,7 +105,8 @@ impl<T> DisjointMut<T> {
 pub struct Team {
     shared: Arc<Shared>,
     workers: Vec<JoinHandle<()>>,
-    epoch: std::cell::Cell<u64>,
+    /// Not `Sync`: one caller at a time publishes loops (the ticket holds one loop).
+    _one_caller: std::marker::PhantomData<std::cell::Cell<()>>,
 }
 
 impl Team {
@@ -147,7 +145,7 @@ impl Team {
                     .expect("a worker thread")
             })
             .collect();
-        Team { shared, workers, epoch: std::cell::Cell::new(0) }
+        Team { shared, workers, _one_caller: std::marker::PhantomData }
     }
 
     pub fn threads(&self) -> usize {
@@ -167,7 +165,7 @@ impl Team {
 
     /// Calls `f(k)` for k in 0..tasks, spread over the team; returns when all are done.
     pub fn run(&self, tasks: usize, f: &(dyn Fn(usize) + Sync)) {
-        assert!(((tasks + self.threads()) as u64) < FIELD, "too many tasks for one loop");
+        assert!(((tasks + self.threads()) as u64) < INDEX, "too many tasks for one loop");
         if self.workers.is_empty() || tasks <= 1 {
             (0..tasks).for_each(f);
             return;
@@ -182,8 +180,7 @@ impl Team {
         // SAFETY (lifetime): the pointer is only followed by a thread holding a claimed task, and this
         // function does not return before every task is done; afterwards no task can be claimed.
         self.shared.job.store(&job as *const Job as *mut Job<'static>, Ordering::Release);
-        self.epoch.set(self.epoch.get() + 1);
-        self.shared.ticket.store(pack(self.epoch.get(), tasks as u64, 0), Ordering::Release);
+        self.shared.ticket.store((tasks as u64) << 32, Ordering::Release);
         self.shared.work();
         while self.shared.done.load(Ordering::Acquire) < tasks {
             std::hint::spin_loop();

@@ -5,12 +5,13 @@
 //! the skin between them), which [`NeighbourList::needs_rebuild`] checks.
 //!
 //! The list is half (each pair once) and in rows: row i holds i's partners j > i in ascending order, so
-//! the pairs of row i are `row_start[i]..row_start[i + 1]` (no per-pair first index is stored). For the pair loop the rows are cut into chunks
-//! (`chunk_start`) and the chunks given `colours`: a chunk's rows only reach particles in itself and the
-//! next `colours - 1` chunks, so chunks of one colour (c, c + colours, ...) write disjoint ranges of the
-//! force arrays and run in parallel, colour after colour. Each pair is evaluated once and both shares are
-//! added straight away; every particle's force is summed in one fixed order (chunk by chunk, row by row),
-//! whatever the thread count. Chunks and colours depend on the list alone.
+//! the pairs of row i are `row_start[i]..row_start[i + 1]` (no per-pair first index is stored). For the
+//! pair loop the rows are cut into chunks (`chunk_start`) and the chunks given `colours`: a chunk's rows
+//! only reach particles in itself and the next `colours - 1` chunks (its window), so chunks whose windows
+//! do not overlap (one colour c, c + colours, ..., or the engine's domains) write disjoint ranges of the
+//! force arrays and run in parallel. Each pair is evaluated once and both shares are added straight away;
+//! every particle's force is summed in one fixed order, whatever the thread count. Chunks and colours
+//! depend on the list alone.
 //!
 //! Cell order is also the particle order: the engine sorts particles by cell at each rebuild
 //! ([`CellGrid::sort_order`]) so that neighbours lie close in memory.

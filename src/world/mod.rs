@@ -81,16 +81,16 @@ impl Particles {
     /// `team` when given; `scratch` avoids allocating after the first call.
     pub fn permute(&mut self, order: &[u32], scratch: &mut PermuteScratch, team: Option<&crate::integrate::team::Team>) {
         let s = scratch;
-        gather(&mut self.id, order, &mut s.u32s, team);
-        gather(&mut self.pos, order, &mut s.vecs, team);
-        gather(&mut self.vel, order, &mut s.vecs, team);
-        gather(&mut self.omega, order, &mut s.vecs, team);
-        gather(&mut self.force, order, &mut s.vecs, team);
-        gather(&mut self.torque, order, &mut s.vecs, team);
-        gather(&mut self.radius, order, &mut s.f64s, team);
-        gather(&mut self.inv_mass, order, &mut s.f64s, team);
-        gather(&mut self.inv_inertia, order, &mut s.f64s, team);
-        gather(&mut self.material, order, &mut s.u16s, team);
+        gather_groups(&mut self.id, order, 1, &mut s.u32s, team);
+        gather_groups(&mut self.pos, order, 1, &mut s.vecs, team);
+        gather_groups(&mut self.vel, order, 1, &mut s.vecs, team);
+        gather_groups(&mut self.omega, order, 1, &mut s.vecs, team);
+        gather_groups(&mut self.force, order, 1, &mut s.vecs, team);
+        gather_groups(&mut self.torque, order, 1, &mut s.vecs, team);
+        gather_groups(&mut self.radius, order, 1, &mut s.f64s, team);
+        gather_groups(&mut self.inv_mass, order, 1, &mut s.f64s, team);
+        gather_groups(&mut self.inv_inertia, order, 1, &mut s.f64s, team);
+        gather_groups(&mut self.material, order, 1, &mut s.u16s, team);
     }
 
     /// Translational and rotational kinetic energy [J].
@@ -165,10 +165,6 @@ pub fn gather_groups<T: Copy + Default + Send + Sync>(v: &mut Vec<T>, order: &[u
         }
     });
     std::mem::swap(v, tmp);
-}
-
-fn gather<T: Copy + Default + Send + Sync>(v: &mut Vec<T>, order: &[u32], tmp: &mut Vec<T>, team: Option<&crate::integrate::team::Team>) {
-    gather_groups(v, order, 1, tmp, team)
 }
 
 impl PermuteScratch {
