@@ -28,6 +28,10 @@ pub enum Command {
         /// Worker threads (results are identical for any count).
         #[arg(long, default_value_t = 1)]
         threads: usize,
+        /// The engine: cpu, or gpu (wgpu compute shaders, single precision; where no adapter or the scene's
+        /// models are missing it says why and runs on the CPU).
+        #[arg(long, value_enum, default_value_t = vibrobowl::runner::Backend::Cpu)]
+        backend: vibrobowl::runner::Backend,
         /// Override a scene key, e.g. --set materials[0].friction=0.5 (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -93,6 +97,10 @@ pub enum Command {
         /// dense lattice, settled for `--settle-steps`, then spun (drive on) for the warm and timed steps.
         #[arg(long)]
         scene: Option<std::path::PathBuf>,
+        /// cpu, or gpu: the GPU engine on the box bed with plane walls (it has no mesh walls), on whatever
+        /// adapter it finds, named in the output.
+        #[arg(long, value_enum, default_value_t = vibrobowl::runner::Backend::Cpu)]
+        backend: vibrobowl::runner::Backend,
     },
     /// Numerical studies: error against run time, and stability on stiff and extreme cases.
     Study {
@@ -126,6 +134,9 @@ pub enum Command {
         /// Worker threads of the simulation.
         #[arg(long, default_value_t = 1)]
         threads: usize,
+        /// The engine: cpu, or gpu (see `run --backend`).
+        #[arg(long, value_enum, default_value_t = vibrobowl::runner::Backend::Cpu)]
+        backend: vibrobowl::runner::Backend,
         /// Time the simulation for SECS without a window, then SECS with it, print both and close.
         #[arg(long, value_name = "SECS")]
         measure: Option<f64>,

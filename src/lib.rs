@@ -28,6 +28,8 @@ pub mod contact;
 pub mod diagnostics;
 pub mod error;
 pub mod geometry;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 pub mod integrate;
 pub mod io;
 pub mod machine;

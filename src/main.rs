@@ -13,8 +13,8 @@ const NO_APP: &str = "this build of vibrobowl has no interactive app (cargo feat
   Run a scene headless instead:\n    cargo run --release -- run presets/box-settle.toml --headless --out out/box-settle";
 
 #[cfg(feature = "gui")]
-fn open_app(scene: Option<std::path::PathBuf>, threads: usize, measure: Option<f64>) -> ExitCode {
-    match vibrobowl::app::run(scene, threads, measure) {
+fn open_app(scene: Option<std::path::PathBuf>, threads: usize, backend: runner::Backend, measure: Option<f64>) -> ExitCode {
+    match vibrobowl::app::run(scene, threads, backend, measure) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{e}");
@@ -24,7 +24,7 @@ fn open_app(scene: Option<std::path::PathBuf>, threads: usize, measure: Option<f
 }
 
 #[cfg(not(feature = "gui"))]
-fn open_app(_scene: Option<std::path::PathBuf>, _threads: usize, _measure: Option<f64>) -> ExitCode {
+fn open_app(_scene: Option<std::path::PathBuf>, _threads: usize, _backend: runner::Backend, _measure: Option<f64>) -> ExitCode {
     eprintln!("{NO_APP}");
     ExitCode::from(2)
 }
@@ -116,11 +116,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         None | Some(Command::Gui { .. }) => {
-            let (scene, threads, measure) = match cli.command {
-                Some(Command::Gui { scene, threads, measure }) => (scene, threads.clamp(1, 256), measure),
-                _ => (None, 1, None),
+            let (scene, threads, backend, measure) = match cli.command {
+                Some(Command::Gui { scene, threads, backend, measure }) => (scene, threads.clamp(1, 256), backend, measure),
+                _ => (None, 1, runner::Backend::Cpu, None),
             };
-            return open_app(scene, threads, measure);
+            return open_app(scene, threads, backend, measure);
         }
         Some(Command::Check { scene, set }) => Scene::load(&scene, &set).and_then(|s| {
             // placing the fill is part of the check: a fill that cannot fit is refused here
@@ -133,10 +133,10 @@ fn main() -> ExitCode {
             eprintln!("error: --threads {threads}: at most 256 worker threads\n  fix: use the number of cores, e.g. --threads 2");
             return ExitCode::FAILURE;
         }
-        Some(Command::Run { scene, headless, out, duration, threads, set, quiet, start_from, checkpoint_every, resume, vtk_every, rerun, rerun_every, rerun_every_steps, rerun_contacts }) => {
+        Some(Command::Run { scene, headless, out, duration, threads, backend, set, quiet, start_from, checkpoint_every, resume, vtk_every, rerun, rerun_every, rerun_every_steps, rerun_contacts }) => {
             if !headless {
                 #[cfg(feature = "gui")]
-                return open_app(Some(scene), threads, None);
+                return open_app(Some(scene), threads, backend, None);
                 #[cfg(not(feature = "gui"))]
                 eprintln!("note: no app in this build (feature `gui`); running headless");
             }
@@ -149,7 +149,7 @@ fn main() -> ExitCode {
                 if !(rerun_every.is_finite() && rerun_every > 0.0) {
                     return Err(vibrobowl::Error::invalid("--rerun-every", rerun_every, "must be a positive number of seconds", "give e.g. 0.0333"));
                 }
-                let opts = RunOptions { out_dir: out.clone(), duration, threads: threads.max(1), progress: !quiet, start_from, checkpoint_every, resume, vtk_every };
+                let opts = RunOptions { out_dir: out.clone(), duration, threads: threads.max(1), progress: !quiet, start_from, checkpoint_every, resume, vtk_every, backend };
                 // Ctrl-C stops between steps with the outputs (and a recording) complete; twice, at once
                 let _ = ctrlc::set_handler(|| {
                     if runner::INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) {
@@ -176,8 +176,8 @@ fn main() -> ExitCode {
         }
         Some(Command::Study { study }) => run_study(study),
         Some(Command::Sweep { action, file, out, workers, slurm, dry_run }) => run_sweep(action, file, out, workers, slurm, dry_run),
-        Some(Command::Bench { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats, scene }) => {
-            runner::bench::run(&runner::bench::BenchOptions { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats, scene })
+        Some(Command::Bench { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats, scene, backend }) => {
+            runner::bench::run(&runner::bench::BenchOptions { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats, scene, backend })
         }
     };
     match result {

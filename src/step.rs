@@ -86,6 +86,10 @@ pub trait Stepper: Send {
     /// Appends the contacts now carrying an elastic normal force of at least `min_force` [N] (for the
     /// contact-force network). Loops over every neighbour pair and wall: a diagnostic, not for every step.
     fn contact_forces(&self, min_force: f64, out: &mut Vec<ContactForce>);
+    /// The engine that runs the step: `cpu`, or `gpu (ADAPTER)`.
+    fn backend(&self) -> String {
+        "cpu".into()
+    }
 }
 
 /// One contact of the force network: the centres of the two spheres (for a wall contact, the sphere's

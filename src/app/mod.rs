@@ -96,6 +96,7 @@ pub struct AppState {
     camera_framed: bool,
     pub history: History,
     pub threads: usize,
+    pub backend: crate::runner::Backend,
     /// The record toggle (feature `rerun`): an .rrd of the snapshots, decimated to 30 per simulated second.
     #[cfg(feature = "rerun")]
     pub recording: Option<(crate::io::rerun_sink::RerunSink, PathBuf, f64)>,
@@ -105,8 +106,12 @@ pub struct AppState {
 
 impl AppState {
     pub fn new(scene_path: &Path, threads: usize) -> Self {
+        Self::with_backend(scene_path, threads, crate::runner::Backend::Cpu)
+    }
+
+    pub fn with_backend(scene_path: &Path, threads: usize, backend: crate::runner::Backend) -> Self {
         let presets = list_presets(scene_path);
-        let sim = spawn(scene_path, threads);
+        let sim = spawn(scene_path, threads, backend);
         let latest = sim.latest();
         AppState {
             presets,
@@ -120,6 +125,7 @@ impl AppState {
             camera_framed: false,
             history: History::default(),
             threads,
+            backend,
             #[cfg(feature = "rerun")]
             recording: None,
             #[cfg(feature = "rerun")]
@@ -190,7 +196,7 @@ impl AppState {
     }
 
     fn open(&mut self, path: PathBuf) {
-        self.sim = spawn(&path, self.threads);
+        self.sim = spawn(&path, self.threads, self.backend);
         self.scene_path = path;
         self.latest = self.sim.latest();
         self.controls = None;
@@ -373,14 +379,14 @@ impl AppState {
     }
 }
 
-fn spawn(path: &Path, threads: usize) -> LiveHandle {
+fn spawn(path: &Path, threads: usize, backend: crate::runner::Backend) -> LiveHandle {
     let source = SceneSource::from_file(path).unwrap_or_else(|e| SceneSource {
         // an unreadable file still opens the app: the error shows in the window
         text: format!("# {e}"),
         origin: path.display().to_string(),
         base_dir: PathBuf::new(),
     });
-    LiveHandle::spawn(source, LiveOptions { threads, ..Default::default() })
+    LiveHandle::spawn(source, LiveOptions { threads, backend, ..Default::default() })
 }
 
 /// The presets next to the scene (and in presets/), for the picker.
@@ -422,11 +428,11 @@ pub struct VibrobowlApp {
 }
 
 impl VibrobowlApp {
-    pub fn new(cc: &eframe::CreationContext<'_>, scene: &Path, threads: usize) -> Self {
+    pub fn new(cc: &eframe::CreationContext<'_>, scene: &Path, threads: usize, backend: crate::runner::Backend) -> Self {
         let renderer = cc.wgpu_render_state.as_ref().map(|rs| render::SceneRenderer::new(&rs.device));
         let software = cc.wgpu_render_state.as_ref().is_some_and(|rs| rs.adapter.get_info().device_type == eframe::wgpu::DeviceType::Cpu);
         let repaint = std::time::Duration::from_millis(if software { 100 } else { 30 });
-        VibrobowlApp { state: AppState::new(scene, threads), renderer, texture: None, spheres: Vec::new(), lines: Vec::new(), measure: None, repaint }
+        VibrobowlApp { state: AppState::with_backend(scene, threads, backend), renderer, texture: None, spheres: Vec::new(), lines: Vec::new(), measure: None, repaint }
     }
 
     fn viewport_ui(&mut self, ui: &mut egui::Ui, frame: &eframe::Frame) {
@@ -487,7 +493,7 @@ impl eframe::App for VibrobowlApp {
 /// Opens the window. Without a display, says so and points to the headless run. With `measure`, first
 /// times the live simulation for that many seconds without a window, then with it, prints both and
 /// closes (the viewer's cost, measured in one run).
-pub fn run(scene: Option<PathBuf>, threads: usize, measure: Option<f64>) -> Result<(), String> {
+pub fn run(scene: Option<PathBuf>, threads: usize, backend: crate::runner::Backend, measure: Option<f64>) -> Result<(), String> {
     let scene = scene.unwrap_or_else(|| PathBuf::from(DEFAULT_SCENE));
     if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
         return Err(format!(
@@ -498,7 +504,7 @@ pub fn run(scene: Option<PathBuf>, threads: usize, measure: Option<f64>) -> Resu
         ));
     }
     let baseline = measure.map(|secs| {
-        let sim = spawn(&scene, threads);
+        let sim = spawn(&scene, threads, backend);
         let mut meter = RateMeter::default();
         while !meter.feed(&sim.latest(), secs) {
             std::thread::sleep(std::time::Duration::from_millis(50));
@@ -511,7 +517,7 @@ pub fn run(scene: Option<PathBuf>, threads: usize, measure: Option<f64>) -> Resu
         ..Default::default()
     };
     eframe::run_native("vibrobowl", options, Box::new(move |cc| {
-        let mut app = VibrobowlApp::new(cc, &scene, threads);
+        let mut app = VibrobowlApp::new(cc, &scene, threads, backend);
         app.measure = measure.zip(baseline).map(|(secs, b)| (secs, RateMeter::default(), b));
         Ok(Box::new(app))
     }))

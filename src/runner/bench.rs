@@ -29,6 +29,8 @@ pub struct BenchOptions {
     pub repeats: usize,
     /// A bowl preset to time instead of the box bed (see [`bowl_scene`]).
     pub scene: Option<std::path::PathBuf>,
+    /// The engine timed (see [`measure_gpu`] for the GPU's).
+    pub backend: super::Backend,
 }
 
 /// What a timed variant runs.
@@ -100,6 +102,71 @@ check_every = 1000
         lo = -w / 2.0,
         hi = w / 2.0
     )
+}
+
+/// The box bed with five plane walls (floor and four sides, an open top) instead of the meshed box: the
+/// scene of the GPU bench, whose engine has no mesh walls. The spheres cannot tell the two boxes apart
+/// except at the mesh's edges and corners.
+pub fn box_bed_planes_toml(n: usize) -> String {
+    let text = box_bed_toml(n);
+    let nx = ((n as f64) / 16.0).sqrt().ceil();
+    let h = nx * 0.012 / 2.0;
+    let start = text.find("[[walls]]").expect("walls");
+    let end = text.find("[fill]").expect("fill");
+    let mut walls = String::new();
+    for (p, nrm) in [([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]), ([-h, 0.0, 0.0], [1.0, 0.0, 0.0]), ([h, 0.0, 0.0], [-1.0, 0.0, 0.0]), ([0.0, -h, 0.0], [0.0, 1.0, 0.0]), ([0.0, h, 0.0], [0.0, -1.0, 0.0])] {
+        walls += &format!("[[walls]]\ntype = \"plane\"\npoint = {p:?}\nnormal = {nrm:?}\nmaterial = \"media\"\n");
+    }
+    format!("{}{}{}", &text[..start], walls, &text[end..])
+}
+
+/// Times the GPU engine on the plane-walled box bed at `n` spheres: settle, shake, warm-up, timed steps
+/// (one result; `threads` is the adapter's business). The adapter is named in the law.
+pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String)> {
+    let scene = Scene::from_toml(&box_bed_planes_toml(n), "bench", std::path::Path::new("."), &[])?;
+    let world = build_world(&scene)?;
+    let gpu = |world: crate::world::World| {
+        let (s, fallback) = super::build_stepper_on(&scene, world, 1, super::Backend::Gpu);
+        match fallback {
+            None => Ok(s),
+            Some(why) => Err(crate::error::Error::invalid("bench --backend", "gpu", why, "install a GPU driver, or Mesa's software Vulkan (apt-get install mesa-vulkan-drivers)")),
+        }
+    };
+    let mut s = gpu(world)?;
+    s.step_n(opts.settle_steps)?;
+    let mut settled = s.world().clone();
+    let t0 = settled.time;
+    for w in &mut settled.walls {
+        w.state.rest_translation = w.state.translation;
+        w.state.motion = WallMotion::Sine { amplitude: DVec3::new(0.0, 0.0, AMPLITUDE), omega: OMEGA, phase: -OMEGA * t0 };
+    }
+    drop(s);
+    let mut s = gpu(settled)?;
+    s.step_n(opts.warm_steps)?;
+    let before = s.stage_times();
+    let start = Instant::now();
+    s.step_n(opts.timed_steps)?;
+    let wall = start.elapsed().as_secs_f64();
+    let after = s.stage_times();
+    let stages = [0.0, after.pair_forces - before.pair_forces, 0.0, after.integration - before.integration, after.container - before.container];
+    let total: f64 = stages.iter().sum::<f64>().max(1e-12);
+    let np = s.world().particles.len();
+    Ok((
+        BenchResult {
+            particles: np,
+            threads: 1,
+            variant: Variant::Friction,
+            steps: opts.timed_steps,
+            wall_seconds: wall,
+            particle_steps_per_second: np as f64 * opts.timed_steps as f64 / wall,
+            neighbour_builds: opts.timed_steps,
+            pairs_per_particle: s.stats().contacts as f64 / np as f64,
+            bytes_per_particle: s.memory().total() as f64 / np as f64,
+            memory: s.memory(),
+            stage_share: stages.map(|x| x / total),
+        },
+        s.backend(),
+    ))
 }
 
 /// One timed measurement.
@@ -239,6 +306,19 @@ fn time_variants(variants: &[(Variant, Scene)], settled: crate::world::World, op
 
 /// Runs the benchmark and prints its figures and the ratios measured in this one run.
 pub fn run(opts: &BenchOptions) -> Result<()> {
+    if opts.backend == super::Backend::Gpu {
+        for &n in &opts.particles {
+            let (r, adapter) = measure_gpu(n, opts)?;
+            let per = |b: usize| b as f64 / r.particles as f64;
+            println!(
+                "bench box-bed-planes backend={adapter} N={} law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} contacts_per_particle={:.2} gpu_bytes_per_particle={:.0} (state {:.0}, grid {:.0}, scratch {:.0}, contact history {:.0}) host time: gpu steps {:.0}% copies back {:.0}% container {:.0}%",
+                r.particles, r.variant.name(), r.steps, r.wall_seconds, r.particle_steps_per_second, r.pairs_per_particle, r.bytes_per_particle,
+                per(r.memory.particle_state), per(r.memory.neighbour_list), per(r.memory.scratch), per(r.memory.contact_history),
+                100.0 * r.stage_share[1], 100.0 * r.stage_share[3], 100.0 * r.stage_share[4]
+            );
+        }
+        return Ok(());
+    }
     for &n in &opts.particles {
         let (results, what) = match &opts.scene {
             Some(p) => (measure_scene(p, n, opts)?, format!("scene={}", p.display())),

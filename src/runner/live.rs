@@ -307,6 +307,8 @@ impl Snapshot {
 #[derive(Debug, Clone, Copy)]
 pub struct LiveOptions {
     pub threads: usize,
+    /// The engine (the CPU one where the GPU one cannot run the scene; the reason goes to stderr).
+    pub backend: super::Backend,
     /// Start stepping at once.
     pub autoplay: bool,
     /// Snapshots per wall second at most.
@@ -321,7 +323,7 @@ impl Default for LiveOptions {
     fn default() -> Self {
         // 0.02 N: about the weight of one and a half 10 mm ceramic media, so a bed at rest shows its
         // gravity chains and a shaken one its strong contacts
-        LiveOptions { threads: 1, autoplay: true, publish_hz: 30.0, contact_threshold: 0.02, count: None }
+        LiveOptions { threads: 1, backend: super::Backend::Cpu, autoplay: true, publish_hz: 30.0, contact_threshold: 0.02, count: None }
     }
 }
 
@@ -473,7 +475,10 @@ impl LiveSim {
         });
         match built {
             Ok((scene, world)) => {
-                let stepper = super::build_stepper(&scene, world, self.options.threads);
+                let (stepper, fallback) = super::build_stepper_on(&scene, world, self.options.threads, self.options.backend);
+                if let Some(why) = fallback {
+                    eprintln!("{why}");
+                }
                 if self.op.is_none() {
                     self.op = Some(OperatingPoint::of(&scene));
                 }

@@ -106,6 +106,35 @@ pub fn build_stepper(scene: &Scene, world: World, threads: usize) -> Box<dyn Ste
     }
 }
 
+/// Which engine runs the step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// The CPU engine (f64, threads).
+    #[default]
+    Cpu,
+    /// The wgpu compute-shader engine (f32; feature `gpu`), on any adapter, Mesa's lavapipe included.
+    Gpu,
+}
+
+/// The stepper on `backend`. The GPU engine needs the `gpu` feature, an adapter and a scene it runs;
+/// where one is missing the CPU engine runs instead and the second value says why (for the user).
+pub fn build_stepper_on(scene: &Scene, world: World, threads: usize, backend: Backend) -> (Box<dyn Stepper>, Option<String>) {
+    match backend {
+        Backend::Cpu => (build_stepper(scene, world, threads), None),
+        #[cfg(feature = "gpu")]
+        Backend::Gpu => match crate::gpu::GpuEngine::new(scene, world.clone()) {
+            Ok(e) => (Box::new(e), None),
+            Err(why) => (build_stepper(scene, world, threads), Some(format!("GPU backend unavailable: {why}; running on the CPU backend"))),
+        },
+        #[cfg(not(feature = "gpu"))]
+        Backend::Gpu => (
+            build_stepper(scene, world, threads),
+            Some("this build has no GPU backend (build with `--features gpu`); running on the CPU backend".into()),
+        ),
+    }
+}
+
 /// How a run ended.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Summary {
@@ -124,6 +153,8 @@ pub struct Summary {
     pub contact_law: String,
     pub integrator: String,
     pub threads: usize,
+    /// The engine that ran: `cpu`, or `gpu (ADAPTER)`.
+    pub backend: String,
     pub seed: u64,
     pub neighbour_builds: u64,
     pub settle: Option<SettleReport>,
@@ -236,12 +267,14 @@ pub struct RunOptions {
     pub resume: Option<PathBuf>,
     /// Write ParaView frames every this many simulated seconds of the run stage.
     pub vtk_every: Option<f64>,
+    /// The engine asked for (the CPU one runs where the GPU one cannot; the summary says which ran).
+    pub backend: Backend,
 }
 
 impl RunOptions {
     /// Headless, quiet, one thread, nothing optional.
     pub fn new(out_dir: impl Into<PathBuf>) -> Self {
-        RunOptions { out_dir: out_dir.into(), duration: None, threads: 1, progress: false, start_from: None, checkpoint_every: None, resume: None, vtk_every: None }
+        RunOptions { out_dir: out_dir.into(), duration: None, threads: 1, progress: false, start_from: None, checkpoint_every: None, resume: None, vtk_every: None, backend: Backend::Cpu }
     }
 }
 
@@ -332,7 +365,10 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     }
     let moving = !matches!(world.machine, crate::machine::Machine::Fixed);
     let bowl = world.walls.iter().position(|w| matches!(w.shape, crate::geometry::WallShape::Bowl(_)));
-    let mut stepper = build_stepper(scene, world, opts.threads);
+    let (mut stepper, fallback) = build_stepper_on(scene, world, opts.threads, opts.backend);
+    if let Some(why) = &fallback {
+        eprintln!("{why}");
+    }
     if let Some(ck) = &resume {
         stepper.load_state(&ck.engine)?;
     }
@@ -373,6 +409,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         contact_law: stepper.law_name(),
         integrator: format!("{:?}", scene.time_step.integrator),
         threads: opts.threads,
+        backend: stepper.backend(),
         seed: scene.seed,
         neighbour_builds: 0,
         settle: None,

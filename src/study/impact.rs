@@ -5,7 +5,7 @@
 
 use crate::diagnostics::{hertz_max_force, hertz_max_overlap};
 use crate::error::{Error, Result};
-use crate::runner::{build_stepper, build_world};
+use crate::runner::build_world;
 use crate::scene::Scene;
 use crate::step::Stepper;
 use std::path::Path;
@@ -71,8 +71,17 @@ fn at(s: &dyn Stepper, id: u32) -> usize {
 /// Steps the scene until the contact of particle 0 has ended, measuring duration, peak force of particle
 /// 0, peak overlap (given by `overlap_of`) and the rebound speed of particle 0.
 pub fn measure(text: &str, overlap_of: impl Fn(&dyn Stepper) -> f64) -> Result<Impact> {
+    measure_on(text, crate::runner::Backend::Cpu, overlap_of)
+}
+
+/// [`measure`] on the given backend; an error if that backend cannot run the scene (no fallback: a
+/// measurement must say which engine made it).
+pub fn measure_on(text: &str, backend: crate::runner::Backend, overlap_of: impl Fn(&dyn Stepper) -> f64) -> Result<Impact> {
     let sc = Scene::from_toml(text, "impact", Path::new("."), &[])?;
-    let mut s = build_stepper(&sc, build_world(&sc)?, 1);
+    let (mut s, fallback) = crate::runner::build_stepper_on(&sc, build_world(&sc)?, 1, backend);
+    if let Some(why) = fallback {
+        return Err(Error::invalid("backend", format!("{backend:?}"), why, "run the measurement on the CPU backend"));
+    }
     let dt = s.dt();
     let (mut start, mut end) = (None, None);
     let (mut peak_f, mut peak_d) = (0.0f64, 0.0f64);
@@ -177,7 +186,12 @@ impl ImpactCase {
 
     /// Runs the impact at dt.
     pub fn run(&self, dt: f64, extra: &str) -> Result<Impact> {
+        self.run_on(dt, extra, crate::runner::Backend::Cpu)
+    }
+
+    /// Runs the impact at dt on a backend.
+    pub fn run_on(&self, dt: f64, extra: &str, backend: crate::runner::Backend) -> Result<Impact> {
         let text = self.scene_text(dt, extra);
-        if self.pair { measure(&text, pair_overlap(self.radius)) } else { measure(&text, plane_overlap(self.radius)) }
+        if self.pair { measure_on(&text, backend, pair_overlap(self.radius)) } else { measure_on(&text, backend, plane_overlap(self.radius)) }
     }
 }

@@ -1,0 +1,473 @@
+// The DEM step on the GPU (see src/gpu/mod.rs): integration, cell binning, contact forces with per-contact
+// tangential history, and the walls' reaction summed onto the container.
+//
+// This file is assembled, not used as it stands: `src/gpu/shader.rs` prepends the contact law's parts
+// (shaders/dem_normal_*.wgsl, shaders/dem_tangential_*.wgsl) and the constants K (history slots per sphere)
+// and CAP (spheres per cell), and keeps the lines between `//#if tangential` and `//#endif` only when the
+// law has a tangential part: a frictionless scene's kernel has no history code at all.
+//
+// Precision: single precision throughout, but positions are kept as two floats (hi + lo, an unevaluated
+// sum, Dekker 1971) so that a slow drift of 1e-8 m a step is not lost against a coordinate of 0.3 m (one
+// ulp of f32 there is 3e-8 m), and the vector between two centres is formed from the hi parts (exact when
+// they are close, Sterbenz) plus the lo parts. Wall translations are split the same way.
+
+struct Params {
+    // grid origin (xyz) and 1 / cell size (w)
+    grid_origin: vec4<f32>,
+    // cells along x, y, z, and the number of spheres
+    grid_dims: vec4<u32>,
+    // gravity (xyz) [m/s^2] and dt (w) [s]
+    gravity: vec4<f32>,
+    // walls, materials, attractive normal force (1) or clamped at 0 (0), cells in all
+    counts: vec4<u32>,
+};
+
+struct Wall {
+    // columns of the rotation wall frame -> world
+    c0: vec4<f32>,
+    c1: vec4<f32>,
+    c2: vec4<f32>,
+    // translation of the wall frame's origin, hi and lo parts [m]
+    t_hi: vec4<f32>,
+    t_lo: vec4<f32>,
+    // velocity of the origin [m/s] and angular velocity [rad/s], world frame
+    vel: vec4<f32>,
+    omega: vec4<f32>,
+    // plane: unit normal (xyz, wall frame) and its offset n.p (w); bowl: inner radius, outer radius,
+    // floor z, 0
+    shape: vec4<f32>,
+    // kind (0 plane, 1 bowl), material, 0, 0
+    info: vec4<u32>,
+};
+
+const MAX_WALLS: u32 = 6u;
+
+struct StepData {
+    walls: array<Wall, 6>,
+    // half dt (x) [s]
+    h: vec4<f32>,
+};
+
+struct Particle {
+    // centre hi part (xyz) and radius (w)
+    hi: vec4<f32>,
+    // centre lo part (xyz)
+    lo: vec4<f32>,
+    // velocity (xyz) and 1/m (w)
+    vel: vec4<f32>,
+    // angular velocity (xyz) and 1/I (w)
+    omega: vec4<f32>,
+};
+
+// One material pair (src/scene/material.rs PairParams): E*, -c beta (c the law's damping factor), mu,
+// S_t/S_n; sqrt(S_t/S_n), the linear law's stiffness, 0, 0.
+struct Pair {
+    a: vec4<f32>,
+    b: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<uniform> step: StepData;
+@group(0) @binding(2) var<storage, read_write> particles: array<Particle>;
+// force (2i) and torque (2i + 1) on each sphere, contacts only (gravity is added in the kick)
+@group(0) @binding(3) var<storage, read_write> loads: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> material: array<u32>;
+@group(0) @binding(5) var<storage, read> pair_table: array<Pair>;
+// cell counts [0, cells), then CAP slots per cell
+@group(0) @binding(6) var<storage, read_write> cells: array<atomic<u32>>;
+// pair history: K slots per sphere (partner index, xi as f32 bits), read from the last step's, written to
+// this step's (the two swap every step); a slot with partner EMPTY ends a sphere's list
+@group(0) @binding(7) var<storage, read> hist_old: array<vec4<u32>>;
+@group(0) @binding(8) var<storage, read_write> hist_new: array<vec4<u32>>;
+// wall-contact history, one per sphere and wall: xi (xyz), 1 in contact (w)
+@group(0) @binding(9) var<storage, read_write> wall_hist: array<vec4<f32>>;
+// per workgroup and wall: reaction force (2k) and moment about the wall's origin (2k + 1)
+@group(0) @binding(10) var<storage, read_write> partials: array<vec4<f32>>;
+// 0 pair contacts (counted from both ends), 1 wall contacts, 2 largest overlap / radius (f32 bits),
+// 3 history slots that did not fit, 4 spheres that did not fit their cell, 5 largest speed^2 (f32 bits),
+// 6 spheres with a non-finite state
+@group(0) @binding(11) var<storage, read_write> stats: array<atomic<u32>>;
+// per wall: reaction force (2w) and moment (2w + 1)
+@group(0) @binding(12) var<storage, read_write> reaction: array<vec4<f32>>;
+
+const EMPTY: u32 = 0xffffffffu;
+const WG: u32 = 64u;
+
+// Integration mode (velocity Verlet): 0 opening half kick and drift, 1 closing half kick, 2 the closing
+// half kick of one step then the next step's opening kick and drift (the same forces).
+override MODE: u32 = 0u;
+
+// a + b as hi + lo, exactly (Knuth's TwoSum)
+fn two_sum(a: vec3<f32>, b: vec3<f32>) -> array<vec3<f32>, 2> {
+    let s = a + b;
+    let bb = s - a;
+    let e = (a - (s - bb)) + (b - bb);
+    return array<vec3<f32>, 2>(s, e);
+}
+
+fn not_finite(v: vec3<f32>) -> bool {
+    let e = bitcast<vec3<u32>>(v) & vec3<u32>(0x7f800000u);
+    return any(e == vec3<u32>(0x7f800000u));
+}
+
+var<workgroup> wg_speed2: atomic<u32>;
+var<workgroup> wg_bad: atomic<u32>;
+
+@compute @workgroup_size(64)
+fn integrate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) li: u32) {
+    let i = gid.x;
+    if (i < params.grid_dims.w) {
+        var p = particles[i];
+        let h = step.h.x;
+        let dv = (loads[2u * i].xyz * p.vel.w + params.gravity.xyz) * h;
+        let dw = loads[2u * i + 1u].xyz * (p.omega.w * h);
+        var v = p.vel.xyz;
+        var w = p.omega.xyz;
+        if (MODE >= 1u) {
+            v += dv;
+            w += dw;
+            atomicMax(&wg_speed2, bitcast<u32>(dot(v, v)));
+            if (not_finite(v) || not_finite(w) || not_finite(p.hi.xyz)) {
+                atomicAdd(&wg_bad, 1u);
+            }
+        }
+        if (MODE != 1u) {
+            v += dv;
+            w += dw;
+            let s = two_sum(p.hi.xyz, p.lo.xyz + v * params.gravity.w);
+            p.hi = vec4<f32>(s[0], p.hi.w);
+            p.lo = vec4<f32>(s[1], 0.0);
+        }
+        p.vel = vec4<f32>(v, p.vel.w);
+        p.omega = vec4<f32>(w, p.omega.w);
+        particles[i] = p;
+    }
+    if (MODE >= 1u) {
+        workgroupBarrier();
+        if (li == 0u) {
+            atomicMax(&stats[5], atomicLoad(&wg_speed2));
+            atomicAdd(&stats[6], atomicLoad(&wg_bad));
+        }
+    }
+}
+
+fn cell_coords(x: vec3<f32>) -> vec3<i32> {
+    let g = vec3<i32>(floor((x - params.grid_origin.xyz) * params.grid_origin.w));
+    return clamp(g, vec3<i32>(0), vec3<i32>(params.grid_dims.xyz) - vec3<i32>(1));
+}
+
+fn cell_index(c: vec3<i32>) -> u32 {
+    return u32(c.x) + params.grid_dims.x * (u32(c.y) + params.grid_dims.y * u32(c.z));
+}
+
+@compute @workgroup_size(64)
+fn bin_insert(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= params.grid_dims.w) {
+        return;
+    }
+    let c = cell_index(cell_coords(particles[i].hi.xyz));
+    let k = atomicAdd(&cells[c], 1u);
+    if (k < CAP) {
+        atomicStore(&cells[params.counts.w + c * CAP + k], i);
+    } else {
+        atomicAdd(&stats[4], 1u);
+    }
+}
+
+// The order in which spheres entered a cell depends on the hardware's scheduling; sorting each cell's
+// few indices makes every later sum run in one order, so a run repeats bit for bit on the same adapter.
+@compute @workgroup_size(64)
+fn bin_sort(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    // a 2D dispatch where the cells need more than 65535 workgroups
+    let c = gid.x + gid.y * groups.x * WG;
+    if (c >= params.counts.w) {
+        return;
+    }
+    let count = min(atomicLoad(&cells[c]), CAP);
+    if (count < 2u) {
+        return;
+    }
+    let base = params.counts.w + c * CAP;
+    var idx: array<u32, CAP>;
+    for (var k = 0u; k < count; k++) {
+        idx[k] = atomicLoad(&cells[base + k]);
+    }
+    for (var k = 1u; k < count; k++) {
+        let v = idx[k];
+        var m = k;
+        while (m > 0u && idx[m - 1u] > v) {
+            idx[m] = idx[m - 1u];
+            m--;
+        }
+        idx[m] = v;
+    }
+    for (var k = 0u; k < count; k++) {
+        atomicStore(&cells[base + k], idx[k]);
+    }
+}
+
+// What a contact does to sphere i (src/contact/mod.rs ContactLaw::respond): normal force with damping,
+// then the tangential part with its history.
+struct Response {
+    force: vec3<f32>,
+    tangential: vec3<f32>,
+};
+
+fn respond(pp: Pair, n: vec3<f32>, overlap: f32, r_eff: f32, m_eff: f32, v_rel: vec3<f32>, xi: ptr<function, vec3<f32>>) -> Response {
+    let el = normal_elastic(pp, overlap, r_eff);
+    let v_n = dot(v_rel, n);
+    // gamma_n = -c beta sqrt(S_n m*) >= 0
+    let gamma_n = pp.a.y * sqrt(el.y * m_eff);
+    var f_n = el.x - gamma_n * v_n;
+    if (params.counts.z == 0u) {
+        f_n = max(f_n, 0.0);
+    }
+    var out: Response;
+    out.force = n * f_n;
+    out.tangential = vec3<f32>(0.0);
+//#if tangential
+    let v_t = v_rel - n * v_n;
+    out.tangential = tangential_force(xi, n, v_t, pp.a.w * el.y, gamma_n * pp.b.x, pp.a.z * abs(f_n), params.gravity.w);
+    out.force += out.tangential;
+//#endif
+    return out;
+}
+
+fn bowl_distance(p: vec3<f32>, shape: vec4<f32>) -> vec4<f32> {
+    // src/geometry/bowl.rs signed_distance: (distance, normal from the wall into the sphere)
+    let r = sqrt(p.x * p.x + p.y * p.y);
+    var e_r = vec3<f32>(1.0, 0.0, 0.0);
+    if (r > 0.0) {
+        e_r = vec3<f32>(p.x / r, p.y / r, 0.0);
+    }
+    let inner = shape.x;
+    let outer = shape.y;
+    let a = 0.5 * (outer - inner);
+    let zb = shape.z + a;
+    if (p.z >= zb) {
+        let d_inner = r - inner;
+        let d_outer = outer - r;
+        if (d_inner <= d_outer) {
+            return vec4<f32>(e_r, d_inner);
+        }
+        return vec4<f32>(-e_r, d_outer);
+    }
+    let dr = r - 0.5 * (outer + inner);
+    let dz = p.z - zb;
+    let d = sqrt(dr * dr + dz * dz);
+    if (d > 0.0) {
+        return vec4<f32>((e_r * dr + vec3<f32>(0.0, 0.0, dz)) * (-1.0 / d), a - d);
+    }
+    return vec4<f32>(0.0, 0.0, 1.0, a);
+}
+
+var<workgroup> red_f: array<vec4<f32>, 384>;
+var<workgroup> red_m: array<vec4<f32>, 384>;
+var<workgroup> wg_pairs: atomic<u32>;
+var<workgroup> wg_walls: atomic<u32>;
+var<workgroup> wg_overlap: atomic<u32>;
+var<workgroup> wg_dropped: atomic<u32>;
+
+@compute @workgroup_size(64)
+fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = gid.x;
+    let n_walls = params.counts.x;
+    var wall_f: array<vec3<f32>, MAX_WALLS>;
+    var wall_m: array<vec3<f32>, MAX_WALLS>;
+    if (i < params.grid_dims.w) {
+        let me = particles[i];
+        let ri = me.hi.w;
+        let inv_mi = me.vel.w;
+        let vi = me.vel.xyz;
+        let wi = me.omega.xyz;
+        let mat_i = material[i];
+        let n_mat = params.counts.y;
+        var f = vec3<f32>(0.0);
+        var t = vec3<f32>(0.0);
+        var contacts = 0u;
+        var worst = 0.0;
+//#if tangential
+        let old = i * K;
+        var written = 0u;
+        var dropped = 0u;
+//#endif
+        let c = cell_coords(me.hi.xyz);
+        for (var dz = -1; dz <= 1; dz++) {
+            for (var dy = -1; dy <= 1; dy++) {
+                for (var dx = -1; dx <= 1; dx++) {
+                    let cc = c + vec3<i32>(dx, dy, dz);
+                    if (any(cc < vec3<i32>(0)) || any(cc >= vec3<i32>(params.grid_dims.xyz))) {
+                        continue;
+                    }
+                    let cell = cell_index(cc);
+                    let count = min(atomicLoad(&cells[cell]), CAP);
+                    let base = params.counts.w + cell * CAP;
+                    for (var k = 0u; k < count; k++) {
+                        let j = atomicLoad(&cells[base + k]);
+                        if (j == i) {
+                            continue;
+                        }
+                        let other = particles[j];
+                        let d = (me.hi.xyz - other.hi.xyz) + (me.lo.xyz - other.lo.xyz);
+                        let rj = other.hi.w;
+                        let rs = ri + rj;
+                        let dist2 = dot(d, d);
+                        if (dist2 >= rs * rs) {
+                            continue;
+                        }
+                        let dist = sqrt(dist2);
+                        let nrm = d / dist;
+                        let overlap = rs - dist;
+                        contacts += 1u;
+                        worst = max(worst, overlap / min(ri, rj));
+                        let ai = ri - 0.5 * overlap;
+                        let aj = rj - 0.5 * overlap;
+                        let v_rel = vi - other.vel.xyz - cross(wi * ai + other.omega.xyz * aj, nrm);
+                        let pp = pair_table[mat_i * n_mat + material[j]];
+                        var xi = vec3<f32>(0.0);
+//#if tangential
+                        for (var s = 0u; s < K; s++) {
+                            let slot = hist_old[old + s];
+                            if (slot.x == EMPTY) {
+                                break;
+                            }
+                            if (slot.x == j) {
+                                xi = bitcast<vec3<f32>>(slot.yzw);
+                                break;
+                            }
+                        }
+//#endif
+                        let resp = respond(pp, nrm, overlap, ri * rj / rs, 1.0 / (inv_mi + other.vel.w), v_rel, &xi);
+                        f += resp.force;
+//#if tangential
+                        t += cross(nrm, resp.tangential) * (-ai);
+                        if (written < K) {
+                            hist_new[old + written] = vec4<u32>(j, bitcast<vec3<u32>>(xi));
+                            written += 1u;
+                        } else {
+                            dropped += 1u;
+                        }
+//#endif
+                    }
+                }
+            }
+        }
+//#if tangential
+        if (written < K) {
+            hist_new[old + written] = vec4<u32>(EMPTY, 0u, 0u, 0u);
+        }
+        if (dropped > 0u) {
+            atomicAdd(&wg_dropped, dropped);
+        }
+//#endif
+        atomicAdd(&wg_pairs, contacts);
+        var wall_contacts = 0u;
+        for (var w = 0u; w < n_walls; w++) {
+            let wl = step.walls[w];
+            let rel = (me.hi.xyz - wl.t_hi.xyz) + (me.lo.xyz - wl.t_lo.xyz);
+            let local = vec3<f32>(dot(wl.c0.xyz, rel), dot(wl.c1.xyz, rel), dot(wl.c2.xyz, rel));
+            var nd: vec4<f32>;
+            if (wl.info.x == 0u) {
+                nd = vec4<f32>(wl.shape.xyz, dot(local, wl.shape.xyz) - wl.shape.w);
+            } else {
+                nd = bowl_distance(local, wl.shape);
+            }
+            let s = nd.w;
+            if (s >= ri) {
+//#if tangential
+                wall_hist[i * n_walls + w] = vec4<f32>(0.0);
+//#endif
+                continue;
+            }
+            let overlap = ri - s;
+            wall_contacts += 1u;
+            worst = max(worst, overlap / ri);
+            let nrm = wl.c0.xyz * nd.x + wl.c1.xyz * nd.y + wl.c2.xyz * nd.z;
+            let local_arm = local - nd.xyz * s;
+            // contact point relative to the wall's origin, world axes
+            let arm = wl.c0.xyz * local_arm.x + wl.c1.xyz * local_arm.y + wl.c2.xyz * local_arm.z;
+            let a = ri - overlap;
+            let v_wall = wl.vel.xyz + cross(wl.omega.xyz, arm);
+            let v_rel = vi - cross(wi * a, nrm) - v_wall;
+            let pp = pair_table[mat_i * n_mat + wl.info.y];
+            var xi = vec3<f32>(0.0);
+//#if tangential
+            let known = wall_hist[i * n_walls + w];
+            if (known.w > 0.0) {
+                xi = known.xyz;
+            }
+//#endif
+            let resp = respond(pp, nrm, overlap, ri, 1.0 / inv_mi, v_rel, &xi);
+            f += resp.force;
+//#if tangential
+            t += cross(nrm, resp.tangential) * (-a);
+            wall_hist[i * n_walls + w] = vec4<f32>(xi, 1.0);
+//#endif
+            wall_f[w] -= resp.force;
+            wall_m[w] -= cross(arm, resp.force);
+        }
+        atomicAdd(&wg_walls, wall_contacts);
+        atomicMax(&wg_overlap, bitcast<u32>(worst));
+        loads[2u * i] = vec4<f32>(f, 0.0);
+        loads[2u * i + 1u] = vec4<f32>(t, 0.0);
+    }
+    // the walls' reactions: a tree sum in the workgroup (fixed order), one partial per workgroup and wall
+    for (var w = 0u; w < MAX_WALLS; w++) {
+        red_f[w * WG + li] = vec4<f32>(wall_f[w], 0.0);
+        red_m[w * WG + li] = vec4<f32>(wall_m[w], 0.0);
+    }
+    workgroupBarrier();
+    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
+        if (li < stride) {
+            for (var w = 0u; w < n_walls; w++) {
+                red_f[w * WG + li] += red_f[w * WG + li + stride];
+                red_m[w * WG + li] += red_m[w * WG + li + stride];
+            }
+        }
+        workgroupBarrier();
+    }
+    if (li == 0u) {
+        for (var w = 0u; w < n_walls; w++) {
+            partials[2u * (wid.x * MAX_WALLS + w)] = red_f[w * WG];
+            partials[2u * (wid.x * MAX_WALLS + w) + 1u] = red_m[w * WG];
+        }
+        atomicAdd(&stats[0], atomicLoad(&wg_pairs));
+        atomicAdd(&stats[1], atomicLoad(&wg_walls));
+        atomicMax(&stats[2], atomicLoad(&wg_overlap));
+        atomicAdd(&stats[3], atomicLoad(&wg_dropped));
+    }
+}
+
+// Sums the per-workgroup partials of each wall in a fixed order (one workgroup): deterministic.
+@compute @workgroup_size(64)
+fn reduce_walls(@builtin(local_invocation_index) li: u32) {
+    let groups = (params.grid_dims.w + WG - 1u) / WG;
+    let n_walls = params.counts.x;
+    for (var w = 0u; w < n_walls; w++) {
+        var f = vec4<f32>(0.0);
+        var m = vec4<f32>(0.0);
+        for (var g = li; g < groups; g += WG) {
+            f += partials[2u * (g * MAX_WALLS + w)];
+            m += partials[2u * (g * MAX_WALLS + w) + 1u];
+        }
+        red_f[w * WG + li] = f;
+        red_m[w * WG + li] = m;
+    }
+    workgroupBarrier();
+    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
+        if (li < stride) {
+            for (var w = 0u; w < n_walls; w++) {
+                red_f[w * WG + li] += red_f[w * WG + li + stride];
+                red_m[w * WG + li] += red_m[w * WG + li + stride];
+            }
+        }
+        workgroupBarrier();
+    }
+    if (li == 0u) {
+        for (var w = 0u; w < n_walls; w++) {
+            reaction[2u * w] = red_f[w * WG];
+            reaction[2u * w + 1u] = red_m[w * WG];
+        }
+    }
+}

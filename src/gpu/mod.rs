@@ -1,0 +1,1020 @@
+//! The DEM step in wgpu compute shaders (`shaders/dem*.wgsl`), a second backend of [`Stepper`].
+//!
+//! What runs where: the spheres live on the GPU (single precision, positions as hi + lo pairs, see the
+//! shader's notes); each step is one submission of five kernels: the half kicks and drift of velocity
+//! Verlet, binning into a uniform grid of cells of one sphere diameter (counts and slots by atomics,
+//! then each cell's slots sorted so every sum runs in a fixed order), the contact forces (each sphere sums
+//! its own pairs, so there are no atomics on forces; each pair's tangential history is kept at both ends,
+//! K slots per sphere keyed by the partner, read from the last step's slots and written to this step's),
+//! and a fixed-order sum of the walls' reactions. The container, a six-degree-of-freedom rigid body, is
+//! integrated on the CPU with the engine's own code ([`crate::machine`]) from those reactions: for a
+//! dynamic container the step waits for them (one small read back a step); fixed or prescribed walls
+//! need none. The CPU's [`World`] is a mirror, brought up to date at the end of every `step_n`.
+//!
+//! Supported: Hertz or linear normal, Mindlin history or no tangential force, no rolling resistance,
+//! velocity Verlet, up to four plane or analytic-bowl walls. Anything else is refused with the reason
+//! (the runner then runs the CPU engine).
+//!
+//! Results are deterministic on one adapter (fixed-order sums throughout); they differ from the CPU
+//! engine's by single-precision round-off, which the tests bound against the CPU engine.
+
+mod shader;
+
+pub use shader::{assemble, every_spec, KernelSpec, NormalPart};
+
+use crate::contact::{Hertz, LinearSpring, NormalModel};
+use crate::diagnostics::{ImpactHistogram, StepStats};
+use crate::error::{Error, Result};
+use crate::geometry::{ContactBuf, WallShape};
+use crate::machine::Machine;
+use crate::scene::material::{PairParams, PairTable};
+use crate::scene::{GuardSpec, Integrator, NormalSpec, RollingKind, Scene, TangentialKind};
+use crate::step::{ContactForce, EngineState, MemoryUse, StageTimes, Stepper};
+use crate::world::World;
+use glam::{DMat3, DVec3};
+use std::time::Instant;
+use wgpu::util::DeviceExt;
+
+const MAX_WALLS: usize = 6;
+const WG: u32 = 64;
+/// The most workgroups of one dispatch dimension (WebGPU's default limit), so at most 64 x 65535 spheres.
+const MAX_GROUPS: u64 = 65535;
+/// The most grid cells (68 bytes each with 16 slots: about 1.1 GB).
+const MAX_CELLS: f64 = 16.0e6;
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Params {
+    grid_origin: [f32; 4],
+    grid_dims: [u32; 4],
+    gravity: [f32; 4],
+    counts: [u32; 4],
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct WallGpu {
+    c0: [f32; 4],
+    c1: [f32; 4],
+    c2: [f32; 4],
+    t_hi: [f32; 4],
+    t_lo: [f32; 4],
+    vel: [f32; 4],
+    omega: [f32; 4],
+    shape: [f32; 4],
+    info: [u32; 4],
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct StepData {
+    walls: [WallGpu; MAX_WALLS],
+    h: [f32; 4],
+}
+
+/// One sphere as the shaders hold it (64 bytes).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct ParticleGpu {
+    /// Centre, hi part [m], and radius [m].
+    pub hi: [f32; 4],
+    /// Centre, lo part [m].
+    pub lo: [f32; 4],
+    /// Velocity [m/s] and 1/m [1/kg].
+    pub vel: [f32; 4],
+    /// Angular velocity [rad/s] and 1/I [1/(kg m^2)].
+    pub omega: [f32; 4],
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct PairGpu {
+    a: [f32; 4],
+    b: [f32; 4],
+}
+
+/// Slots of the stats buffer (see shaders/dem.wgsl).
+const STAT_PAIRS: usize = 0;
+const STAT_WALLS: usize = 1;
+const STAT_OVERLAP: usize = 2;
+const STAT_HISTORY_FULL: usize = 3;
+const STAT_CELL_FULL: usize = 4;
+const STAT_SPEED2: usize = 5;
+const STAT_NOT_FINITE: usize = 6;
+const STATS: usize = 8;
+
+/// A device for the GPU backend: the adapter's own limits (large scenes need more than WebGPU's
+/// defaults), any adapter, Mesa's software Vulkan (lavapipe) included.
+pub fn open_device() -> std::result::Result<(wgpu::Device, wgpu::Queue, wgpu::AdapterInfo), String> {
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: None,
+        ..Default::default()
+    }))
+    .map_err(|e| format!("no GPU adapter ({e}); without a GPU, Mesa's software Vulkan driver gives one: apt-get install mesa-vulkan-drivers"))?;
+    let info = adapter.get_info();
+    let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        label: Some("vibrobowl gpu backend"),
+        required_limits: device_limits(&adapter),
+        ..Default::default()
+    }))
+    .map_err(|e| format!("the adapter {} refused a device: {e}", info.name))?;
+    Ok((device, queue, info))
+}
+
+/// The limits the backend asks for: what the adapter has (storage buffers of a million spheres' history
+/// exceed WebGPU's 128 MiB default). The app asks for the same, so that it can share its device.
+pub fn device_limits(adapter: &wgpu::Adapter) -> wgpu::Limits {
+    adapter.limits()
+}
+
+enum Normal {
+    Hertz,
+    Linear(f64),
+}
+
+impl Normal {
+    fn elastic(&self, pair: &PairParams, overlap: f64, r_eff: f64) -> (f64, f64) {
+        match self {
+            Normal::Hertz => Hertz.elastic(pair, overlap, r_eff),
+            Normal::Linear(k) => LinearSpring { stiffness: *k }.elastic(pair, overlap, r_eff),
+        }
+    }
+    fn potential(&self, pair: &PairParams, overlap: f64, r_eff: f64) -> f64 {
+        match self {
+            Normal::Hertz => Hertz.potential(pair, overlap, r_eff),
+            Normal::Linear(k) => LinearSpring { stiffness: *k }.potential(pair, overlap, r_eff),
+        }
+    }
+    fn damping_factor(&self) -> f64 {
+        match self {
+            Normal::Hertz => Hertz::DAMPING_FACTOR,
+            Normal::Linear(_) => LinearSpring::DAMPING_FACTOR,
+        }
+    }
+}
+
+struct Pipelines {
+    open: wgpu::ComputePipeline,
+    close: wgpu::ComputePipeline,
+    close_open: wgpu::ComputePipeline,
+    bin_insert: wgpu::ComputePipeline,
+    bin_sort: wgpu::ComputePipeline,
+    forces: wgpu::ComputePipeline,
+    reduce: wgpu::ComputePipeline,
+}
+
+struct Buffers {
+    params: wgpu::Buffer,
+    step: wgpu::Buffer,
+    particles: wgpu::Buffer,
+    loads: wgpu::Buffer,
+    pairs: wgpu::Buffer,
+    cells: wgpu::Buffer,
+    history: [wgpu::Buffer; 2],
+    wall_history: wgpu::Buffer,
+    stats: wgpu::Buffer,
+    reaction: wgpu::Buffer,
+    read_particles: wgpu::Buffer,
+    read_loads: wgpu::Buffer,
+    read_stats: wgpu::Buffer,
+    read_reaction: wgpu::Buffer,
+    bytes: usize,
+}
+
+/// The GPU engine of one scene.
+pub struct GpuEngine {
+    world: World,
+    pairs: PairTable,
+    normal: Normal,
+    spec: KernelSpec,
+    attractive: bool,
+    dt: f64,
+    guard: GuardSpec,
+    adapter: wgpu::AdapterInfo,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pipelines: Pipelines,
+    buffers: Buffers,
+    bind_groups: [wgpu::BindGroup; 2],
+    params: Params,
+    n: usize,
+    cells: u32,
+    /// Which history buffer holds the last step's slots.
+    parity: usize,
+    /// The last step's closing half kick is still to be made (inside a batch it is fused into the next
+    /// step's opening one).
+    pending_close: bool,
+    /// The GPU's loads belong to the current positions.
+    forces_current: bool,
+    stats: StepStats,
+    times: StageTimes,
+    time_origin: f64,
+    step_origin: u64,
+    steps_run: u64,
+}
+
+impl GpuEngine {
+    /// The GPU engine for `scene`, on a device of its own; `Err` says why the scene or the machine cannot
+    /// run it.
+    pub fn new(scene: &Scene, world: World) -> std::result::Result<GpuEngine, String> {
+        Self::check_scene(scene, &world)?;
+        let (device, queue, info) = open_device()?;
+        Self::with_device(scene, world, device, queue, info)
+    }
+
+    /// What the backend cannot run, named.
+    pub fn check_scene(scene: &Scene, world: &World) -> std::result::Result<(), String> {
+        if scene.time_step.integrator != Integrator::VelocityVerlet {
+            return Err("the GPU backend integrates with velocity Verlet only (time_step.integrator)".into());
+        }
+        if matches!(scene.contact.normal, NormalSpec::Tabular { .. }) {
+            return Err("the GPU backend has the hertz and linear normal laws, not tabular (contact.normal)".into());
+        }
+        if scene.contact.rolling != RollingKind::Off {
+            return Err("the GPU backend has no rolling resistance (contact.rolling)".into());
+        }
+        if world.walls.len() > MAX_WALLS {
+            return Err(format!("the GPU backend takes at most {MAX_WALLS} walls; this scene has {}", world.walls.len()));
+        }
+        if let Some(w) = world.walls.iter().find(|w| matches!(w.shape, WallShape::Mesh(_))) {
+            return Err(format!("the GPU backend has plane and bowl walls, not {} walls (meshes)", w.shape.kind()));
+        }
+        if world.particles.is_empty() {
+            return Err("the scene has no spheres".into());
+        }
+        Ok(())
+    }
+
+    /// The GPU engine on a given device (the app's, so that it can draw from the particle buffer).
+    pub fn with_device(scene: &Scene, world: World, device: wgpu::Device, queue: wgpu::Queue, adapter: wgpu::AdapterInfo) -> std::result::Result<GpuEngine, String> {
+        Self::check_scene(scene, &world)?;
+        let p = &world.particles;
+        let n = p.len();
+        let groups = (n as u64).div_ceil(WG as u64);
+        if groups > MAX_GROUPS {
+            return Err(format!("the GPU backend takes at most {} spheres; this scene has {n}", MAX_GROUPS * WG as u64));
+        }
+        let r_max = p.radius.iter().cloned().fold(0.0, f64::max);
+        let r_min = p.radius.iter().cloned().fold(f64::INFINITY, f64::min);
+        // A cell of one largest diameter holds at most 8 equal spheres that do not overlap (one at each
+        // corner); 16 leaves room for overlaps and clustering, times the volume ratio for smaller ones.
+        let size_ratio = (r_max / r_min).powi(3).ceil() as u32;
+        let cell_capacity = (16 * size_ratio).min(128);
+        let spec = KernelSpec {
+            normal: match scene.contact.normal {
+                NormalSpec::Linear { .. } => NormalPart::Linear,
+                _ => NormalPart::Hertz,
+            },
+            tangential: scene.contact.tangential == TangentialKind::History,
+            // 12 equal spheres can touch one (the kissing number); more for mixed sizes
+            history_slots: if r_max / r_min <= 1.25 { 16 } else { 32 },
+            cell_capacity,
+        };
+        let normal = match scene.contact.normal {
+            NormalSpec::Linear { stiffness } => Normal::Linear(stiffness),
+            _ => Normal::Hertz,
+        };
+        // the grid: the spheres' box and every bowl's footprint, with a margin for what moves
+        let cell = 2.0 * r_max;
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for x in &p.pos {
+            lo = lo.min(*x);
+            hi = hi.max(*x);
+        }
+        for w in &world.walls {
+            if let WallShape::Bowl(b) = &w.shape {
+                let t = w.state.translation;
+                lo = lo.min(t + DVec3::new(-b.outer_radius, -b.outer_radius, b.floor_z));
+                hi = hi.max(t + DVec3::new(b.outer_radius, b.outer_radius, b.floor_z));
+            }
+        }
+        // a little room sideways, more upwards (spheres thrown up by the shaking); spheres that leave the
+        // box still interact correctly (they are binned into its edge cells) as long as those do not fill
+        let ext = hi - lo;
+        let margin = DVec3::new(0.05 * ext.x, 0.05 * ext.y, 0.5 * ext.z) + DVec3::splat(4.0 * cell);
+        let (lo, hi) = (lo - margin, hi + margin);
+        let dims = ((hi - lo) / cell).ceil().max(DVec3::ONE);
+        let cells = dims.x * dims.y * dims.z;
+        if cells > MAX_CELLS {
+            return Err(format!(
+                "the GPU grid would need {cells:.3e} cells of {cell:.3e} m over the spheres' box {:?} to {:?} (at most {MAX_CELLS:e}): the spheres are too spread out for it",
+                lo.to_array(),
+                hi.to_array(),
+            ));
+        }
+        let cells = cells as u32;
+        let params = Params {
+            grid_origin: [lo.x as f32, lo.y as f32, lo.z as f32, (1.0 / cell) as f32],
+            grid_dims: [dims.x as u32, dims.y as u32, dims.z as u32, n as u32],
+            gravity: [world.gravity.x as f32, world.gravity.y as f32, world.gravity.z as f32, scene.time_step.dt as f32],
+            counts: [world.walls.len() as u32, scene.pairs.material_count() as u32, scene.contact.attractive as u32, cells],
+        };
+
+        let source = assemble(spec);
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("dem"), source: wgpu::ShaderSource::Wgsl(source.into()) });
+        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Storage { read_only }, has_dynamic_offset: false, min_binding_size: None },
+            count: None,
+        };
+        let uniform = |binding: u32| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+            count: None,
+        };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dem"),
+            entries: &[
+                uniform(0),
+                uniform(1),
+                storage(2, false),
+                storage(3, false),
+                storage(4, true),
+                storage(5, true),
+                storage(6, false),
+                storage(7, true),
+                storage(8, false),
+                storage(9, false),
+                storage(10, false),
+                storage(11, false),
+                storage(12, false),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("dem"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
+        let pipeline = |entry: &str, mode: Option<f64>| {
+            let constants = mode.map(|m| [("MODE", m)]);
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: wgpu::PipelineCompilationOptions { constants: constants.as_ref().map_or(&[], |c| &c[..]), ..Default::default() },
+                cache: None,
+            })
+        };
+        let pipelines = Pipelines {
+            open: pipeline("integrate", Some(0.0)),
+            close: pipeline("integrate", Some(1.0)),
+            close_open: pipeline("integrate", Some(2.0)),
+            bin_insert: pipeline("bin_insert", None),
+            bin_sort: pipeline("bin_sort", None),
+            forces: pipeline("forces", None),
+            reduce: pipeline("reduce_walls", None),
+        };
+
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
+        let mut bytes = 0usize;
+        let mut make = |label: &str, size: usize, usage: wgpu::BufferUsages| {
+            bytes += size;
+            device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: size.max(16) as u64, usage, mapped_at_creation: false })
+        };
+        let k = spec.history_slots as usize;
+        let nw = world.walls.len().max(1);
+        let particles = make("particles", n * 64, usage);
+        let loads = make("loads", n * 32, usage);
+        let pairs = make("pairs", scene.pairs.material_count().pow(2) * 32, usage);
+        let cells_buf = make("cells", cells as usize * (1 + cell_capacity as usize) * 4, usage);
+        let history = [make("history a", n * k * 16, usage), make("history b", n * k * 16, usage)];
+        let wall_history = make("wall history", n * nw * 16, usage);
+        let partials = make("partials", groups as usize * MAX_WALLS * 32, usage);
+        let stats = make("stats", STATS * 4, usage);
+        let reaction = make("reaction", MAX_WALLS * 32, usage);
+        let read = wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST;
+        let read_particles = make("read particles", n * 64, read);
+        let read_loads = make("read loads", n * 32, read);
+        let read_stats = make("read stats", STATS * 4, read);
+        let read_reaction = make("read reaction", MAX_WALLS * 32, read);
+        let material: Vec<u32> = p.material.iter().map(|&m| m as u32).collect();
+        let material = device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("material"), contents: bytemuck::cast_slice(&material), usage: wgpu::BufferUsages::STORAGE });
+        bytes += n * 4;
+        let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("params"), contents: bytemuck::bytes_of(&params), usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST });
+        let step = device.create_buffer(&wgpu::BufferDescriptor { label: Some("step"), size: std::mem::size_of::<StepData>() as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+        let group = |old: &wgpu::Buffer, new: &wgpu::Buffer| {
+            fn e(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+                wgpu::BindGroupEntry { binding, resource: b.as_entire_binding() }
+            }
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("dem"),
+                layout: &layout,
+                entries: &[
+                    e(0, &params_buf),
+                    e(1, &step),
+                    e(2, &particles),
+                    e(3, &loads),
+                    e(4, &material),
+                    e(5, &pairs),
+                    e(6, &cells_buf),
+                    e(7, old),
+                    e(8, new),
+                    e(9, &wall_history),
+                    e(10, &partials),
+                    e(11, &stats),
+                    e(12, &reaction),
+                ],
+            })
+        };
+        let bind_groups = [group(&history[0], &history[1]), group(&history[1], &history[0])];
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(format!("the adapter {} rejected the DEM kernels: {e}", adapter.name));
+        }
+        let buffers = Buffers {
+            params: params_buf,
+            step,
+            particles,
+            loads,
+            pairs,
+            cells: cells_buf,
+            history,
+            wall_history,
+            stats,
+            reaction,
+            read_particles,
+            read_loads,
+            read_stats,
+            read_reaction,
+            bytes,
+        };
+        let mut e = GpuEngine {
+            pairs: scene.pairs.clone(),
+            normal,
+            spec,
+            attractive: scene.contact.attractive,
+            dt: scene.time_step.dt,
+            guard: scene.guard,
+            adapter,
+            device,
+            queue,
+            pipelines,
+            buffers,
+            bind_groups,
+            params,
+            n,
+            cells,
+            parity: 0,
+            pending_close: false,
+            forces_current: false,
+            stats: StepStats::default(),
+            times: StageTimes::default(),
+            time_origin: world.time,
+            step_origin: world.step,
+            steps_run: 0,
+            world,
+        };
+        for w in &mut e.world.walls {
+            w.apply_motion(e.world.time);
+        }
+        let (machine, walls, t) = (&e.world.machine, &mut e.world.walls, e.world.time);
+        machine.place_walls(walls, t);
+        e.upload_particles();
+        e.upload_pairs();
+        e.clear_histories();
+        Ok(e)
+    }
+
+    /// The adapter the kernels run on.
+    pub fn adapter(&self) -> &wgpu::AdapterInfo {
+        &self.adapter
+    }
+
+    /// The spheres' buffer ([`ParticleGpu`] each, in the world's order), for drawing without a copy.
+    pub fn particle_buffer(&self) -> &wgpu::Buffer {
+        &self.buffers.particles
+    }
+
+    pub fn device(&self) -> &wgpu::Device {
+        &self.device
+    }
+
+    /// What the kernels are specialised for.
+    pub fn kernel_spec(&self) -> KernelSpec {
+        self.spec
+    }
+
+    fn upload_particles(&mut self) {
+        let p = &self.world.particles;
+        let data: Vec<ParticleGpu> = (0..p.len())
+            .map(|k| {
+                let x = p.pos[k];
+                let hi = x.as_vec3();
+                let lo = (x - hi.as_dvec3()).as_vec3();
+                ParticleGpu {
+                    hi: [hi.x, hi.y, hi.z, p.radius[k] as f32],
+                    lo: [lo.x, lo.y, lo.z, 0.0],
+                    vel: [p.vel[k].x as f32, p.vel[k].y as f32, p.vel[k].z as f32, p.inv_mass[k] as f32],
+                    omega: [p.omega[k].x as f32, p.omega[k].y as f32, p.omega[k].z as f32, p.inv_inertia[k] as f32],
+                }
+            })
+            .collect();
+        self.queue.write_buffer(&self.buffers.particles, 0, bytemuck::cast_slice(&data));
+        let loads: Vec<[f32; 4]> = (0..p.len()).flat_map(|k| [p.force[k], p.torque[k]]).map(|v| [v.x as f32, v.y as f32, v.z as f32, 0.0]).collect();
+        self.queue.write_buffer(&self.buffers.loads, 0, bytemuck::cast_slice(&loads));
+    }
+
+    fn upload_pairs(&mut self) {
+        let m = self.pairs.material_count();
+        let stiffness = match self.normal {
+            Normal::Linear(k) => k,
+            Normal::Hertz => 0.0,
+        };
+        let c = self.normal.damping_factor();
+        let data: Vec<PairGpu> = (0..m * m)
+            .map(|ab| {
+                let p = self.pairs.get((ab / m) as u16, (ab % m) as u16);
+                PairGpu {
+                    a: [p.e_star as f32, (-c * p.beta) as f32, p.friction as f32, p.kt_over_kn as f32],
+                    b: [p.sqrt_kt_over_kn as f32, stiffness as f32, 0.0, 0.0],
+                }
+            })
+            .collect();
+        self.queue.write_buffer(&self.buffers.pairs, 0, bytemuck::cast_slice(&data));
+        let mut params = self.params;
+        params.gravity[3] = self.dt as f32;
+        self.params = params;
+        self.queue.write_buffer(&self.buffers.params, 0, bytemuck::bytes_of(&params));
+    }
+
+    fn clear_histories(&mut self) {
+        // every pair slot EMPTY (all bits set), every wall slot out of contact
+        let slots = self.n * self.spec.history_slots as usize;
+        let empty = vec![u32::MAX; slots * 4];
+        for h in &self.buffers.history {
+            self.queue.write_buffer(h, 0, bytemuck::cast_slice(&empty));
+        }
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&self.buffers.wall_history, 0, None);
+        enc.clear_buffer(&self.buffers.stats, 0, None);
+        self.queue.submit([enc.finish()]);
+    }
+
+    /// The walls' poses as the kernels read them.
+    fn write_step_data(&self) {
+        let mut d = StepData { h: [(0.5 * self.dt) as f32, 0.0, 0.0, 0.0], ..Default::default() };
+        for (w, wall) in self.world.walls.iter().enumerate() {
+            let r = DMat3::from_quat(wall.state.rotation);
+            let col = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
+            let t = wall.state.translation;
+            let t_hi = t.as_vec3();
+            let t_lo = (t - t_hi.as_dvec3()).as_vec3();
+            let (shape, kind) = match &wall.shape {
+                WallShape::Plane(p) => {
+                    let nrm = p.normal.normalize();
+                    ([nrm.x as f32, nrm.y as f32, nrm.z as f32, nrm.dot(p.point) as f32], 0)
+                }
+                WallShape::Bowl(b) => ([b.inner_radius as f32, b.outer_radius as f32, b.floor_z as f32, 0.0], 1),
+                WallShape::Mesh(_) => unreachable!("refused by check_scene"),
+            };
+            d.walls[w] = WallGpu {
+                c0: col(r.x_axis),
+                c1: col(r.y_axis),
+                c2: col(r.z_axis),
+                t_hi: [t_hi.x, t_hi.y, t_hi.z, 0.0],
+                t_lo: [t_lo.x, t_lo.y, t_lo.z, 0.0],
+                vel: col(wall.state.velocity),
+                omega: col(wall.state.angular_velocity),
+                shape,
+                info: [kind, wall.material as u32, 0, 0],
+            };
+        }
+        self.queue.write_buffer(&self.buffers.step, 0, bytemuck::bytes_of(&d));
+    }
+
+    fn groups(&self) -> u32 {
+        (self.n as u32).div_ceil(WG)
+    }
+
+    /// Records the force stage (binning, contacts, the walls' sum), after `before` (an integration kernel).
+    fn encode_step(&self, before: Option<&wgpu::ComputePipeline>, after: Option<&wgpu::ComputePipeline>) -> wgpu::CommandEncoder {
+        let b = &self.buffers;
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.clear_buffer(&b.cells, 0, Some(self.cells as u64 * 4));
+        enc.clear_buffer(&b.stats, 0, Some(8));
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("dem step"), timestamp_writes: None });
+            pass.set_bind_group(0, &self.bind_groups[self.parity], &[]);
+            let g = self.groups();
+            if let Some(p) = before {
+                pass.set_pipeline(p);
+                pass.dispatch_workgroups(g, 1, 1);
+            }
+            pass.set_pipeline(&self.pipelines.bin_insert);
+            pass.dispatch_workgroups(g, 1, 1);
+            pass.set_pipeline(&self.pipelines.bin_sort);
+            let cell_groups = self.cells.div_ceil(WG);
+            let rows = cell_groups.div_ceil(MAX_GROUPS as u32);
+            pass.dispatch_workgroups(cell_groups.min(MAX_GROUPS as u32), rows, 1);
+            pass.set_pipeline(&self.pipelines.forces);
+            pass.dispatch_workgroups(g, 1, 1);
+            pass.set_pipeline(&self.pipelines.reduce);
+            pass.dispatch_workgroups(1, 1, 1);
+            if let Some(p) = after {
+                pass.set_pipeline(p);
+                pass.dispatch_workgroups(g, 1, 1);
+            }
+        }
+        enc
+    }
+
+    fn is_dynamic(&self) -> bool {
+        matches!(self.world.machine, Machine::Dynamic { .. })
+    }
+
+    /// Copies the walls' summed reactions into the world's walls (after the copy to its staging buffer).
+    fn take_reactions(&mut self) {
+        let mut r = [[0f32; 4]; 2 * MAX_WALLS];
+        read_back(&self.device, &[&self.buffers.read_reaction], |_, bytes| r.copy_from_slice(bytemuck::cast_slice(bytes)));
+        for (w, wall) in self.world.walls.iter_mut().enumerate() {
+            let v = |a: [f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+            wall.state.reaction_force = v(r[2 * w]);
+            wall.state.reaction_torque = v(r[2 * w + 1]);
+        }
+    }
+
+    fn copy_reactions(&self, enc: &mut wgpu::CommandEncoder) {
+        enc.copy_buffer_to_buffer(&self.buffers.reaction, 0, &self.buffers.read_reaction, 0, None);
+    }
+
+    fn container_forces(&mut self, work_dt: f64) {
+        let w = &mut self.world;
+        if let Machine::Dynamic { container, carried } = &mut w.machine {
+            container.evaluate(w.gravity, w.time, &w.walls, carried, work_dt);
+        }
+    }
+
+    /// Forces at the current state (the first step, or after a change between steps).
+    fn prime(&mut self) {
+        let t0 = Instant::now();
+        self.write_step_data();
+        let mut enc = self.encode_step(None, None);
+        self.copy_reactions(&mut enc);
+        self.queue.submit([enc.finish()]);
+        self.parity ^= 1;
+        self.take_reactions();
+        self.container_forces(0.0);
+        self.forces_current = true;
+        self.times.pair_forces += t0.elapsed().as_secs_f64();
+    }
+
+    /// One velocity-Verlet step; with `close`, the step's closing half kick is made now (else it is
+    /// fused into the next step's opening kick).
+    fn one_step(&mut self, close: bool) {
+        if !self.forces_current {
+            self.prime();
+        }
+        let t0 = Instant::now();
+        let h = 0.5 * self.dt;
+        if let Some(c) = self.world.machine.container_mut() {
+            c.kick(h);
+            c.drift(self.dt);
+        }
+        self.world.step += 1;
+        self.world.time = self.time_origin + (self.world.step - self.step_origin) as f64 * self.dt;
+        for w in &mut self.world.walls {
+            w.apply_motion(self.world.time);
+        }
+        let (machine, walls, t) = (&self.world.machine, &mut self.world.walls, self.world.time);
+        machine.place_walls(walls, t);
+        self.write_step_data();
+        let t1 = Instant::now();
+        let before = if self.pending_close { &self.pipelines.close_open } else { &self.pipelines.open };
+        let mut enc = self.encode_step(Some(before), close.then_some(&self.pipelines.close));
+        let dynamic = self.is_dynamic();
+        if dynamic {
+            self.copy_reactions(&mut enc);
+        }
+        self.queue.submit([enc.finish()]);
+        self.parity ^= 1;
+        self.pending_close = !close;
+        self.steps_run += 1;
+        if dynamic {
+            self.take_reactions();
+        }
+        let t2 = Instant::now();
+        self.container_forces(self.dt);
+        if let Some(c) = self.world.machine.container_mut() {
+            c.kick(h);
+        }
+        self.times.pair_forces += (t2 - t1).as_secs_f64();
+        self.times.container += (t1 - t0).as_secs_f64() + t2.elapsed().as_secs_f64();
+    }
+
+    fn read_stats(&self) -> [u32; STATS] {
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(&self.buffers.stats, 0, &self.buffers.read_stats, 0, None);
+        self.queue.submit([enc.finish()]);
+        let mut s = [0u32; STATS];
+        read_back(&self.device, &[&self.buffers.read_stats], |_, b| s.copy_from_slice(bytemuck::cast_slice(b)));
+        s
+    }
+
+    /// Brings the CPU mirror up to date (the closing half kick must have been made).
+    fn download(&mut self) {
+        debug_assert!(!self.pending_close);
+        let t0 = Instant::now();
+        let b = &self.buffers;
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(&b.particles, 0, &b.read_particles, 0, None);
+        enc.copy_buffer_to_buffer(&b.loads, 0, &b.read_loads, 0, None);
+        enc.copy_buffer_to_buffer(&b.stats, 0, &b.read_stats, 0, None);
+        enc.copy_buffer_to_buffer(&b.reaction, 0, &b.read_reaction, 0, None);
+        self.queue.submit([enc.finish()]);
+        let p = &mut self.world.particles;
+        let mut stats = [0u32; STATS];
+        let mut reaction = [[0f32; 4]; 2 * MAX_WALLS];
+        let v = |a: &[f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+        read_back(&self.device, &[&b.read_particles, &b.read_loads, &b.read_stats, &b.read_reaction], |k, bytes| match k {
+            0 => {
+                let g: &[ParticleGpu] = bytemuck::cast_slice(bytes);
+                for (i, q) in g.iter().enumerate() {
+                    p.pos[i] = v(&q.hi) + v(&q.lo);
+                    p.vel[i] = v(&q.vel);
+                    p.omega[i] = v(&q.omega);
+                }
+            }
+            1 => {
+                let l: &[[f32; 4]] = bytemuck::cast_slice(bytes);
+                for i in 0..p.force.len() {
+                    p.force[i] = v(&l[2 * i]);
+                    p.torque[i] = v(&l[2 * i + 1]);
+                }
+            }
+            2 => stats.copy_from_slice(bytemuck::cast_slice(bytes)),
+            _ => reaction.copy_from_slice(bytemuck::cast_slice(bytes)),
+        });
+        for (w, wall) in self.world.walls.iter_mut().enumerate() {
+            wall.state.reaction_force = v(&reaction[2 * w]);
+            wall.state.reaction_torque = v(&reaction[2 * w + 1]);
+        }
+        self.stats = StepStats {
+            contacts: stats[STAT_PAIRS] as usize / 2,
+            wall_contacts: stats[STAT_WALLS] as usize,
+            max_overlap_ratio: f32::from_bits(stats[STAT_OVERLAP]) as f64,
+            dropped_wall_contacts: 0,
+        };
+        self.times.integration += t0.elapsed().as_secs_f64();
+    }
+
+    /// The blow-up guards and the backend's own limits, from the GPU's running maxima (then reset).
+    fn check_guards(&mut self) -> Result<()> {
+        let s = self.read_stats();
+        let blow = |w: &World, cause: String, fix: &str| Error::BlowUp { time: w.time, step: w.step, cause, fix: fix.to_string() };
+        let fix = "use time_step.dt = \"auto\" (or a smaller dt), and check stiffness, restitution and the start overlap";
+        let r = if s[STAT_NOT_FINITE] > 0 {
+            self.download();
+            let p = &self.world.particles;
+            let k = (0..p.len()).find(|&k| !(p.pos[k].is_finite() && p.vel[k].is_finite() && p.omega[k].is_finite())).unwrap_or(0);
+            Err(blow(&self.world, format!("particle {} has a non-finite position or velocity", p.id[k]), fix))
+        } else if (f32::from_bits(s[STAT_SPEED2]) as f64).sqrt() > self.guard.max_speed {
+            let v = (f32::from_bits(s[STAT_SPEED2]) as f64).sqrt();
+            Err(blow(&self.world, format!("a particle reached {v:.3e} m/s, above guard.max_speed = {} m/s (its kinetic energy grew past the bound)", self.guard.max_speed), fix))
+        } else if f32::from_bits(s[STAT_OVERLAP]) as f64 > self.guard.max_overlap_ratio {
+            Err(blow(&self.world, format!("an overlap reached {:.3} of the radius, above guard.max_overlap_ratio = {}", f32::from_bits(s[STAT_OVERLAP]), self.guard.max_overlap_ratio), fix))
+        } else if s[STAT_CELL_FULL] > 0 {
+            Err(blow(&self.world, format!("{} spheres did not fit their cell of the GPU grid (at most {} a cell; spheres that leave the grid's box pile into its edge cells)", s[STAT_CELL_FULL], self.spec.cell_capacity), "run this scene with --backend cpu"))
+        } else if s[STAT_HISTORY_FULL] > 0 {
+            Err(blow(&self.world, format!("a sphere touched more than {} others (the GPU's history slots)", self.spec.history_slots), "run this scene with --backend cpu"))
+        } else {
+            Ok(())
+        };
+        // running maxima start again (the step's counts are cleared by every step)
+        self.queue.write_buffer(&self.buffers.stats, (STAT_OVERLAP * 4) as u64, &[0u8; (STATS - STAT_OVERLAP) * 4]);
+        r
+    }
+
+    /// Every contact now, from the mirror (a diagnostic, as the CPU engine's): pairs by a hash grid, walls
+    /// by the shapes' own queries.
+    fn for_each_contact(&self, mut f: impl FnMut(usize, Option<usize>, &PairParams, f64, f64, DVec3)) {
+        let p = &self.world.particles;
+        let r_max = p.radius.iter().cloned().fold(0.0, f64::max);
+        let cell = 2.0 * r_max;
+        let key = |x: DVec3| ((x.x / cell).floor() as i64, (x.y / cell).floor() as i64, (x.z / cell).floor() as i64);
+        let mut grid: std::collections::HashMap<(i64, i64, i64), Vec<usize>> = Default::default();
+        for k in 0..p.len() {
+            grid.entry(key(p.pos[k])).or_default().push(k);
+        }
+        for i in 0..p.len() {
+            let (cx, cy, cz) = key(p.pos[i]);
+            for dz in -1..=1 {
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        for &j in grid.get(&(cx + dx, cy + dy, cz + dz)).map_or(&[][..], |v| &v[..]) {
+                            if j <= i {
+                                continue;
+                            }
+                            let rs = p.radius[i] + p.radius[j];
+                            let d = rs - (p.pos[i] - p.pos[j]).length();
+                            if d > 0.0 {
+                                f(i, Some(j), self.pairs.get(p.material[i], p.material[j]), d, p.radius[i] * p.radius[j] / rs, p.pos[j]);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let mut buf = ContactBuf::default();
+        for k in 0..p.len() {
+            for wall in &self.world.walls {
+                buf.clear();
+                wall.shape.contacts(wall.state.rotation.inverse() * (p.pos[k] - wall.state.translation), p.radius[k], &mut buf);
+                for c in buf.as_slice() {
+                    let point = wall.state.rotation * c.point + wall.state.translation;
+                    f(k, None, self.pairs.get(p.material[k], wall.material), c.overlap, p.radius[k], point);
+                }
+            }
+        }
+    }
+
+    fn law(&self) -> String {
+        format!(
+            "normal {} tangential {} rolling off{}",
+            match self.normal {
+                Normal::Hertz => "hertz",
+                Normal::Linear(_) => "linear",
+            },
+            if self.spec.tangential { "history" } else { "off" },
+            if self.attractive { "" } else { " (normal force clamped >= 0)" }
+        )
+    }
+
+    /// The law as a checkpoint names it: its histories are this backend's.
+    fn checkpoint_law(&self) -> String {
+        format!("gpu: {}", self.law())
+    }
+
+    /// The last step's pair slots and the wall slots, as bytes (checkpoints only).
+    fn read_histories(&self) -> (Vec<u8>, Vec<u8>) {
+        let copy = |src: &wgpu::Buffer| {
+            let dst = self.device.create_buffer(&wgpu::BufferDescriptor { label: Some("checkpoint"), size: src.size(), usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+            let mut enc = self.device.create_command_encoder(&Default::default());
+            enc.copy_buffer_to_buffer(src, 0, &dst, 0, None);
+            self.queue.submit([enc.finish()]);
+            let mut out = Vec::new();
+            read_back(&self.device, &[&dst], |_, b| out.extend_from_slice(b));
+            out
+        };
+        (copy(&self.buffers.history[self.parity]), copy(&self.buffers.wall_history))
+    }
+}
+
+/// Maps the staging buffers given, waits, and hands their bytes to `f` in order.
+fn read_back(device: &wgpu::Device, bufs: &[&wgpu::Buffer], mut f: impl FnMut(usize, &[u8])) {
+    for b in bufs {
+        b.slice(..).map_async(wgpu::MapMode::Read, |r| r.expect("mapping a staging buffer"));
+    }
+    device.poll(wgpu::PollType::wait_indefinitely()).expect("the GPU finished its work");
+    for (k, b) in bufs.iter().enumerate() {
+        {
+            let view = b.slice(..).get_mapped_range().expect("mapped");
+            f(k, &view);
+        }
+        b.unmap();
+    }
+}
+
+impl Stepper for GpuEngine {
+    fn step_n(&mut self, n: u64) -> Result<()> {
+        for k in 0..n {
+            let check = (self.world.step + 1) % self.guard.check_every == 0;
+            self.one_step(check || k + 1 == n);
+            if check {
+                if let Err(e) = self.check_guards() {
+                    self.download();
+                    return Err(e);
+                }
+            }
+        }
+        if n > 0 {
+            self.download();
+        }
+        Ok(())
+    }
+    fn world(&self) -> &World {
+        &self.world
+    }
+    fn stats(&self) -> StepStats {
+        self.stats
+    }
+    fn law_name(&self) -> String {
+        self.law()
+    }
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+    /// The grid is binned afresh every step (no neighbour list is kept).
+    fn neighbour_builds(&self) -> u64 {
+        self.steps_run
+    }
+    /// Contacts now (the GPU keeps no list of near pairs).
+    fn neighbour_pairs(&self) -> usize {
+        self.stats.contacts
+    }
+    /// On this backend `pair_forces` is the whole GPU step as the host waits for it (binning, contacts,
+    /// integration), `integration` the copies back to the mirror, `container` the CPU's container work.
+    fn stage_times(&self) -> StageTimes {
+        self.times
+    }
+    fn memory(&self) -> MemoryUse {
+        let k = self.spec.history_slots as usize;
+        let history = 2 * self.n * k * 16 + self.n * self.world.walls.len().max(1) * 16;
+        MemoryUse {
+            particle_state: self.n * (64 + 32 + 4),
+            neighbour_list: self.cells as usize * (1 + self.spec.cell_capacity as usize) * 4,
+            scratch: self.buffers.bytes.saturating_sub(history + self.n * 100 + self.cells as usize * (1 + self.spec.cell_capacity as usize) * 4),
+            contact_history: history,
+        }
+    }
+    fn machine_mut(&mut self) -> &mut Machine {
+        self.forces_current = false;
+        &mut self.world.machine
+    }
+    fn contact_elastic_energy(&self) -> f64 {
+        let mut e = 0.0;
+        self.for_each_contact(|_, _, pair, overlap, r_eff, _| e += self.normal.potential(pair, overlap, r_eff));
+        e
+    }
+    /// Impact statistics need the CPU engine's per-contact onset; this backend gathers none.
+    fn record_impacts(&mut self, _on: bool) -> ImpactHistogram {
+        ImpactHistogram::default()
+    }
+    fn save_state(&self) -> Vec<u8> {
+        let (pairs, walls) = self.read_histories();
+        let w = &self.world;
+        let state = EngineState {
+            law: self.checkpoint_law(),
+            particles: w.particles.clone(),
+            walls: w.walls.iter().map(|x| x.state).collect(),
+            machine: w.machine.clone(),
+            time: w.time,
+            step: w.step,
+            time_origin: self.time_origin,
+            step_origin: self.step_origin,
+            dt: self.dt,
+            build_positions: Vec::new(),
+            histories: postcard::to_allocvec(&(pairs, walls)).expect("histories serialise"),
+            forces_current: false,
+            max_overlap_since_check: 0.0,
+            record_impacts: false,
+            impacts: ImpactHistogram::default().to_parts(),
+            stats: self.stats,
+        };
+        postcard::to_allocvec(&state).expect("engine state serialises")
+    }
+    fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
+        let bad = |problem: String| Error::invalid("--resume", "checkpoint", problem, "resume with the scene (and --set values and --backend) of the run that wrote the checkpoint");
+        let st: EngineState = postcard::from_bytes(bytes).map_err(|e| bad(format!("the engine state does not decode: {e}")))?;
+        if st.law != self.checkpoint_law() {
+            return Err(bad(format!("written with contact law `{}`, this run uses `{}`", st.law, self.checkpoint_law())));
+        }
+        if st.particles.len() != self.n || st.walls.len() != self.world.walls.len() || st.dt != self.dt {
+            return Err(bad("written for another number of spheres or walls, or another dt".into()));
+        }
+        let (pairs, walls): (Vec<u8>, Vec<u8>) = postcard::from_bytes(&st.histories).map_err(|e| bad(format!("the contact histories do not decode: {e}")))?;
+        if pairs.len() as u64 != self.buffers.history[0].size() || walls.len() as u64 != self.buffers.wall_history.size() {
+            return Err(bad("its contact histories do not match this scene's GPU buffers".into()));
+        }
+        self.world.particles = st.particles;
+        for (w, s) in self.world.walls.iter_mut().zip(&st.walls) {
+            w.state = *s;
+        }
+        self.world.machine = st.machine;
+        self.world.time = st.time;
+        self.world.step = st.step;
+        self.time_origin = st.time_origin;
+        self.step_origin = st.step_origin;
+        self.upload_particles();
+        self.queue.write_buffer(&self.buffers.history[self.parity], 0, &pairs);
+        self.queue.write_buffer(&self.buffers.wall_history, 0, &walls);
+        self.pending_close = false;
+        self.forces_current = false;
+        self.stats = st.stats;
+        Ok(())
+    }
+    fn retune(&mut self, pairs: PairTable, dt: f64) {
+        assert_eq!(pairs.material_count(), self.pairs.material_count(), "retune keeps the scene's materials");
+        self.pairs = pairs;
+        if dt != self.dt {
+            self.time_origin = self.world.time;
+            self.step_origin = self.world.step;
+            self.dt = dt;
+        }
+        self.upload_pairs();
+        self.forces_current = false;
+    }
+    fn backend(&self) -> String {
+        format!("gpu ({}, {:?})", self.adapter.name, self.adapter.backend)
+    }
+    fn contact_forces(&self, min_force: f64, out: &mut Vec<ContactForce>) {
+        let pos = &self.world.particles.pos;
+        self.for_each_contact(|i, j, pair, overlap, r_eff, b| {
+            let (f, _) = self.normal.elastic(pair, overlap, r_eff);
+            if f >= min_force {
+                out.push(ContactForce { a: pos[i], b, i: i as u32, j: j.map(|j| j as u32), force: f });
+            }
+        });
+    }
+}

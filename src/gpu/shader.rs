@@ -1,0 +1,81 @@
+//! The GPU step's WGSL, assembled for one contact law: `shaders/dem.wgsl` with the law's parts, so that an
+//! `Off` part is no code in the kernel (as the CPU engine's `Off` types are no code in its loop).
+
+/// The normal part of the law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NormalPart {
+    Hertz,
+    Linear,
+}
+
+/// What one kernel is specialised for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct KernelSpec {
+    pub normal: NormalPart,
+    /// Mindlin history (true) or no tangential force (false).
+    pub tangential: bool,
+    /// History slots per sphere.
+    pub history_slots: u32,
+    /// Spheres per grid cell.
+    pub cell_capacity: u32,
+}
+
+const MAIN: &str = include_str!("../../shaders/dem.wgsl");
+const HERTZ: &str = include_str!("../../shaders/dem_normal_hertz.wgsl");
+const LINEAR: &str = include_str!("../../shaders/dem_normal_linear.wgsl");
+const HISTORY: &str = include_str!("../../shaders/dem_tangential_history.wgsl");
+
+/// The WGSL of the step for `spec`: constants, the main file with the `//#if tangential` blocks kept or
+/// dropped, and the parts.
+pub fn assemble(spec: KernelSpec) -> String {
+    let mut out = format!(
+        "const K: u32 = {}u;\nconst CAP: u32 = {}u;\n",
+        spec.history_slots, spec.cell_capacity
+    );
+    let mut keep = true;
+    for line in MAIN.lines() {
+        match line.trim() {
+            "//#if tangential" => keep = spec.tangential,
+            "//#endif" => keep = true,
+            _ if keep => {
+                out.push_str(line);
+                out.push('\n');
+            }
+            _ => {}
+        }
+    }
+    out.push_str(match spec.normal {
+        NormalPart::Hertz => HERTZ,
+        NormalPart::Linear => LINEAR,
+    });
+    if spec.tangential {
+        out.push_str(HISTORY);
+    }
+    out
+}
+
+/// Every combination the GPU backend builds (for the shader validation test).
+pub fn every_spec() -> Vec<KernelSpec> {
+    let mut v = Vec::new();
+    for normal in [NormalPart::Hertz, NormalPart::Linear] {
+        for tangential in [false, true] {
+            v.push(KernelSpec { normal, tangential, history_slots: 16, cell_capacity: 16 });
+        }
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The frictionless kernel has no history code: the Off part is no code.
+    #[test]
+    fn a_frictionless_kernel_has_no_history() {
+        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: false, history_slots: 16, cell_capacity: 16 };
+        let text = assemble(spec);
+        assert!(!text.contains("hist_new[") && !text.contains("tangential_force") && !text.contains("wall_hist["));
+        let with = assemble(KernelSpec { tangential: true, ..spec });
+        assert!(with.contains("hist_new[") && with.contains("fn tangential_force"));
+    }
+}

@@ -1,0 +1,154 @@
+//! The GPU backend (wgpu compute shaders) against the CPU engine and the published impacts. Runs on any
+//! adapter: on CI, Mesa's software Vulkan (lavapipe). Without an adapter the tests skip, unless
+//! VIBROBOWL_REQUIRE_GPU_TESTS is set (CI sets it), when they fail.
+#![cfg(feature = "gpu")]
+
+mod common;
+use common::*;
+use vibrobowl::runner::{build_world, run_headless, Backend, RunOptions};
+use vibrobowl::step::Stepper;
+use vibrobowl::study::impact::{material, measure_on, pair_overlap, sphere_on_rigid_plane, Impact, ImpactCase};
+
+/// Whether an adapter is there; `false` (skip) only when CI does not require one.
+fn have_gpu() -> bool {
+    match vibrobowl::gpu::open_device() {
+        Ok((_, _, info)) => {
+            eprintln!("adapter: {} ({:?})", info.name, info.backend);
+            true
+        }
+        Err(e) if std::env::var_os("VIBROBOWL_REQUIRE_GPU_TESTS").is_none() => {
+            eprintln!("skipped: {e}");
+            false
+        }
+        Err(e) => panic!("{e}"),
+    }
+}
+
+fn gpu_measure(text: &str, overlap_of: impl Fn(&dyn Stepper) -> f64) -> Impact {
+    measure_on(text, Backend::Gpu, overlap_of).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Chung & Ooi (2011) tests 1 and 2 on the GPU, with the CPU test's tolerances (tests/impact.rs): 1 % of
+/// the Hertz duration, peak force and peak overlap. Single precision costs ~1e-6 of the overlap (the
+/// positions are hi + lo pairs), far inside that.
+#[test]
+fn chung_ooi_1_and_2_on_the_gpu() {
+    if !have_gpu() {
+        return;
+    }
+    for case in [ImpactCase::chung_ooi_1(), ImpactCase::chung_ooi_2()] {
+        let dt = case.contact_time / 1000.0;
+        let text = case.scene_text(dt, "");
+        let got = if case.pair {
+            gpu_measure(&text, pair_overlap(case.radius))
+        } else {
+            let r = case.radius;
+            gpu_measure(&text, move |s| r - pos(s, 0).z)
+        };
+        assert!(rel(got.duration, case.contact_time) < 0.01, "{}: duration {} vs {}", case.name, got.duration, case.contact_time);
+        assert!(rel(got.peak_force, case.peak_force) < 0.01, "{}: force {} vs {}", case.name, got.peak_force, case.peak_force);
+        assert!(rel(got.peak_overlap, case.peak_overlap) < 0.01, "{}: overlap {} vs {}", case.name, got.peak_overlap, case.peak_overlap);
+        assert!(rel(got.rebound_speed, case.speed) < 1e-4, "{}: elastic rebound {}", case.name, got.rebound_speed);
+        // and the CPU engine on the same scene agrees with it closely (both integrate the same law)
+        let cpu = case.run(dt, "").unwrap();
+        assert!(rel(got.peak_force, cpu.peak_force) < 1e-3, "{}: gpu {} vs cpu {}", case.name, got.peak_force, cpu.peak_force);
+    }
+}
+
+/// Chung & Ooi test 3 on the GPU: the rebound ratio equals the restitution to 1e-3 (the CPU test's
+/// tolerance) with the attractive end of contact allowed.
+#[test]
+fn chung_ooi_3_on_the_gpu() {
+    if !have_gpu() {
+        return;
+    }
+    for e in [0.2, 0.6, 1.0] {
+        let case = ImpactCase::chung_ooi_3(e);
+        let text = sphere_on_rigid_plane(case.radius, case.speed, &material("m", case.young_modulus, case.poisson_ratio, case.density, e, 0.0), case.contact_time / 2000.0, "[contact]\nattractive = true\n", e);
+        let r = case.radius;
+        let got = gpu_measure(&text, move |s| r - pos(s, 0).z);
+        let ratio = got.rebound_speed / case.speed;
+        assert!((ratio - e).abs() < 1e-3, "e = {e}: rebound ratio {ratio}");
+    }
+}
+
+/// The same scene twice on one adapter gives the same state bit for bit (the cells' slots are sorted, and
+/// every sum runs in a fixed order).
+#[test]
+fn the_gpu_repeats_itself() {
+    if !have_gpu() {
+        return;
+    }
+    // the bench's box bed with plane walls (the GPU backend has no meshes), 400 spheres falling as a
+    // lattice into the box
+    let sc = vibrobowl::scene::Scene::from_toml(&vibrobowl::runner::bench::box_bed_planes_toml(400), "bench", std::path::Path::new("."), &[]).unwrap();
+    let run = || {
+        let mut s = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
+        s.step_n(3000).unwrap();
+        s.world().particles.pos.clone()
+    };
+    let (a, b) = (run(), run());
+    assert!(a.iter().zip(&b).all(|(x, y)| x == y), "two runs differ");
+    // and the spheres did fall and touch (the run was not trivial)
+    let s0 = build_world(&sc).unwrap();
+    assert!(a.iter().zip(&s0.particles.pos).any(|(x, y)| (*x - *y).length() > 1e-3));
+}
+
+/// A scene the backend cannot run (a meshed wall) is refused with the reason, and a run asked for on the
+/// GPU then runs on the CPU and says so in its summary.
+#[test]
+fn a_scene_with_a_mesh_falls_back_to_the_cpu_with_the_reason() {
+    let text = vibrobowl::runner::bench::box_bed_toml(200);
+    let sc = vibrobowl::scene::Scene::from_toml(&text, "bench", std::path::Path::new("."), &[]).unwrap();
+    let why = vibrobowl::gpu::GpuEngine::check_scene(&sc, &build_world(&sc).unwrap()).unwrap_err();
+    assert!(why.contains("mesh"), "{why}");
+    let (s, fallback) = vibrobowl::runner::build_stepper_on(&sc, build_world(&sc).unwrap(), 1, Backend::Gpu);
+    assert_eq!(s.backend(), "cpu");
+    assert!(fallback.unwrap().contains("running on the CPU backend"));
+}
+
+/// The small bowl on the GPU against the CPU engine: the container's amplitude (x sway) and the media's
+/// period-averaged circulation speed, each spun from the same settled bed. The GPU's single precision
+/// makes its granular trajectories part from the CPU's within a few periods, as another seed's would, so
+/// its values are compared with the spread of the CPU engine over three seeds: within the seeds' mean
+/// plus or minus twice their range (plus a floor of 1 % of the amplitude and 1 mm/s of circulation, for
+/// seeds that happen to agree). The shaft's ramp ends at 0.3 s; 0.45 s of spin averages the last periods.
+#[test]
+fn the_small_bowl_on_the_gpu_moves_as_on_the_cpu() {
+    if !have_gpu() {
+        return;
+    }
+    let root = std::env::temp_dir().join(format!("vibrobowl-gpu-bowl-{}", std::process::id()));
+    let spin = 0.45;
+    let run = |seed: u64, backend: Backend, start: Option<std::path::PathBuf>| {
+        let out = root.join(format!("{backend:?}-{seed}"));
+        let sc = vibrobowl::scene::Scene::load(std::path::Path::new("presets/bowl-small.toml"), &[format!("seed={seed}")]).unwrap();
+        let mut o = RunOptions::new(&out);
+        o.duration = Some(spin);
+        o.backend = backend;
+        o.start_from = start;
+        let sum = run_headless(&sc, &o).unwrap_or_else(|e| panic!("{e}"));
+        let m = sum.machine.expect("a moving bowl");
+        (sum.backend, m.amplitude[0], m.circulation, out)
+    };
+    let mut cpu = Vec::new();
+    for seed in 1..=3 {
+        cpu.push(run(seed, Backend::Cpu, None));
+    }
+    let settled = cpu[0].3.join("settled.json");
+    let cpu_from_settled = run(1, Backend::Cpu, Some(settled.clone()));
+    let (backend, amp, circ, _) = run(1, Backend::Gpu, Some(settled));
+    assert!(backend.starts_with("gpu"), "ran on {backend}");
+    let check = |name: &str, got: f64, values: &[f64], floor: f64| {
+        let mean = values.iter().sum::<f64>() / values.len() as f64;
+        let range = values.iter().cloned().fold(f64::MIN, f64::max) - values.iter().cloned().fold(f64::MAX, f64::min);
+        let tol = 2.0 * range + floor;
+        eprintln!("{name}: gpu {got:.5e}, cpu seeds {values:?} (mean {mean:.5e}, range {range:.3e}), tolerance {tol:.3e}");
+        assert!((got - mean).abs() <= tol, "{name}: gpu {got} vs cpu mean {mean} +- {tol}");
+    };
+    let amps: Vec<f64> = cpu.iter().map(|c| c.1).chain([cpu_from_settled.1]).collect();
+    let circs: Vec<f64> = cpu.iter().map(|c| c.2).chain([cpu_from_settled.2]).collect();
+    check("x amplitude [m]", amp, &amps, 0.01 * amps[0].abs());
+    check("circulation [m/s]", circ, &circs, 1e-3);
+    let _ = std::fs::remove_dir_all(&root);
+}
