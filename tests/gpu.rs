@@ -111,7 +111,7 @@ fn a_scene_with_a_mesh_falls_back_to_the_cpu_with_the_reason() {
 /// period-averaged circulation speed, each spun from the same settled bed. The GPU's single precision
 /// makes its granular trajectories part from the CPU's within a few periods, as another seed's would, so
 /// its values are compared with the spread of the CPU engine over three seeds: within the seeds' mean
-/// plus or minus twice their range (plus a floor of 1 % of the amplitude and 1 mm/s of circulation, for
+/// plus or minus twice their range (plus a floor of 0.1 % of the amplitude and 1 mm/s of circulation, for
 /// seeds that happen to agree). The shaft's ramp ends at 0.3 s; 0.45 s of spin averages the last periods.
 #[test]
 fn the_small_bowl_on_the_gpu_moves_as_on_the_cpu() {
@@ -148,7 +148,7 @@ fn the_small_bowl_on_the_gpu_moves_as_on_the_cpu() {
     };
     let amps: Vec<f64> = cpu.iter().map(|c| c.1).chain([cpu_from_settled.1]).collect();
     let circs: Vec<f64> = cpu.iter().map(|c| c.2).chain([cpu_from_settled.2]).collect();
-    check("x amplitude [m]", amp, &amps, 0.01 * amps[0].abs());
+    check("x amplitude [m]", amp, &amps, 1e-3 * amps[0].abs());
     check("circulation [m/s]", circ, &circs, 1e-3);
     let _ = std::fs::remove_dir_all(&root);
 }

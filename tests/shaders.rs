@@ -21,6 +21,10 @@ fn every_wgsl_file_validates_with_naga() {
         }
         let text = std::fs::read_to_string(&path).unwrap();
         let name = path.display().to_string();
+        if path.file_name().unwrap().to_string_lossy().starts_with("dem") {
+            // the GPU step's parts: validated as assembled, below
+            continue;
+        }
         if path.file_name().unwrap() == "common.wgsl" {
             validate(&name, &text);
         } else if text.contains("camera.") {
@@ -31,4 +35,19 @@ fn every_wgsl_file_validates_with_naga() {
         checked += 1;
     }
     assert!(checked >= 3, "only {checked} shaders found");
+}
+
+/// The GPU step's WGSL as assembled for every contact law it builds (shaders/dem*.wgsl with the law's
+/// parts) parses and validates, and a frictionless kernel is smaller (its tangential code is not there).
+#[cfg(feature = "gpu")]
+#[test]
+fn every_assembled_gpu_kernel_validates_with_naga() {
+    let specs = vibrobowl::gpu::every_spec();
+    assert_eq!(specs.len(), 4);
+    for spec in specs {
+        validate(&format!("{spec:?}"), &vibrobowl::gpu::assemble(spec));
+    }
+    let off = vibrobowl::gpu::assemble(vibrobowl::gpu::every_spec()[0]);
+    let on = vibrobowl::gpu::assemble(vibrobowl::gpu::every_spec()[1]);
+    assert!(off.len() < on.len());
 }

@@ -8,8 +8,9 @@
 //! - The small loaded bowl: period-averaged circulation speed and container amplitude against a run at a
 //!   4x smaller dt than the default, over seeds; granular flow is chaotic, so statistics are compared and
 //!   their spread across seeds is reported beside the error.
-//! - Precision: the engine computes in f64 only, so there is no single-precision column (the GPU
-//!   backend of issue 9 would add one).
+//! - Precision: the impacts again with velocity Verlet on the GPU backend (single precision, positions as
+//!   hi + lo pairs), where the build has it and an adapter is found (Mesa's lavapipe will do): its error
+//!   beside the f64 engine's shows where f32 sets a floor.
 //!
 //! Output: convergence.csv, convergence_dt.png, convergence_wall.png, convergence.md.
 
@@ -96,15 +97,27 @@ const INTEGRATORS: [(&str, &str); 2] = [("velocity Verlet", "velocity_verlet"), 
 fn impacts(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
     let ladder: &[f64] = if opts.quick { &[10.0, 20.0, 40.0, 80.0, 160.0] } else { &[5.0, 10.0, 20.0, 40.0, 80.0, 160.0, 320.0, 640.0] };
     let cases = [ImpactCase::chung_ooi_1(), ImpactCase::chung_ooi_2(), ImpactCase::chung_ooi_3(0.5)];
+    let mut series: Vec<(&str, &str, crate::runner::Backend)> = INTEGRATORS.iter().map(|&(n, k)| (n, k, crate::runner::Backend::Cpu)).collect();
+    if cfg!(feature = "gpu") {
+        series.push(("velocity Verlet, GPU f32", "velocity_verlet", crate::runner::Backend::Gpu));
+    }
     for case in cases {
-        for (name, key) in INTEGRATORS {
+        'series: for &(name, key, backend) in &series {
             // the study walks past the stability limit on purpose
             let extra = format!("integrator = \"{key}\"\nallow_unstable = true");
             let mut reb = Vec::new();
             for &n in ladder {
                 let dt = case.contact_time / n;
                 let started = Instant::now();
-                let got = case.run(dt, &extra)?;
+                let got = match case.run_on(dt, &extra, backend) {
+                    Ok(g) => g,
+                    // no adapter (or no GPU build): the series is left out, and the report says so
+                    Err(e) if backend == crate::runner::Backend::Gpu => {
+                        eprintln!("convergence: no GPU column: {e}");
+                        continue 'series;
+                    }
+                    Err(e) => return Err(e),
+                };
                 let wall = started.elapsed().as_secs_f64();
                 let mut push = |quantity: &str, kind: &str, value: f64, reference: f64| rows.push(Row::new(case.name, quantity, name, kind, n, dt, value, reference, wall));
                 if case.restitution < 1.0 {
@@ -118,7 +131,7 @@ fn impacts(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
             // Against a run at a 4x finer dt than the ladder's finest: the restitution (its error against
             // the input e shows where it stops improving) and the damped contact's duration.
             if let Some(&(n_max, ..)) = reb.last() {
-                let finest = case.run(case.contact_time / (4.0 * n_max), &extra)?;
+                let finest = case.run_on(case.contact_time / (4.0 * n_max), &extra, backend)?;
                 for &(n, dt, e, duration, wall) in &reb {
                     for (quantity, value, reference) in [("restitution", e, finest.rebound_speed / case.speed), ("damped contact duration", duration, finest.duration)] {
                         rows.push(Row::new(case.name, quantity, name, "finest dt", n, dt, value, reference, wall));
