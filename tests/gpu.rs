@@ -94,6 +94,30 @@ fn the_gpu_repeats_itself() {
     assert!(a.iter().zip(&s0.particles.pos).any(|(x, y)| (*x - *y).length() > 1e-3));
 }
 
+/// A checkpoint of the GPU engine (state, loads and both histories) continues bit for bit: a second
+/// engine loaded from it and the first one, stepped on, stay identical.
+#[test]
+fn a_gpu_checkpoint_continues_bit_for_bit() {
+    if !have_gpu() {
+        return;
+    }
+    let sc = vibrobowl::scene::Scene::from_toml(&vibrobowl::runner::bench::box_bed_planes_toml(300), "bench", std::path::Path::new("."), &[]).unwrap();
+    let mut a = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
+    a.step_n(2500).unwrap();
+    assert!(a.stats().contacts > 0, "the bed has contacts to carry over");
+    let bytes = a.save_state();
+    let mut b = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
+    b.load_state(&bytes).unwrap();
+    a.step_n(500).unwrap();
+    b.step_n(500).unwrap();
+    let (pa, pb) = (&a.world().particles, &b.world().particles);
+    assert!(pa.pos.iter().zip(&pb.pos).all(|(x, y)| x == y) && pa.omega.iter().zip(&pb.omega).all(|(x, y)| x == y), "the restored run differs");
+    // a CPU checkpoint is refused by the GPU engine, naming the law
+    let cpu = vibrobowl::runner::build_stepper(&sc, build_world(&sc).unwrap(), 1);
+    let err = b.load_state(&cpu.save_state()).unwrap_err().to_string();
+    assert!(err.contains("gpu:"), "{err}");
+}
+
 /// A scene the backend cannot run (a meshed wall) is refused with the reason, and a run asked for on the
 /// GPU then runs on the CPU and says so in its summary.
 #[test]

@@ -956,7 +956,8 @@ impl Stepper for GpuEngine {
             dt: self.dt,
             build_positions: Vec::new(),
             histories: postcard::to_allocvec(&(pairs, walls)).expect("histories serialise"),
-            forces_current: false,
+            // step_n ends with the closing kick made, so the mirror's forces are the GPU's
+            forces_current: self.forces_current && !self.pending_close,
             max_overlap_since_check: 0.0,
             record_impacts: false,
             impacts: ImpactHistogram::default().to_parts(),
@@ -990,7 +991,9 @@ impl Stepper for GpuEngine {
         self.queue.write_buffer(&self.buffers.history[self.parity], 0, &pairs);
         self.queue.write_buffer(&self.buffers.wall_history, 0, &walls);
         self.pending_close = false;
-        self.forces_current = false;
+        // the loads went up with the particles: a saved engine with current forces goes on without
+        // evaluating them again (which would also advance the tangential histories)
+        self.forces_current = st.forces_current;
         self.stats = st.stats;
         Ok(())
     }
