@@ -5,8 +5,9 @@
 //! the project's shared reference folder).
 //!
 //! The crate is library first. The engine (`scene`, `world`, `contact`, `geometry`, `neighbour`,
-//! `integrate`, `step`, `diagnostics`) knows nothing of windows, GPUs or Rerun; the command line, the app and
-//! the sinks are thin layers over it.
+//! `integrate`, `step`, `diagnostics`) knows nothing of windows, GPUs or Rerun; the command line, the app,
+//! the sinks and the GPU backend (`gpu`, feature `gpu`: the same step in wgpu compute shaders) are layers
+//! over it.
 //!
 //! ## Units
 //! SI everywhere inside: m, kg, s, N, Pa, rad. A preset key in another unit says so in its name
