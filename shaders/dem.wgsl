@@ -264,6 +264,21 @@ fn bowl_distance(p: vec3<f32>, shape: vec4<f32>) -> vec4<f32> {
 
 var<workgroup> red_f: array<vec4<f32>, 384>;
 var<workgroup> red_m: array<vec4<f32>, 384>;
+
+// Sums each wall's WG entries of red_f and red_m into entry w * WG, as a tree in a fixed order (so the sum
+// repeats bit for bit). Called by every invocation of the workgroup (it has barriers).
+fn tree_sum(li: u32, n_walls: u32) {
+    workgroupBarrier();
+    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
+        if (li < stride) {
+            for (var w = 0u; w < n_walls; w++) {
+                red_f[w * WG + li] += red_f[w * WG + li + stride];
+                red_m[w * WG + li] += red_m[w * WG + li + stride];
+            }
+        }
+        workgroupBarrier();
+    }
+}
 var<workgroup> wg_pairs: atomic<u32>;
 var<workgroup> wg_walls: atomic<u32>;
 var<workgroup> wg_overlap: atomic<u32>;
@@ -417,16 +432,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         red_f[w * WG + li] = vec4<f32>(wall_f[w], 0.0);
         red_m[w * WG + li] = vec4<f32>(wall_m[w], 0.0);
     }
-    workgroupBarrier();
-    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
-        if (li < stride) {
-            for (var w = 0u; w < n_walls; w++) {
-                red_f[w * WG + li] += red_f[w * WG + li + stride];
-                red_m[w * WG + li] += red_m[w * WG + li + stride];
-            }
-        }
-        workgroupBarrier();
-    }
+    tree_sum(li, n_walls);
     if (li == 0u) {
         for (var w = 0u; w < n_walls; w++) {
             partials[2u * (wid.x * MAX_WALLS + w)] = red_f[w * WG];
@@ -454,16 +460,7 @@ fn reduce_walls(@builtin(local_invocation_index) li: u32) {
         red_f[w * WG + li] = f;
         red_m[w * WG + li] = m;
     }
-    workgroupBarrier();
-    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
-        if (li < stride) {
-            for (var w = 0u; w < n_walls; w++) {
-                red_f[w * WG + li] += red_f[w * WG + li + stride];
-                red_m[w * WG + li] += red_m[w * WG + li + stride];
-            }
-        }
-        workgroupBarrier();
-    }
+    tree_sum(li, n_walls);
     if (li == 0u) {
         for (var w = 0u; w < n_walls; w++) {
             reaction[2u * w] = red_f[w * WG];

@@ -851,26 +851,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
     /// Every contact now (a diagnostic: loops over every listed pair and every wall): sphere i, sphere j or
     /// `None` for a wall, the pair's parameters, the overlap, the effective radius, and the contact's
     /// other end (sphere j's centre, or the contact point on the wall).
-    fn for_each_contact(&self, mut f: impl FnMut(usize, Option<usize>, &PairParams, f64, f64, DVec3)) {
-        let p = &self.world.particles;
-        for (i, j) in self.nlist.pairs() {
-            let rs = p.radius[i] + p.radius[j];
-            let d = rs - (p.pos[i] - p.pos[j]).length();
-            if d > 0.0 {
-                f(i, Some(j), self.pairs.get(p.material[i], p.material[j]), d, p.radius[i] * p.radius[j] / rs, p.pos[j]);
-            }
-        }
-        let mut buf = ContactBuf::default();
-        for k in 0..p.len() {
-            for wall in &self.world.walls {
-                buf.clear();
-                wall.shape.contacts(wall.state.rotation.inverse() * (p.pos[k] - wall.state.translation), p.radius[k], &mut buf);
-                for c in buf.as_slice() {
-                    let point = wall.state.rotation * c.point + wall.state.translation;
-                    f(k, None, self.pairs.get(p.material[k], wall.material), c.overlap, p.radius[k], point);
-                }
-            }
-        }
+    fn for_each_contact(&self, f: impl FnMut(usize, Option<usize>, &PairParams, f64, f64, DVec3)) {
+        for_each_contact_in(&self.world, &self.pairs, self.nlist.pairs(), f)
     }
 
     /// Checks the blow-up guards; names the first that tripped.
@@ -910,6 +892,32 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         }
         self.max_overlap_since_check = 0.0;
         Ok(())
+    }
+}
+
+/// Every contact of `world` now: among the `candidates` pairs (i, j) of spheres, and of every sphere with
+/// every wall. Calls `f` with sphere i, sphere j or `None` for a wall, the pair's parameters, the overlap,
+/// the effective radius, and the contact's other end (sphere j's centre, or the contact point on the wall).
+/// A diagnostic (contact network, elastic energy) for both backends, not for every step.
+pub fn for_each_contact_in(world: &World, table: &PairTable, candidates: impl IntoIterator<Item = (usize, usize)>, mut f: impl FnMut(usize, Option<usize>, &PairParams, f64, f64, DVec3)) {
+    let p = &world.particles;
+    for (i, j) in candidates {
+        let rs = p.radius[i] + p.radius[j];
+        let d = rs - (p.pos[i] - p.pos[j]).length();
+        if d > 0.0 {
+            f(i, Some(j), table.get(p.material[i], p.material[j]), d, p.radius[i] * p.radius[j] / rs, p.pos[j]);
+        }
+    }
+    let mut buf = ContactBuf::default();
+    for k in 0..p.len() {
+        for wall in &world.walls {
+            buf.clear();
+            wall.shape.contacts(wall.state.rotation.inverse() * (p.pos[k] - wall.state.translation), p.radius[k], &mut buf);
+            for c in buf.as_slice() {
+                let point = wall.state.rotation * c.point + wall.state.translation;
+                f(k, None, table.get(p.material[k], wall.material), c.overlap, p.radius[k], point);
+            }
+        }
     }
 }
 

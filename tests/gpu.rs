@@ -49,7 +49,8 @@ fn chung_ooi_1_and_2_on_the_gpu() {
         assert!(rel(got.peak_force, case.peak_force) < 0.01, "{}: force {} vs {}", case.name, got.peak_force, case.peak_force);
         assert!(rel(got.peak_overlap, case.peak_overlap) < 0.01, "{}: overlap {} vs {}", case.name, got.peak_overlap, case.peak_overlap);
         assert!(rel(got.rebound_speed, case.speed) < 1e-4, "{}: elastic rebound {}", case.name, got.rebound_speed);
-        // and the CPU engine on the same scene agrees with it closely (both integrate the same law)
+        // and the CPU engine on the same scene agrees with it: 1e-3 bounds the f32 floor the convergence
+        // study measures in the peak force (4.7e-4 in test 2, README "GPU backend")
         let cpu = case.run(dt, "").unwrap();
         assert!(rel(got.peak_force, cpu.peak_force) < 1e-3, "{}: gpu {} vs cpu {}", case.name, got.peak_force, cpu.peak_force);
     }

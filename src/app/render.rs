@@ -323,18 +323,8 @@ impl SceneRenderer {
     }
 }
 
-/// A device of its own, without a window (tests, screenshots): any adapter, software ones included.
+/// A device of its own, without a window (tests, screenshots): any adapter, software ones included (the
+/// GPU backend's, with the adapter's limits).
 pub fn headless_device() -> Result<(wgpu::Device, wgpu::Queue, wgpu::AdapterInfo), String> {
-    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-        power_preference: wgpu::PowerPreference::HighPerformance,
-        force_fallback_adapter: false,
-        compatible_surface: None,
-        ..Default::default()
-    }))
-    .map_err(|e| format!("no graphics adapter ({e}); on a machine without a GPU install Mesa's software Vulkan driver: apt-get install mesa-vulkan-drivers"))?;
-    let info = adapter.get_info();
-    let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor { label: Some("vibrobowl"), ..Default::default() }))
-        .map_err(|e| format!("the adapter {} refused a device: {e}", info.name))?;
-    Ok((device, queue, info))
+    crate::gpu::open_device()
 }

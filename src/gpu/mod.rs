@@ -25,7 +25,7 @@ pub use shader::{assemble, every_spec, KernelSpec, NormalPart};
 use crate::contact::{Hertz, LinearSpring, NormalModel};
 use crate::diagnostics::{ImpactHistogram, StepStats};
 use crate::error::{Error, Result};
-use crate::geometry::{ContactBuf, WallShape};
+use crate::geometry::WallShape;
 use crate::machine::Machine;
 use crate::scene::material::{PairParams, PairTable};
 use crate::scene::{GuardSpec, Integrator, NormalSpec, RollingKind, Scene, TangentialKind};
@@ -181,7 +181,6 @@ struct Buffers {
     read_loads: wgpu::Buffer,
     read_stats: wgpu::Buffer,
     read_reaction: wgpu::Buffer,
-    bytes: usize,
 }
 
 /// The GPU engine of one scene.
@@ -369,9 +368,7 @@ impl GpuEngine {
         };
 
         let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
-        let mut bytes = 0usize;
-        let mut make = |label: &str, size: usize, usage: wgpu::BufferUsages| {
-            bytes += size;
+        let make = |label: &str, size: usize, usage: wgpu::BufferUsages| {
             device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: size.max(16) as u64, usage, mapped_at_creation: false })
         };
         let k = spec.history_slots as usize;
@@ -392,7 +389,6 @@ impl GpuEngine {
         let read_reaction = make("read reaction", MAX_WALLS * 32, read);
         let material: Vec<u32> = p.material.iter().map(|&m| m as u32).collect();
         let material = device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("material"), contents: bytemuck::cast_slice(&material), usage: wgpu::BufferUsages::STORAGE });
-        bytes += n * 4;
         let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("params"), contents: bytemuck::bytes_of(&params), usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST });
         let step = device.create_buffer(&wgpu::BufferDescriptor { label: Some("step"), size: std::mem::size_of::<StepData>() as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
         let group = |old: &wgpu::Buffer, new: &wgpu::Buffer| {
@@ -438,7 +434,6 @@ impl GpuEngine {
             read_loads,
             read_stats,
             read_reaction,
-            bytes,
         };
         let mut e = GpuEngine {
             pairs: scene.pairs.clone(),
@@ -786,47 +781,26 @@ impl GpuEngine {
         r
     }
 
-    /// Every contact now, from the mirror (a diagnostic, as the CPU engine's): pairs by a hash grid, walls
-    /// by the shapes' own queries.
-    fn for_each_contact(&self, mut f: impl FnMut(usize, Option<usize>, &PairParams, f64, f64, DVec3)) {
+    /// Every contact now, from the mirror (a diagnostic, as the CPU engine's): the candidate pairs from a
+    /// hash grid of cells one diameter wide.
+    fn for_each_contact(&self, f: impl FnMut(usize, Option<usize>, &PairParams, f64, f64, DVec3)) {
         let p = &self.world.particles;
-        let r_max = p.radius.iter().cloned().fold(0.0, f64::max);
-        let cell = 2.0 * r_max;
-        let key = |x: DVec3| ((x.x / cell).floor() as i64, (x.y / cell).floor() as i64, (x.z / cell).floor() as i64);
-        let mut grid: std::collections::HashMap<(i64, i64, i64), Vec<usize>> = Default::default();
+        let cell = 2.0 * p.radius.iter().cloned().fold(0.0, f64::max);
+        let key = |x: DVec3| ((x / cell).floor().as_i64vec3()).to_array();
+        let mut grid: std::collections::HashMap<[i64; 3], Vec<usize>> = Default::default();
         for k in 0..p.len() {
             grid.entry(key(p.pos[k])).or_default().push(k);
         }
+        let mut candidates = Vec::new();
         for i in 0..p.len() {
-            let (cx, cy, cz) = key(p.pos[i]);
-            for dz in -1..=1 {
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
-                        for &j in grid.get(&(cx + dx, cy + dy, cz + dz)).map_or(&[][..], |v| &v[..]) {
-                            if j <= i {
-                                continue;
-                            }
-                            let rs = p.radius[i] + p.radius[j];
-                            let d = rs - (p.pos[i] - p.pos[j]).length();
-                            if d > 0.0 {
-                                f(i, Some(j), self.pairs.get(p.material[i], p.material[j]), d, p.radius[i] * p.radius[j] / rs, p.pos[j]);
-                            }
-                        }
-                    }
+            let [cx, cy, cz] = key(p.pos[i]);
+            for (dx, dy, dz) in (-1..=1).flat_map(|a| (-1..=1).flat_map(move |b| (-1..=1).map(move |c| (a, b, c)))) {
+                if let Some(js) = grid.get(&[cx + dx, cy + dy, cz + dz]) {
+                    candidates.extend(js.iter().filter(|&&j| j > i).map(|&j| (i, j)));
                 }
             }
         }
-        let mut buf = ContactBuf::default();
-        for k in 0..p.len() {
-            for wall in &self.world.walls {
-                buf.clear();
-                wall.shape.contacts(wall.state.rotation.inverse() * (p.pos[k] - wall.state.translation), p.radius[k], &mut buf);
-                for c in buf.as_slice() {
-                    let point = wall.state.rotation * c.point + wall.state.translation;
-                    f(k, None, self.pairs.get(p.material[k], wall.material), c.overlap, p.radius[k], point);
-                }
-            }
-        }
+        crate::step::for_each_contact_in(&self.world, &self.pairs, candidates, f)
     }
 
     fn law(&self) -> String {
@@ -918,14 +892,15 @@ impl Stepper for GpuEngine {
     fn stage_times(&self) -> StageTimes {
         self.times
     }
+    /// GPU buffers by what they hold; scratch is the per-workgroup partial sums and the staging buffers the
+    /// mirror is copied through.
     fn memory(&self) -> MemoryUse {
-        let k = self.spec.history_slots as usize;
-        let history = 2 * self.n * k * 16 + self.n * self.world.walls.len().max(1) * 16;
+        let (n, cells, k) = (self.n, self.cells as usize, self.spec.history_slots as usize);
         MemoryUse {
-            particle_state: self.n * (64 + 32 + 4),
-            neighbour_list: self.cells as usize * (1 + self.spec.cell_capacity as usize) * 4,
-            scratch: self.buffers.bytes.saturating_sub(history + self.n * 100 + self.cells as usize * (1 + self.spec.cell_capacity as usize) * 4),
-            contact_history: history,
+            particle_state: n * (64 + 32 + 4),
+            neighbour_list: cells * (1 + self.spec.cell_capacity as usize) * 4,
+            scratch: self.groups() as usize * MAX_WALLS * 32 + n * (64 + 32),
+            contact_history: 2 * n * k * 16 + n * self.world.walls.len().max(1) * 16,
         }
     }
     fn machine_mut(&mut self) -> &mut Machine {
