@@ -6,10 +6,14 @@
 // and CAP (spheres per cell), and keeps the lines between `//#if tangential` and `//#endif` only when the
 // law has a tangential part: a frictionless scene's kernel has no history code at all.
 //
-// Precision: single precision throughout, but positions are kept as two floats (hi + lo, an unevaluated
-// sum, Dekker 1971) so that a slow drift of 1e-8 m a step is not lost against a coordinate of 0.3 m (one
-// ulp of f32 there is 3e-8 m), and the vector between two centres is formed from the hi parts (exact when
-// they are close, Sterbenz) plus the lo parts. Wall translations are split the same way.
+// Precision: single precision throughout, but positions are kept as two floats, hi + lo: hi on a grid of
+// GRID = 2^-20 m (about 1 um; every multiple of it below 16 m is an f32), lo the rest (under half a grid
+// step, to f32's relative precision, ~3e-14 m). A drift adds to lo, and whole grid steps move to hi by a
+// rounding (floor), never by an error-free sum such as TwoSum, whose error term came out zero on
+// lavapipe (a shader compiler may simplify (a + b) - a to b; WGSL cannot forbid it). So a
+// slow drift of 1e-8 m a step is not lost against a coordinate of 0.3 m (one f32 ulp there is 3e-8 m),
+// and the vector between two centres is (hi_i - hi_j) + (lo_i - lo_j), the first difference exact. Wall
+// translations are split the same way.
 
 struct Params {
     // grid origin (xyz) and 1 / cell size (w)
@@ -97,12 +101,13 @@ const WG: u32 = 64u;
 // half kick of one step then the next step's opening kick and drift (the same forces).
 override MODE: u32 = 0u;
 
-// a + b as hi + lo, exactly (Knuth's TwoSum)
-fn two_sum(a: vec3<f32>, b: vec3<f32>) -> array<vec3<f32>, 2> {
-    let s = a + b;
-    let bb = s - a;
-    let e = (a - (s - bb)) + (b - bb);
-    return array<vec3<f32>, 2>(s, e);
+const GRID: f32 = 9.5367431640625e-7; // 2^-20 m
+
+// hi + lo + d as a new (hi, lo): lo keeps the part under half a grid step
+fn advance(hi: vec3<f32>, lo: vec3<f32>, d: vec3<f32>) -> array<vec3<f32>, 2> {
+    let b = lo + d;
+    let q = floor(b * (1.0 / GRID) + 0.5) * GRID;
+    return array<vec3<f32>, 2>(hi + q, b - q);
 }
 
 fn not_finite(v: vec3<f32>) -> bool {
@@ -134,7 +139,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invoc
         if (MODE != 1u) {
             v += dv;
             w += dw;
-            let s = two_sum(p.hi.xyz, p.lo.xyz + v * params.gravity.w);
+            let s = advance(p.hi.xyz, p.lo.xyz, v * params.gravity.w);
             p.hi = vec4<f32>(s[0], p.hi.w);
             p.lo = vec4<f32>(s[1], 0.0);
         }

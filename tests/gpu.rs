@@ -73,6 +73,27 @@ fn chung_ooi_3_on_the_gpu() {
     }
 }
 
+/// A slow drift is not lost in single precision: a free sphere at z = 0.3 m (one f32 ulp: 3e-8 m) moving
+/// at 1 mm/s with dt = 10 us (1e-8 m a step) covers v t. Tolerance 1e-6 of the distance: v, dt and each
+/// step's v dt are rounded to f32 (relative 6e-8 each, adding up coherently over the steps); a position
+/// held in plain f32 would not move at all (it did not, in a first version whose hi + lo carry the
+/// compiler simplified away).
+#[test]
+fn a_slow_drift_is_kept_in_single_precision() {
+    if !have_gpu() {
+        return;
+    }
+    let text = format!(
+        "format_version = 1\nduration = 1.0\ngravity = [0, 0, 0]\n[time_step]\ndt = 1e-5\n{}\n[[particles]]\nposition = [0, 0, 0.3]\nvelocity = [0, 0, 0.001]\nradius = 0.005\nmaterial = \"m\"\n",
+        material("m", 1e7, 0.3, 1000.0, 0.5, 0.3)
+    );
+    let sc = vibrobowl::scene::Scene::from_toml(&text, "drift", std::path::Path::new("."), &[]).unwrap();
+    let mut s = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
+    s.step_n(1000).unwrap();
+    let moved = s.world().particles.pos[0].z - 0.3;
+    assert!(rel(moved, 1e-5) < 1e-6, "moved {moved:e} m, expected 1e-5 m");
+}
+
 /// The same scene twice on one adapter gives the same state bit for bit (the cells' slots are sorted, and
 /// every sum runs in a fixed order).
 #[test]

@@ -496,8 +496,7 @@ impl GpuEngine {
         let data: Vec<ParticleGpu> = (0..p.len())
             .map(|k| {
                 let x = p.pos[k];
-                let hi = x.as_vec3();
-                let lo = (x - hi.as_dvec3()).as_vec3();
+                let (hi, lo) = split(x);
                 ParticleGpu {
                     hi: [hi.x, hi.y, hi.z, p.radius[k] as f32],
                     lo: [lo.x, lo.y, lo.z, 0.0],
@@ -554,8 +553,7 @@ impl GpuEngine {
             let r = DMat3::from_quat(wall.state.rotation);
             let col = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
             let t = wall.state.translation;
-            let t_hi = t.as_vec3();
-            let t_lo = (t - t_hi.as_dvec3()).as_vec3();
+            let (t_hi, t_lo) = split(t);
             let (shape, kind) = match &wall.shape {
                 WallShape::Plane(p) => {
                     let nrm = p.normal.normalize();
@@ -833,6 +831,15 @@ impl GpuEngine {
         };
         (copy(&self.buffers.history[self.parity]), copy(&self.buffers.wall_history))
     }
+}
+
+/// The position grid of the shaders' hi parts (shaders/dem.wgsl `GRID`), 2^-20 m.
+const GRID: f64 = 1.0 / (1u32 << 20) as f64;
+
+/// A position as the shaders keep it: hi on the 2^-20 m grid (exact in f32 below 16 m), lo the rest.
+fn split(x: DVec3) -> (glam::Vec3, glam::Vec3) {
+    let hi = (x / GRID).round() * GRID;
+    (hi.as_vec3(), (x - hi).as_vec3())
 }
 
 /// Maps the staging buffers given, waits, and hands their bytes to `f` in order.
