@@ -19,6 +19,11 @@ struct SphereOut {
 
 @vertex
 fn vs_sphere(@builtin(vertex_index) vertex: u32, s: SphereIn) -> SphereOut {
+    return sphere_vertex(vertex, s);
+}
+
+// One corner of a sphere's quad (also used by shaders/spheres_device.wgsl).
+fn sphere_vertex(vertex: u32, s: SphereIn) -> SphereOut {
     var corners = array<vec2<f32>, 6>(
         vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, -1.0), vec2<f32>(1.0, 1.0),
         vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(-1.0, 1.0),

@@ -90,6 +90,17 @@ pub trait Stepper: Send {
     fn backend(&self) -> String {
         "cpu".into()
     }
+    /// Where the spheres live on a device, for a viewer that draws them there (the GPU backend's buffer,
+    /// type-erased so that the engine names no GPU crate); `None` for the CPU engine.
+    fn device_particles(&self) -> Option<std::sync::Arc<dyn std::any::Any + Send + Sync>> {
+        None
+    }
+    /// With `true`, `step_n` no longer brings [`Stepper::world`]'s particles up to date (an engine whose
+    /// particles live elsewhere then copies them only on [`Stepper::sync_world`]); time, walls and machine
+    /// stay current. A no-op for the CPU engine, whose world is always current.
+    fn defer_world(&mut self, _on: bool) {}
+    /// Brings the particles of [`Stepper::world`] up to date (see [`Stepper::defer_world`]).
+    fn sync_world(&mut self) {}
 }
 
 /// One contact of the force network: the centres of the two spheres (for a wall contact, the sphere's

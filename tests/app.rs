@@ -5,6 +5,7 @@
 
 use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
+use eframe::wgpu;
 use std::path::Path;
 use std::time::{Duration, Instant};
 use vibrobowl::app::render::{headless_device, Frame, SceneRenderer};
@@ -91,16 +92,24 @@ fn a_blow_up_shows_its_cause_and_a_reset_goes_on() {
     assert_eq!(r.stage, Stage::Filling);
 }
 
+/// A headless device (lavapipe on CI); `None` (the test skips) only where CI does not require one
+/// (VIBROBOWL_REQUIRE_GPU_TESTS unset).
+fn device_or_skip() -> Option<(wgpu::Device, wgpu::Queue, wgpu::AdapterInfo)> {
+    match headless_device() {
+        Ok(d) => Some(d),
+        Err(e) if std::env::var_os("VIBROBOWL_REQUIRE_GPU_TESTS").is_none() => {
+            eprintln!("skipped: {e}");
+            None
+        }
+        Err(e) => panic!("{e}"),
+    }
+}
+
 /// Renders the small bowl, settled, from the default camera and checks the image.
 #[test]
 fn the_viewport_renders_spheres_where_the_camera_sees_them() {
-    let (device, queue, info) = match headless_device() {
-        Ok(d) => d,
-        Err(e) if std::env::var_os("VIBROBOWL_REQUIRE_GPU_TESTS").is_none() => {
-            eprintln!("skipped: {e}");
-            return;
-        }
-        Err(e) => panic!("{e}"),
+    let Some((device, queue, info)) = device_or_skip() else {
+        return;
     };
     eprintln!("adapter: {} ({:?})", info.name, info.backend);
     let sim = LiveHandle::spawn(SceneSource::from_file(Path::new("presets/bowl-small.toml")).unwrap(), LiveOptions { autoplay: false, ..Default::default() });
@@ -111,10 +120,10 @@ fn the_viewport_renders_spheres_where_the_camera_sees_them() {
     let size = [320u32, 240u32];
     let (mut spheres, mut lines) = (Vec::new(), Vec::new());
     let settings = ViewSettings { show_grid: false, show_contacts: false, ..Default::default() };
-    let cam = build_frame(&s, &settings, &camera, size, &mut spheres, &mut lines);
+    let cam = build_frame(&s, &settings, &camera, size, false, &mut spheres, &mut lines);
     let mut renderer = SceneRenderer::new(&device);
     let background = [0.0, 0.0, 0.0, 1.0];
-    renderer.render(&device, &queue, size, &Frame { camera: cam, spheres: &spheres, lines: &[], background });
+    renderer.render(&device, &queue, size, &Frame { camera: cam, spheres: &spheres, device_spheres: None, lines: &[], background });
     let (w, h, px) = renderer.read_pixels(&device, &queue).unwrap();
     assert_eq!((w, h), (320, 240));
     // project every centre with the same matrices: the pixel there must be lit (not background), and a
@@ -151,4 +160,68 @@ fn the_viewport_renders_spheres_where_the_camera_sees_them() {
     // and the sphere count on screen is plausible: lit area over the area of the projected discs
     let lit_pixels = (0..h as i32).flat_map(|y| (0..w as i32).map(move |x| (x, y))).filter(|&(x, y)| lit(x, y)).count();
     assert!(lit_pixels > 500, "only {lit_pixels} lit pixels");
+}
+
+/// The GPU engine's spheres drawn straight from its buffer (the app's path with `--backend gpu`) cover the
+/// same pixels as the same spheres drawn from CPU instances: the settled small bowl on one device, one
+/// engine step, then both renderings compared. The two differ only where the f32 positions (device) and
+/// the f32 rounding of the CPU mirror's f64 (instances) put a disc's edge on either side of a pixel
+/// centre: under 1 % of the lit pixels.
+#[test]
+fn spheres_drawn_from_the_gpu_buffer_match_the_cpu_instances() {
+    let Some((device, queue, info)) = device_or_skip() else {
+        return;
+    };
+    let scene = vibrobowl::scene::Scene::load(Path::new("presets/bowl-small.toml"), &[]).unwrap();
+    let world = vibrobowl::runner::build_world(&scene).unwrap();
+    let mut engine = vibrobowl::gpu::GpuEngine::with_device(&scene, world, device.clone(), queue.clone(), info).unwrap();
+    use vibrobowl::step::Stepper;
+    engine.step_n(2000).unwrap();
+    let handle = engine.device_particles().unwrap();
+    let particles = handle.downcast_ref::<vibrobowl::gpu::DeviceParticles>().unwrap();
+    let mut s = vibrobowl::runner::live::Snapshot::empty("bowl".into());
+    let mut forces = Vec::new();
+    vibrobowl::runner::live::fill_snapshot(&mut s, &engine, &scene, 0.02, &mut forces);
+    let mut camera = OrbitCamera::default();
+    let (lo, hi) = vibrobowl::app::view::media_bounds(&s);
+    camera.frame(lo, hi);
+    let size = [320u32, 240u32];
+    let settings = ViewSettings { show_grid: false, show_contacts: false, ..Default::default() };
+    let mut renderer = SceneRenderer::new(&device);
+    let background = [0.0, 0.0, 0.0, 1.0];
+    let lit = |px: &[u8]| px.chunks(4).map(|c| c[0] as u32 + c[1] as u32 + c[2] as u32 > 30).collect::<Vec<bool>>();
+    let (mut spheres, mut lines) = (Vec::new(), Vec::new());
+    let cam = build_frame(&s, &settings, &camera, size, false, &mut spheres, &mut lines);
+    renderer.render(&device, &queue, size, &Frame { camera: cam, spheres: &spheres, device_spheres: None, lines: &[], background });
+    let cpu = lit(&renderer.read_pixels(&device, &queue).unwrap().2);
+    let cam = build_frame(&s, &settings, &camera, size, true, &mut spheres, &mut lines);
+    assert!(spheres.is_empty(), "no CPU instances when the spheres are on the device");
+    let colouring = vibrobowl::app::view::device_colouring(&s, &settings).unwrap();
+    let on_device = vibrobowl::app::render::DeviceSpheres { buffer: &particles.buffer, count: particles.count, colouring };
+    renderer.render(&device, &queue, size, &Frame { camera: cam, spheres: &[], device_spheres: Some(on_device), lines: &[], background });
+    let gpu = lit(&renderer.read_pixels(&device, &queue).unwrap().2);
+    let lit_cpu = cpu.iter().filter(|&&x| x).count();
+    let differ = cpu.iter().zip(&gpu).filter(|(a, b)| a != b).count();
+    eprintln!("lit pixels: {lit_cpu} (instances), {} (device); {differ} differ", gpu.iter().filter(|&&x| x).count());
+    assert!(lit_cpu > 500, "only {lit_cpu} lit pixels");
+    assert!((differ as f64) < 0.01 * lit_cpu as f64, "{differ} of {lit_cpu} pixels differ");
+}
+
+/// The live thread on the viewer's device (the app with `--backend gpu`): the snapshots carry the engine's
+/// sphere buffer, and the CPU figures (positions for plots and contacts) still come, refreshed at a lower
+/// rate.
+#[test]
+fn the_live_thread_on_the_apps_device_hands_out_the_sphere_buffer() {
+    let Some((device, queue, adapter)) = device_or_skip() else {
+        return;
+    };
+    let shared = vibrobowl::gpu::SharedDevice { device, queue, adapter };
+    let options = LiveOptions { backend: vibrobowl::runner::Backend::Gpu, device: Some(shared), ..Default::default() };
+    let sim = LiveHandle::spawn(SceneSource::from_file(Path::new("presets/bowl-small.toml")).unwrap(), options);
+    let s = sim.wait_for(Duration::from_secs(120), |s| s.step > 200 && s.device_particles.is_some()).expect("no snapshot from the GPU engine");
+    let d = s.device_particles.as_ref().unwrap().0.downcast_ref::<vibrobowl::gpu::DeviceParticles>().expect("a GPU buffer");
+    assert_eq!(d.count as usize, s.positions.len());
+    // the deferred mirror is brought back for the CPU figures: the media have left their fill positions
+    let later = sim.wait_for(Duration::from_secs(120), |x| x.time > s.time + 0.01).expect("the run goes on");
+    assert!(later.positions.iter().zip(&s.positions).any(|(a, b)| a != b), "the CPU positions are refreshed");
 }

@@ -27,6 +27,10 @@ fn every_wgsl_file_validates_with_naga() {
         }
         if path.file_name().unwrap() == "common.wgsl" {
             validate(&name, &text);
+        } else if text.contains("sphere_vertex(") && !text.contains("fn sphere_vertex") {
+            // a variant of the impostors, assembled after them (src/app/render.rs shader_source)
+            let spheres = std::fs::read_to_string("shaders/spheres.wgsl").unwrap();
+            validate(&name, &format!("{common}\n{spheres}\n{text}"));
         } else if text.contains("camera.") {
             validate(&name, &format!("{common}\n{text}"));
         } else {

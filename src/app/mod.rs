@@ -97,6 +97,8 @@ pub struct AppState {
     pub history: History,
     pub threads: usize,
     pub backend: crate::runner::Backend,
+    /// The app's own device, for a GPU engine whose spheres the viewport draws in place.
+    pub device: Option<crate::gpu::SharedDevice>,
     /// The record toggle (feature `rerun`): an .rrd of the snapshots, decimated to 30 per simulated second.
     #[cfg(feature = "rerun")]
     pub recording: Option<(crate::io::rerun_sink::RerunSink, PathBuf, f64)>,
@@ -110,8 +112,14 @@ impl AppState {
     }
 
     pub fn with_backend(scene_path: &Path, threads: usize, backend: crate::runner::Backend) -> Self {
+        Self::with_device(scene_path, threads, backend, None)
+    }
+
+    /// With `device` (the viewport's), a GPU engine runs on it and the viewport draws its spheres from
+    /// the engine's buffer.
+    pub fn with_device(scene_path: &Path, threads: usize, backend: crate::runner::Backend, device: Option<crate::gpu::SharedDevice>) -> Self {
         let presets = list_presets(scene_path);
-        let sim = spawn(scene_path, threads, backend);
+        let sim = spawn(scene_path, threads, backend, device.clone());
         let latest = sim.latest();
         AppState {
             presets,
@@ -126,6 +134,7 @@ impl AppState {
             history: History::default(),
             threads,
             backend,
+            device,
             #[cfg(feature = "rerun")]
             recording: None,
             #[cfg(feature = "rerun")]
@@ -196,7 +205,7 @@ impl AppState {
     }
 
     fn open(&mut self, path: PathBuf) {
-        self.sim = spawn(&path, self.threads, self.backend);
+        self.sim = spawn(&path, self.threads, self.backend, self.device.clone());
         self.scene_path = path;
         self.latest = self.sim.latest();
         self.controls = None;
@@ -379,14 +388,14 @@ impl AppState {
     }
 }
 
-fn spawn(path: &Path, threads: usize, backend: crate::runner::Backend) -> LiveHandle {
+fn spawn(path: &Path, threads: usize, backend: crate::runner::Backend, device: Option<crate::gpu::SharedDevice>) -> LiveHandle {
     let source = SceneSource::from_file(path).unwrap_or_else(|e| SceneSource {
         // an unreadable file still opens the app: the error shows in the window
         text: format!("# {e}"),
         origin: path.display().to_string(),
         base_dir: PathBuf::new(),
     });
-    LiveHandle::spawn(source, LiveOptions { threads, backend, ..Default::default() })
+    LiveHandle::spawn(source, LiveOptions { threads, backend, device, ..Default::default() })
 }
 
 /// The presets next to the scene (and in presets/), for the picker.
@@ -432,7 +441,13 @@ impl VibrobowlApp {
         let renderer = cc.wgpu_render_state.as_ref().map(|rs| render::SceneRenderer::new(&rs.device));
         let software = cc.wgpu_render_state.as_ref().is_some_and(|rs| rs.adapter.get_info().device_type == eframe::wgpu::DeviceType::Cpu);
         let repaint = std::time::Duration::from_millis(if software { 100 } else { 30 });
-        VibrobowlApp { state: AppState::with_backend(scene, threads, backend), renderer, texture: None, spheres: Vec::new(), lines: Vec::new(), measure: None, repaint }
+        // a GPU engine on the viewport's own device, so that its spheres are drawn where they are
+        let device = cc.wgpu_render_state.as_ref().filter(|_| backend == crate::runner::Backend::Gpu).map(|rs| crate::gpu::SharedDevice {
+            device: rs.device.clone(),
+            queue: rs.queue.clone(),
+            adapter: rs.adapter.get_info(),
+        });
+        VibrobowlApp { state: AppState::with_device(scene, threads, backend, device), renderer, texture: None, spheres: Vec::new(), lines: Vec::new(), measure: None, repaint }
     }
 
     fn viewport_ui(&mut self, ui: &mut egui::Ui, frame: &eframe::Frame) {
@@ -445,8 +460,11 @@ impl VibrobowlApp {
         };
         let ppp = ui.pixels_per_point();
         let px = [(rect.width() * ppp).round() as u32, (rect.height() * ppp).round() as u32];
-        let camera = view::build_frame(&self.state.latest, &self.state.view, &self.state.camera, px, &mut self.spheres, &mut self.lines);
-        let f = render::Frame { camera, spheres: &self.spheres, lines: &self.lines, background: [0.02, 0.02, 0.025, 1.0] };
+        // a GPU engine on this device: its spheres are drawn from its own buffer, as they are now
+        let on_device = self.state.latest.device_particles.as_ref().and_then(|d| d.0.downcast_ref::<crate::gpu::DeviceParticles>()).zip(view::device_colouring(&self.state.latest, &self.state.view));
+        let camera = view::build_frame(&self.state.latest, &self.state.view, &self.state.camera, px, on_device.is_some(), &mut self.spheres, &mut self.lines);
+        let device_spheres = on_device.map(|(d, colouring)| render::DeviceSpheres { buffer: &d.buffer, count: d.count, colouring });
+        let f = render::Frame { camera, spheres: &self.spheres, device_spheres, lines: &self.lines, background: [0.02, 0.02, 0.025, 1.0] };
         let remade = renderer.render(&rs.device, &rs.queue, px, &f);
         let view = renderer.view().expect("rendered");
         let mut egui_renderer = rs.renderer.write();
@@ -491,6 +509,19 @@ impl eframe::App for VibrobowlApp {
 }
 
 /// Opens the window. Without a display, says so and points to the headless run. With `measure`, first
+/// eframe's wgpu setup, asking the adapter for its own limits: the GPU engine built on the app's device
+/// binds more storage buffers than WebGPU's defaults allow.
+fn wgpu_options() -> eframe::egui_wgpu::WgpuConfiguration {
+    use eframe::egui_wgpu;
+    let mut create = egui_wgpu::WgpuSetupCreateNew::without_display_handle();
+    create.device_descriptor = std::sync::Arc::new(|adapter| eframe::wgpu::DeviceDescriptor {
+        label: Some("vibrobowl app"),
+        required_limits: crate::gpu::device_limits(adapter),
+        ..Default::default()
+    });
+    egui_wgpu::WgpuConfiguration { wgpu_setup: egui_wgpu::WgpuSetup::CreateNew(create), ..Default::default() }
+}
+
 /// times the live simulation for that many seconds without a window, then with it, prints both and
 /// closes (the viewer's cost, measured in one run).
 pub fn run(scene: Option<PathBuf>, threads: usize, backend: crate::runner::Backend, measure: Option<f64>) -> Result<(), String> {
@@ -504,7 +535,7 @@ pub fn run(scene: Option<PathBuf>, threads: usize, backend: crate::runner::Backe
         ));
     }
     let baseline = measure.map(|secs| {
-        let sim = spawn(&scene, threads, backend);
+        let sim = spawn(&scene, threads, backend, None);
         let mut meter = RateMeter::default();
         while !meter.feed(&sim.latest(), secs) {
             std::thread::sleep(std::time::Duration::from_millis(50));
@@ -514,6 +545,7 @@ pub fn run(scene: Option<PathBuf>, threads: usize, backend: crate::runner::Backe
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default().with_title("vibrobowl").with_inner_size([1400.0, 900.0]),
         renderer: eframe::Renderer::Wgpu,
+        wgpu_options: wgpu_options(),
         ..Default::default()
     };
     eframe::run_native("vibrobowl", options, Box::new(move |cc| {

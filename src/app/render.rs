@@ -57,10 +57,30 @@ impl CameraUniform {
     }
 }
 
+/// The colouring of spheres drawn from a device buffer (the `Colouring` block of
+/// shaders/spheres_device.wgsl).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct DeviceColouring {
+    /// The value at the map's start, 1 / the range, the quantity (0 speed, 1 height), 0.
+    pub range: [f32; 4],
+    /// The colour map at 16 even steps (linear RGB, alpha 1).
+    pub table: [[f32; 4]; 16],
+}
+
+/// Spheres that live in a device buffer (the GPU engine's `ParticleGpu` array), drawn in place.
+pub struct DeviceSpheres<'a> {
+    pub buffer: &'a wgpu::Buffer,
+    pub count: u32,
+    pub colouring: DeviceColouring,
+}
+
 /// What one frame draws.
 pub struct Frame<'a> {
     pub camera: CameraUniform,
     pub spheres: &'a [SphereInstance],
+    /// Spheres drawn from a device buffer (besides `spheres`, usually empty then).
+    pub device_spheres: Option<DeviceSpheres<'a>>,
     pub lines: &'a [LineInstance],
     /// Linear RGBA.
     pub background: [f64; 4],
@@ -72,6 +92,8 @@ pub fn shader_source(name: &str) -> String {
     let body = match name {
         "spheres" => include_str!("../../shaders/spheres.wgsl"),
         "lines" => include_str!("../../shaders/lines.wgsl"),
+        // the device variant reuses the impostor's vertex and fragment code
+        "spheres_device" => return format!("{common}\n{}\n{}", include_str!("../../shaders/spheres.wgsl"), include_str!("../../shaders/spheres_device.wgsl")),
         other => panic!("no shader {other}"),
     };
     format!("{common}\n{body}")
@@ -127,6 +149,9 @@ impl Instances {
 pub struct SceneRenderer {
     spheres: wgpu::RenderPipeline,
     lines: wgpu::RenderPipeline,
+    /// Made on the first frame with device spheres (a storage buffer read in the vertex stage).
+    device_spheres: Option<DevicePipeline>,
+    camera_layout: wgpu::BindGroupLayout,
     camera: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     sphere_buf: Instances,
@@ -161,37 +186,8 @@ impl SceneRenderer {
             immediate_size: 0,
         });
         let pipeline = |name: &str, vs: &str, fs: &str, stride: usize, attributes: &[wgpu::VertexAttribute]| {
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(name),
-                source: wgpu::ShaderSource::Wgsl(shader_source(name).into()),
-            });
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(name),
-                layout: Some(&pipeline_layout),
-                vertex: wgpu::VertexState {
-                    module: &module,
-                    entry_point: Some(vs),
-                    compilation_options: Default::default(),
-                    buffers: &[Some(wgpu::VertexBufferLayout { array_stride: stride as u64, step_mode: wgpu::VertexStepMode::Instance, attributes })],
-                },
-                primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &module,
-                    entry_point: Some(fs),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState { format: COLOUR_FORMAT, blend: Some(wgpu::BlendState::ALPHA_BLENDING), write_mask: wgpu::ColorWrites::ALL })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
+            let buffers = [Some(wgpu::VertexBufferLayout { array_stride: stride as u64, step_mode: wgpu::VertexStepMode::Instance, attributes })];
+            impostor_pipeline(device, &pipeline_layout, name, vs, fs, &buffers)
         };
         let spheres = pipeline(
             "spheres",
@@ -210,6 +206,8 @@ impl SceneRenderer {
         SceneRenderer {
             spheres,
             lines,
+            device_spheres: None,
+            camera_layout: layout,
             camera,
             bind_group,
             sphere_buf: Instances::new(device, std::mem::size_of::<SphereInstance>(), "spheres"),
@@ -249,6 +247,7 @@ impl SceneRenderer {
         queue.write_buffer(&self.camera, 0, bytemuck::bytes_of(&frame.camera));
         self.sphere_buf.write(device, queue, bytemuck::cast_slice(frame.spheres));
         self.line_buf.write(device, queue, bytemuck::cast_slice(frame.lines));
+        let device_bind = frame.device_spheres.as_ref().map(|d| self.device_spheres_bind(device, queue, d));
         let target = self.target.as_ref().expect("target made above");
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("viewport") });
         {
@@ -281,9 +280,26 @@ impl SceneRenderer {
                 pass.set_vertex_buffer(0, self.sphere_buf.buffer.slice(..));
                 pass.draw(0..6, 0..frame.spheres.len() as u32);
             }
+            if let (Some(bind), Some(d), Some(p)) = (&device_bind, &frame.device_spheres, &self.device_spheres) {
+                pass.set_pipeline(&p.pipeline);
+                pass.set_bind_group(1, bind, &[]);
+                pass.draw(0..6, 0..d.count);
+            }
         }
         queue.submit([encoder.finish()]);
         remade
+    }
+
+    /// The pipeline and bind group of device spheres for this frame (the buffer may change between
+    /// frames: a refill makes a new engine).
+    fn device_spheres_bind(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, d: &DeviceSpheres) -> wgpu::BindGroup {
+        let p = self.device_spheres.get_or_insert_with(|| DevicePipeline::new(device, &self.camera_layout));
+        queue.write_buffer(&p.colouring, 0, bytemuck::bytes_of(&d.colouring));
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("device spheres"),
+            layout: &p.layout,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: d.buffer.as_entire_binding() }, wgpu::BindGroupEntry { binding: 1, resource: p.colouring.as_entire_binding() }],
+        })
     }
 
     /// The target's view (after a [`Self::render`]).
@@ -320,6 +336,66 @@ impl SceneRenderer {
         drop(data);
         buffer.unmap();
         Some((w, h, pixels))
+    }
+}
+
+/// A pipeline of the viewport: one quad (six vertices) per instance, depth-tested, alpha-blended into the
+/// colour target; `buffers` are its per-instance vertex buffers (none when the vertex stage reads storage).
+fn impostor_pipeline(device: &wgpu::Device, layout: &wgpu::PipelineLayout, name: &str, vs: &str, fs: &str, buffers: &[Option<wgpu::VertexBufferLayout>]) -> wgpu::RenderPipeline {
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(shader_source(name).into()) });
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(name),
+        layout: Some(layout),
+        vertex: wgpu::VertexState { module: &module, entry_point: Some(vs), compilation_options: Default::default(), buffers },
+        primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &module,
+            entry_point: Some(fs),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState { format: COLOUR_FORMAT, blend: Some(wgpu::BlendState::ALPHA_BLENDING), write_mask: wgpu::ColorWrites::ALL })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+/// The pipeline of spheres read from a device buffer, its bind group layout (group 1: the buffer and the
+/// colouring) and the colouring's uniform.
+struct DevicePipeline {
+    pipeline: wgpu::RenderPipeline,
+    layout: wgpu::BindGroupLayout,
+    colouring: wgpu::Buffer,
+}
+
+impl DevicePipeline {
+    fn new(device: &wgpu::Device, camera_layout: &wgpu::BindGroupLayout) -> Self {
+        let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::VERTEX,
+            ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
+            count: None,
+        };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("device spheres"),
+            entries: &[entry(0, wgpu::BufferBindingType::Storage { read_only: true }), entry(1, wgpu::BufferBindingType::Uniform)],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("device spheres"), bind_group_layouts: &[Some(camera_layout), Some(&layout)], immediate_size: 0 });
+        let pipeline = impostor_pipeline(device, &pipeline_layout, "spheres_device", "vs_sphere_device", "fs_sphere", &[]);
+        let colouring = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("device colouring"),
+            size: std::mem::size_of::<DeviceColouring>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        DevicePipeline { pipeline, layout, colouring }
     }
 }
 

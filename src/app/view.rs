@@ -2,7 +2,7 @@
 //! sphere instances, the contact-force network, the walls' wireframes (carried walls drawn with the
 //! magnified container pose), and the ground grid and axes. No GPU work here, so it is tested alone.
 
-use super::render::{CameraUniform, LineInstance, SphereInstance};
+use super::render::{CameraUniform, DeviceColouring, LineInstance, SphereInstance};
 use crate::geometry::WallShape;
 use crate::runner::live::{Snapshot, WallView};
 use glam::{DQuat, DVec3, Mat4, Vec3};
@@ -224,13 +224,30 @@ pub fn colour_range(s: &Snapshot, settings: &ViewSettings) -> (f32, f32) {
     if lo > hi { (0.0, 1.0) } else if hi - lo < 1e-9 { (lo, lo + 1.0) } else { (lo, hi) }
 }
 
-/// Everything one frame draws.
-pub fn build_frame(s: &Snapshot, settings: &ViewSettings, camera: &OrbitCamera, size: [u32; 2], spheres: &mut Vec<SphereInstance>, lines: &mut Vec<LineInstance>) -> CameraUniform {
+/// The colouring of spheres drawn from the device buffer under these settings; `None` where the quantity
+/// is not there (colour by contact force needs the CPU's contact loads).
+pub fn device_colouring(s: &Snapshot, settings: &ViewSettings) -> Option<DeviceColouring> {
+    let quantity = match settings.colour_by {
+        ColourBy::Speed => 0.0,
+        ColourBy::Height => 1.0,
+        ColourBy::ContactForce => return None,
+    };
+    let (lo, hi) = colour_range(s, settings);
+    let table = std::array::from_fn(|k| {
+        let [r, g, b] = colour_map(k as f32 / 15.0);
+        [r, g, b, 1.0]
+    });
+    Some(DeviceColouring { range: [lo, 1.0 / (hi - lo).max(1e-12), quantity, 0.0], table })
+}
+
+/// Everything one frame draws; with `spheres_on_device` the spheres are left to the device buffer (see
+/// [`device_colouring`]).
+pub fn build_frame(s: &Snapshot, settings: &ViewSettings, camera: &OrbitCamera, size: [u32; 2], spheres_on_device: bool, spheres: &mut Vec<SphereInstance>, lines: &mut Vec<LineInstance>) -> CameraUniform {
     spheres.clear();
     lines.clear();
     let (lo, hi) = colour_range(s, settings);
     let span = (hi - lo).max(1e-12);
-    for k in 0..s.positions.len() {
+    for k in (0..s.positions.len()).filter(|_| !spheres_on_device) {
         let v = match settings.colour_by {
             ColourBy::Speed => s.speeds[k],
             ColourBy::ContactForce => s.contact_load[k],

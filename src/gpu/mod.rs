@@ -213,6 +213,24 @@ pub struct GpuEngine {
     time_origin: f64,
     step_origin: u64,
     steps_run: u64,
+    /// `step_n` leaves the mirror's particles as they were (see [`Stepper::defer_world`]).
+    deferred: bool,
+}
+
+/// A device and queue to build the engine on, shared with a viewer (the app's, from eframe).
+#[derive(Debug, Clone)]
+pub struct SharedDevice {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub adapter: wgpu::AdapterInfo,
+}
+
+/// The spheres' buffer of a running engine ([`ParticleGpu`] each, `count` of them), as
+/// [`Stepper::device_particles`] hands it out.
+#[derive(Debug, Clone)]
+pub struct DeviceParticles {
+    pub buffer: wgpu::Buffer,
+    pub count: u32,
 }
 
 impl GpuEngine {
@@ -459,6 +477,7 @@ impl GpuEngine {
             time_origin: world.time,
             step_origin: world.step,
             steps_run: 0,
+            deferred: false,
             world,
         };
         for w in &mut e.world.walls {
@@ -475,20 +494,6 @@ impl GpuEngine {
     /// The adapter the kernels run on.
     pub fn adapter(&self) -> &wgpu::AdapterInfo {
         &self.adapter
-    }
-
-    /// The spheres' buffer ([`ParticleGpu`] each, in the world's order), for drawing without a copy.
-    pub fn particle_buffer(&self) -> &wgpu::Buffer {
-        &self.buffers.particles
-    }
-
-    pub fn device(&self) -> &wgpu::Device {
-        &self.device
-    }
-
-    /// What the kernels are specialised for.
-    pub fn kernel_spec(&self) -> KernelSpec {
-        self.spec
     }
 
     fn upload_particles(&mut self) {
@@ -869,7 +874,7 @@ impl Stepper for GpuEngine {
                 }
             }
         }
-        if n > 0 {
+        if n > 0 && !self.deferred {
             self.download();
         }
         Ok(())
@@ -992,6 +997,16 @@ impl Stepper for GpuEngine {
     }
     fn backend(&self) -> String {
         format!("gpu ({}, {:?})", self.adapter.name, self.adapter.backend)
+    }
+    fn device_particles(&self) -> Option<std::sync::Arc<dyn std::any::Any + Send + Sync>> {
+        Some(std::sync::Arc::new(DeviceParticles { buffer: self.buffers.particles.clone(), count: self.n as u32 }))
+    }
+    fn defer_world(&mut self, on: bool) {
+        self.deferred = on;
+    }
+    fn sync_world(&mut self) {
+        // step_n always ends with the closing half kick made
+        self.download();
     }
     fn contact_forces(&self, min_force: f64, out: &mut Vec<ContactForce>) {
         let pos = &self.world.particles.pos;

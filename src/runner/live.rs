@@ -224,9 +224,23 @@ pub struct ContainerView {
     pub shaft_angle: f64,
 }
 
+/// The engine's spheres on a device (the GPU backend's buffer, type-erased: the engine names no GPU
+/// crate; the app downcasts it to `gpu::DeviceParticles`). Shared, not copied.
+#[derive(Clone)]
+pub struct DeviceParticles(pub Arc<dyn std::any::Any + Send + Sync>);
+
+impl std::fmt::Debug for DeviceParticles {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("DeviceParticles")
+    }
+}
+
 /// Everything a viewer shows of one moment; published whole, never mutated after.
 #[derive(Debug, Clone)]
 pub struct Snapshot {
+    /// Where the spheres are now, on the viewer's device, when the engine runs there (the GPU backend on
+    /// a device shared with the app): draw them from it, with no copy back.
+    pub device_particles: Option<DeviceParticles>,
     /// Counts publications (a viewer sees whether it is new).
     pub seq: u64,
     pub scene_name: String,
@@ -237,7 +251,8 @@ pub struct Snapshot {
     pub dt: f64,
     /// The stability limit of the scene at this operating point [s].
     pub dt_limit: f64,
-    /// Centres [m], radii [m] and speeds [m/s], in the engine's order.
+    /// Centres [m], radii [m] and speeds [m/s], in the engine's order. With `device_particles`, these
+    /// (and the contacts and flow figures) are refreshed only a few times a second.
     pub positions: Vec<[f32; 3]>,
     pub radii: Vec<f32>,
     pub speeds: Vec<f32>,
@@ -272,6 +287,7 @@ pub struct Snapshot {
 impl Snapshot {
     pub fn empty(scene_name: String) -> Self {
         Snapshot {
+            device_particles: None,
             seq: 0,
             scene_name,
             running: false,
@@ -304,11 +320,15 @@ impl Snapshot {
 }
 
 /// Options of the live thread.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct LiveOptions {
     pub threads: usize,
     /// The engine (the CPU one where the GPU one cannot run the scene; the reason goes to stderr).
     pub backend: super::Backend,
+    /// The viewer's device: the GPU engine is built on it and its spheres are drawn from its buffer,
+    /// copied back to the CPU only a few times a second (for plots and the contact network).
+    #[cfg(feature = "gpu")]
+    pub device: Option<crate::gpu::SharedDevice>,
     /// Start stepping at once.
     pub autoplay: bool,
     /// Snapshots per wall second at most.
@@ -323,7 +343,16 @@ impl Default for LiveOptions {
     fn default() -> Self {
         // 0.02 N: about the weight of one and a half 10 mm ceramic media, so a bed at rest shows its
         // gravity chains and a shaken one its strong contacts
-        LiveOptions { threads: 1, backend: super::Backend::Cpu, autoplay: true, publish_hz: 30.0, contact_threshold: 0.02, count: None }
+        LiveOptions {
+            threads: 1,
+            backend: super::Backend::Cpu,
+            #[cfg(feature = "gpu")]
+            device: None,
+            autoplay: true,
+            publish_hz: 30.0,
+            contact_threshold: 0.02,
+            count: None,
+        }
     }
 }
 
@@ -439,10 +468,17 @@ struct LiveSim {
     rate_mark: (Instant, f64, u64),
     rates: (f64, f64),
     forces: Vec<ContactForce>,
+    /// The stepper's particles live on the viewer's device and are copied back only on `sync_world`,
+    /// last at this time.
+    deferred: Option<Instant>,
 }
+
+/// How often a deferred world is copied back for the snapshot's CPU figures (plots, contact network).
+const DEFERRED_SYNC: Duration = Duration::from_millis(200);
 
 impl LiveSim {
     fn new(source: SceneSource, options: LiveOptions, out: Arc<ArcSwap<Snapshot>>) -> Self {
+        let (count, running, contact_threshold) = (options.count, options.autoplay, options.contact_threshold);
         let mut s = LiveSim {
             source,
             options,
@@ -450,18 +486,19 @@ impl LiveSim {
             scene: None,
             stepper: None,
             op: None,
-            count: options.count,
+            count,
             stage: Stage::Filling,
             next_settle_look: 0.0,
-            running: options.autoplay,
+            running,
             steps_left: None,
             error: None,
             notice: None,
             seq: 0,
-            contact_threshold: options.contact_threshold,
+            contact_threshold,
             rate_mark: (Instant::now(), 0.0, 0),
             rates: (0.0, 0.0),
             forces: Vec::new(),
+            deferred: None,
         };
         s.rebuild();
         s
@@ -475,10 +512,19 @@ impl LiveSim {
         });
         match built {
             Ok((scene, world)) => {
-                let (stepper, fallback) = super::build_stepper_on(&scene, world, self.options.threads, self.options.backend);
+                #[cfg(feature = "gpu")]
+                let device = self.options.device.as_ref();
+                #[cfg(not(feature = "gpu"))]
+                let device = None;
+                let shared = device.is_some();
+                let (mut stepper, fallback) = super::build_stepper_on_device(&scene, world, self.options.threads, self.options.backend, device);
                 if let Some(why) = fallback {
                     eprintln!("{why}");
                 }
+                // an engine on the viewer's device: the viewer draws its spheres there, so they need not
+                // come back every batch
+                self.deferred = (shared && stepper.device_particles().is_some()).then(Instant::now);
+                stepper.defer_world(self.deferred.is_some());
                 if self.op.is_none() {
                     self.op = Some(OperatingPoint::of(&scene));
                 }
@@ -637,7 +683,12 @@ impl LiveSim {
                 let looked = elapsed >= self.next_settle_look;
                 if looked {
                     self.next_settle_look = elapsed + interval;
+                    if self.deferred.is_some() {
+                        stepper.sync_world();
+                        self.deferred = Some(Instant::now());
+                    }
                 }
+                let w = stepper.world();
                 if elapsed >= f.settle_time || (looked && elapsed >= interval && w.particles.kinetic_energy().0 < threshold) {
                     self.start_spin();
                     self.notice = Some(format!("filled in {elapsed:.3} s; the shaft spins"));
@@ -664,6 +715,13 @@ impl LiveSim {
         s.stage = self.stage;
         s.error = self.error.clone();
         s.notice = self.notice.clone();
+        if let (Some(stepper), Some(synced)) = (self.stepper.as_mut(), self.deferred.as_mut()) {
+            if synced.elapsed() >= DEFERRED_SYNC || !self.running {
+                stepper.sync_world();
+                *synced = Instant::now();
+            }
+            s.device_particles = stepper.device_particles().map(DeviceParticles);
+        }
         if let (Some(stepper), Some(scene)) = (self.stepper.as_ref(), self.scene.as_ref()) {
             fill_snapshot(&mut s, stepper.as_ref(), scene, self.contact_threshold, &mut self.forces);
             let w = stepper.world();

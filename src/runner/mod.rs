@@ -120,18 +120,36 @@ pub enum Backend {
 /// The stepper on `backend`. The GPU engine needs the `gpu` feature, an adapter and a scene it runs;
 /// where one is missing the CPU engine runs instead and the second value says why (for the user).
 pub fn build_stepper_on(scene: &Scene, world: World, threads: usize, backend: Backend) -> (Box<dyn Stepper>, Option<String>) {
+    build_stepper_on_device(scene, world, threads, backend, None)
+}
+
+/// The device a GPU engine is built on: its own (`None`), or one shared with a viewer that draws from the
+/// engine's buffers.
+#[cfg(feature = "gpu")]
+pub type DeviceChoice<'a> = Option<&'a crate::gpu::SharedDevice>;
+#[cfg(not(feature = "gpu"))]
+pub type DeviceChoice<'a> = Option<&'a std::convert::Infallible>;
+
+/// [`build_stepper_on`] with the GPU engine on a given device.
+pub fn build_stepper_on_device(scene: &Scene, world: World, threads: usize, backend: Backend, device: DeviceChoice) -> (Box<dyn Stepper>, Option<String>) {
     match backend {
         Backend::Cpu => (build_stepper(scene, world, threads), None),
         #[cfg(feature = "gpu")]
-        Backend::Gpu => match crate::gpu::GpuEngine::new(scene, world.clone()) {
-            Ok(e) => (Box::new(e), None),
-            Err(why) => (build_stepper(scene, world, threads), Some(format!("GPU backend unavailable: {why}; running on the CPU backend"))),
-        },
+        Backend::Gpu => {
+            let made = match device {
+                None => crate::gpu::GpuEngine::new(scene, world.clone()),
+                Some(d) => crate::gpu::GpuEngine::with_device(scene, world.clone(), d.device.clone(), d.queue.clone(), d.adapter.clone()),
+            };
+            match made {
+                Ok(e) => (Box::new(e), None),
+                Err(why) => (build_stepper(scene, world, threads), Some(format!("GPU backend unavailable: {why}; running on the CPU backend"))),
+            }
+        }
         #[cfg(not(feature = "gpu"))]
-        Backend::Gpu => (
-            build_stepper(scene, world, threads),
-            Some("this build has no GPU backend (build with `--features gpu`); running on the CPU backend".into()),
-        ),
+        Backend::Gpu => {
+            let _ = device;
+            (build_stepper(scene, world, threads), Some("this build has no GPU backend (build with `--features gpu`); running on the CPU backend".into()))
+        }
     }
 }
 
