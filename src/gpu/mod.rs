@@ -391,6 +391,18 @@ impl GpuEngine {
         };
         let k = spec.history_slots as usize;
         let nw = world.walls.len().max(1);
+        // the largest buffers against what the device binds, named, before any is made
+        let limit = device.limits().max_storage_buffer_binding_size;
+        for (what, bytes) in [("the grid's cells", cells as usize * (1 + cell_capacity as usize) * 4), ("each pair-history buffer", n * k * 16), ("the spheres", n * 64)] {
+            if bytes as u64 > limit {
+                return Err(format!(
+                    "{what} would take {:.0} MiB in one buffer; the adapter {} binds at most {:.0} MiB (max_storage_buffer_binding_size): fewer spheres, or a GPU with a larger limit",
+                    bytes as f64 / 1048576.0,
+                    adapter.name,
+                    limit as f64 / 1048576.0
+                ));
+            }
+        }
         let particles = make("particles", n * 64, usage);
         let loads = make("loads", n * 32, usage);
         let pairs = make("pairs", scene.pairs.material_count().pow(2) * 32, usage);

@@ -125,11 +125,14 @@ pub fn box_bed_planes_toml(n: usize) -> String {
 pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String)> {
     let scene = Scene::from_toml(&box_bed_planes_toml(n), "bench", std::path::Path::new("."), &[])?;
     let world = build_world(&scene)?;
-    let gpu = |world: crate::world::World| {
-        let (s, fallback) = super::build_stepper_on(&scene, world, 1, super::Backend::Gpu);
-        match fallback {
-            None => Ok(s),
-            Some(why) => Err(crate::error::Error::invalid("bench --backend", "gpu", why, "install a GPU driver, or Mesa's software Vulkan (apt-get install mesa-vulkan-drivers)")),
+    let gpu = |world: crate::world::World| -> Result<Box<dyn crate::step::Stepper>> {
+        let bad = |why: String| crate::error::Error::invalid("bench --backend", "gpu", why, "run it where wgpu finds an adapter (Mesa's software one: apt-get install mesa-vulkan-drivers), or with fewer --particles");
+        #[cfg(feature = "gpu")]
+        return crate::gpu::GpuEngine::new(&scene, world).map(|e| Box::new(e) as Box<dyn crate::step::Stepper>).map_err(bad);
+        #[cfg(not(feature = "gpu"))]
+        {
+            let _ = world;
+            Err(bad("this build has no GPU backend (build with `--features gpu`)".into()))
         }
     };
     let mut s = gpu(world)?;
