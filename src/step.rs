@@ -201,6 +201,14 @@ struct WallPartial {
     moment: DVec3,
 }
 
+/// A wall's rotation as matrices, made once a step (cheaper per sphere than turning by the quaternion).
+struct WallFrame {
+    to_world: glam::DMat3,
+    to_local: glam::DMat3,
+    /// Whether the rotation is other than the identity (else positions are only shifted).
+    turned: bool,
+}
+
 /// Read-only particle state the pair kernel needs.
 #[derive(Clone, Copy)]
 struct ParticleView<'a> {
@@ -252,7 +260,7 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     /// Reset at every neighbour rebuild (which reorders the spheres).
     wall_skip: Vec<WallSkip>,
     /// Each wall's rotation as a matrix, made once a step.
-    wall_frames: Vec<glam::DMat3>,
+    wall_frames: Vec<WallFrame>,
     /// Per chunk, per wall: reaction force and moment.
     wall_partials: Vec<WallPartial>,
     order: Vec<u32>,
@@ -586,7 +594,10 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             self.wall_skip.resize(n * stride, WallSkip::QUERY);
         }
         self.wall_frames.clear();
-        self.wall_frames.extend(self.world.walls.iter().map(|w| glam::DMat3::from_quat(w.state.rotation)));
+        self.wall_frames.extend(self.world.walls.iter().map(|w| {
+            let to_world = glam::DMat3::from_quat(w.state.rotation);
+            WallFrame { to_world, to_local: to_world.transpose(), turned: w.state.rotation != glam::DQuat::IDENTITY }
+        }));
         let frames = &self.wall_frames;
         let walls = &self.world.walls;
         let (law, table, dt) = (&self.law, &self.pairs, self.dt);
@@ -615,13 +626,13 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 let g = c * CHUNK + k;
                 let (x, r) = (pos[k], radius[g]);
                 for (w, wall) in walls.iter().enumerate() {
-                    buf.clear();
-                    // a matrix per wall and step: cheaper per sphere than turning by the quaternion
-                    let to_world = &frames[w];
-                    let local = if wall.state.rotation == glam::DQuat::IDENTITY {
-                        x - wall.state.translation
+                    // matrices per wall and step: cheaper per sphere than turning by the quaternion
+                    let frame = &frames[w];
+                    let to_world = &frame.to_world;
+                    let local = if frame.turned {
+                        frame.to_local * (x - wall.state.translation)
                     } else {
-                        to_world.transpose() * (x - wall.state.translation)
+                        x - wall.state.translation
                     };
                     let skip = &mut skips[k * stride + w];
                     if skip.clear(local) {
@@ -629,6 +640,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         continue;
                     }
                     let was_near = skip.slack <= 0.0;
+                    buf.clear();
                     let clearance = wall.shape.contacts(local, r, &mut buf);
                     *skip = WallSkip::new(local, clearance, r);
                     let my_slots = if keeps {
@@ -646,17 +658,20 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         }
                         continue;
                     }
-                    let mut fresh = [WallSlot {
-                        key: EMPTY,
-                        history: History::<T, R>::default(),
-                    }; MAX_CONTACTS_PER_WALL];
                     s.dropped += buf.dropped;
-                    for (ci, wc) in buf.as_slice().iter().enumerate() {
-                        let known = if keeps {
+                    // the histories of the contacts found, looked up before any slot is rewritten (a
+                    // contact's slot may move when the set changes); the slots are then rewritten in
+                    // place, contact ci in slot ci
+                    let known: [Option<History<T, R>>; MAX_CONTACTS_PER_WALL] = std::array::from_fn(|ci| {
+                        let wc = buf.as_slice().get(ci)?;
+                        if keeps {
                             my_slots.iter().find(|sl| sl.key == wc.key).map(|sl| sl.history)
                         } else {
                             None
-                        };
+                        }
+                    });
+                    for (ci, wc) in buf.as_slice().iter().enumerate() {
+                        let known = known[ci];
                         let onset = known.is_none();
                         let mut h = known.unwrap_or_default();
                         let nrm = *to_world * wc.normal;
@@ -697,12 +712,17 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         if R::ENABLED {
                             pw.moment -= resp.rolling_torque;
                         }
-                        if ci < MAX_CONTACTS_PER_WALL {
-                            fresh[ci] = WallSlot { key: wc.key, history: h };
+                        if keeps {
+                            my_slots[ci] = WallSlot { key: wc.key, history: h };
                         }
                     }
                     if keeps {
-                        my_slots.copy_from_slice(&fresh);
+                        for sl in my_slots[buf.as_slice().len()..].iter_mut() {
+                            if sl.key == EMPTY {
+                                break;
+                            }
+                            sl.key = EMPTY;
+                        }
                     }
                 }
                 if let Some(h) = kick {

@@ -48,6 +48,10 @@ pub struct TriangleMesh {
     edge_verts: Vec<[u32; 2]>,
     /// Unit normal and offset (n . x = offset) of each triangle's plane.
     tri_planes: Vec<(DVec3, f64)>,
+    /// Each triangle's bounding box (low and high corners) [m]: a sphere farther from it than its radius
+    /// cannot touch the triangle, which spares the closest-point test for the coplanar neighbours of the
+    /// triangle under a sphere (a flat floor lists several per grid cell).
+    tri_boxes: Vec<[DVec3; 2]>,
     grid_origin: DVec3,
     grid_cell: f64,
     grid_dims: [usize; 3],
@@ -155,8 +159,16 @@ impl TriangleMesh {
                 (n, n.dot(a))
             })
             .collect();
+        let tri_boxes = triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|k| vertices[k as usize]);
+                [a.min(b).min(c), a.max(b).max(c)]
+            })
+            .collect();
         let mut mesh = TriangleMesh {
             tri_planes,
+            tri_boxes,
             vertices,
             triangles,
             tri_edges,
@@ -341,6 +353,13 @@ impl TriangleMesh {
             let plane_distance = (pn.dot(p) - off).abs();
             clearance = clearance.min(plane_distance);
             if plane_distance >= r {
+                continue;
+            }
+            // outside the box grown by r (and a margin far above round-off, so that no touching triangle
+            // is ever skipped): farther than r from the triangle
+            let [lo, hi] = self.tri_boxes[t as usize];
+            let grow = DVec3::splat(r * (1.0 + 1e-9));
+            if p.cmplt(lo - grow).any() || p.cmpgt(hi + grow).any() {
                 continue;
             }
             let [a, b, cc] = self.triangles[t as usize].map(|k| self.vertices[k as usize]);
