@@ -181,6 +181,9 @@ const EMPTY: u32 = u32::MAX;
 /// that a task's scheduling is noise (the neighbour list makes chunks larger where its reach needs it).
 const PAIR_CHUNK: usize = 256;
 
+/// Rows of the old neighbour list per task when contact histories are carried over a rebuild.
+const CARRY_BLOCK: usize = 1024;
+
 /// Most domains of the pair loop (see `pair_pass`): enough tasks for a few threads to share evenly.
 const PAIR_DOMAINS: usize = 16;
 
@@ -265,7 +268,8 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     wall_partials: Vec<WallPartial>,
     order: Vec<u32>,
     inverse: Vec<u32>,
-    carry: Vec<(u32, u32, History<T, R>)>,
+    /// Per block of [`CARRY_BLOCK`] rows of the old list: its pairs in contact, as (new i, new j, history).
+    carry: Vec<Vec<(u32, u32, History<T, R>)>>,
     slot_scratch: Vec<WallSlot<History<T, R>>>,
     permute_scratch: PermuteScratch,
     /// Worker threads (none for one thread).
@@ -368,16 +372,31 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         for (new, &old) in self.order.iter().enumerate() {
             self.inverse[old as usize] = new as u32;
         }
-        // carry the history of pairs in contact over to the new indices
-        self.carry.clear();
+        // carry the history of pairs in contact over to the new indices, each block of old rows into its
+        // own list (in parallel); which block a pair is in decides nothing but where it waits
+        let rows = self.nlist.row_start.len().saturating_sub(1);
+        let blocks = if Self::KEEPS_HISTORY { rows.div_ceil(CARRY_BLOCK) } else { 0 };
+        if self.carry.len() < blocks {
+            self.carry.resize_with(blocks, Vec::new);
+        }
         if Self::KEEPS_HISTORY {
-            let zero = History::<T, R>::default();
-            for ((i, j), &h) in self.nlist.pairs().zip(&self.pair_history) {
-                if h != zero {
-                    let (a, b) = (self.inverse[i], self.inverse[j]);
-                    self.carry.push((a.min(b), a.max(b), h));
+            let (nl, history, inverse) = (&self.nlist, &self.pair_history, &self.inverse);
+            let lists = DisjointMut::new(&mut self.carry[..blocks]);
+            for_each_task(self.team.as_ref(), blocks, &|b| {
+                // SAFETY: one list per task
+                let out = unsafe { &mut lists.range(b, b + 1)[0] };
+                out.clear();
+                let zero = History::<T, R>::default();
+                for i in b * CARRY_BLOCK..((b + 1) * CARRY_BLOCK).min(rows) {
+                    for p in nl.row_start[i] as usize..nl.row_start[i + 1] as usize {
+                        let h = history[p];
+                        if h != zero {
+                            let (a, b) = (inverse[i], inverse[nl.pair_j[p] as usize]);
+                            out.push((a.min(b), a.max(b), h));
+                        }
+                    }
                 }
-            }
+            });
             // wall slots move with their particle
             let per = self.world.walls.len() * MAX_CONTACTS_PER_WALL;
             if per > 0 {
@@ -394,12 +413,17 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.pair_history.clear();
         crate::neighbour::reserve_with_headroom(&mut self.pair_history, self.nlist.pair_count());
         self.pair_history.resize(self.nlist.pair_count(), Default::default());
-        for &(a, b, h) in &self.carry {
-            // a pair that left the list is farther apart than the skin: not in contact
-            if let Some(p) = self.nlist.find(a, b) {
-                self.pair_history[p] = h;
+        let (nl, carry) = (&self.nlist, &self.carry[..blocks]);
+        let history = DisjointMut::new(&mut self.pair_history);
+        for_each_task(self.team.as_ref(), blocks, &|b| {
+            for &(a, b, h) in &carry[b] {
+                // a pair that left the list is farther apart than the skin: not in contact
+                if let Some(p) = nl.find(a, b) {
+                    // SAFETY: a pair is listed once, so no two tasks write the same entry
+                    unsafe { history.range(p, p + 1)[0] = h };
+                }
             }
-        }
+        });
         self.times.neighbours += t0.elapsed().as_secs_f64();
     }
 
@@ -1120,7 +1144,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             + self.task_stats.capacity() * size_of::<ChunkStats>();
         let contact_history = self.pair_history.capacity() * size_of::<History<T, R>>()
             + (self.wall_slots.capacity() + self.slot_scratch.capacity()) * size_of::<WallSlot<History<T, R>>>()
-            + self.carry.capacity() * size_of::<(u32, u32, History<T, R>)>();
+            + self.carry.iter().map(Vec::capacity).sum::<usize>() * size_of::<(u32, u32, History<T, R>)>();
         MemoryUse { particle_state, neighbour_list, scratch, contact_history }
     }
 }

@@ -95,25 +95,23 @@ impl CellGrid {
         for c in 0..ncell {
             self.cell_start[c + 1] += self.cell_start[c];
         }
-        // counting sort, stable: equal cells keep index order (determinism)
+        // counting sort, stable: equal cells keep index order (determinism). Each cell's start serves as
+        // its cursor, which leaves it at the cell's end, the next cell's start: shifted back by one, the
+        // starts are restored (no buffer of cursors, so a rebuild allocates nothing)
         self.order.clear();
         self.order.resize(n, 0);
-        let mut fill = std::mem::take(&mut self.cell_of);
-        {
-            let mut next: Vec<u32> = self.cell_start[..ncell].to_vec();
-            for (i, c) in fill.iter().enumerate() {
-                let slot = &mut next[*c as usize];
-                self.order[*slot as usize] = i as u32;
-                *slot += 1;
-            }
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            let slot = &mut self.cell_start[c as usize];
+            self.order[*slot as usize] = i as u32;
+            *slot += 1;
         }
-        // cell_of is now indexed by original particle; re-index by sorted position
-        let mut by_sorted = vec![0u32; n];
-        for (k, &i) in self.order.iter().enumerate() {
-            by_sorted[k] = fill[i as usize];
+        self.cell_start.copy_within(0..ncell, 1);
+        self.cell_start[0] = 0;
+        // cell_of by sorted position
+        for c in 0..ncell {
+            let (s, e) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
+            self.cell_of[s..e].fill(c as u32);
         }
-        fill.clear();
-        self.cell_of = by_sorted;
     }
 
     #[inline]
@@ -150,6 +148,8 @@ pub struct NeighbourList {
     grid: CellGrid,
     /// Per block of rows (built in parallel): the partners and the row lengths, kept between builds.
     blocks: Vec<(Vec<u32>, Vec<u32>)>,
+    /// Where each block's pairs start in the joined list.
+    block_offsets: Vec<u32>,
 }
 
 /// Makes room for `need` items in an empty `v`; when it must grow, to `need` plus an eighth (not the
@@ -242,23 +242,37 @@ impl NeighbourList {
                 lens.push((js.len() - start) as u32);
             }
         });
+        // joined in order: each block's pairs and row starts copied to its place (in parallel)
+        let mut total = 0u32;
+        self.block_offsets.clear();
+        for (js, _) in &self.blocks[..nblocks] {
+            self.block_offsets.push(total);
+            total += js.len() as u32;
+        }
         self.pair_j.clear();
         self.row_start.clear();
-        let total: usize = self.blocks[..nblocks].iter().map(|b| b.0.len()).sum();
-        reserve_with_headroom(&mut self.pair_j, total);
+        reserve_with_headroom(&mut self.pair_j, total as usize);
         reserve_with_headroom(&mut self.row_start, n + 1);
-        let mut start = 0u32;
-        for (js, lens) in &self.blocks[..nblocks] {
-            self.pair_j.extend_from_slice(js);
-            for &len in lens {
-                self.row_start.push(start);
+        self.pair_j.resize(total as usize, 0);
+        self.row_start.resize(n + 1, total);
+        self.pos_at_build.clear();
+        self.pos_at_build.resize(n, DVec3::ZERO);
+        let (pj, rs, at) = (DisjointMut::new(&mut self.pair_j), DisjointMut::new(&mut self.row_start), DisjointMut::new(&mut self.pos_at_build));
+        let (blocks, offsets) = (&self.blocks, &self.block_offsets);
+        for_each_task(team, nblocks, &|b| {
+            let (js, lens) = &blocks[b];
+            let (lo, hi) = (b * BUILD_BLOCK, ((b + 1) * BUILD_BLOCK).min(n));
+            let mut start = offsets[b];
+            // SAFETY: block b's pairs, rows and positions are its own ranges
+            let (pj, rs, at) = unsafe { (pj.range(start as usize, start as usize + js.len()), rs.range(lo, hi), at.range(lo, hi)) };
+            pj.copy_from_slice(js);
+            for (r, &len) in rs.iter_mut().zip(lens) {
+                *r = start;
                 start += len;
             }
-        }
-        self.row_start.push(start);
+            at.copy_from_slice(&pos[lo..hi]);
+        });
         self.cut_chunks(min_chunk);
-        self.pos_at_build.clear();
-        self.pos_at_build.extend_from_slice(pos);
         self.builds += 1;
     }
 
@@ -306,6 +320,7 @@ impl NeighbourList {
         let g = &self.grid;
         (self.pair_j.capacity() + self.row_start.capacity() + self.chunk_start.capacity()) * 4
             + self.blocks.iter().map(|(a, b)| (a.capacity() + b.capacity()) * 4).sum::<usize>()
+            + self.block_offsets.capacity() * 4
             + self.pos_at_build.capacity() * 24
             + (g.cell_of.capacity() + g.cell_start.capacity() + g.order.capacity()) * 4
     }
