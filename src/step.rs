@@ -581,7 +581,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let out = DisjointMut::new(&mut self.task_stats);
         // SAFETY (of `out`): one slot per chunk, each chunk run once
         let run = |c: usize| unsafe { out.range(c, c + 1)[0] = body(c) };
-        let domains = (chunks / (2 * k)).min(PAIR_DOMAINS);
+        // a power of two, so that 2, 4, 8 ... threads share the domains evenly (9 domains on 2 threads
+        // left one thread idle for a ninth of the loop)
+        let domains = match (chunks / (2 * k)).min(PAIR_DOMAINS) {
+            0 => 0,
+            d => 1 << d.ilog2(),
+        };
         if domains >= 2 {
             // Fixed domains of at least 2k chunks (their number depends on the list, not on the threads).
             // First every domain's chunks but its last k - 1, whose windows stay inside the domain; then
