@@ -334,7 +334,8 @@ impl TriangleMesh {
         let (x, y, z) = (rel.x as usize, rel.y as usize, rel.z as usize);
         let c = x + nx * (y + ny * z);
         // distance from the centre to the nearest face of its cell
-        let frac = rel - rel.floor();
+        // rel >= 0 here, so truncation is the floor (and no libm call on baseline x86-64)
+        let frac = rel - DVec3::new(x as f64, y as f64, z as f64);
         let to_face = frac.min(DVec3::ONE - frac).min_element() * self.grid_cell;
         let list = &self.cell_tris[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
         if list.is_empty() {
