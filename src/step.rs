@@ -590,14 +590,14 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         if domains >= 2 {
             // Fixed domains of at least 2k chunks (their number depends on the list, not on the threads).
             // First every domain's chunks but its last k - 1, whose windows stay inside the domain; then
-            // those last chunks, whose windows reach the next domain's first k - 1 chunks only. Either way
-            // the tasks running together write disjoint particles, in two loops a step whatever k is.
+            // those last chunks, whose windows reach the next domain's first k - 1 chunks only (the last
+            // domain's stay inside it, but wait for the second loop too, so that both loops have one
+            // task per domain of about the same work). Either way the tasks running together write
+            // disjoint particles, in two loops a step whatever k is; and each particle's sum runs over
+            // the chunks in ascending order, as a single sweep would.
             let bound = |d: usize| d * chunks / domains;
-            for_each_task(team, domains, &|d| {
-                let end = if d + 1 == domains { bound(d + 1) } else { bound(d + 1) + 1 - k };
-                (bound(d)..end).for_each(run);
-            });
-            for_each_task(team, domains - 1, &|d| (bound(d + 1) + 1 - k..bound(d + 1)).for_each(run));
+            for_each_task(team, domains, &|d| (bound(d)..bound(d + 1) + 1 - k).for_each(run));
+            for_each_task(team, domains, &|d| (bound(d + 1) + 1 - k..bound(d + 1)).for_each(run));
         } else {
             // too few chunks for domains: colour by colour
             for colour in 0..k.min(chunks) {
