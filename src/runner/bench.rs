@@ -224,6 +224,8 @@ pub fn measure_scene(path: &std::path::Path, n: usize, opts: &BenchOptions) -> R
     let t = s.world().time;
     s.machine_mut().start_spin(t);
     let settled = s.world().clone();
+    // the settling engine's idle workers would wake beside the timed runs
+    drop(s);
     time_variants(&[(Variant::Friction, scene)], settled, opts)
 }
 
@@ -236,6 +238,8 @@ pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
     let mut s = build_stepper(&scene, world, settle_threads);
     s.step_n(opts.settle_steps)?;
     let mut settled = s.world().clone();
+    // the settling engine's idle workers would wake beside the timed runs
+    drop(s);
     let t0 = settled.time;
     for w in &mut settled.walls {
         w.state.rest_translation = w.state.translation;
