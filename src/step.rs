@@ -4,9 +4,10 @@
 //! loop. Particles are kept in cell order. The pair loop evaluates each pair once and adds both shares at
 //! once; it runs over the neighbour list's chunks of rows by fixed domains (or, for small lists, colour
 //! by colour), so that the chunks running together write disjoint particles (see [`crate::neighbour`] and
-//! `pair_pass`). The per-particle passes run in fixed chunks of [`CHUNK`]. Wall reactions are summed per chunk, then over chunks in order. The arithmetic
-//! is the same whether the chunks run on one thread or many, so results are bit-identical for any thread
-//! count.
+//! `force_pass`). The per-particle pass (wall contacts, kick, drift) runs in fixed chunks of [`CHUNK`],
+//! each right after the last pair chunk that writes its particles. Wall reactions are summed per chunk,
+//! then over chunks in order. The arithmetic is the same whether the chunks run on one thread or many,
+//! so results are bit-identical for any thread count.
 
 use crate::contact::{
     ContactKinematics, ContactLaw, History, NormalModel, RollingModel, TangentialModel,
@@ -178,13 +179,14 @@ struct WallSlot<H> {
 const EMPTY: u32 = u32::MAX;
 
 /// Fewest rows per chunk of the pair loop: small enough for even shares between threads, large enough
-/// that a task's scheduling is noise (the neighbour list makes chunks larger where its reach needs it).
-const PAIR_CHUNK: usize = 256;
+/// that a task's scheduling is noise (the neighbour list makes chunks larger where its reach needs it,
+/// by whole multiples: a pair chunk is whole particle chunks).
+const PAIR_CHUNK: usize = CHUNK;
 
 /// Rows of the old neighbour list per task when contact histories are carried over a rebuild.
 const CARRY_BLOCK: usize = 1024;
 
-/// Most domains of the pair loop (see `pair_pass`): enough tasks for a few threads to share evenly.
+/// Most domains of the pair loop (see `force_pass`): enough tasks for a few threads to share evenly.
 const PAIR_DOMAINS: usize = 16;
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -230,18 +232,18 @@ struct ChunkStats {
     contacts: usize,
     dropped: usize,
     max_overlap_ratio: f64,
-    impacts: ImpactHistogram,
+    /// Time the chunk took [s] (for the stage shares of the interleaved passes).
+    seconds: f64,
 }
 
 impl ChunkStats {
-    fn merge(mut self, o: ChunkStats) -> ChunkStats {
-        self.impacts.merge(&o.impacts);
+    fn merge(self, o: ChunkStats) -> ChunkStats {
         ChunkStats {
             moved: self.moved | o.moved,
             contacts: self.contacts + o.contacts,
             dropped: self.dropped + o.dropped,
             max_overlap_ratio: self.max_overlap_ratio.max(o.max_overlap_ratio),
-            impacts: self.impacts,
+            seconds: self.seconds + o.seconds,
         }
     }
 }
@@ -274,8 +276,12 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     permute_scratch: PermuteScratch,
     /// Worker threads (none for one thread).
     team: Option<Team>,
-    /// One result per task of a parallel loop, reduced in task order.
-    task_stats: Vec<ChunkStats>,
+    /// One result per chunk of the pair loop and per chunk of the particle pass, reduced in order.
+    pair_stats: Vec<ChunkStats>,
+    particle_stats: Vec<ChunkStats>,
+    /// Per chunk of the particle pass, while impacts are recorded (else empty): kept out of
+    /// `ChunkStats`, whose copies and sums every step they would make 20 times larger.
+    impact_partials: Vec<ImpactHistogram>,
     max_radius: f64,
     stats: StepStats,
     max_overlap_since_check: f64,
@@ -292,6 +298,10 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     /// laws with a tangential or rolling part record them).
     record_impacts: bool,
     impacts: ImpactHistogram,
+    /// Runs the pair loop's domains without the particle chunks, and the particle pass after the pair
+    /// loop (the reference the fused schedule is tested against).
+    #[cfg(test)]
+    unfused: bool,
 }
 
 impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
@@ -326,7 +336,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             slot_scratch: Vec::new(),
             permute_scratch: PermuteScratch::default(),
             team,
-            task_stats: Vec::new(),
+            pair_stats: Vec::new(),
+            particle_stats: Vec::new(),
+            impact_partials: Vec::new(),
             max_radius,
             stats: StepStats::default(),
             max_overlap_since_check: 0.0,
@@ -338,6 +350,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             step_origin: 0,
             record_impacts: false,
             impacts: ImpactHistogram::default(),
+            #[cfg(test)]
+            unfused: false,
         };
         e.time_origin = e.world.time;
         e.step_origin = e.world.step;
@@ -436,15 +450,18 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             self.rebuild();
         }
         let t0 = Instant::now();
-        let pair_stats = self.pair_pass();
-        let t1 = Instant::now();
-        let wall_stats = self.particle_pass(kick, then_drift);
+        let (pair_stats, wall_stats) = self.force_pass(kick, then_drift);
+        // the pair loop and the particle pass are interleaved: their wall time is split in proportion
+        // to the time the tasks spent in each
+        let elapsed = t0.elapsed().as_secs_f64();
+        let busy = pair_stats.seconds + wall_stats.seconds;
+        let wall_share = if busy > 0.0 { wall_stats.seconds / busy } else { 0.0 };
         if then_drift {
             self.drifted = Some(wall_stats.moved);
             self.forces_zeroed = true;
         }
-        self.times.pair_forces += (t1 - t0).as_secs_f64();
-        self.times.walls_and_kick += t1.elapsed().as_secs_f64();
+        self.times.pair_forces += elapsed * (1.0 - wall_share);
+        self.times.walls_and_kick += elapsed * wall_share;
         self.stats = StepStats {
             contacts: pair_stats.contacts,
             wall_contacts: wall_stats.contacts,
@@ -453,11 +470,15 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         };
         self.max_overlap_since_check = self.max_overlap_since_check.max(self.stats.max_overlap_ratio);
         if self.record_impacts {
-            self.impacts.merge(&wall_stats.impacts);
+            // over the chunks in order, then into the total, the same sums whatever the thread count
+            let step = self.impact_partials.iter().fold(ImpactHistogram::default(), |mut a, b| {
+                a.merge(b);
+                a
+            });
+            self.impacts.merge(&step);
         }
         self.forces_current = true;
     }
-
     #[inline(always)]
     fn pair_kernel(
         law: &ContactLaw<N, T, R>,
@@ -525,98 +546,23 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         Some(out)
     }
 
-    /// The pair loop over the neighbour list's chunks of rows, by fixed domains or, for a short list,
-    /// colour by colour (serially or in parallel, the same sums in the same order).
-    fn pair_pass(&mut self) -> ChunkStats {
-        let (law, table, dt, nl) = (&self.law, &self.pairs, self.dt, &self.nlist);
-        let Particles { pos, vel, omega, force, torque, radius, inv_mass, material, .. } = &mut self.world.particles;
-        let view = ParticleView { pos, vel, omega, radius, inv_mass, material };
-        let team = self.team.as_ref();
-        let n = force.len();
-        if !std::mem::take(&mut self.forces_zeroed) {
-            let (fs, ts) = (DisjointMut::new(force), DisjointMut::new(torque));
-            for_each_task(team, n.div_ceil(CHUNK), &|c| {
-                let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-                // SAFETY: each task takes its own chunk
-                unsafe {
-                    fs.range(lo, hi).fill(DVec3::ZERO);
-                    ts.range(lo, hi).fill(DVec3::ZERO);
-                }
-            });
-        }
-        let (force, torque, hist) = (DisjointMut::new(force), DisjointMut::new(torque), DisjointMut::new(&mut self.pair_history));
-        let body = |c: usize| -> ChunkStats {
-            let mut s = ChunkStats::default();
-            let (lo, hi) = (nl.chunk_start[c] as usize, nl.chunk_start[c + 1] as usize);
-            let (w0, w1) = nl.chunk_window(c);
-            let (p0, p1) = (nl.row_start[lo] as usize, nl.row_start[hi] as usize);
-            // SAFETY: the chunks running together (one colour, or one phase of the domains below) have
-            // disjoint windows [w0, w1); pair ranges of different chunks never overlap; `force`, `torque`
-            // and `pair_history` outlive the pass.
-            let (f, t, hist) = unsafe { (force.range(w0, w1), torque.range(w0, w1), hist.range(p0, p1)) };
-            for i in lo..hi {
-                // i's sums stay in registers over its row (j > i never aliases i)
-                let (mut fi, mut ti) = (f[i - w0], t[i - w0]);
-                for p in nl.row_start[i] as usize..nl.row_start[i + 1] as usize {
-                    let j = nl.pair_j[p] as usize;
-                    if let Some(o) = Self::pair_kernel(law, table, view, i, j, &mut hist[p - p0], dt, &mut s) {
-                        fi += o.force;
-                        f[j - w0] -= o.force;
-                        if T::ENABLED || R::ENABLED {
-                            ti += o.torque_i;
-                            t[j - w0] += o.torque_j;
-                        }
-                    }
-                }
-                f[i - w0] = fi;
-                t[i - w0] = ti;
-            }
-            s
-        };
-        let chunks = nl.chunk_start.len().saturating_sub(1);
-        let k = nl.colours.max(1); // 0 before the first build (no particles)
-        if self.task_stats.len() < chunks {
-            self.task_stats.resize(chunks, ChunkStats::default());
-        }
-        let out = DisjointMut::new(&mut self.task_stats);
-        // SAFETY (of `out`): one slot per chunk, each chunk run once
-        let run = |c: usize| unsafe { out.range(c, c + 1)[0] = body(c) };
-        // a power of two, so that 2, 4, 8 ... threads share the domains evenly (9 domains on 2 threads
-        // left one thread idle for a ninth of the loop)
-        let domains = match (chunks / (2 * k)).min(PAIR_DOMAINS) {
-            0 => 0,
-            d => 1 << d.ilog2(),
-        };
-        if domains >= 2 {
-            // Fixed domains of at least 2k chunks (their number depends on the list, not on the threads).
-            // First every domain's chunks but its last k - 1, whose windows stay inside the domain; then
-            // those last chunks, whose windows reach the next domain's first k - 1 chunks only (the last
-            // domain's stay inside it, but wait for the second loop too, so that both loops have one
-            // task per domain of about the same work). Either way the tasks running together write
-            // disjoint particles, in two loops a step whatever k is; and each particle's sum runs over
-            // the chunks in ascending order, as a single sweep would.
-            let bound = |d: usize| d * chunks / domains;
-            for_each_task(team, domains, &|d| (bound(d)..bound(d + 1) + 1 - k).for_each(run));
-            for_each_task(team, domains, &|d| (bound(d + 1) + 1 - k..bound(d + 1)).for_each(run));
-        } else {
-            // too few chunks for domains: colour by colour
-            for colour in 0..k.min(chunks) {
-                for_each_task(team, (chunks - colour).div_ceil(k), &|t| run(colour + t * k));
-            }
-        }
-        self.task_stats[..chunks].iter().fold(ChunkStats::default(), |a, b| a.merge(*b))
-    }
-
-    /// The per-particle pass after the pair loop, in fixed chunks of particles (serially or in parallel,
-    /// same sums): each particle's wall contacts; then, when `kick` is given, the closing half kick of
-    /// velocity Verlet, while the particle is still in cache.
-    fn particle_pass(&mut self, kick: Option<f64>, then_drift: bool) -> ChunkStats {
+    /// The pair loop and the per-particle pass; returns the stats of each.
+    ///
+    /// The pair loop runs over the neighbour list's chunks of rows, by fixed domains or, for a short
+    /// list, colour by colour. The per-particle pass runs in chunks of [`CHUNK`] particles: each
+    /// particle's wall contacts; then, with `kick`, the closing half kick of velocity Verlet, and with
+    /// `then_drift` the next step's opening half kick and drift. With domains, a particle chunk runs in
+    /// the same task as the last pair chunk that writes it, right after it (while its particles are in
+    /// cache, and with no loop of its own). Either way each particle's sums, and each particle chunk's
+    /// wall reactions, are made in one fixed order, so the results are the same for any thread count.
+    fn force_pass(&mut self, kick: Option<f64>, then_drift: bool) -> (ChunkStats, ChunkStats) {
+        let n = self.world.particles.len();
         let nw = self.world.walls.len();
         let stride = nw.max(1);
-        let n = self.world.particles.len();
-        let chunks = n.div_ceil(CHUNK);
+        let part_chunks = n.div_ceil(CHUNK);
+        let pair_chunks = self.nlist.chunk_start.len().saturating_sub(1);
         self.wall_partials.clear();
-        self.wall_partials.resize(chunks * stride, WallPartial::default());
+        self.wall_partials.resize(part_chunks * stride, WallPartial::default());
         if self.wall_skip.len() != n * stride {
             // emptied by a neighbour rebuild or a restored state: every sphere queries its walls once
             self.wall_skip.clear();
@@ -627,32 +573,115 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             let to_world = glam::DMat3::from_quat(w.state.rotation);
             WallFrame { to_world, to_local: to_world.transpose(), turned: w.state.rotation != glam::DQuat::IDENTITY }
         }));
-        let frames = &self.wall_frames;
-        let walls = &self.world.walls;
-        let (law, table, dt) = (&self.law, &self.pairs, self.dt);
+        for stats in [&mut self.pair_stats, &mut self.particle_stats] {
+            stats.clear();
+        }
+        self.pair_stats.resize(pair_chunks, ChunkStats::default());
+        self.particle_stats.resize(part_chunks, ChunkStats::default());
+        let zero_first = !std::mem::take(&mut self.forces_zeroed);
+        #[cfg(not(test))]
+        let fused = true;
+        #[cfg(test)]
+        let fused = !self.unfused;
+        let team = self.team.as_ref();
+        let (law, table, dt, nl) = (&self.law, &self.pairs, self.dt, &self.nlist);
+        let (walls, frames) = (&self.world.walls, &self.wall_frames);
         let per = nw * MAX_CONTACTS_PER_WALL;
         let keeps = Self::KEEPS_HISTORY && nw > 0;
+        let slot_stride = if keeps { per } else { 0 };
         let record = self.record_impacts && keeps;
+        self.impact_partials.clear();
+        if record {
+            self.impact_partials.resize(part_chunks, ImpactHistogram::default());
+        }
         let gravity = self.world.gravity;
+        let reference = nl.build_positions();
+        let lim2 = 0.25 * nl.skin * nl.skin;
         let Particles { pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, material, .. } =
             &mut self.world.particles;
         let (radius, material, inv_mass, inv_inertia) = (&*radius, &*material, &*inv_mass, &*inv_inertia);
-        let reference = self.nlist.build_positions();
-        let lim2 = 0.25 * self.nlist.skin * self.nlist.skin;
-        let body = |c: usize,
-                    pos: &mut [DVec3],
-                    force: &mut [DVec3],
-                    torque: &mut [DVec3],
-                    vel: &mut [DVec3],
-                    omega: &mut [DVec3],
-                    slots: &mut [WallSlot<History<T, R>>],
-                    skips: &mut [WallSkip],
-                    partial: &mut [WallPartial]|
-         -> ChunkStats {
+        let (xs, vs, ws) = (DisjointMut::new(pos), DisjointMut::new(vel), DisjointMut::new(omega));
+        let (fs, ts) = (DisjointMut::new(force), DisjointMut::new(torque));
+        let hist = DisjointMut::new(&mut self.pair_history);
+        let (sls, sks, pas) = (DisjointMut::new(&mut self.wall_slots), DisjointMut::new(&mut self.wall_skip), DisjointMut::new(&mut self.wall_partials));
+        let (pair_out, part_out) = (DisjointMut::new(&mut self.pair_stats), DisjointMut::new(&mut self.particle_stats));
+        let impact_out = DisjointMut::new(&mut self.impact_partials);
+        // Every `range` below is of what one task alone touches while the loop runs (SAFETY): a
+        // particle chunk's own particles; a pair chunk's window of particles (chunks running together
+        // have disjoint windows) and its own pairs' histories; one stats slot per chunk, each run once.
+        // A particle chunk runs only when no pair chunk still to run reads or writes it (see the
+        // domains below). All the slices outlive the pass.
+        if zero_first {
+            for_each_task(team, part_chunks, &|c| {
+                let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+                // SAFETY: see above
+                unsafe {
+                    fs.range(lo, hi).fill(DVec3::ZERO);
+                    ts.range(lo, hi).fill(DVec3::ZERO);
+                }
+            });
+        }
+        let pair_chunk = |c: usize| {
+            let started = Instant::now();
             let mut s = ChunkStats::default();
+            let (lo, hi) = (nl.chunk_start[c] as usize, nl.chunk_start[c + 1] as usize);
+            let (w0, w1) = nl.chunk_window(c);
+            let (p0, p1) = (nl.row_start[lo] as usize, nl.row_start[hi] as usize);
+            // SAFETY: see above
+            let (x, v, w, f, t, hist) =
+                unsafe { (xs.range(w0, w1), vs.range(w0, w1), ws.range(w0, w1), fs.range(w0, w1), ts.range(w0, w1), hist.range(p0, p1)) };
+            let view = ParticleView {
+                pos: x,
+                vel: v,
+                omega: w,
+                radius: &radius[w0..w1],
+                inv_mass: &inv_mass[w0..w1],
+                material: &material[w0..w1],
+            };
+            for i in lo..hi {
+                let li = i - w0;
+                // i's sums stay in registers over its row (j > i never aliases i)
+                let (mut fi, mut ti) = (f[li], t[li]);
+                for p in nl.row_start[i] as usize..nl.row_start[i + 1] as usize {
+                    let lj = nl.pair_j[p] as usize - w0;
+                    if let Some(o) = Self::pair_kernel(law, table, view, li, lj, &mut hist[p - p0], dt, &mut s) {
+                        fi += o.force;
+                        f[lj] -= o.force;
+                        if T::ENABLED || R::ENABLED {
+                            ti += o.torque_i;
+                            t[lj] += o.torque_j;
+                        }
+                    }
+                }
+                f[li] = fi;
+                t[li] = ti;
+            }
+            s.seconds = started.elapsed().as_secs_f64();
+            // SAFETY: see above
+            unsafe { pair_out.range(c, c + 1)[0] = s };
+        };
+        let particle_chunk = |c: usize| {
+            let started = Instant::now();
+            let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+            // SAFETY: see above
+            let (pos, vel, omega, force, torque, slots, skips, partial) = unsafe {
+                (
+                    xs.range(lo, hi),
+                    vs.range(lo, hi),
+                    ws.range(lo, hi),
+                    fs.range(lo, hi),
+                    ts.range(lo, hi),
+                    sls.range(lo * slot_stride, hi * slot_stride),
+                    sks.range(lo * stride, hi * stride),
+                    pas.range(c * stride, (c + 1) * stride),
+                )
+            };
+            let mut s = ChunkStats::default();
+            // SAFETY: see above
+            let mut impacts = if record { Some(unsafe { &mut impact_out.range(c, c + 1)[0] }) } else { None };
             let mut buf = ContactBuf::default();
-            for k in 0..force.len() {
-                let g = c * CHUNK + k;
+            for k in 0..hi - lo {
+                let g = lo + k;
                 let (x, r) = (pos[k], radius[g]);
                 for (w, wall) in walls.iter().enumerate() {
                     // matrices per wall and step: cheaper per sphere than turning by the quaternion
@@ -719,11 +748,11 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         s.contacts += 1;
                         s.max_overlap_ratio = s.max_overlap_ratio.max(wc.overlap / r);
                         let resp = law.respond(&mut h, table.get(material[g], wall.material), &kin, dt);
-                        if record {
+                        if let Some(impacts) = impacts.as_deref_mut() {
                             if onset {
-                                s.impacts.add_impact((-kin.v_rel.dot(nrm)).max(0.0));
+                                impacts.add_impact((-kin.v_rel.dot(nrm)).max(0.0));
                             }
-                            s.impacts.add_force(resp.normal_force.abs());
+                            impacts.add_force(resp.normal_force.abs());
                         }
                         force[k] += resp.force;
                         let mut tq = DVec3::ZERO;
@@ -773,47 +802,92 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     }
                 }
             }
-            s
+            s.seconds = started.elapsed().as_secs_f64();
+            // SAFETY: see above
+            unsafe { part_out.range(c, c + 1)[0] = s };
         };
-        if self.task_stats.len() < chunks {
-            self.task_stats.resize(chunks, ChunkStats::default());
-        }
-        {
-            let (fs, ts, vs, ws) = (DisjointMut::new(force), DisjointMut::new(torque), DisjointMut::new(vel), DisjointMut::new(omega));
-            let xs = DisjointMut::new(pos);
-            let (sls, sks, pas) = (DisjointMut::new(&mut self.wall_slots), DisjointMut::new(&mut self.wall_skip), DisjointMut::new(&mut self.wall_partials));
-            let out = DisjointMut::new(&mut self.task_stats);
-            let slot_stride = if keeps { per } else { 0 };
-            for_each_task(self.team.as_ref(), chunks, &|c| {
-                let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-                // SAFETY: each task takes its own chunk of every array
-                unsafe {
-                    out.range(c, c + 1)[0] = body(
-                        c,
-                        xs.range(lo, hi),
-                        fs.range(lo, hi),
-                        ts.range(lo, hi),
-                        vs.range(lo, hi),
-                        ws.range(lo, hi),
-                        sls.range(lo * slot_stride, hi * slot_stride),
-                        sks.range(lo * stride, hi * stride),
-                        pas.range(c * stride, (c + 1) * stride),
-                    )
-                };
+        let k = nl.colours.max(1); // 0 before the first build (no particles)
+        // a power of two, so that 2, 4, 8 ... threads share the domains evenly (9 domains on 2 threads
+        // left one thread idle for a ninth of the loop)
+        let domains = match (pair_chunks / (2 * k)).min(PAIR_DOMAINS) {
+            0 => 0,
+            d => 1 << d.ilog2(),
+        };
+        if domains >= 2 {
+            // Fixed domains of at least 2k chunks (their number depends on the list, not on the threads).
+            // First every domain's chunks but its last k - 1, whose windows stay inside the domain; then
+            // those last chunks, whose windows reach the next domain's first k - 1 chunks only (the last
+            // domain's stay inside it, but wait for the second loop too, so that both loops have one
+            // task per domain of about the same work). Either way the tasks running together write
+            // disjoint particles, in two loops a step whatever k is; and each particle's sum runs over
+            // its chunks in one fixed order (a domain's first k - 1 chunks get the previous domain's
+            // last k - 1 chunks' shares after their own domain's).
+            //
+            // Pair chunk c is written (and read) by chunks c - k + 1 ..= c, so its particles are final
+            // once chunk c has run, if chunks c - k + 1 .. c ran before it in the same task: in the
+            // first loop from a domain's chunk k - 1 on, in the second for its own chunks; the next
+            // domain's first k - 1 chunks, which the second loop's chunks write last, after them.
+            // Pair chunks are whole particle chunks (`cut_chunks`).
+            debug_assert!(nl.chunk_start[..pair_chunks].iter().all(|&s| s as usize % CHUNK == 0));
+            let bound = |d: usize| d * pair_chunks / domains;
+            let particles_of = |c: usize| {
+                if fused {
+                    nl.chunk_start[c] as usize / CHUNK..(nl.chunk_start[c + 1] as usize).div_ceil(CHUNK)
+                } else {
+                    0..0
+                }
+            };
+            for_each_task(team, domains, &|d| {
+                for c in bound(d)..bound(d + 1) + 1 - k {
+                    pair_chunk(c);
+                    if c >= bound(d) + k - 1 {
+                        particles_of(c).for_each(particle_chunk);
+                    }
+                }
             });
+            for_each_task(team, domains, &|d| {
+                let b = bound(d + 1);
+                for c in b + 1 - k..b {
+                    pair_chunk(c);
+                    particles_of(c).for_each(particle_chunk);
+                }
+                // the next domain's first k - 1 chunks; the last domain takes the first domain's, final
+                // since the first loop and touched by no other task of this one (a domain is 2k chunks
+                // or more), so that every domain's tasks have the same share of particle chunks
+                let next = if d + 1 == domains { 0..k - 1 } else { b..b + k - 1 };
+                next.for_each(|c| particles_of(c).for_each(particle_chunk));
+            });
+            if !fused {
+                for_each_task(team, part_chunks, &particle_chunk);
+            }
+        } else {
+            // too few chunks for domains: colour by colour, then the particles
+            for colour in 0..k.min(pair_chunks) {
+                for_each_task(team, (pair_chunks - colour).div_ceil(k), &|t| pair_chunk(colour + t * k));
+            }
+            for_each_task(team, part_chunks, &particle_chunk);
         }
-        let stats = self.task_stats[..chunks].iter().fold(ChunkStats::default(), |a, b| a.merge(*b));
+        self.reduce_force_pass()
+    }
+
+    /// The pair loop's and the particle pass's stats, and the walls' reactions, summed over the chunks in
+    /// order.
+    fn reduce_force_pass(&mut self) -> (ChunkStats, ChunkStats) {
+        let sum = |stats: &[ChunkStats]| stats.iter().fold(ChunkStats::default(), |a, b| a.merge(*b));
+        let (pair_stats, particle_stats) = (sum(&self.pair_stats), sum(&self.particle_stats));
+        let stride = self.world.walls.len().max(1);
+        let part_chunks = self.particle_stats.len();
         for (w, wall) in self.world.walls.iter_mut().enumerate() {
             let mut f = DVec3::ZERO;
             let mut t = DVec3::ZERO;
-            for c in 0..chunks {
+            for c in 0..part_chunks {
                 f += self.wall_partials[c * stride + w].force;
                 t += self.wall_partials[c * stride + w].moment;
             }
             wall.state.reaction_force = f;
             wall.state.reaction_torque = t;
         }
-        stats
+        (pair_stats, particle_stats)
     }
 
     /// Kick by `h`, drift by dt; returns whether a particle moved past half the skin.
@@ -1146,10 +1220,58 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         let neighbour_list = self.nlist.memory() + (self.order.capacity() + self.inverse.capacity()) * 4 + self.permute_scratch.memory();
         let scratch = self.wall_skip.capacity() * size_of::<WallSkip>()
             + self.wall_partials.capacity() * size_of::<WallPartial>()
-            + self.task_stats.capacity() * size_of::<ChunkStats>();
+            + (self.pair_stats.capacity() + self.particle_stats.capacity()) * size_of::<ChunkStats>()
+            + self.impact_partials.capacity() * size_of::<ImpactHistogram>();
         let contact_history = self.pair_history.capacity() * size_of::<History<T, R>>()
             + (self.wall_slots.capacity() + self.slot_scratch.capacity()) * size_of::<WallSlot<History<T, R>>>()
             + self.carry.iter().map(Vec::capacity).sum::<usize>() * size_of::<(u32, u32, History<T, R>)>();
         MemoryUse { particle_state, neighbour_list, scratch, contact_history }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::{Hertz, MindlinHistory, RollingOff};
+
+    /// The fused schedule (particle chunks inside the pair loop's domain tasks, on 2 threads) gives bit
+    /// for bit what the unfused one gives (the same pair loop, then every particle chunk, on 1 thread):
+    /// a particle chunk run before the last pair chunk that writes it, or while another task reads it,
+    /// would change the sums. A wide shaken bed with frictional history, so that
+    /// rebuilds, sliding and wall contacts all happen.
+    #[test]
+    fn fused_schedule_equals_unfused() {
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/presets/box-settle.toml")).unwrap();
+        let set = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let overrides = set(&[
+            "fill.count=4000",
+            "walls[0].min=[-0.2,-0.2,0.0]",
+            "walls[0].max=[0.2,0.2,0.3]",
+            "fill.region.min=[-0.2,-0.2,0.0]",
+            "fill.region.max=[0.2,0.2,0.06]",
+        ]);
+        let scene = crate::scene::Scene::from_toml(&text, "box-settle", std::path::Path::new("presets"), &overrides).unwrap();
+        let run = |threads: usize, unfused: bool| {
+            let world = crate::runner::build_world(&scene).unwrap();
+            let law = ContactLaw { normal: Hertz, tangential: MindlinHistory, rolling: RollingOff, attractive: scene.contact.attractive };
+            let ts = &scene.time_step;
+            let mut e = Engine::new(law, world, scene.pairs.clone(), ts.dt, ts.integrator, scene.skin, scene.guard, threads);
+            e.unfused = unfused;
+            let mut domains_seen = false;
+            for _ in 0..80 {
+                e.step_n(100).unwrap();
+                let k = e.nlist.colours.max(1);
+                domains_seen |= (e.nlist.chunk_start.len() - 1) / (2 * k) >= 2;
+            }
+            assert!(e.neighbour_builds() > 2 && e.stats.contacts > 300 && e.stats.wall_contacts > 100, "{:?}", e.stats);
+            (e.world, domains_seen)
+        };
+        let (plain, _) = run(1, true);
+        let (fused, seen) = run(2, false);
+        assert!(seen, "the bed is too small for the pair loop's domains");
+        assert_eq!(plain.particles.pos, fused.particles.pos);
+        assert_eq!(plain.particles.vel, fused.particles.vel);
+        assert_eq!(plain.particles.omega, fused.particles.omega);
+        assert_eq!(plain.walls[0].state.reaction_force, fused.walls[0].state.reaction_force);
     }
 }

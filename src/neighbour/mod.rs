@@ -277,7 +277,9 @@ impl NeighbourList {
     }
 
     /// Cuts the rows into chunks of `min_chunk` rows, or a third of the list's reach (the largest j - i)
-    /// if that is more, so that a chunk's rows reach at most a few chunks ahead, and counts the colours.
+    /// rounded up to a multiple of `min_chunk` if that is more, so that a chunk's rows reach at most a few
+    /// chunks ahead, and counts the colours. Every chunk but the last is a whole number of `min_chunk`
+    /// rows (the engine finishes its particle chunks inside the pair loop's chunks).
     fn cut_chunks(&mut self, min_chunk: usize) {
         let n = self.row_start.len() - 1;
         let reach = (0..n)
@@ -287,7 +289,8 @@ impl NeighbourList {
             })
             .max()
             .unwrap_or(0);
-        let size = min_chunk.max(reach.div_ceil(3)).max(1);
+        let min_chunk = min_chunk.max(1);
+        let size = reach.div_ceil(3).div_ceil(min_chunk).max(1) * min_chunk;
         self.chunk_start.clear();
         self.chunk_start.extend((0..n.div_ceil(size)).map(|c| (c * size) as u32));
         self.chunk_start.push(n as u32);
