@@ -398,7 +398,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             let lists = DisjointMut::new(&mut self.carry[..blocks]);
             for_each_task(self.team.as_ref(), blocks, &|b| {
                 // SAFETY: one list per task
-                let out = unsafe { &mut lists.range(b, b + 1)[0] };
+                let list = unsafe { &mut lists.range(b, b + 1)[0] };
+                // filled as a local and put back (the lists' headers share cache lines between tasks)
+                let mut out = std::mem::take(list);
                 out.clear();
                 let zero = History::<T, R>::default();
                 for i in b * CARRY_BLOCK..((b + 1) * CARRY_BLOCK).min(rows) {
@@ -410,6 +412,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         }
                     }
                 }
+                *list = out;
             });
             // wall slots move with their particle
             let per = self.world.walls.len() * MAX_CONTACTS_PER_WALL;
@@ -424,11 +427,17 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.wall_skip.clear();
         self.nlist
             .build_sorted(&self.world.particles.pos, &self.world.particles.radius, PAIR_CHUNK, self.team.as_ref());
-        self.pair_history.clear();
-        crate::neighbour::reserve_with_headroom(&mut self.pair_history, self.nlist.pair_count());
-        self.pair_history.resize(self.nlist.pair_count(), Default::default());
-        let (nl, carry) = (&self.nlist, &self.carry[..blocks]);
+        let pairs = self.nlist.pair_count();
+        crate::neighbour::reserve_with_headroom(&mut self.pair_history, pairs);
+        self.pair_history.resize(pairs, Default::default());
         let history = DisjointMut::new(&mut self.pair_history);
+        // every listed pair starts with no history (in parallel: a serial fill was a tenth of a rebuild)
+        for_each_task(self.team.as_ref(), pairs.div_ceil(CARRY_BLOCK * 4), &|b| {
+            let (lo, hi) = (b * CARRY_BLOCK * 4, ((b + 1) * CARRY_BLOCK * 4).min(pairs));
+            // SAFETY: each task its own range
+            unsafe { history.range(lo, hi).fill(Default::default()) };
+        });
+        let (nl, carry) = (&self.nlist, &self.carry[..blocks]);
         for_each_task(self.team.as_ref(), blocks, &|b| {
             for &(a, b, h) in &carry[b] {
                 // a pair that left the list is farther apart than the skin: not in contact

@@ -214,7 +214,10 @@ impl NeighbourList {
         let blocks = DisjointMut::new(&mut self.blocks[..nblocks]);
         for_each_task(team, nblocks, &|b| {
             // SAFETY: one block per task
-            let (js, lens) = unsafe { &mut blocks.range(b, b + 1)[0] };
+            let block = unsafe { &mut blocks.range(b, b + 1)[0] };
+            // filled as locals and put back: pushing through the block's own Vec headers, which share
+            // cache lines with the neighbouring blocks', had the threads fight over those lines
+            let (mut js, mut lens) = std::mem::take(block);
             js.clear();
             lens.clear();
             for i in b * BUILD_BLOCK..((b + 1) * BUILD_BLOCK).min(n) {
@@ -241,6 +244,7 @@ impl NeighbourList {
                 js[start..].sort_unstable();
                 lens.push((js.len() - start) as u32);
             }
+            *block = (js, lens);
         });
         // joined in order: each block's pairs and row starts copied to its place (in parallel)
         let mut total = 0u32;
@@ -249,13 +253,12 @@ impl NeighbourList {
             self.block_offsets.push(total);
             total += js.len() as u32;
         }
-        self.pair_j.clear();
-        self.row_start.clear();
+        // every entry is written below (no fill but of a grown tail)
         reserve_with_headroom(&mut self.pair_j, total as usize);
         reserve_with_headroom(&mut self.row_start, n + 1);
         self.pair_j.resize(total as usize, 0);
-        self.row_start.resize(n + 1, total);
-        self.pos_at_build.clear();
+        self.row_start.resize(n + 1, 0);
+        self.row_start[n] = total;
         self.pos_at_build.resize(n, DVec3::ZERO);
         let (pj, rs, at) = (DisjointMut::new(&mut self.pair_j), DisjointMut::new(&mut self.row_start), DisjointMut::new(&mut self.pos_at_build));
         let (blocks, offsets) = (&self.blocks, &self.block_offsets);

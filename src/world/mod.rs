@@ -153,7 +153,8 @@ pub struct PermuteScratch {
 pub fn gather_groups<T: Copy + Default + Send + Sync>(v: &mut Vec<T>, order: &[u32], group: usize, tmp: &mut Vec<T>, team: Option<&crate::integrate::team::Team>) {
     use crate::integrate::team::{for_each_task, DisjointMut};
     const BLOCK: usize = 2048;
-    tmp.clear();
+    // every element is written below: no fill unless the length changed (a serial pass over the
+    // whole array per gather, measured at a third of the wall slots' gather on 2 threads)
     tmp.resize(order.len() * group, T::default());
     let (src, dst) = (&*v, DisjointMut::new(tmp));
     for_each_task(team, order.len().div_ceil(BLOCK), &|b| {
