@@ -431,7 +431,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         crate::neighbour::reserve_with_headroom(&mut self.pair_history, pairs);
         self.pair_history.resize(pairs, Default::default());
         let history = DisjointMut::new(&mut self.pair_history);
-        // every listed pair starts with no history (in parallel: a serial fill was a tenth of a rebuild)
+        // every listed pair starts with no history (in parallel: a serial fill is Amdahl's share)
         for_each_task(self.team.as_ref(), pairs.div_ceil(CARRY_BLOCK * 4), &|b| {
             let (lo, hi) = (b * CARRY_BLOCK * 4, ((b + 1) * CARRY_BLOCK * 4).min(pairs));
             // SAFETY: each task its own range
