@@ -837,7 +837,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             // first loop from a domain's chunk k - 1 on, in the second for its own chunks; the next
             // domain's first k - 1 chunks, which the second loop's chunks write last, after them.
             // Pair chunks are whole particle chunks (`cut_chunks`).
-            debug_assert!(nl.chunk_start[..pair_chunks].iter().all(|&s| s as usize % CHUNK == 0));
+            debug_assert!(nl.chunk_start[..pair_chunks].iter().all(|&s| (s as usize).is_multiple_of(CHUNK)));
             let bound = |d: usize| d * pair_chunks / domains;
             let particles_of = |c: usize| {
                 if fused {
