@@ -432,8 +432,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.pair_history.resize(pairs, Default::default());
         let history = DisjointMut::new(&mut self.pair_history);
         // every listed pair starts with no history (in parallel: a serial fill is Amdahl's share)
-        for_each_task(self.team.as_ref(), pairs.div_ceil(CARRY_BLOCK * 4), &|b| {
-            let (lo, hi) = (b * CARRY_BLOCK * 4, ((b + 1) * CARRY_BLOCK * 4).min(pairs));
+        const FILL_BLOCK: usize = 4096;
+        for_each_task(self.team.as_ref(), pairs.div_ceil(FILL_BLOCK), &|b| {
+            let (lo, hi) = (b * FILL_BLOCK, ((b + 1) * FILL_BLOCK).min(pairs));
             // SAFETY: each task its own range
             unsafe { history.range(lo, hi).fill(Default::default()) };
         });
