@@ -248,6 +248,18 @@ impl ChunkStats {
     }
 }
 
+/// How many fixed domains the pair loop runs in (see `Engine::force_pass`; 0: too few chunks, colour by
+/// colour): at least 2k chunks each (k the list's colours), at most [`PAIR_DOMAINS`], and a power of two,
+/// so that 2, 4, 8 ... threads share them evenly (9 domains on 2 threads left one thread idle for a ninth
+/// of the loop). A function of the list only, never of the threads.
+fn pair_domains(nl: &NeighbourList) -> usize {
+    let chunks = nl.chunk_start.len().saturating_sub(1);
+    match (chunks / (2 * nl.colours.max(1))).min(PAIR_DOMAINS) {
+        0 => 0,
+        d => 1 << d.ilog2(),
+    }
+}
+
 /// The DEM engine for one contact law.
 pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     pub law: ContactLaw<N, T, R>,
@@ -583,9 +595,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             let to_world = glam::DMat3::from_quat(w.state.rotation);
             WallFrame { to_world, to_local: to_world.transpose(), turned: w.state.rotation != glam::DQuat::IDENTITY }
         }));
-        for stats in [&mut self.pair_stats, &mut self.particle_stats] {
-            stats.clear();
-        }
+        // one slot per chunk, each written by its chunk (no reset needed)
         self.pair_stats.resize(pair_chunks, ChunkStats::default());
         self.particle_stats.resize(part_chunks, ChunkStats::default());
         let zero_first = !std::mem::take(&mut self.forces_zeroed);
@@ -817,12 +827,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             unsafe { part_out.range(c, c + 1)[0] = s };
         };
         let k = nl.colours.max(1); // 0 before the first build (no particles)
-        // a power of two, so that 2, 4, 8 ... threads share the domains evenly (9 domains on 2 threads
-        // left one thread idle for a ninth of the loop)
-        let domains = match (pair_chunks / (2 * k)).min(PAIR_DOMAINS) {
-            0 => 0,
-            d => 1 << d.ilog2(),
-        };
+        let domains = pair_domains(nl);
         if domains >= 2 {
             // Fixed domains of at least 2k chunks (their number depends on the list, not on the threads).
             // First every domain's chunks but its last k - 1, whose windows stay inside the domain; then
@@ -877,16 +882,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             }
             for_each_task(team, part_chunks, &particle_chunk);
         }
-        self.reduce_force_pass()
-    }
-
-    /// The pair loop's and the particle pass's stats, and the walls' reactions, summed over the chunks in
-    /// order.
-    fn reduce_force_pass(&mut self) -> (ChunkStats, ChunkStats) {
+        // the stats, and the walls' reactions, summed over the chunks in order
         let sum = |stats: &[ChunkStats]| stats.iter().fold(ChunkStats::default(), |a, b| a.merge(*b));
         let (pair_stats, particle_stats) = (sum(&self.pair_stats), sum(&self.particle_stats));
-        let stride = self.world.walls.len().max(1);
-        let part_chunks = self.particle_stats.len();
         for (w, wall) in self.world.walls.iter_mut().enumerate() {
             let mut f = DVec3::ZERO;
             let mut t = DVec3::ZERO;
@@ -1270,8 +1268,7 @@ mod tests {
             let mut domains_seen = false;
             for _ in 0..80 {
                 e.step_n(100).unwrap();
-                let k = e.nlist.colours.max(1);
-                domains_seen |= (e.nlist.chunk_start.len() - 1) / (2 * k) >= 2;
+                domains_seen |= pair_domains(&e.nlist) >= 2;
             }
             assert!(e.neighbour_builds() > 2 && e.stats.contacts > 300 && e.stats.wall_contacts > 100, "{:?}", e.stats);
             (e.world, domains_seen)

@@ -152,7 +152,7 @@ pub struct NeighbourList {
     block_offsets: Vec<u32>,
 }
 
-/// Makes room for `need` items in an empty `v`; when it must grow, to `need` plus an eighth (not the
+/// Makes room for `need` items in a `v` holding at most `need`; when it must grow, to `need` plus an eighth (not the
 /// doubling of `Vec`'s growth), so that a list that grows slowly (a settling bed) holds little more
 /// memory than it uses.
 pub fn reserve_with_headroom<T>(v: &mut Vec<T>, need: usize) {
