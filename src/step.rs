@@ -803,7 +803,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         }
                     }
                 }
-                if let Some(h) = kick {
+            }
+            // the kicks in a loop of their own, after every wall contact of the chunk: a short body the
+            // compiler keeps in registers (in the wall loop's it spilled); each particle's sums are the same
+            if let Some(h) = kick {
+                for k in 0..hi - lo {
+                    let g = lo + k;
                     // the same expression as `integrate::kick_drift`, so that a fused step is bit for bit
                     // the unfused one
                     let (dv, dw) = integrate::half_kick(force[k], torque[k], inv_mass[g], inv_inertia[g], gravity, h);
