@@ -183,6 +183,9 @@ const EMPTY: u32 = u32::MAX;
 /// by whole multiples: a pair chunk is whole particle chunks).
 const PAIR_CHUNK: usize = CHUNK;
 
+/// (Sphere, wall) pairs gathered per batch of the wall pass before their contacts are made.
+const NEAR_BATCH: usize = 64;
+
 /// Rows of the old neighbour list per task when contact histories are carried over a rebuild.
 const CARRY_BLOCK: usize = 1024;
 
@@ -700,23 +703,40 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             // SAFETY: see above
             let mut impacts = if record { Some(unsafe { &mut impact_out.range(c, c + 1)[0] }) } else { None };
             let mut buf = ContactBuf::default();
-            for k in 0..hi - lo {
-                let g = lo + k;
-                let (x, r) = (pos[k], radius[g]);
-                for (w, wall) in walls.iter().enumerate() {
-                    // matrices per wall and step: cheaper per sphere than turning by the quaternion
-                    let frame = &frames[w];
-                    let to_world = &frame.to_world;
-                    let local = if frame.turned {
-                        frame.to_local * (x - wall.state.translation)
-                    } else {
-                        x - wall.state.translation
-                    };
-                    let skip = &mut skips[k * stride + w];
-                    if skip.clear(local) {
-                        // a positive slack is only ever stored with no contact, when the slots were emptied
-                        continue;
+            // a sphere's centre in a wall's frame (matrices per wall and step: cheaper per sphere than
+            // turning by the quaternion)
+            let to_local = |x: DVec3, w: usize| {
+                let (frame, wall) = (&frames[w], &walls[w]);
+                if frame.turned {
+                    frame.to_local * (x - wall.state.translation)
+                } else {
+                    x - wall.state.translation
+                }
+            };
+            // First the (sphere, wall) pairs that may touch, a batch at a time, in sphere-then-wall order:
+            // a short loop over every sphere (most are clear of every wall), then the contacts of the
+            // batch, in the same order as sphere by sphere
+            let mut near = [(0u32, 0u32); NEAR_BATCH];
+            let (mut sk, mut sw) = (0, 0);
+            while nw > 0 && sk < hi - lo {
+                let mut m = 0;
+                while sk < hi - lo && m < NEAR_BATCH {
+                    // a positive slack is only ever stored with no contact, when the slots were emptied
+                    if !skips[sk * stride + sw].clear(to_local(pos[sk], sw)) {
+                        near[m] = (sk as u32, sw as u32);
+                        m += 1;
                     }
+                    sw += 1;
+                    if sw == nw {
+                        (sk, sw) = (sk + 1, 0);
+                    }
+                }
+                for &(k, w) in &near[..m] {
+                    let (k, w) = (k as usize, w as usize);
+                    let g = lo + k;
+                    let (r, wall, to_world) = (radius[g], &walls[w], &frames[w].to_world);
+                    let local = to_local(pos[k], w);
+                    let skip = &mut skips[k * stride + w];
                     let was_near = skip.slack <= 0.0;
                     buf.clear();
                     let clearance = wall.shape.contacts(local, r, &mut buf);
