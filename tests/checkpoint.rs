@@ -117,16 +117,34 @@ fn a_killed_run_leaves_readable_outputs() {
     std::thread::sleep(std::time::Duration::from_millis(300));
     child.kill().unwrap(); // SIGKILL on Unix
     child.wait().unwrap();
-    // complete rows
-    for f in ["timeseries.csv", "particles.csv"] {
+    // Complete rows, but for the last line: a kill can stop a write part way (Linux checks for a fatal
+    // signal between the pages a write copies), which no writer can prevent; a run stopped any other way
+    // (Ctrl-C, an error, a blow-up) ends with whole rows, and `--resume` cuts the file back to its
+    // checkpoint. Each frame is one write, so only the last frame can be cut.
+    let complete_part = |f: &str| {
         let text = std::fs::read_to_string(out.join(f)).unwrap();
-        assert!(text.ends_with('\n'), "{f} ends in a partial row");
+        let end = text.rfind('\n').map_or(0, |e| e + 1);
+        text[..end].to_string()
+    };
+    for f in ["timeseries.csv", "particles.csv"] {
+        let text = complete_part(f);
         let width = text.lines().next().unwrap().split(',').count();
         assert!(text.lines().all(|l| l.split(',').count() == width), "{f} has an incomplete row");
     }
-    // the particle frames are whole frames of 500
-    let rows = std::fs::read_to_string(out.join("particles.csv")).unwrap().lines().count() - 1;
-    assert_eq!(rows % 500, 0, "{rows} particle rows");
+    // the particle frames before the last are whole frames of 500 (rows of one frame share their t)
+    let text = complete_part("particles.csv");
+    let mut frames: Vec<(String, usize)> = Vec::new();
+    for line in text.lines().skip(1) {
+        let t = line.split(',').next().unwrap();
+        match frames.last_mut() {
+            Some((last, n)) if last == t => *n += 1,
+            _ => frames.push((t.to_string(), 1)),
+        }
+    }
+    assert!(frames.len() >= 2, "{} particle frames", frames.len());
+    let (last, whole) = frames.split_last().unwrap();
+    assert!(whole.iter().all(|(_, n)| *n == 500), "frames of {:?} rows", whole.iter().map(|f| f.1).collect::<Vec<_>>());
+    assert!(last.1 <= 500, "last frame of {} rows", last.1);
     // VTP files parse, with every array the right length
     let mut n_frames = 0;
     for entry in std::fs::read_dir(out.join("vtk")).unwrap() {
