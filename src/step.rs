@@ -131,7 +131,8 @@ pub struct EngineState {
     pub step_origin: u64,
     pub dt: f64,
     pub build_positions: Vec<DVec3>,
-    /// postcard of the per-chunk pair histories and the wall slots as (key, history)
+    /// postcard of the pair histories and the wall-contact histories, the latter as a dense table of
+    /// (key, history) slots, particles x walls x MAX_CONTACTS_PER_WALL (key `u32::MAX`: empty)
     pub histories: Vec<u8>,
     pub forces_current: bool,
     pub max_overlap_since_check: f64,
@@ -170,12 +171,31 @@ impl WallSkip {
     }
 }
 
+/// The history of one (sphere, wall) contact, kept from step to step. Only spheres touching a wall have
+/// any, so they are kept sparse: per particle chunk, in sphere, wall, slot order (the wall pass's order).
 #[derive(Debug, Clone, Copy, Default)]
-struct WallSlot<H> {
+struct WallMemory<H> {
+    /// The sphere's index (in the current particle order).
+    sphere: u32,
+    wall: u16,
+    /// The contact's place among the sphere's contacts with this wall (< [`MAX_CONTACTS_PER_WALL`]).
+    slot: u16,
+    /// The wall's name for the contact's feature ([`crate::geometry::WallContact::key`]).
     key: u32,
     history: H,
 }
 
+/// One particle chunk's wall-contact histories: those of the last step, read by this step's wall pass,
+/// which writes the next; swapped after the pass. A cache line of its own (tasks of neighbouring chunks
+/// would otherwise fight over the headers' line).
+#[derive(Debug, Clone, Default)]
+#[repr(align(64))]
+struct ChunkWallMemory<H> {
+    last: Vec<WallMemory<H>>,
+    next: Vec<WallMemory<H>>,
+}
+
+/// The key of an empty slot in a checkpoint's dense table of wall-contact histories.
 const EMPTY: u32 = u32::MAX;
 
 /// Fewest rows per chunk of the pair loop: small enough for even shares between threads, large enough
@@ -274,8 +294,8 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     nlist: NeighbourList,
     /// The history of each listed pair (indexed like the neighbour list's pairs).
     pair_history: Vec<History<T, R>>,
-    /// n_particles x n_walls x MAX_CONTACTS_PER_WALL slots (empty when the law keeps no history).
-    wall_slots: Vec<WallSlot<History<T, R>>>,
+    /// Per particle chunk, the wall-contact histories (none when the law keeps no history).
+    wall_memory: Vec<ChunkWallMemory<History<T, R>>>,
     /// n_particles x max(n_walls, 1): when each sphere next needs to look for contacts with each wall.
     /// Reset at every neighbour rebuild (which reorders the spheres).
     wall_skip: Vec<WallSkip>,
@@ -287,7 +307,8 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     inverse: Vec<u32>,
     /// Per block of [`CARRY_BLOCK`] rows of the old list: its pairs in contact, as (new i, new j, history).
     carry: Vec<Vec<(u32, u32, History<T, R>)>>,
-    slot_scratch: Vec<WallSlot<History<T, R>>>,
+    /// The wall-contact histories on their way to their spheres' new places at a rebuild.
+    wall_carry: Vec<WallMemory<History<T, R>>>,
     permute_scratch: PermuteScratch,
     /// Worker threads (none for one thread).
     team: Option<Team>,
@@ -341,14 +362,14 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             guard,
             nlist: NeighbourList::new(skin),
             pair_history: Vec::new(),
-            wall_slots: Vec::new(),
+            wall_memory: Vec::new(),
             wall_skip: Vec::new(),
             wall_frames: Vec::new(),
             wall_partials: Vec::new(),
             order: Vec::new(),
             inverse: Vec::new(),
             carry: Vec::new(),
-            slot_scratch: Vec::new(),
+            wall_carry: Vec::new(),
             permute_scratch: PermuteScratch::default(),
             team,
             pair_stats: Vec::new(),
@@ -370,15 +391,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         };
         e.time_origin = e.world.time;
         e.step_origin = e.world.step;
-        if Self::KEEPS_HISTORY {
-            let n = e.world.particles.len() * e.world.walls.len() * MAX_CONTACTS_PER_WALL;
-            e.wall_slots = vec![
-                WallSlot {
-                    key: EMPTY,
-                    history: Default::default()
-                };
-                n
-            ];
+        if Self::KEEPS_HISTORY && !e.world.walls.is_empty() {
+            e.wall_memory.resize_with(e.world.particles.len().div_ceil(CHUNK), Default::default);
         }
         for w in &mut e.world.walls {
             w.apply_motion(e.world.time);
@@ -429,10 +443,15 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 }
                 *list = out;
             });
-            // wall slots move with their particle
-            let per = self.world.walls.len() * MAX_CONTACTS_PER_WALL;
-            if per > 0 {
-                crate::world::gather_groups(&mut self.wall_slots, &self.order, per, &mut self.slot_scratch, self.team.as_ref());
+            // wall-contact histories follow their spheres (few: those touching a wall), sorted back
+            // into sphere, wall, slot order, which is unique (no allocation: an unstable sort)
+            self.wall_carry.clear();
+            for m in self.wall_memory.iter_mut().flat_map(|c| c.last.drain(..)) {
+                self.wall_carry.push(WallMemory { sphere: self.inverse[m.sphere as usize], ..m });
+            }
+            self.wall_carry.sort_unstable_by_key(|m| (m.sphere, m.wall, m.slot));
+            for m in &self.wall_carry {
+                self.wall_memory[m.sphere as usize / CHUNK].last.push(*m);
             }
         }
         self.world
@@ -609,9 +628,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let team = self.team.as_ref();
         let (law, table, dt, nl) = (&self.law, &self.pairs, self.dt, &self.nlist);
         let (walls, frames) = (&self.world.walls, &self.wall_frames);
-        let per = nw * MAX_CONTACTS_PER_WALL;
         let keeps = Self::KEEPS_HISTORY && nw > 0;
-        let slot_stride = if keeps { per } else { 0 };
         let record = self.record_impacts && keeps;
         self.impact_partials.clear();
         if record {
@@ -626,14 +643,14 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let (xs, vs, ws) = (DisjointMut::new(pos), DisjointMut::new(vel), DisjointMut::new(omega));
         let (fs, ts) = (DisjointMut::new(force), DisjointMut::new(torque));
         let hist = DisjointMut::new(&mut self.pair_history);
-        let (sls, sks, pas) = (DisjointMut::new(&mut self.wall_slots), DisjointMut::new(&mut self.wall_skip), DisjointMut::new(&mut self.wall_partials));
+        let (mems, sks, pas) = (DisjointMut::new(&mut self.wall_memory), DisjointMut::new(&mut self.wall_skip), DisjointMut::new(&mut self.wall_partials));
         let (pair_out, part_out) = (DisjointMut::new(&mut self.pair_stats), DisjointMut::new(&mut self.particle_stats));
         let impact_out = DisjointMut::new(&mut self.impact_partials);
         // Every `range` below is of what one task alone touches while the loop runs (SAFETY): a
         // particle chunk's own particles; a pair chunk's window of particles (chunks running together
-        // have disjoint windows) and its own pairs' histories; one stats slot per chunk, each run once.
-        // A particle chunk runs only when no pair chunk still to run reads or writes it (see the
-        // domains below). All the slices outlive the pass.
+        // have disjoint windows) and its own pairs' histories; one stats slot and one wall memory per
+        // chunk, each run once. A particle chunk runs only when no pair chunk still to run reads or writes
+        // it (see the domains below). All the slices outlive the pass.
         if zero_first {
             for_each_task(team, part_chunks, &|c| {
                 let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
@@ -687,14 +704,13 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             let started = Instant::now();
             let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
             // SAFETY: see above
-            let (pos, vel, omega, force, torque, slots, skips, partial) = unsafe {
+            let (pos, vel, omega, force, torque, skips, partial) = unsafe {
                 (
                     xs.range(lo, hi),
                     vs.range(lo, hi),
                     ws.range(lo, hi),
                     fs.range(lo, hi),
                     ts.range(lo, hi),
-                    sls.range(lo * slot_stride, hi * slot_stride),
                     sks.range(lo * stride, hi * stride),
                     pas.range(c * stride, (c + 1) * stride),
                 )
@@ -702,6 +718,13 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             let mut s = ChunkStats::default();
             // SAFETY: see above
             let mut impacts = if record { Some(unsafe { &mut impact_out.range(c, c + 1)[0] }) } else { None };
+            // SAFETY: see above
+            let mut memory = if keeps { Some(unsafe { &mut mems.range(c, c + 1)[0] }) } else { None };
+            if let Some(m) = memory.as_deref_mut() {
+                m.next.clear();
+            }
+            // where the next (sphere, wall) pair's histories start in last step's list
+            let mut cursor = 0;
             let mut buf = ContactBuf::default();
             // a sphere's centre in a wall's frame (matrices per wall and step: cheaper per sphere than
             // turning by the quaternion)
@@ -721,7 +744,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             while nw > 0 && sk < hi - lo {
                 let mut m = 0;
                 while sk < hi - lo && m < NEAR_BATCH {
-                    // a positive slack is only ever stored with no contact, when the slots were emptied
+                    // a positive slack is only ever stored with no contact (and so no history kept)
                     if !skips[sk * stride + sw].clear(to_local(pos[sk], sw)) {
                         near[m] = (sk as u32, sw as u32);
                         m += 1;
@@ -737,36 +760,36 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     let (r, wall, to_world) = (radius[g], &walls[w], &frames[w].to_world);
                     let local = to_local(pos[k], w);
                     let skip = &mut skips[k * stride + w];
-                    let was_near = skip.slack <= 0.0;
                     buf.clear();
                     let clearance = wall.shape.contacts(local, r, &mut buf);
                     *skip = WallSkip::new(local, clearance, r);
-                    let my_slots = if keeps {
-                        &mut slots[k * per + w * MAX_CONTACTS_PER_WALL..][..MAX_CONTACTS_PER_WALL]
-                    } else {
-                        &mut []
+                    // this pair's histories of last step: the run at the cursor. A pair with histories
+                    // is queried every step (it stores no positive slack), so nothing is passed over; if
+                    // something were, it is kept as it is
+                    let mine = match memory.as_deref_mut() {
+                        Some(m) => {
+                            let at = (g as u32, w as u16);
+                            while m.last.get(cursor).is_some_and(|e| (e.sphere, e.wall) < at) {
+                                m.next.push(m.last[cursor]);
+                                cursor += 1;
+                            }
+                            let start = cursor;
+                            while m.last.get(cursor).is_some_and(|e| (e.sphere, e.wall) == at) {
+                                cursor += 1;
+                            }
+                            &m.last[start..cursor]
+                        }
+                        None => &[],
                     };
                     if buf.is_empty() {
-                        // slots are filled from the front: the first tells whether any is in use (and
-                        // none is unless the sphere was near the wall)
-                        if keeps && was_near && my_slots[0].key != EMPTY {
-                            for sl in my_slots.iter_mut() {
-                                sl.key = EMPTY;
-                            }
-                        }
                         continue;
                     }
                     s.dropped += buf.dropped;
-                    // the histories of the contacts found, looked up before any slot is rewritten (a
-                    // contact's slot may move when the set changes); the slots are then rewritten in
-                    // place, contact ci in slot ci
+                    // the histories of the contacts found, by the contact's key (a contact's slot may
+                    // move when the set changes)
                     let known: [Option<History<T, R>>; MAX_CONTACTS_PER_WALL] = std::array::from_fn(|ci| {
                         let wc = buf.as_slice().get(ci)?;
-                        if keeps {
-                            my_slots.iter().find(|sl| sl.key == wc.key).map(|sl| sl.history)
-                        } else {
-                            None
-                        }
+                        mine.iter().find(|e| e.key == wc.key).map(|e| e.history)
                     });
                     for (ci, wc) in buf.as_slice().iter().enumerate() {
                         let known = known[ci];
@@ -810,19 +833,15 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         if R::ENABLED {
                             pw.moment -= resp.rolling_torque;
                         }
-                        if keeps {
-                            my_slots[ci] = WallSlot { key: wc.key, history: h };
-                        }
-                    }
-                    if keeps {
-                        for sl in my_slots[buf.as_slice().len()..].iter_mut() {
-                            if sl.key == EMPTY {
-                                break;
-                            }
-                            sl.key = EMPTY;
+                        if let Some(m) = memory.as_deref_mut() {
+                            m.next.push(WallMemory { sphere: g as u32, wall: w as u16, slot: ci as u16, key: wc.key, history: h });
                         }
                     }
                 }
+            }
+            if let Some(m) = memory {
+                m.next.extend_from_slice(&m.last[cursor..]);
+                std::mem::swap(&mut m.last, &mut m.next);
             }
             // the kicks in a loop of their own, after every wall contact of the chunk: a short loop apart
             // from the wall code (3 % faster than inside its loop); each particle's sums are the same
@@ -1138,7 +1157,14 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         self.impacts
     }
     fn save_state(&self) -> Vec<u8> {
-        let slots: Vec<(u32, History<T, R>)> = self.wall_slots.iter().map(|s| (s.key, s.history)).collect();
+        // the wall-contact histories as a dense table of n x walls x MAX_CONTACTS_PER_WALL slots (the
+        // checkpoint format from before they were kept sparse)
+        let (nw, n) = (self.world.walls.len(), self.world.particles.len());
+        let mut slots: Vec<(u32, History<T, R>)> =
+            if self.wall_memory.is_empty() { Vec::new() } else { vec![(EMPTY, Default::default()); n * nw * MAX_CONTACTS_PER_WALL] };
+        for m in self.wall_memory.iter().flat_map(|c| &c.last) {
+            slots[(m.sphere as usize * nw + m.wall as usize) * MAX_CONTACTS_PER_WALL + m.slot as usize] = (m.key, m.history);
+        }
         let histories = postcard::to_allocvec(&(&self.pair_history, &slots)).expect("histories serialise");
         let w = &self.world;
         let state = EngineState {
@@ -1200,11 +1226,19 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             }
             self.pair_history = pair_history;
         }
-        if Self::KEEPS_HISTORY {
-            if slots.len() != n * self.world.walls.len() * MAX_CONTACTS_PER_WALL {
+        let nw = self.world.walls.len();
+        if Self::KEEPS_HISTORY && nw > 0 {
+            if slots.len() != n * nw * MAX_CONTACTS_PER_WALL {
                 return Err(bad("its wall-contact histories do not match the particles and walls".into()));
             }
-            self.wall_slots = slots.into_iter().map(|(key, history)| WallSlot { key, history }).collect();
+            self.wall_memory.clear();
+            self.wall_memory.resize_with(n.div_ceil(CHUNK), Default::default);
+            // in index order, which is sphere, wall, slot order
+            for (at, &(key, history)) in slots.iter().enumerate().filter(|(_, s)| s.0 != EMPTY) {
+                let (sphere, wall, slot) = (at / (nw * MAX_CONTACTS_PER_WALL), at / MAX_CONTACTS_PER_WALL % nw, at % MAX_CONTACTS_PER_WALL);
+                let m = WallMemory { sphere: sphere as u32, wall: wall as u16, slot: slot as u16, key, history };
+                self.wall_memory[sphere / CHUNK].last.push(m);
+            }
         }
         self.forces_current = st.forces_current;
         self.max_overlap_since_check = st.max_overlap_since_check;
@@ -1256,7 +1290,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             + (self.pair_stats.capacity() + self.particle_stats.capacity()) * size_of::<ChunkStats>()
             + self.impact_partials.capacity() * size_of::<ImpactHistogram>();
         let contact_history = self.pair_history.capacity() * size_of::<History<T, R>>()
-            + (self.wall_slots.capacity() + self.slot_scratch.capacity()) * size_of::<WallSlot<History<T, R>>>()
+            + (self.wall_memory.iter().map(|c| c.last.capacity() + c.next.capacity()).sum::<usize>() + self.wall_carry.capacity())
+                * size_of::<WallMemory<History<T, R>>>()
+            + self.wall_memory.capacity() * size_of::<ChunkWallMemory<History<T, R>>>()
             + self.carry.iter().map(Vec::capacity).sum::<usize>() * size_of::<(u32, u32, History<T, R>)>();
         MemoryUse { particle_state, neighbour_list, scratch, contact_history }
     }

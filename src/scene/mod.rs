@@ -597,7 +597,8 @@ impl Scene {
             (_, RollingKind::Epsd) => 48,
             _ => 24,
         };
-        let per_particle = 11 * 8 * 3 + 8 * 8 + 2 + self.walls.len() * crate::geometry::MAX_CONTACTS_PER_WALL * (4 + history);
+        // wall-contact histories (two lists) are kept only for spheres touching a wall: about one each at most
+        let per_particle = 11 * 8 * 3 + 8 * 8 + 2 + if self.walls.is_empty() || history == 0 { 0 } else { 2 * (16 + history) };
         let per_pair = 4 + 4 + 4 + history + 72;
         self.particle_count() * (per_particle + 8 * per_pair)
     }

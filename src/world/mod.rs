@@ -154,8 +154,8 @@ pub fn gather_groups<T: Copy + Default + Send + Sync>(v: &mut Vec<T>, order: &[u
     use crate::integrate::team::{for_each_task, DisjointMut};
     const BLOCK: usize = 2048;
     // every element is written below: no fill unless the length changed (a serial pass over the
-    // whole array; without it the wall slots' gather went from 0.56 to 0.31 ms a rebuild, 1e4
-    // spheres on 2 threads)
+    // whole array; without it the gather of the (then dense) wall-contact slots went from 0.56 to
+    // 0.31 ms a rebuild, 1e4 spheres on 2 threads)
     tmp.resize(order.len() * group, T::default());
     let (src, dst) = (&*v, DisjointMut::new(tmp));
     for_each_task(team, order.len().div_ceil(BLOCK), &|b| {
