@@ -177,9 +177,9 @@ impl WallSkip {
 struct WallMemory<H> {
     /// The sphere's index (in the current particle order).
     sphere: u32,
-    wall: u16,
+    wall: u32,
     /// The contact's place among the sphere's contacts with this wall (< [`MAX_CONTACTS_PER_WALL`]).
-    slot: u16,
+    slot: u32,
     /// The wall's name for the contact's feature ([`crate::geometry::WallContact::key`]).
     key: u32,
     history: H,
@@ -768,7 +768,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     // something were, it is kept as it is
                     let mine = match memory.as_deref_mut() {
                         Some(m) => {
-                            let at = (g as u32, w as u16);
+                            let at = (g as u32, w as u32);
                             while m.last.get(cursor).is_some_and(|e| (e.sphere, e.wall) < at) {
                                 m.next.push(m.last[cursor]);
                                 cursor += 1;
@@ -834,7 +834,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                             pw.moment -= resp.rolling_torque;
                         }
                         if let Some(m) = memory.as_deref_mut() {
-                            m.next.push(WallMemory { sphere: g as u32, wall: w as u16, slot: ci as u16, key: wc.key, history: h });
+                            m.next.push(WallMemory { sphere: g as u32, wall: w as u32, slot: ci as u32, key: wc.key, history: h });
                         }
                     }
                 }
@@ -1236,7 +1236,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             // in index order, which is sphere, wall, slot order
             for (at, &(key, history)) in slots.iter().enumerate().filter(|(_, s)| s.0 != EMPTY) {
                 let (sphere, wall, slot) = (at / (nw * MAX_CONTACTS_PER_WALL), at / MAX_CONTACTS_PER_WALL % nw, at % MAX_CONTACTS_PER_WALL);
-                let m = WallMemory { sphere: sphere as u32, wall: wall as u16, slot: slot as u16, key, history };
+                let m = WallMemory { sphere: sphere as u32, wall: wall as u32, slot: slot as u32, key, history };
                 self.wall_memory[sphere / CHUNK].last.push(m);
             }
         }
