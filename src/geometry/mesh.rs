@@ -52,6 +52,12 @@ pub struct TriangleMesh {
     /// cannot touch the triangle, which spares the closest-point test for the coplanar neighbours of the
     /// triangle under a sphere (a flat floor lists several per grid cell).
     tri_boxes: Vec<[DVec3; 2]>,
+    /// Each triangle's edges ab, bc, ca as planes through the edge along the triangle's normal: outward
+    /// unit normal m and offset (m . x = offset). The triangle lies behind all three, so a point more than
+    /// r in front of one is farther than r from the triangle; this spares the closest-point test for the
+    /// triangle that shares a square of a subdivided flat face with the one under a sphere (the two have
+    /// the same bounding box).
+    tri_edge_planes: Vec<[(DVec3, f64); 3]>,
     grid_origin: DVec3,
     grid_cell: f64,
     grid_dims: [usize; 3],
@@ -151,7 +157,7 @@ impl TriangleMesh {
             }
             tri_edges.push(ids);
         }
-        let tri_planes = triangles
+        let tri_planes: Vec<(DVec3, f64)> = triangles
             .iter()
             .map(|t| {
                 let [a, b, c] = t.map(|k| vertices[k as usize]);
@@ -166,9 +172,22 @@ impl TriangleMesh {
                 [a.min(b).min(c), a.max(b).max(c)]
             })
             .collect();
+        let tri_edge_planes = triangles
+            .iter()
+            .zip(&tri_planes)
+            .map(|(t, &(n, _)): (&[u32; 3], &(DVec3, f64))| {
+                let v = t.map(|k| vertices[k as usize]);
+                std::array::from_fn(|k| {
+                    // (b - a) x n points away from c for a triangle whose normal is (b - a) x (c - a)
+                    let m = (v[(k + 1) % 3] - v[k]).cross(n).normalize();
+                    (m, m.dot(v[k]))
+                })
+            })
+            .collect();
         let mut mesh = TriangleMesh {
             tri_planes,
             tri_boxes,
+            tri_edge_planes,
             vertices,
             triangles,
             tri_edges,
@@ -304,6 +323,13 @@ impl TriangleMesh {
             .collect()
     }
 
+    /// Whether `p` lies more than `reach` in front of one of triangle `t`'s edge planes (and so farther than
+    /// `reach` from the triangle).
+    #[inline]
+    fn beyond_an_edge(&self, t: u32, p: DVec3, reach: f64) -> bool {
+        self.tri_edge_planes[t as usize].iter().any(|&(m, off)| m.dot(p) - off > reach)
+    }
+
     pub fn edge_count(&self) -> usize {
         self.edge_tris.len()
     }
@@ -348,6 +374,8 @@ impl TriangleMesh {
         let mut cand: [(u32, Feature, DVec3, f64); CAP] = [(0, Feature::Face, DVec3::ZERO, 0.0); CAP];
         let mut nc = 0;
         let r2 = r * r;
+        // r and a margin far above the round-off of an edge plane's distance (~1e-16 of the coordinates)
+        let edge_reach = r + 1e-9 * (r + p.abs().max_element());
         for &t in list {
             // cheap reject: farther from the triangle's plane than the radius
             let (pn, off) = self.tri_planes[t as usize];
@@ -361,6 +389,9 @@ impl TriangleMesh {
             let [lo, hi] = self.tri_boxes[t as usize];
             let grow = DVec3::splat(r * (1.0 + 1e-9));
             if p.cmplt(lo - grow).any() || p.cmpgt(hi + grow).any() {
+                continue;
+            }
+            if self.beyond_an_edge(t, p, edge_reach) {
                 continue;
             }
             let [a, b, cc] = self.triangles[t as usize].map(|k| self.vertices[k as usize]);
@@ -596,6 +627,39 @@ mod tests {
             let mean = ratio_sum / near as f64;
             assert!(mean > 0.5, "the clearance is {mean:.3} of the distance on average");
         }
+    }
+
+    /// The edge-plane test rejects only triangles out of reach (the closest point farther than the reach,
+    /// brute force), so it changes no contact; and it is of use: on a floor split into squares it rejects
+    /// most of the triangles the bounding boxes let through.
+    #[test]
+    fn the_edge_planes_reject_only_triangles_out_of_reach() {
+        use rand::{RngExt, SeedableRng};
+        let boxed = TriangleMesh::open_box(DVec3::splat(-0.1), DVec3::splat(0.1), Some(0.03), 0.005).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let r = 0.005;
+        let (mut in_box, mut rejected) = (0, 0);
+        for _ in 0..20000 {
+            // over the floor, within a radius of it
+            let p = DVec3::new(rng.random_range(-0.1..0.1), rng.random_range(-0.1..0.1), rng.random_range(0.0..r));
+            for (t, tri) in boxed.triangles.iter().enumerate() {
+                let [a, b, c] = tri.map(|k| boxed.vertices[k as usize]);
+                let beyond = boxed.beyond_an_edge(t as u32, p, r);
+                if beyond {
+                    let d = (p - closest_point(p, a, b, c).0).length();
+                    assert!(d > r, "triangle {t} rejected at {p} but {d} from it");
+                }
+                let [lo, hi] = boxed.tri_boxes[t];
+                if (p - lo).min_element() > -r && (hi - p).min_element() > -r {
+                    in_box += 1;
+                    rejected += beyond as usize;
+                }
+            }
+        }
+        // of the triangles whose grown box holds the point (none of which the box test rejects), the
+        // half-square under the point is kept and its partner mostly not; near a square's border the
+        // neighbours' triangles join, most of them in reach: about a third are rejected (32 % at this seed)
+        assert!(rejected * 4 > in_box, "{rejected} of {in_box} rejected");
     }
 
     #[test]
