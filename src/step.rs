@@ -206,6 +206,15 @@ const PAIR_CHUNK: usize = CHUNK;
 /// (Sphere, wall) pairs gathered per batch of the wall pass before their contacts are made.
 const NEAR_BATCH: usize = 64;
 
+/// Rows ahead whose farthest partner the pair loop prefetches.
+const PREFETCH_ROWS: usize = 8;
+
+/// The list's reach (largest j - i, about a slab of cells) from which the pair loop prefetches partners.
+/// Measured on the box bed, one thread, prefetch on against off in one process: at 1e4 particles (reach
+/// ~540) it costs 2-3 %, at 2e4 (~780) it is within the noise (-5 to +5 %), at 5e4 (~1210) 0 to +2 %, at
+/// 2e5 (~1780) +7 %: a partner a slab ahead is then farther than the core's cache holds (README, Speed).
+const PREFETCH_REACH: usize = 1000;
+
 /// Rows of the old neighbour list per task when contact histories are carried over a rebuild.
 const CARRY_BLOCK: usize = 1024;
 
@@ -678,8 +687,31 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 inv_mass: &inv_mass[w0..w1],
                 material: &material[w0..w1],
             };
+            #[cfg(target_arch = "x86_64")]
+            let prefetch = nl.reach >= PREFETCH_REACH;
             for i in lo..hi {
                 let li = i - w0;
+                #[cfg(target_arch = "x86_64")]
+                if prefetch && i + PREFETCH_ROWS < hi {
+                    // the partner farthest ahead of a row a few rows on: its particle, read for the first
+                    // time this step, is not in cache when the list reaches far (see `PREFETCH_REACH`)
+                    let r = i + PREFETCH_ROWS;
+                    let (a, b) = (nl.row_start[r] as usize, nl.row_start[r + 1] as usize);
+                    if b > a {
+                        let lj = nl.pair_j[b - 1] as usize - w0;
+                        let line = |ptr: *const u8| {
+                            // SAFETY: a prefetch is only a hint; it never faults, whatever the address
+                            unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(ptr as *const i8) }
+                        };
+                        line(x[lj..].as_ptr() as *const u8);
+                        line(v[lj..].as_ptr() as *const u8);
+                        line(w[lj..].as_ptr() as *const u8);
+                        line(f[lj..].as_ptr() as *const u8);
+                        line(t[lj..].as_ptr() as *const u8);
+                        line(radius[w0 + lj..].as_ptr() as *const u8);
+                        line(inv_mass[w0 + lj..].as_ptr() as *const u8);
+                    }
+                }
                 // i's sums stay in registers over its row (j > i never aliases i)
                 let (mut fi, mut ti) = (f[li], t[li]);
                 for p in nl.row_start[i] as usize..nl.row_start[i + 1] as usize {

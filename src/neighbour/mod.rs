@@ -142,6 +142,8 @@ pub struct NeighbourList {
     pub chunk_start: Vec<u32>,
     /// Chunks c and c + colours never write the same particle (see the module notes); at least 1.
     pub colours: usize,
+    /// The farthest any row reaches ahead: the largest j - i [particles].
+    pub reach: usize,
     /// Positions at the last build.
     pos_at_build: Vec<DVec3>,
     pub builds: u64,
@@ -169,6 +171,7 @@ impl NeighbourList {
         NeighbourList {
             skin,
             colours: 1,
+            reach: 0,
             ..Default::default()
         }
     }
@@ -292,6 +295,7 @@ impl NeighbourList {
             })
             .max()
             .unwrap_or(0);
+        self.reach = reach;
         let min_chunk = min_chunk.max(1);
         let size = reach.div_ceil(3).div_ceil(min_chunk).max(1) * min_chunk;
         self.chunk_start.clear();
