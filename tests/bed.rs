@@ -22,11 +22,12 @@ fn bed(n: usize, extra: &str) -> String {
 /// A 300-sphere polydisperse bed (e = 0.1) settles in a box for 1 s; then, over 10^4 more steps, there is
 /// no energy creep. Without rolling resistance a few spheres keep rolling on the surface for ever (that is
 /// physical), so the bed is not still; what must hold is that energy only goes down: the total mechanical
-/// energy (kinetic + rotational + gravitational) ends no higher than it started, within 1e-9 J (about the
-/// elastic energy stored in a bed of such contacts, which our sum leaves out), and the kinetic energy
-/// never rises more than 5 % above where it started (a rattler falling off a sphere turns potential
-/// energy into motion). A leaking history spring or an unstable contact grows energy without bound and
-/// fails this by orders of magnitude.
+/// energy (kinetic + rotational + gravitational) is at no sample (every 100 steps) higher than where it
+/// started, within 1e-9 J (about the elastic energy stored in a bed of such contacts, which our sum leaves
+/// out). The kinetic energy alone is no invariant: a rattler that falls off a sphere turns potential
+/// energy into motion, several times the resting bed's kinetic energy (an earlier bound of 5 % on it
+/// failed for round-off changes of the wall contact's overlap, 1e-15 relative). A leaking history spring
+/// or an unstable contact grows energy without bound and fails this by orders of magnitude.
 #[test]
 fn dense_bed_settles_and_stays_at_rest() {
     let sc = scene(&bed(300, "").replace("restitution = 0.5", "restitution = 0.1"));
@@ -37,17 +38,15 @@ fn dense_bed_settles_and_stays_at_rest() {
         let (t, r) = p.kinetic_energy();
         (t + r, t + r + p.potential_energy(s.world().gravity))
     };
-    let (ke0, e0) = energy(s.as_ref());
-    let mut ke_max = 0.0f64;
+    let (_, e0) = energy(s.as_ref());
+    let mut e_max = f64::NEG_INFINITY;
     for _ in 0..100 {
         s.step_n(100).unwrap();
-        ke_max = ke_max.max(energy(s.as_ref()).0);
+        e_max = e_max.max(energy(s.as_ref()).1);
     }
-    let (_, e1) = energy(s.as_ref());
     let p = &s.world().particles;
     let rms = (2.0 * p.kinetic_energy().0 / p.total_mass()).sqrt();
-    assert!(e1 <= e0 + 1e-9, "mechanical energy crept up: {e0} -> {e1}");
-    assert!(ke_max <= 1.05 * ke0 + 1e-12, "kinetic energy rose within the window: {ke0} -> max {ke_max}");
+    assert!(e_max <= e0 + 1e-9, "mechanical energy crept up within the window: {e0} -> max {e_max}");
     assert!(rms < 2e-3, "the bed is not at rest: rms speed {rms} m/s");
     // the bed is dense: most spheres touch others (a loose pile of isolated spheres would pass the above)
     assert!(s.stats().contacts > 300, "only {} contacts", s.stats().contacts);

@@ -323,11 +323,11 @@ impl TriangleMesh {
             .collect()
     }
 
-    /// Whether `p` lies more than `reach` in front of one of triangle `t`'s edge planes (and so farther than
-    /// `reach` from the triangle).
+    /// How far `p` lies in front of each of triangle `t`'s edge planes (negative: behind). The triangle is
+    /// behind all three, so `p` is at least the largest of them from it.
     #[inline]
-    fn beyond_an_edge(&self, t: u32, p: DVec3, reach: f64) -> bool {
-        self.tri_edge_planes[t as usize].iter().any(|&(m, off)| m.dot(p) - off > reach)
+    fn edge_distances(&self, t: u32, p: DVec3) -> [f64; 3] {
+        self.tri_edge_planes[t as usize].map(|(m, off)| m.dot(p) - off)
     }
 
     pub fn edge_count(&self) -> usize {
@@ -379,7 +379,8 @@ impl TriangleMesh {
         for &t in list {
             // cheap reject: farther from the triangle's plane than the radius
             let (pn, off) = self.tri_planes[t as usize];
-            let plane_distance = (pn.dot(p) - off).abs();
+            let signed = pn.dot(p) - off;
+            let plane_distance = signed.abs();
             clearance = clearance.min(plane_distance);
             if plane_distance >= r {
                 continue;
@@ -391,7 +392,18 @@ impl TriangleMesh {
             if p.cmplt(lo - grow).any() || p.cmpgt(hi + grow).any() {
                 continue;
             }
-            if self.beyond_an_edge(t, p, edge_reach) {
+            // by the edge planes: more than r in front of one, out of reach; behind all three, the centre
+            // projects into the triangle, whose closest point is then that projection (a face contact,
+            // the common case under a sphere resting on a wall, without the closest-point test)
+            let beyond = self.edge_distances(t, p);
+            if beyond.iter().any(|&e| e > edge_reach) {
+                continue;
+            }
+            if beyond.iter().all(|&e| e < 0.0) {
+                if nc < CAP {
+                    cand[nc] = (t, Feature::Face, p - pn * signed, plane_distance);
+                    nc += 1;
+                }
                 continue;
             }
             let [a, b, cc] = self.triangles[t as usize].map(|k| self.vertices[k as usize]);
@@ -630,24 +642,36 @@ mod tests {
     }
 
     /// The edge-plane test rejects only triangles out of reach (the closest point farther than the reach,
-    /// brute force), so it changes no contact; and it is of use: on a floor split into squares it rejects
-    /// most of the triangles the bounding boxes let through.
+    /// brute force), and a point behind all three edge planes has the closest point `closest_point`
+    /// finds, its projection (a face); and the test is of use: on a floor split into squares it rejects
+    /// about a third of the triangles the bounding boxes let through.
     #[test]
     fn the_edge_planes_reject_only_triangles_out_of_reach() {
         use rand::{RngExt, SeedableRng};
         let boxed = TriangleMesh::open_box(DVec3::splat(-0.1), DVec3::splat(0.1), Some(0.03), 0.005).unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let r = 0.005;
-        let (mut in_box, mut rejected) = (0, 0);
+        let (mut in_box, mut rejected, mut inside) = (0, 0, 0);
         for _ in 0..20000 {
             // over the floor, within a radius of it
             let p = DVec3::new(rng.random_range(-0.1..0.1), rng.random_range(-0.1..0.1), rng.random_range(0.0..r));
             for (t, tri) in boxed.triangles.iter().enumerate() {
                 let [a, b, c] = tri.map(|k| boxed.vertices[k as usize]);
-                let beyond = boxed.beyond_an_edge(t as u32, p, r);
+                let e = boxed.edge_distances(t as u32, p);
+                let beyond = e.iter().any(|&x| x > r);
+                let (q, feature) = closest_point(p, a, b, c);
                 if beyond {
-                    let d = (p - closest_point(p, a, b, c).0).length();
+                    let d = (p - q).length();
                     assert!(d > r, "triangle {t} rejected at {p} but {d} from it");
+                }
+                // behind every edge plane: the closest point is the projection onto the plane (to round-off:
+                // 1e-15 m is some 50 ulp of these 0.1 m coordinates)
+                if e.iter().all(|&x| x < 0.0) {
+                    inside += 1;
+                    let (n, off) = boxed.tri_planes[t];
+                    let projection = p - n * (n.dot(p) - off);
+                    assert!((q - projection).length() < 1e-15, "triangle {t} at {p}: {q} against {projection}");
+                    assert!(feature == Feature::Face || e.iter().any(|&x| x > -1e-12), "{feature:?} inside triangle {t} at {p}");
                 }
                 let [lo, hi] = boxed.tri_boxes[t];
                 if (p - lo).min_element() > -r && (hi - p).min_element() > -r {
@@ -660,6 +684,8 @@ mod tests {
         // half-square under the point is kept and its partner mostly not; near a square's border the
         // neighbours' triangles join, most of them in reach: about a third are rejected (32 % at this seed)
         assert!(rejected * 4 > in_box, "{rejected} of {in_box} rejected");
+        // every point over the floor is inside one of the floor's triangles (or on an edge)
+        assert!(inside > 19_000, "only {inside} of 20000 points inside a triangle");
     }
 
     #[test]
