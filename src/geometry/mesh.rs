@@ -56,7 +56,7 @@ pub struct TriangleMesh {
     /// unit normal m and offset (m . x = offset). The triangle lies behind all three, so a point more than
     /// r in front of one is farther than r from the triangle; this spares the closest-point test for the
     /// triangle that shares a square of a subdivided flat face with the one under a sphere (the two have
-    /// the same bounding box).
+    /// the same bounding box), and for the one under it (a point behind all three projects into it).
     tri_edge_planes: Vec<[(DVec3, f64); 3]>,
     grid_origin: DVec3,
     grid_cell: f64,
