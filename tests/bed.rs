@@ -36,13 +36,13 @@ fn dense_bed_settles_and_stays_at_rest() {
     let energy = |s: &dyn vibrobowl::step::Stepper| {
         let p = &s.world().particles;
         let (t, r) = p.kinetic_energy();
-        (t + r, t + r + p.potential_energy(s.world().gravity))
+        t + r + p.potential_energy(s.world().gravity)
     };
-    let (_, e0) = energy(s.as_ref());
+    let e0 = energy(s.as_ref());
     let mut e_max = f64::NEG_INFINITY;
     for _ in 0..100 {
         s.step_n(100).unwrap();
-        e_max = e_max.max(energy(s.as_ref()).1);
+        e_max = e_max.max(energy(s.as_ref()));
     }
     let p = &s.world().particles;
     let rms = (2.0 * p.kinetic_energy().0 / p.total_mass()).sqrt();
