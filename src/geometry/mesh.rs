@@ -327,7 +327,16 @@ impl TriangleMesh {
     /// behind all three, so `p` is at least the largest of them from it.
     #[inline]
     fn edge_distances(&self, t: u32, p: DVec3) -> [f64; 3] {
-        self.tri_edge_planes[t as usize].map(|(m, off)| m.dot(p) - off)
+        let [(m0, o0), (m1, o1), (m2, o2)] = self.tri_edge_planes[t as usize];
+        [m0.dot(p) - o0, m1.dot(p) - o1, m2.dot(p) - o2]
+    }
+
+    /// Triangle `t`'s corners. Indexed one by one: `[u32; 3]::map` here was not inlined in the query,
+    /// and returning its array through the stack stalled on store forwarding (0.9 % of a step at 1e4).
+    #[inline]
+    fn corners(&self, t: u32) -> [DVec3; 3] {
+        let [a, b, c] = self.triangles[t as usize];
+        [self.vertices[a as usize], self.vertices[b as usize], self.vertices[c as usize]]
     }
 
     pub fn edge_count(&self) -> usize {
@@ -406,7 +415,7 @@ impl TriangleMesh {
                 }
                 continue;
             }
-            let [a, b, cc] = self.triangles[t as usize].map(|k| self.vertices[k as usize]);
+            let [a, b, cc] = self.corners(t);
             let (q, f) = closest_point(p, a, b, cc);
             let d2 = (p - q).length_squared();
             if d2 < r2 && nc < CAP {
@@ -429,7 +438,7 @@ impl TriangleMesh {
             let normal = if dist > 1e-12 * r {
                 (p - q) * (1.0 / dist)
             } else {
-                let [a, b, c] = self.triangles[t as usize].map(|k| self.vertices[k as usize]);
+                let [a, b, c] = self.corners(t);
                 (b - a).cross(c - a).normalize()
             };
             out.push(WallContact {
