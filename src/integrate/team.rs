@@ -4,11 +4,12 @@
 //! a few hundred microseconds long at 1e4 particles. A general pool puts its idle workers to sleep between
 //! loops, and waking a sleeping thread (a futex and, on a virtual machine, an inter-processor interrupt)
 //! costs about as much as the loop; measured here, rayon's pool spent ~13 % of a 2-thread run in the
-//! kernel's scheduler. The team's workers instead spin on one atomic ticket while the engine is inside a
-//! batch of steps ([`Team::spin`]) and park between batches, so no CPU is burnt while the app idles.
+//! kernel's scheduler. The team's workers instead spin on the loop's task blocks while the engine is inside
+//! a batch of steps ([`Team::spin`]) and park between batches, so no CPU is burnt while the app idles.
 //!
-//! A loop is `tasks` independent calls `f(0..tasks)`, claimed one at a time from the ticket (one atomic
-//! add each); the caller works too. Which thread runs a task never changes what the task computes, and results are gathered
+//! A loop is `tasks` independent calls `f(0..tasks)`, cut into one block of consecutive tasks per thread,
+//! each claimed with one compare-and-swap; the caller works too, and a thread done with its block takes
+//! what is left of the others'. Which thread runs a task never changes what the task computes, and results are gathered
 //! per task and reduced in task order by the caller, so the engine stays deterministic.
 
 use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicU64, AtomicUsize, Ordering};
@@ -21,8 +22,9 @@ struct Job<'a> {
 }
 
 struct Shared {
-    /// tasks of the current loop (high 32 bits) | next task index (low 32 bits).
-    ticket: AtomicU64,
+    /// Per thread (the caller first), its block of the current loop's tasks: one past its last task
+    /// (high 32 bits) | its next unclaimed task (low 32 bits); empty once the two meet.
+    blocks: Vec<Block>,
     job: AtomicPtr<Job<'static>>,
     done: AtomicUsize,
     /// Set while the engine is inside a batch of steps: workers spin instead of parking.
@@ -31,35 +33,49 @@ struct Shared {
     panicked: AtomicBool,
 }
 
+/// A block's word on a cache line of its own (each thread claims from its own without touching the
+/// others' lines; 128 B: the adjacent-line prefetcher fetches lines in pairs).
+#[repr(align(128))]
+struct Block(AtomicU64);
+
 const INDEX: u64 = u32::MAX as u64;
 
 impl Shared {
-    /// Claims and runs tasks of the current loop until none is left; true if it ran any.
-    fn work(&self) -> bool {
-        // cheap test first, so that idle workers only read the ticket's cache line
-        let t = self.ticket.load(Ordering::Acquire);
-        if (t & INDEX) >= (t >> 32) {
-            return false;
-        }
+    /// Claims and runs tasks of the current loop until none is left; true if it ran any. Thread `me`
+    /// takes its own block's tasks from the front, then the other blocks' from the back. A loop's block
+    /// of tasks is the same range every time, so that in the engine's loops, whose tasks are fixed ranges
+    /// of particles, each thread works on the same particles step after step and finds them in its own
+    /// core's caches (0 to 6 % faster on two threads than one shared ticket, README "Speed"); a thread
+    /// done early takes over the far end of another's block, the end that thread would reach last.
+    fn work(&self, me: usize) -> bool {
+        let k = self.blocks.len();
         let mut ran = 0;
-        loop {
-            // one atomic add per claim; claims past the end are harmless (the index field has room for
-            // `tasks` plus one overshoot per thread). A claim that lands on the next loop's ticket is a
-            // valid claim of that loop, whose job is then the one published.
-            let t = self.ticket.fetch_add(1, Ordering::AcqRel);
-            let (tasks, index) = (t >> 32, t & INDEX);
-            if index >= tasks {
-                break;
+        for step in 0..k {
+            let own = step == 0;
+            let word = &self.blocks[(me + step) % k].0;
+            loop {
+                // idle workers only read the blocks' lines until a loop is published
+                let v = word.load(Ordering::Acquire);
+                let (end, next) = (v >> 32, v & INDEX);
+                if next >= end {
+                    break;
+                }
+                let (claimed, task) = if own { (v + 1, next) } else { (((end - 1) << 32) | next, end - 1) };
+                // A claim that lands on the next loop's block (the same word again) is a valid claim
+                // of that loop, whose job is then the one published.
+                if word.compare_exchange_weak(v, claimed, Ordering::AcqRel, Ordering::Relaxed).is_err() {
+                    continue;
+                }
+                // A claimed task keeps the loop unfinished, so the caller's `Job` is alive and is the one
+                // published with this block (it is replaced only after every task is done).
+                let job = self.job.load(Ordering::Acquire);
+                // SAFETY: see above; the pointer was made from a live `&Job` by `Team::run`.
+                let f = unsafe { (*job).f };
+                if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(task as usize))).is_err() {
+                    self.panicked.store(true, Ordering::Release);
+                }
+                ran += 1;
             }
-            // A claimed task keeps the loop unfinished, so the caller's `Job` is alive and is the one
-            // published with this ticket (it is replaced only after every task is done).
-            let job = self.job.load(Ordering::Acquire);
-            // SAFETY: see above; the pointer was made from a live `&Job` by `Team::run`.
-            let f = unsafe { (*job).f };
-            if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(index as usize))).is_err() {
-                self.panicked.store(true, Ordering::Release);
-            }
-            ran += 1;
         }
         if ran > 0 {
             self.done.fetch_add(ran, Ordering::AcqRel);
@@ -105,7 +121,7 @@ impl<T> DisjointMut<T> {
 pub struct Team {
     shared: Arc<Shared>,
     workers: Vec<JoinHandle<()>>,
-    /// Not `Sync`: one caller at a time publishes loops (the ticket holds one loop).
+    /// Not `Sync`: one caller at a time publishes loops (the blocks hold one loop).
     _one_caller: std::marker::PhantomData<std::cell::Cell<()>>,
 }
 
@@ -113,7 +129,7 @@ impl Team {
     /// A team of `threads` in all (the caller and `threads - 1` workers).
     pub fn new(threads: usize) -> Team {
         let shared = Arc::new(Shared {
-            ticket: AtomicU64::new(0),
+            blocks: (0..threads.max(1)).map(|_| Block(AtomicU64::new(0))).collect(),
             job: AtomicPtr::new(std::ptr::null_mut()),
             done: AtomicUsize::new(0),
             active: AtomicBool::new(false),
@@ -128,7 +144,7 @@ impl Team {
                     .spawn(move || {
                         let mut idle = 0u32;
                         while !s.quit.load(Ordering::Acquire) {
-                            if s.work() {
+                            if s.work(k) {
                                 idle = 0;
                             } else if s.active.load(Ordering::Acquire) {
                                 idle = idle.saturating_add(1);
@@ -180,8 +196,12 @@ impl Team {
         // SAFETY (lifetime): the pointer is only followed by a thread holding a claimed task, and this
         // function does not return before every task is done; afterwards no task can be claimed.
         self.shared.job.store(&job as *const Job as *mut Job<'static>, Ordering::Release);
-        self.shared.ticket.store((tasks as u64) << 32, Ordering::Release);
-        self.shared.work();
+        let k = self.threads();
+        for (b, block) in self.shared.blocks.iter().enumerate() {
+            let (lo, hi) = (b * tasks / k, (b + 1) * tasks / k);
+            block.0.store(((hi as u64) << 32) | lo as u64, Ordering::Release);
+        }
+        self.shared.work(0);
         while self.shared.done.load(Ordering::Acquire) < tasks {
             std::hint::spin_loop();
         }
