@@ -664,8 +664,8 @@ mod tests {
         for _ in 0..20000 {
             // over the floor, within a radius of it
             let p = DVec3::new(rng.random_range(-0.1..0.1), rng.random_range(-0.1..0.1), rng.random_range(0.0..r));
-            for (t, tri) in boxed.triangles.iter().enumerate() {
-                let [a, b, c] = tri.map(|k| boxed.vertices[k as usize]);
+            for t in 0..boxed.triangles.len() {
+                let [a, b, c] = boxed.corners(t as u32);
                 let e = boxed.edge_distances(t as u32, p);
                 let beyond = e.iter().any(|&x| x > r);
                 let (q, feature) = closest_point(p, a, b, c);
