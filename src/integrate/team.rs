@@ -4,7 +4,7 @@
 //! a few hundred microseconds long at 1e4 particles. A general pool puts its idle workers to sleep between
 //! loops, and waking a sleeping thread (a futex and, on a virtual machine, an inter-processor interrupt)
 //! costs about as much as the loop; measured here, rayon's pool spent ~13 % of a 2-thread run in the
-//! kernel's scheduler. The team's workers instead spin on the loop's task blocks while the engine is inside
+//! kernel's scheduler. The team's workers instead spin on the count of loops published while the engine is inside
 //! a batch of steps ([`Team::spin`]) and park between batches, so no CPU is burnt while the app idles.
 //!
 //! A loop is `tasks` independent calls `f(0..tasks)`, cut into one block of consecutive tasks per thread,
@@ -31,6 +31,11 @@ struct Shared {
     active: AtomicBool,
     quit: AtomicBool,
     panicked: AtomicBool,
+    /// How many loops have been published. A worker looks at the blocks only once it sees a new one: the
+    /// blocks are published one after the other, and a worker that saw the caller's new block before its
+    /// own took tasks from the caller's (measured: a quarter of the pair loop's tasks on two threads at
+    /// 1e4 spheres, each moving a domain's spheres to the other core and back).
+    loops: Block,
 }
 
 /// A block's word on a cache line of its own (each thread claims from its own without touching the
@@ -54,7 +59,6 @@ impl Shared {
             let own = step == 0;
             let word = &self.blocks[(me + step) % k].0;
             loop {
-                // idle workers only read the blocks' lines until a loop is published
                 let v = word.load(Ordering::Acquire);
                 let (end, next) = (v >> 32, v & INDEX);
                 if next >= end {
@@ -115,6 +119,17 @@ impl<T> DisjointMut<T> {
         // SAFETY: in bounds (checked); no overlap with another live result (the caller's contract)
         unsafe { std::slice::from_raw_parts_mut(self.ptr.add(lo), hi - lo) }
     }
+
+    /// A range to read: several tasks may read the same elements at once.
+    ///
+    /// # Safety
+    /// No live result of [`DisjointMut::range`] may overlap it, and the slice it came from must outlive it.
+    #[inline]
+    pub unsafe fn read(&self, lo: usize, hi: usize) -> &[T] {
+        assert!(lo <= hi && hi <= self.len);
+        // SAFETY: in bounds (checked); no one writes it while it lives (the caller's contract)
+        unsafe { std::slice::from_raw_parts(self.ptr.add(lo), hi - lo) }
+    }
 }
 
 /// Worker threads plus the calling thread.
@@ -135,6 +150,7 @@ impl Team {
             active: AtomicBool::new(false),
             quit: AtomicBool::new(false),
             panicked: AtomicBool::new(false),
+            loops: Block(AtomicU64::new(0)),
         });
         let workers = (1..threads.max(1))
             .map(|k| {
@@ -143,8 +159,13 @@ impl Team {
                     .name(format!("vibrobowl-worker-{k}"))
                     .spawn(move || {
                         let mut idle = 0u32;
+                        let mut seen = 0;
                         while !s.quit.load(Ordering::Acquire) {
-                            if s.work(k) {
+                            let published = s.loops.0.load(Ordering::Acquire);
+                            if published != seen && {
+                                seen = published;
+                                s.work(k)
+                            } {
                                 idle = 0;
                             } else if s.active.load(Ordering::Acquire) {
                                 idle = idle.saturating_add(1);
@@ -201,6 +222,8 @@ impl Team {
             let (lo, hi) = (b * tasks / k, (b + 1) * tasks / k);
             block.0.store(((hi as u64) << 32) | lo as u64, Ordering::Release);
         }
+        // after every block (Release): a worker that sees the count sees its own block
+        self.shared.loops.0.fetch_add(1, Ordering::Release);
         self.shared.work(0);
         while self.shared.done.load(Ordering::Acquire) < tasks {
             std::hint::spin_loop();
