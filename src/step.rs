@@ -221,6 +221,26 @@ const CARRY_BLOCK: usize = 1024;
 /// Most domains of the pair loop (see `force_pass`): enough tasks for a few threads to share evenly.
 const PAIR_DOMAINS: usize = 16;
 
+/// One pair's share for a sphere of the next domain (see `force_pass`): made by the domain whose row it is,
+/// added by the sphere's own domain in the second loop, so that each sphere's force is only ever written
+/// by one thread.
+#[derive(Debug, Clone, Copy)]
+struct Crossing {
+    /// The sphere of the next domain.
+    j: u32,
+    /// Its share: subtracted from its force, added to its torque.
+    force: DVec3,
+    torque: DVec3,
+}
+
+/// One domain's crossing shares of a step, in the order they were made (rows, then partners, ascending).
+/// A cache line of its own (the domains' headers are written by different threads).
+#[derive(Debug, Clone, Default)]
+#[repr(align(64))]
+struct CrossingBuf {
+    entries: Vec<Crossing>,
+}
+
 #[derive(Debug, Clone, Copy, Default)]
 struct PairOut {
     force: DVec3,
@@ -319,6 +339,8 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     /// The wall-contact histories on their way to their spheres' new places at a rebuild.
     wall_carry: Vec<WallMemory<History<T, R>>>,
     permute_scratch: PermuteScratch,
+    /// Per pair-loop domain, its rows' shares for the next domain's spheres (see `force_pass`).
+    crossings: Vec<CrossingBuf>,
     /// Worker threads (none for one thread).
     team: Option<Team>,
     /// One result per chunk of the pair loop and per chunk of the particle pass, reduced in order.
@@ -380,6 +402,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             carry: Vec::new(),
             wall_carry: Vec::new(),
             permute_scratch: PermuteScratch::default(),
+            crossings: Vec::new(),
             team,
             pair_stats: Vec::new(),
             particle_stats: Vec::new(),
@@ -656,10 +679,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let (pair_out, part_out) = (DisjointMut::new(&mut self.pair_stats), DisjointMut::new(&mut self.particle_stats));
         let impact_out = DisjointMut::new(&mut self.impact_partials);
         // Every `range` below is of what one task alone touches while the loop runs (SAFETY): a
-        // particle chunk's own particles; a pair chunk's window of particles (chunks running together
-        // have disjoint windows) and its own pairs' histories; one stats slot and one wall memory per
-        // chunk, each run once. A particle chunk runs only when no pair chunk still to run reads or writes
-        // it (see the domains below). All the slices outlive the pass.
+        // particle chunk's own particles; the forces and torques of a pair chunk's window up to its
+        // domain's end (chunks running together write disjoint ones) and its own pairs' histories; one
+        // stats slot and one wall memory per chunk, each run once; a domain's crossing shares. Every
+        // `read` is of positions and velocities no task writes while the loop runs: a particle chunk
+        // runs only when no pair chunk still to run reads or writes it (see the domains below). All the
+        // slices outlive the pass.
         if zero_first {
             for_each_task(team, part_chunks, &|c| {
                 let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
@@ -670,15 +695,21 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 }
             });
         }
-        let pair_chunk = |c: usize| {
+        // Pair chunk c; with `cross`, rows' partners from `limit` on belong to the next domain, whose task
+        // may be reading them: their shares go to `buf` instead of their spheres (see the domains below)
+        let pair_chunk = |c: usize, cross: Option<(usize, &mut Vec<Crossing>)>| {
             let started = Instant::now();
             let mut s = ChunkStats::default();
             let (lo, hi) = (nl.chunk_start[c] as usize, nl.chunk_start[c + 1] as usize);
             let (w0, w1) = nl.chunk_window(c);
+            let (limit, mut buf) = match cross {
+                Some((limit, buf)) => (limit.clamp(hi, w1), Some(buf)),
+                None => (w1, None),
+            };
             let (p0, p1) = (nl.row_start[lo] as usize, nl.row_start[hi] as usize);
             // SAFETY: see above
             let (x, v, w, f, t, hist) =
-                unsafe { (xs.range(w0, w1), vs.range(w0, w1), ws.range(w0, w1), fs.range(w0, w1), ts.range(w0, w1), hist.range(p0, p1)) };
+                unsafe { (xs.read(w0, w1), vs.read(w0, w1), ws.read(w0, w1), fs.range(w0, limit), ts.range(w0, limit), hist.range(p0, p1)) };
             let view = ParticleView {
                 pos: x,
                 vel: v,
@@ -703,18 +734,27 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                             // SAFETY: a prefetch is only a hint; it never faults, whatever the address
                             unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(ptr as *const i8) }
                         };
-                        line(x[lj..].as_ptr() as *const u8);
-                        line(v[lj..].as_ptr() as *const u8);
-                        line(w[lj..].as_ptr() as *const u8);
-                        line(f[lj..].as_ptr() as *const u8);
-                        line(t[lj..].as_ptr() as *const u8);
-                        line(radius[w0 + lj..].as_ptr() as *const u8);
-                        line(inv_mass[w0 + lj..].as_ptr() as *const u8);
+                        // addresses only (never read through): the partner may lie past `limit`
+                        line(x.as_ptr().wrapping_add(lj) as *const u8);
+                        line(v.as_ptr().wrapping_add(lj) as *const u8);
+                        line(w.as_ptr().wrapping_add(lj) as *const u8);
+                        line(f.as_ptr().wrapping_add(lj) as *const u8);
+                        line(t.as_ptr().wrapping_add(lj) as *const u8);
+                        line(radius.as_ptr().wrapping_add(w0 + lj) as *const u8);
+                        line(inv_mass.as_ptr().wrapping_add(w0 + lj) as *const u8);
+                    }
+                }
+                let (a, mut b) = (nl.row_start[i] as usize, nl.row_start[i + 1] as usize);
+                let end = b;
+                if buf.is_some() {
+                    // the row's partners are ascending: those of the next domain are its tail
+                    while b > a && nl.pair_j[b - 1] as usize >= limit {
+                        b -= 1;
                     }
                 }
                 // i's sums stay in registers over its row (j > i never aliases i)
                 let (mut fi, mut ti) = (f[li], t[li]);
-                for p in nl.row_start[i] as usize..nl.row_start[i + 1] as usize {
+                for p in a..b {
                     let lj = nl.pair_j[p] as usize - w0;
                     if let Some(o) = Self::pair_kernel(law, table, view, li, lj, &mut hist[p - p0], dt, &mut s) {
                         fi += o.force;
@@ -722,6 +762,18 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         if T::ENABLED || R::ENABLED {
                             ti += o.torque_i;
                             t[lj] += o.torque_j;
+                        }
+                    }
+                }
+                if let Some(buf) = buf.as_deref_mut() {
+                    for p in b..end {
+                        let j = nl.pair_j[p];
+                        if let Some(o) = Self::pair_kernel(law, table, view, li, j as usize - w0, &mut hist[p - p0], dt, &mut s) {
+                            fi += o.force;
+                            if T::ENABLED || R::ENABLED {
+                                ti += o.torque_i;
+                            }
+                            buf.push(Crossing { j, force: o.force, torque: o.torque_j });
                         }
                     }
                 }
@@ -905,20 +957,25 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let k = nl.colours.max(1); // 0 before the first build (no particles)
         let domains = pair_domains(nl);
         if domains >= 2 {
-            // Fixed domains of at least 2k chunks (their number depends on the list, not on the threads).
-            // First every domain's chunks but its last k - 1, whose windows stay inside the domain; then
-            // those last chunks, whose windows reach the next domain's first k - 1 chunks only (the last
-            // domain's stay inside it, but wait for the second loop too, so that both loops have one
-            // task per domain of about the same work). Either way the tasks running together write
-            // disjoint particles, in two loops a step whatever k is; and each particle's sum runs over
-            // its chunks in one fixed order (a domain's first k - 1 chunks get the previous domain's
-            // last k - 1 chunks' shares after their own domain's).
+            // Fixed domains of at least 2k chunks (their number depends on the list, not on the threads),
+            // in two loops a step whatever k is. First each domain's pair chunks, in order: a chunk's
+            // window reaches the next k - 1 chunks, so the rows of a domain's last k - 1 chunks reach into
+            // the next domain's first k - 1 (its head). Those rows' shares for the head's spheres are
+            // kept in the domain's `crossings` instead: each sphere's force is written by its own domain's
+            // task alone, and the spheres read across a boundary are only read while the loop runs. The
+            // second loop adds each domain's head its previous domain's shares, in the order they were
+            // made, and finishes the head's particle chunks (kicks them), on the thread that owns them.
+            // (Written straight into the head by the other thread, its spheres' forces, positions and
+            // velocities went to and fro between the cores every step: on this project's 2-core VM, the
+            // slow state of README "Speed".)
             //
             // Pair chunk c is written (and read) by chunks c - k + 1 ..= c, so its particles are final
-            // once chunk c has run, if chunks c - k + 1 .. c ran before it in the same task: in the
-            // first loop from a domain's chunk k - 1 on, in the second for its own chunks; the next
-            // domain's first k - 1 chunks, which the second loop's chunks write last, after them.
-            // Pair chunks are whole particle chunks (`cut_chunks`).
+            // once chunk c has run, if chunks c - k + 1 .. c ran before it in the same task: in the first
+            // loop from a domain's chunk k - 1 on; the head's after the second loop's shares. Each
+            // particle's sum runs over its chunks in one fixed order (a head's previous domain's shares
+            // after its own domain's). Domain 0, which has no previous domain, also finishes its head in
+            // the second loop, so that both loops have one task per domain of about the same work. Pair
+            // chunks are whole particle chunks (`cut_chunks`).
             debug_assert!(nl.chunk_start[..pair_chunks].iter().all(|&s| (s as usize).is_multiple_of(CHUNK)));
             let bound = |d: usize| d * pair_chunks / domains;
             let particles_of = |c: usize| {
@@ -928,25 +985,47 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     0..0
                 }
             };
+            self.crossings.resize_with(domains, Default::default);
+            for d in 0..domains - 1 {
+                // room for every listed pair of the rows that may cross (no allocation inside the loop)
+                let rows = nl.chunk_start[bound(d + 1) + 1 - k] as usize..nl.chunk_start[bound(d + 1)] as usize;
+                let listed = (nl.row_start[rows.end] - nl.row_start[rows.start]) as usize;
+                let entries = &mut self.crossings[d].entries;
+                entries.clear();
+                crate::neighbour::reserve_with_headroom(entries, listed);
+            }
+            let crossings = DisjointMut::new(&mut self.crossings);
             for_each_task(team, domains, &|d| {
-                for c in bound(d)..bound(d + 1) + 1 - k {
-                    pair_chunk(c);
+                let next = (d + 1 < domains).then(|| nl.chunk_start[bound(d + 1)] as usize);
+                // SAFETY: a domain's buffer is written by its own task of this loop alone
+                let mut buf = next.map(|_| unsafe { &mut crossings.range(d, d + 1)[0].entries });
+                for c in bound(d)..bound(d + 1) {
+                    let cross = match (next, buf.as_deref_mut()) {
+                        (Some(limit), Some(b)) if c + k > bound(d + 1) => Some((limit, b)),
+                        _ => None,
+                    };
+                    pair_chunk(c, cross);
                     if c >= bound(d) + k - 1 {
                         particles_of(c).for_each(particle_chunk);
                     }
                 }
             });
             for_each_task(team, domains, &|d| {
-                let b = bound(d + 1);
-                for c in b + 1 - k..b {
-                    pair_chunk(c);
-                    particles_of(c).for_each(particle_chunk);
+                let head = bound(d)..bound(d) + k - 1;
+                if d > 0 {
+                    let (lo, hi) = (nl.chunk_start[head.start] as usize, nl.chunk_start[head.end] as usize);
+                    // SAFETY: the previous domain's buffer, written in the first loop; the head's spheres
+                    // are this task's alone
+                    let (shares, f, t) = unsafe { (&crossings.read(d - 1, d)[0].entries, fs.range(lo, hi), ts.range(lo, hi)) };
+                    for e in shares {
+                        let l = e.j as usize - lo;
+                        f[l] -= e.force;
+                        if T::ENABLED || R::ENABLED {
+                            t[l] += e.torque;
+                        }
+                    }
                 }
-                // the next domain's first k - 1 chunks; the last domain takes the first domain's, final
-                // since the first loop and touched by no other task of this one (a domain is 2k chunks
-                // or more), so that every domain's tasks have the same share of particle chunks
-                let next = if d + 1 == domains { 0..k - 1 } else { b..b + k - 1 };
-                next.for_each(|c| particles_of(c).for_each(particle_chunk));
+                head.for_each(|c| particles_of(c).for_each(particle_chunk));
             });
             if !fused {
                 for_each_task(team, part_chunks, &particle_chunk);
@@ -954,7 +1033,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         } else {
             // too few chunks for domains: colour by colour, then the particles
             for colour in 0..k.min(pair_chunks) {
-                for_each_task(team, (pair_chunks - colour).div_ceil(k), &|t| pair_chunk(colour + t * k));
+                for_each_task(team, (pair_chunks - colour).div_ceil(k), &|t| pair_chunk(colour + t * k, None));
             }
             for_each_task(team, part_chunks, &particle_chunk);
         }
@@ -1320,7 +1399,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         let scratch = self.wall_skip.capacity() * size_of::<WallSkip>()
             + self.wall_partials.capacity() * size_of::<WallPartial>()
             + (self.pair_stats.capacity() + self.particle_stats.capacity()) * size_of::<ChunkStats>()
-            + self.impact_partials.capacity() * size_of::<ImpactHistogram>();
+            + self.impact_partials.capacity() * size_of::<ImpactHistogram>()
+            + self.crossings.iter().map(|b| b.entries.capacity()).sum::<usize>() * size_of::<Crossing>();
         let contact_history = self.pair_history.capacity() * size_of::<History<T, R>>()
             + (self.wall_memory.iter().map(|c| c.last.capacity() + c.next.capacity()).sum::<usize>() + self.wall_carry.capacity())
                 * size_of::<WallMemory<History<T, R>>>()
