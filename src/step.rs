@@ -4,7 +4,7 @@
 //! loop. Particles are kept in cell order. The pair loop evaluates each pair once and adds both shares at
 //! once; it runs over the neighbour list's chunks of rows by fixed domains (or, for small lists, colour
 //! by colour), so that the chunks running together write disjoint particles (see [`crate::neighbour`] and
-//! `force_pass`). The per-particle pass (wall contacts, kick, drift) runs in fixed chunks of [`CHUNK`],
+//! `force_pass`). The per-particle pass (wall contacts, kick, drift) runs in fixed chunks (at most [`CHUNK`]),
 //! each right after the last pair chunk that writes its particles. Wall reactions are summed per chunk,
 //! then over chunks in order. The arithmetic is the same whether the chunks run on one thread or many,
 //! so results are bit-identical for any thread count.
@@ -198,10 +198,14 @@ struct ChunkWallMemory<H> {
 /// The key of an empty slot in a checkpoint's dense table of wall-contact histories.
 const EMPTY: u32 = u32::MAX;
 
-/// Fewest rows per chunk of the pair loop: small enough for even shares between threads, large enough
-/// that a task's scheduling is noise (the neighbour list makes chunks larger where its reach needs it,
-/// by whole multiples: a pair chunk is whole particle chunks).
-const PAIR_CHUNK: usize = CHUNK;
+/// Spheres per chunk of the per-particle pass, and the fewest rows per chunk of the pair loop (whose
+/// chunks are whole particle chunks, more where the list's reach needs it): at most [`CHUNK`], and as even
+/// as `n` allows. 10^4 spheres make 40 chunks of 250, not 39 of 256 and one of 16: the pair loop's
+/// domains, whole chunks, then split the spheres evenly between threads (with 256, the first of two
+/// threads had 20 chunks and the second 19.06, 2.4 % over an even share; README "Speed").
+fn particle_chunk(n: usize) -> usize {
+    n.div_ceil(n.div_ceil(CHUNK).max(1)).max(1)
+}
 
 /// (Sphere, wall) pairs gathered per batch of the wall pass before their contacts are made.
 const NEAR_BATCH: usize = 64;
@@ -424,7 +428,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         e.time_origin = e.world.time;
         e.step_origin = e.world.step;
         if Self::KEEPS_HISTORY && !e.world.walls.is_empty() {
-            e.wall_memory.resize_with(e.world.particles.len().div_ceil(CHUNK), Default::default);
+            e.wall_memory.resize_with(e.world.particles.len().div_ceil(particle_chunk(e.world.particles.len())), Default::default);
         }
         for w in &mut e.world.walls {
             w.apply_motion(e.world.time);
@@ -483,7 +487,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             }
             self.wall_carry.sort_unstable_by_key(|m| (m.sphere, m.wall, m.slot));
             for m in &self.wall_carry {
-                self.wall_memory[m.sphere as usize / CHUNK].last.push(*m);
+                self.wall_memory[m.sphere as usize / particle_chunk(n)].last.push(*m);
             }
         }
         self.world
@@ -492,7 +496,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         // the spheres are reordered: every clearance is forgotten (the wall pass sizes the array afresh)
         self.wall_skip.clear();
         self.nlist
-            .build_sorted(&self.world.particles.pos, &self.world.particles.radius, PAIR_CHUNK, self.team.as_ref());
+            .build_sorted(&self.world.particles.pos, &self.world.particles.radius, particle_chunk(n), self.team.as_ref());
         let pairs = self.nlist.pair_count();
         crate::neighbour::reserve_with_headroom(&mut self.pair_history, pairs);
         self.pair_history.resize(pairs, Default::default());
@@ -625,7 +629,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
     /// The pair loop and the per-particle pass; returns the stats of each.
     ///
     /// The pair loop runs over the neighbour list's chunks of rows, by fixed domains or, for a short
-    /// list, colour by colour. The per-particle pass runs in chunks of [`CHUNK`] particles: each
+    /// list, colour by colour. The per-particle pass runs in chunks of `particle_chunk(n)` particles: each
     /// particle's wall contacts; then, with `kick`, the closing half kick of velocity Verlet, and with
     /// `then_drift` the next step's opening half kick and drift. With domains, a particle chunk runs in
     /// the same task as the last pair chunk that writes it, right after it (while its particles are in
@@ -635,7 +639,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let n = self.world.particles.len();
         let nw = self.world.walls.len();
         let stride = nw.max(1);
-        let part_chunks = n.div_ceil(CHUNK);
+        let chunk = particle_chunk(n);
+        let part_chunks = n.div_ceil(chunk);
         let pair_chunks = self.nlist.chunk_start.len().saturating_sub(1);
         self.wall_partials.clear();
         self.wall_partials.resize(part_chunks * stride, WallPartial::default());
@@ -687,7 +692,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         // slices outlive the pass.
         if zero_first {
             for_each_task(team, part_chunks, &|c| {
-                let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+                let (lo, hi) = (c * chunk, ((c + 1) * chunk).min(n));
                 // SAFETY: see above
                 unsafe {
                     fs.range(lo, hi).fill(DVec3::ZERO);
@@ -786,7 +791,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         };
         let particle_chunk = |c: usize| {
             let started = Instant::now();
-            let (lo, hi) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+            let (lo, hi) = (c * chunk, ((c + 1) * chunk).min(n));
             // SAFETY: see above
             let (pos, vel, omega, force, torque, skips, partial) = unsafe {
                 (
@@ -976,11 +981,11 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             // after its own domain's). Domain 0, which has no previous domain, also finishes its head in
             // the second loop, so that both loops have one task per domain of about the same work. Pair
             // chunks are whole particle chunks (`cut_chunks`).
-            debug_assert!(nl.chunk_start[..pair_chunks].iter().all(|&s| (s as usize).is_multiple_of(CHUNK)));
+            debug_assert!(nl.chunk_start[..pair_chunks].iter().all(|&s| (s as usize).is_multiple_of(chunk)));
             let bound = |d: usize| d * pair_chunks / domains;
             let particles_of = |c: usize| {
                 if fused {
-                    nl.chunk_start[c] as usize / CHUNK..(nl.chunk_start[c + 1] as usize).div_ceil(CHUNK)
+                    nl.chunk_start[c] as usize / chunk..(nl.chunk_start[c + 1] as usize).div_ceil(chunk)
                 } else {
                     0..0
                 }
@@ -1331,7 +1336,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             if order.iter().enumerate().any(|(k, &o)| o as usize != k) {
                 return Err(bad("its particles are not in the cell order of their neighbour list".into()));
             }
-            self.nlist.build_sorted(&st.build_positions, &self.world.particles.radius, PAIR_CHUNK, self.team.as_ref());
+            self.nlist.build_sorted(&st.build_positions, &self.world.particles.radius, particle_chunk(n), self.team.as_ref());
             if pair_history.len() != self.nlist.pair_count() {
                 return Err(bad("its contact histories do not match its neighbour list".into()));
             }
@@ -1343,12 +1348,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
                 return Err(bad("its wall-contact histories do not match the particles and walls".into()));
             }
             self.wall_memory.clear();
-            self.wall_memory.resize_with(n.div_ceil(CHUNK), Default::default);
+            self.wall_memory.resize_with(n.div_ceil(particle_chunk(n)), Default::default);
             // in index order, which is sphere, wall, slot order
             for (at, &(key, history)) in slots.iter().enumerate().filter(|(_, s)| s.0 != EMPTY) {
                 let (sphere, wall, slot) = (at / (nw * MAX_CONTACTS_PER_WALL), at / MAX_CONTACTS_PER_WALL % nw, at % MAX_CONTACTS_PER_WALL);
                 let m = WallMemory { sphere: sphere as u32, wall: wall as u32, slot: slot as u32, key, history };
-                self.wall_memory[sphere / CHUNK].last.push(m);
+                self.wall_memory[sphere / particle_chunk(n)].last.push(m);
             }
         }
         self.forces_current = st.forces_current;
