@@ -225,24 +225,40 @@ const CARRY_BLOCK: usize = 1024;
 /// Most domains of the pair loop (see `force_pass`): enough tasks for a few threads to share evenly.
 const PAIR_DOMAINS: usize = 16;
 
-/// One pair's share for a sphere of the next domain (see `force_pass`): made by the domain whose row it is,
-/// added by the sphere's own domain in the second loop, so that each sphere's force is only ever written
-/// by one thread.
-#[derive(Debug, Clone, Copy)]
-struct Crossing {
-    /// The sphere of the next domain.
-    j: u32,
-    /// Its share: subtracted from its force, added to its torque.
-    force: DVec3,
-    torque: DVec3,
+/// The pair loop's shares for the spheres of the next domain's head (see `force_pass`): made by the
+/// domain whose rows they are, added by the spheres' own domain in the second loop, so that each sphere's
+/// force is only ever written by one thread. Per domain a range of entries (its room, counted once per
+/// neighbour list), each a sphere, and its force and torque shares: those in the rebuild's buffer of
+/// vectors ([`PermuteScratch::vectors`], idle between rebuilds), two per entry, so that they take no
+/// memory of their own.
+#[derive(Debug, Default)]
+struct Crossings {
+    /// Per domain its first entry, and the total at the end.
+    start: Vec<usize>,
+    /// Per domain, the entries it made this step.
+    made: Vec<usize>,
+    /// Per entry, the sphere (of the next domain).
+    sphere: Vec<u32>,
+    /// The neighbour list build the room was counted for.
+    sized_for: u64,
 }
 
-/// One domain's crossing shares of a step, in the order they were made (rows, then partners, ascending).
-/// A cache line of its own (the domains' headers are written by different threads).
-#[derive(Debug, Clone, Default)]
-#[repr(align(64))]
-struct CrossingBuf {
-    entries: Vec<Crossing>,
+/// One domain's room for its crossing shares, filled in order (rows, then partners, ascending).
+struct CrossingSink<'a> {
+    sphere: &'a mut [u32],
+    shares: &'a mut [DVec3],
+    made: usize,
+}
+
+impl CrossingSink<'_> {
+    #[inline]
+    fn push(&mut self, j: u32, force: DVec3, torque: DVec3) {
+        let k = self.made;
+        self.sphere[k] = j;
+        self.shares[2 * k] = force;
+        self.shares[2 * k + 1] = torque;
+        self.made = k + 1;
+    }
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -344,7 +360,7 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     wall_carry: Vec<WallMemory<History<T, R>>>,
     permute_scratch: PermuteScratch,
     /// Per pair-loop domain, its rows' shares for the next domain's spheres (see `force_pass`).
-    crossings: Vec<CrossingBuf>,
+    crossings: Crossings,
     /// Worker threads (none for one thread).
     team: Option<Team>,
     /// One result per chunk of the pair loop and per chunk of the particle pass, reduced in order.
@@ -406,7 +422,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             carry: Vec::new(),
             wall_carry: Vec::new(),
             permute_scratch: PermuteScratch::default(),
-            crossings: Vec::new(),
+            crossings: Crossings { sized_for: u64::MAX, ..Default::default() },
             team,
             pair_stats: Vec::new(),
             particle_stats: Vec::new(),
@@ -702,7 +718,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         }
         // Pair chunk c; with `cross`, rows' partners from `limit` on belong to the next domain, whose task
         // may be reading them: their shares go to `buf` instead of their spheres (see the domains below)
-        let pair_chunk = |c: usize, cross: Option<(usize, &mut Vec<Crossing>)>| {
+        let pair_chunk = |c: usize, cross: Option<(usize, &mut CrossingSink)>| {
             let started = Instant::now();
             let mut s = ChunkStats::default();
             let (lo, hi) = (nl.chunk_start[c] as usize, nl.chunk_start[c + 1] as usize);
@@ -778,7 +794,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                             if T::ENABLED || R::ENABLED {
                                 ti += o.torque_i;
                             }
-                            buf.push(Crossing { j, force: o.force, torque: o.torque_j });
+                            buf.push(j, o.force, o.torque_j);
                         }
                     }
                 }
@@ -966,7 +982,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             // in two loops a step whatever k is. First each domain's pair chunks, in order: a chunk's
             // window reaches the next k - 1 chunks, so the rows of a domain's last k - 1 chunks reach into
             // the next domain's first k - 1 (its head). Those rows' shares for the head's spheres are
-            // kept in the domain's `crossings` instead: each sphere's force is written by its own domain's
+            // kept in the domain's room of `Crossings` instead: each sphere's force is written by its own domain's
             // task alone, and the spheres read across a boundary are only read while the loop runs. The
             // second loop adds each domain's head its previous domain's shares, in the order they were
             // made, and finishes the head's particle chunks (kicks them), on the thread that owns them.
@@ -990,23 +1006,44 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     0..0
                 }
             };
-            self.crossings.resize_with(domains, Default::default);
-            for d in 0..domains - 1 {
-                // room for every listed pair of the rows that may cross (no allocation inside the loop)
-                let rows = nl.chunk_start[bound(d + 1) + 1 - k] as usize..nl.chunk_start[bound(d + 1)] as usize;
-                let listed = (nl.row_start[rows.end] - nl.row_start[rows.start]) as usize;
-                let entries = &mut self.crossings[d].entries;
-                entries.clear();
-                crate::neighbour::reserve_with_headroom(entries, listed);
+            let cr = &mut self.crossings;
+            if cr.made.len() != domains || cr.sized_for != nl.builds {
+                // room for every listed pair that crosses (nothing to allocate inside the loop), counted
+                // once per list: a row's partners are ascending, so its crossing ones are its last
+                cr.start.clear();
+                cr.start.push(0);
+                for d in 0..domains {
+                    let crossing: usize = if d + 1 < domains {
+                        let limit = nl.chunk_start[bound(d + 1)] as usize;
+                        (nl.chunk_start[bound(d + 1) + 1 - k] as usize..limit)
+                            .map(|i| {
+                                let row = &nl.pair_j[nl.row_start[i] as usize..nl.row_start[i + 1] as usize];
+                                row.iter().rev().take_while(|&&j| j as usize >= limit).count()
+                            })
+                            .sum()
+                    } else {
+                        0
+                    };
+                    cr.start.push(cr.start[d] + crossing);
+                }
+                cr.made.resize(domains, 0);
+                cr.sphere.resize(cr.start[domains], 0);
+                cr.sized_for = nl.builds;
             }
-            let crossings = DisjointMut::new(&mut self.crossings);
+            let total = cr.start[domains];
+            let vectors = self.permute_scratch.vectors();
+            if vectors.len() < 2 * total {
+                vectors.resize(2 * total, DVec3::ZERO);
+            }
+            let (start, spheres, shares, made) = (&cr.start, DisjointMut::new(&mut cr.sphere), DisjointMut::new(vectors), DisjointMut::new(&mut cr.made));
             for_each_task(team, domains, &|d| {
                 let next = (d + 1 < domains).then(|| nl.chunk_start[bound(d + 1)] as usize);
-                // SAFETY: a domain's buffer is written by its own task of this loop alone
-                let mut buf = next.map(|_| unsafe { &mut crossings.range(d, d + 1)[0].entries });
+                let (a, b) = (start[d], start[d + 1]);
+                // SAFETY: a domain's room is written by its own task of this loop alone
+                let mut sink = next.map(|_| unsafe { CrossingSink { sphere: spheres.range(a, b), shares: shares.range(2 * a, 2 * b), made: 0 } });
                 for c in bound(d)..bound(d + 1) {
-                    let cross = match (next, buf.as_deref_mut()) {
-                        (Some(limit), Some(b)) if c + k > bound(d + 1) => Some((limit, b)),
+                    let cross = match (next, sink.as_mut()) {
+                        (Some(limit), Some(s)) if c + k > bound(d + 1) => Some((limit, s)),
                         _ => None,
                     };
                     pair_chunk(c, cross);
@@ -1014,19 +1051,22 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         particles_of(c).for_each(particle_chunk);
                     }
                 }
+                // SAFETY: as above
+                unsafe { made.range(d, d + 1)[0] = sink.map_or(0, |s| s.made) };
             });
             for_each_task(team, domains, &|d| {
                 let head = bound(d)..bound(d) + k - 1;
                 if d > 0 {
                     let (lo, hi) = (nl.chunk_start[head.start] as usize, nl.chunk_start[head.end] as usize);
-                    // SAFETY: the previous domain's buffer, written in the first loop; the head's spheres
+                    // SAFETY: the previous domain's room, written in the first loop; the head's spheres
                     // are this task's alone
-                    let (shares, f, t) = unsafe { (&crossings.read(d - 1, d)[0].entries, fs.range(lo, hi), ts.range(lo, hi)) };
-                    for e in shares {
-                        let l = e.j as usize - lo;
-                        f[l] -= e.force;
+                    let (a, m) = (start[d - 1], unsafe { made.read(d - 1, d)[0] });
+                    let (sphere, share, f, t) = unsafe { (spheres.read(a, a + m), shares.read(2 * a, 2 * (a + m)), fs.range(lo, hi), ts.range(lo, hi)) };
+                    for (&j, s) in sphere.iter().zip(share.chunks_exact(2)) {
+                        let l = j as usize - lo;
+                        f[l] -= s[0];
                         if T::ENABLED || R::ENABLED {
-                            t[l] += e.torque;
+                            t[l] += s[1];
                         }
                     }
                 }
@@ -1405,7 +1445,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             + self.wall_partials.capacity() * size_of::<WallPartial>()
             + (self.pair_stats.capacity() + self.particle_stats.capacity()) * size_of::<ChunkStats>()
             + self.impact_partials.capacity() * size_of::<ImpactHistogram>()
-            + self.crossings.iter().map(|b| b.entries.capacity()).sum::<usize>() * size_of::<Crossing>();
+            + (self.crossings.start.capacity() + self.crossings.made.capacity()) * size_of::<usize>()
+            + self.crossings.sphere.capacity() * 4;
         let contact_history = self.pair_history.capacity() * size_of::<History<T, R>>()
             + (self.wall_memory.iter().map(|c| c.last.capacity() + c.next.capacity()).sum::<usize>() + self.wall_carry.capacity())
                 * size_of::<WallMemory<History<T, R>>>()

@@ -170,6 +170,12 @@ pub fn gather_groups<T: Copy + Default + Send + Sync>(v: &mut Vec<T>, order: &[u
 }
 
 impl PermuteScratch {
+    /// The buffer of vectors, idle between rebuilds: the engine's pair loop keeps its crossing shares in it
+    /// (so that they take no memory of their own).
+    pub fn vectors(&mut self) -> &mut Vec<DVec3> {
+        &mut self.vecs
+    }
+
     /// Bytes held (capacity).
     pub fn memory(&self) -> usize {
         self.u32s.capacity() * 4 + self.u16s.capacity() * 2 + self.f64s.capacity() * 8 + self.vecs.capacity() * 24
