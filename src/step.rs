@@ -595,12 +595,14 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             return None;
         }
         let dist = dist2.sqrt();
-        // 1/dist, 1/rs and 1/(1/m_i + 1/m_j) from one division (Montgomery's simultaneous inversion:
-        // q = 1/(x y z) gives 1/x = q y z and so on); divisions are the slowest part of the kernel
+        // 1/rs and 1/(1/m_i + 1/m_j) from one division (Montgomery's simultaneous inversion: q = 1/(x y)
+        // gives 1/x = q y), which needs no distance: it runs beside the square root, and the effective
+        // radius and mass are ready when the overlap is. The kernel waits on its chain of square roots
+        // and divisions (distance, Hertz stiffness, damping, Coulomb cap); 1/dist, off that chain, is
+        // a division of its own.
         let inv_mass_sum = p.inv_mass[i] + p.inv_mass[j];
-        let q = 1.0 / (dist * rs * inv_mass_sum);
-        let inv_dist = q * rs * inv_mass_sum;
-        let n = d * inv_dist;
+        let q = 1.0 / (rs * inv_mass_sum);
+        let n = d * (1.0 / dist);
         let overlap = rs - dist;
         stats.contacts += 1;
         // the ratio's division only when it may be a new largest (rarely)
@@ -613,8 +615,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let k = ContactKinematics {
             n,
             overlap,
-            r_eff: ri * rj * (q * dist * inv_mass_sum),
-            m_eff: q * dist * rs,
+            r_eff: ri * rj * (q * inv_mass_sum),
+            m_eff: q * rs,
             v_rel: p.vel[i] - p.vel[j] - (wi * ai + wj * aj).cross(n),
             w_rel: wi - wj,
             rolling_inertia: if R::ENABLED {
