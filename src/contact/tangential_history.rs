@@ -32,9 +32,10 @@ impl TangentialModel for MindlinHistory {
         let spring = x * -s_t;
         let spring2 = spring.length_squared();
         if spring2 > friction_cap * friction_cap {
-            let f = spring * (friction_cap / spring2.sqrt());
-            *xi = f * (-1.0 / s_t);
-            f
+            let ratio = friction_cap / spring2.sqrt();
+            // xi = -F_t / S_t = x ratio (the spring is -S_t x): no division by S_t
+            *xi = x * ratio;
+            spring * ratio
         } else {
             *xi = x;
             spring - v_t * gamma_t
