@@ -1275,9 +1275,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         for k in 0..n {
             // fused drifts only inside the batch, and never into a guard check, so that the state a caller
             // or a check sees is always a whole step's
-            let fuse = k + 1 < n && (self.world.step + 1) % self.guard.check_every != 0;
+            let fuse = k + 1 < n && !(self.world.step + 1).is_multiple_of(self.guard.check_every);
             self.step_inner(fuse);
-            if self.world.step % self.guard.check_every == 0 {
+            if self.world.step.is_multiple_of(self.guard.check_every) {
                 r = self.check_guards();
                 if r.is_err() {
                     break;

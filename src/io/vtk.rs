@@ -18,7 +18,7 @@ fn write_atomic(path: &Path, text: &str) -> Result<()> {
 }
 
 fn data_array(out: &mut String, name: &str, kind: &str, comps: usize, values: impl Iterator<Item = String>) {
-    let _ = write!(out, "<DataArray type=\"{kind}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"ascii\">\n");
+    let _ = writeln!(out, "<DataArray type=\"{kind}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"ascii\">");
     for v in values {
         out.push_str(&v);
         out.push('\n');

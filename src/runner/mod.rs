@@ -460,7 +460,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     let result = (|| -> Result<()> {
         let mut order = Vec::new();
         let (first, run_steps, mut done) = match &resume {
-            Some(ck) => (ck.run_first_step, opts.duration.map(|d| steps_of(d)).unwrap_or(ck.run_steps), ck.done),
+            Some(ck) => (ck.run_first_step, opts.duration.map(&steps_of).unwrap_or(ck.run_steps), ck.done),
             None => {
                 write_row(&mut ts, stepper.as_ref(), "start")?;
                 if let Some(k) = sink.as_deref_mut() {
@@ -568,7 +568,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         summary.machine = Some(machine_summary(stepper.as_mut(), &samples));
     }
     // the sink is closed however the run ended, so a recording is readable up to its last frame
-    let result = match (result, sink.as_deref_mut().map(|k| k.finish())) {
+    let result = match (result, sink.map(|k| k.finish())) {
         (Err(e), _) => Err(e),
         (Ok(()), Some(Err(e))) => Err(e),
         (Ok(()), _) => Ok(()),

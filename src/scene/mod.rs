@@ -270,8 +270,8 @@ impl Scene {
             }
             other => return Err(Error::invalid("contact.normal", format!("\"{other}\""), "unknown normal model", "use \"hertz\", \"linear\" or \"tabular\"")),
         };
-        if c.linear_stiffness.is_some() && !matches!(normal, NormalSpec::Linear { .. }) {
-            return Err(Error::invalid("contact.linear_stiffness", c.linear_stiffness.unwrap(), "set, but the normal model is not \"linear\"", "remove it, or set contact.normal = \"linear\""));
+        if let (Some(k), false) = (c.linear_stiffness, matches!(normal, NormalSpec::Linear { .. })) {
+            return Err(Error::invalid("contact.linear_stiffness", k, "set, but the normal model is not \"linear\"", "remove it, or set contact.normal = \"linear\""));
         }
         if c.table.is_some() && !matches!(normal, NormalSpec::Tabular { .. }) {
             return Err(Error::invalid("contact.table", "[...]", "set, but the normal model is not \"tabular\"", "remove it, or set contact.normal = \"tabular\""));

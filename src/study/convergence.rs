@@ -265,7 +265,7 @@ fn orders(rows: &[Row]) -> Vec<Order> {
         if pts.len() < 3 {
             continue;
         }
-        let fine = &pts[pts.len() / 2 - usize::from(pts.len() % 2 == 0 && pts.len() > 3)..];
+        let fine = &pts[pts.len() / 2 - usize::from(pts.len().is_multiple_of(2) && pts.len() > 3)..];
         if let Some(order) = loglog_slope(&fine.iter().map(|&(_, dt, e)| (dt, e)).collect::<Vec<_>>()) {
             out.push(Order { problem: p, quantity: q, integrator: i, order, fitted_ratios: fine.iter().map(|x| x.0).collect() });
         }
