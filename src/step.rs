@@ -988,9 +988,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             // task alone, and the spheres read across a boundary are only read while the loop runs. The
             // second loop adds each domain's head its previous domain's shares, in the order they were
             // made, and finishes the head's particle chunks (kicks them), on the thread that owns them.
-            // (Written straight into the head by the other thread, its spheres' forces, positions and
-            // velocities went to and fro between the cores every step: on this project's 2-core VM, the
-            // slow state of README "Speed".)
+            // (Written straight into the head by the other thread, its spheres' forces went to and fro
+            // between the cores every step: 1.8 % slower at 10^4 on two threads, README "Speed".)
             //
             // Pair chunk c is written (and read) by chunks c - k + 1 ..= c, so its particles are final
             // once chunk c has run, if chunks c - k + 1 .. c ran before it in the same task: in the first
