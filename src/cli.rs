@@ -93,6 +93,11 @@ pub enum Command {
         /// Timed runs of each variant, interleaved; the median is reported.
         #[arg(long, default_value_t = 1)]
         repeats: usize,
+        /// Also time two independent one-thread engines at once (each its own copy of the bed, nothing
+        /// shared), interleaved with the other runs: what this machine gives two threads that never talk,
+        /// the ceiling against which to read the 2 / 1 thread ratio on a shared or virtual machine.
+        #[arg(long)]
+        pair_ceiling: bool,
         /// Time a bowl preset instead of the box bed: its media count set to each `--particles`, filled as a
         /// dense lattice, settled for `--settle-steps`, then spun (drive on) for the warm and timed steps.
         #[arg(long)]

@@ -176,8 +176,8 @@ fn main() -> ExitCode {
         }
         Some(Command::Study { study }) => run_study(study),
         Some(Command::Sweep { action, file, out, workers, slurm, dry_run }) => run_sweep(action, file, out, workers, slurm, dry_run),
-        Some(Command::Bench { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats, scene, backend }) => {
-            runner::bench::run(&runner::bench::BenchOptions { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats, scene, backend })
+        Some(Command::Bench { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats, pair_ceiling, scene, backend }) => {
+            runner::bench::run(&runner::bench::BenchOptions { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats, pair_ceiling, scene, backend })
         }
     };
     match result {

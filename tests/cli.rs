@@ -214,3 +214,25 @@ fn bench_times_a_bowl_preset() {
         assert!(s.lines().any(|l| l.contains("bowl-small.toml N=500 ") && l.contains(&format!("threads={t} ")) && l.contains("particle_steps_per_s=")), "{s}");
     }
 }
+
+/// `--pair-ceiling` times two independent one-thread engines at once and sets the 2 / 1 thread ratio
+/// beside it; the printed ratios are those of the printed rates (each rate printed to 4 digits, each
+/// ratio to 2 decimals: within 0.006 of the quotient).
+#[test]
+fn bench_pair_ceiling_prints_the_machine_ceiling_beside_the_thread_ratio() {
+    let o = vibrobowl()
+        .args(["bench", "--particles", "300", "--settle-steps", "300", "--warm-steps", "20", "--timed-steps", "200", "--threads", "1,2", "--frictionless", "false", "--pair-ceiling"])
+        .output()
+        .unwrap();
+    let s = String::from_utf8(o.stdout).unwrap();
+    assert!(o.status.success(), "{s}{}", String::from_utf8_lossy(&o.stderr));
+    let rate = |l: &str| -> f64 { l.split("particle_steps_per_s=").nth(1).unwrap().split_whitespace().next().unwrap().parse().unwrap() };
+    let line = |pat: &str| s.lines().find(|l| l.contains(pat)).unwrap_or_else(|| panic!("no line with {pat:?}:\n{s}"));
+    let one = rate(line("threads=1 "));
+    let two = rate(line("threads=2 "));
+    let pair = rate(line("pair-ceiling"));
+    assert!(one > 0.0 && two > 0.0 && pair > 0.0, "{s}");
+    let ratio = |pat: &str| -> f64 { line(pat).split(" = ").nth(1).unwrap().split_whitespace().next().unwrap().parse().unwrap() };
+    assert!((ratio("pair ceiling / 1 thread") - pair / one).abs() < 0.006, "{s}");
+    assert!((ratio("2 threads / pair ceiling") - two / pair).abs() < 0.006, "{s}");
+}

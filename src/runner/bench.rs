@@ -27,6 +27,8 @@ pub struct BenchOptions {
     pub frictionless: bool,
     /// Timed runs of each variant, interleaved; the median is reported.
     pub repeats: usize,
+    /// Also time two independent one-thread engines at once (see [`time_pair_ceiling`]).
+    pub pair_ceiling: bool,
     /// A bowl preset to time instead of the box bed (see [`bowl_scene`]).
     pub scene: Option<std::path::PathBuf>,
     /// The engine timed (see [`measure_gpu`] for the GPU's).
@@ -158,6 +160,7 @@ pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String
         BenchResult {
             particles: np,
             threads: 1,
+            engines: 1,
             variant: Variant::Friction,
             steps: opts.timed_steps,
             wall_seconds: wall,
@@ -177,6 +180,9 @@ pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String
 pub struct BenchResult {
     pub particles: usize,
     pub threads: usize,
+    /// Engines timed at once: 1, or 2 for the pair ceiling (two independent one-thread engines, each on its
+    /// own copy of the bed); `particle_steps_per_second` is then the two engines' sum.
+    pub engines: usize,
     pub variant: Variant,
     pub steps: u64,
     pub wall_seconds: f64,
@@ -264,8 +270,13 @@ pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
 fn time_variants(variants: &[(Variant, Scene)], settled: crate::world::World, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
     // every (variant, threads) timed `repeats` times, interleaved so that a slow spell of a shared machine
     // hits all of them alike; the median run is kept
-    let mut runs: Vec<Vec<BenchResult>> = vec![Vec::new(); variants.len() * opts.threads.len()];
+    let mut runs: Vec<Vec<BenchResult>> = vec![Vec::new(); variants.len() * opts.threads.len() + usize::from(opts.pair_ceiling)];
     for _ in 0..opts.repeats.max(1) {
+        if opts.pair_ceiling {
+            let (variant, sc) = &variants[0];
+            let r = time_pair_ceiling(sc, &settled, *variant, opts)?;
+            runs.last_mut().expect("a slot for the pair ceiling").push(r);
+        }
         for (v, (variant, sc)) in variants.iter().enumerate() {
             for (t, &threads) in opts.threads.iter().enumerate() {
                 let mut s = build_stepper(sc, settled.clone(), threads);
@@ -288,6 +299,7 @@ fn time_variants(variants: &[(Variant, Scene)], settled: crate::world::World, op
                 runs[v * opts.threads.len() + t].push(BenchResult {
                     particles: np,
                     threads,
+                    engines: 1,
                     variant: *variant,
                     steps: opts.timed_steps,
                     wall_seconds: wall,
@@ -311,6 +323,48 @@ fn time_variants(variants: &[(Variant, Scene)], settled: crate::world::World, op
     Ok(out)
 }
 
+/// The pair ceiling: two one-thread engines, each stepping its own copy of the settled bed, timed over the
+/// same steps at once (started together at a barrier). Nothing is shared between them, so the ratio of
+/// their summed throughput to one engine alone is what this machine gives two threads that never
+/// synchronise or exchange data: on a dedicated two-core machine about 2; lower where the two cores
+/// share a power or memory budget. Set beside the 2 / 1 thread ratio, it separates what the engine's
+/// two threads lose to each other (the neighbour domains' boundary, the per-step barriers) from what
+/// the machine takes from any two threads.
+fn time_pair_ceiling(sc: &Scene, settled: &crate::world::World, variant: Variant, opts: &BenchOptions) -> Result<BenchResult> {
+    let start_line = std::sync::Barrier::new(2);
+    let one = || -> Result<(f64, usize, crate::step::MemoryUse, u64, usize)> {
+        let mut s = build_stepper(sc, settled.clone(), 1);
+        s.step_n(opts.warm_steps)?;
+        let builds = s.neighbour_builds();
+        start_line.wait();
+        let start = Instant::now();
+        s.step_n(opts.timed_steps)?;
+        Ok((start.elapsed().as_secs_f64(), s.world().particles.len(), s.memory(), s.neighbour_builds() - builds, s.neighbour_pairs()))
+    };
+    let (a, b) = std::thread::scope(|scope| {
+        let other = scope.spawn(one);
+        let a = one();
+        (a, other.join().expect("the second engine of the pair ceiling panicked"))
+    });
+    let (a, b) = (a?, b?);
+    let np = a.1;
+    let rate = |wall: f64| np as f64 * opts.timed_steps as f64 / wall;
+    Ok(BenchResult {
+        particles: np,
+        threads: 1,
+        engines: 2,
+        variant,
+        steps: opts.timed_steps,
+        wall_seconds: a.0.max(b.0),
+        particle_steps_per_second: rate(a.0) + rate(b.0),
+        neighbour_builds: a.3,
+        pairs_per_particle: a.4 as f64 / np as f64,
+        bytes_per_particle: a.2.total() as f64 / np as f64,
+        memory: a.2,
+        stage_share: [0.0; 5],
+    })
+}
+
 /// Runs the benchmark and prints its figures and the ratios measured in this one run.
 pub fn run(opts: &BenchOptions) -> Result<()> {
     if opts.backend == super::Backend::Gpu {
@@ -331,7 +385,7 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
             Some(p) => (measure_scene(p, n, opts)?, format!("scene={}", p.display())),
             None => (measure(n, opts)?, "box-bed".to_string()),
         };
-        for r in &results {
+        for r in results.iter().filter(|r| r.engines == 1) {
             let per = |b: usize| b as f64 / r.particles as f64;
             println!(
                 "bench {what} N={} threads={} law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} per_thread={:.3e} neigh_builds={} listed_pairs_per_particle={:.2} bytes_per_particle={:.0} (state {:.0}, neighbours {:.0}, scratch {:.0}, contact history {:.0}) stages: neighbours {:.0}% pair contacts {:.0}% wall contacts+kick {:.0}% integration {:.0}% container {:.0}% output 0% (none written)",
@@ -342,10 +396,22 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
                 100.0 * r.stage_share[0], 100.0 * r.stage_share[1], 100.0 * r.stage_share[2], 100.0 * r.stage_share[3], 100.0 * r.stage_share[4]
             );
         }
-        let find = |v: Variant, t: usize| results.iter().find(|r| r.variant == v && r.threads == t);
+        let find = |v: Variant, t: usize| results.iter().find(|r| r.variant == v && r.threads == t && r.engines == 1);
         let rate = |r: &BenchResult| r.particle_steps_per_second;
         if let (Some(a), Some(b)) = (find(Variant::Friction, 1), find(Variant::Friction, 2)) {
             println!("ratio {what} N={n}: 2 threads / 1 thread (friction) = {:.2}", rate(b) / rate(a));
+        }
+        if let Some(c) = results.iter().find(|r| r.engines == 2) {
+            println!(
+                "bench {what} N={} pair-ceiling: two independent 1-thread engines at once, law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} (summed)",
+                c.particles, c.variant.name(), c.steps, c.wall_seconds, rate(c)
+            );
+            if let Some(a) = find(c.variant, 1) {
+                println!("ratio {what} N={n}: pair ceiling / 1 thread = {:.2} (what this machine gives two threads that share nothing)", rate(c) / rate(a));
+            }
+            if let Some(b) = find(c.variant, 2) {
+                println!("ratio {what} N={n}: 2 threads / pair ceiling = {:.2} (the engine's two-thread efficiency on this machine)", rate(b) / rate(c));
+            }
         }
         for t in [1, 2] {
             if let (Some(a), Some(b)) = (find(Variant::HistoryMuZero, t), find(Variant::TangentialOff, t)) {
