@@ -152,14 +152,19 @@ pub struct PermuteScratch {
 /// index), through `tmp` (whose memory is kept); in parallel chunks on `team`.
 pub fn gather_groups<T: Copy + Default + Send + Sync>(v: &mut Vec<T>, order: &[u32], group: usize, tmp: &mut Vec<T>, team: Option<&crate::integrate::team::Team>) {
     use crate::integrate::team::{for_each_task, DisjointMut};
-    const BLOCK: usize = 2048;
+    // one block per thread, cut as the team cuts a loop's tasks: each thread gathers about the part of the
+    // sorted arrays that its pair-loop domains own in the steps after (a pure copy: the cut changes no
+    // result). Timed per rebuild (temporary clock, box bed on two threads, one run each): 2x10^3 4.8-6.2
+    // ms over 71 rebuilds against 7.7-8.1 with blocks of 2048 (one task: the caller alone), 10^4 16.1-16.7
+    // against 18.4-18.6
+    let block = order.len().div_ceil(team.map_or(1, |t| t.threads())).max(1);
     // every element is written below: no fill unless the length changed (a serial pass over the
     // whole array; without it the gather of the (then dense) wall-contact slots went from 0.56 to
     // 0.31 ms a rebuild, 1e4 spheres on 2 threads)
     tmp.resize(order.len() * group, T::default());
     let (src, dst) = (&*v, DisjointMut::new(tmp));
-    for_each_task(team, order.len().div_ceil(BLOCK), &|b| {
-        let (lo, hi) = (b * BLOCK, ((b + 1) * BLOCK).min(order.len()));
+    for_each_task(team, order.len().div_ceil(block), &|b| {
+        let (lo, hi) = (b * block, ((b + 1) * block).min(order.len()));
         // SAFETY: each task writes its own block
         let out = unsafe { dst.range(lo * group, hi * group) };
         for (k, &o) in order[lo..hi].iter().enumerate() {
