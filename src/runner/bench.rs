@@ -334,9 +334,11 @@ fn time_pair_ceiling(sc: &Scene, settled: &crate::world::World, variant: Variant
     let start_line = std::sync::Barrier::new(2);
     let one = || -> Result<(f64, usize, crate::step::MemoryUse, u64, usize)> {
         let mut s = build_stepper(sc, settled.clone(), 1);
-        s.step_n(opts.warm_steps)?;
-        let builds = s.neighbour_builds();
+        let warm = s.step_n(opts.warm_steps);
+        // at the barrier even after an error, so that the other engine is not left waiting there
         start_line.wait();
+        warm?;
+        let builds = s.neighbour_builds();
         let start = Instant::now();
         s.step_n(opts.timed_steps)?;
         Ok((start.elapsed().as_secs_f64(), s.world().particles.len(), s.memory(), s.neighbour_builds() - builds, s.neighbour_pairs()))
