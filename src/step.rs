@@ -502,8 +502,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 self.wall_carry.push(WallMemory { sphere: self.inverse[m.sphere as usize], ..m });
             }
             self.wall_carry.sort_unstable_by_key(|m| (m.sphere, m.wall, m.slot));
+            let chunk = particle_chunk(n);
             for m in &self.wall_carry {
-                self.wall_memory[m.sphere as usize / particle_chunk(n)].last.push(*m);
+                self.wall_memory[m.sphere as usize / chunk].last.push(*m);
             }
         }
         self.world
@@ -1389,12 +1390,13 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
                 return Err(bad("its wall-contact histories do not match the particles and walls".into()));
             }
             self.wall_memory.clear();
-            self.wall_memory.resize_with(n.div_ceil(particle_chunk(n)), Default::default);
+            let chunk = particle_chunk(n);
+            self.wall_memory.resize_with(n.div_ceil(chunk), Default::default);
             // in index order, which is sphere, wall, slot order
             for (at, &(key, history)) in slots.iter().enumerate().filter(|(_, s)| s.0 != EMPTY) {
                 let (sphere, wall, slot) = (at / (nw * MAX_CONTACTS_PER_WALL), at / MAX_CONTACTS_PER_WALL % nw, at % MAX_CONTACTS_PER_WALL);
                 let m = WallMemory { sphere: sphere as u32, wall: wall as u32, slot: slot as u32, key, history };
-                self.wall_memory[sphere / particle_chunk(n)].last.push(m);
+                self.wall_memory[sphere / chunk].last.push(m);
             }
         }
         self.forces_current = st.forces_current;

@@ -279,37 +279,7 @@ fn time_variants(variants: &[(Variant, Scene)], settled: crate::world::World, op
         }
         for (v, (variant, sc)) in variants.iter().enumerate() {
             for (t, &threads) in opts.threads.iter().enumerate() {
-                let mut s = build_stepper(sc, settled.clone(), threads);
-                s.step_n(opts.warm_steps)?;
-                let before = s.stage_times();
-                let builds = s.neighbour_builds();
-                let start = Instant::now();
-                s.step_n(opts.timed_steps)?;
-                let wall = start.elapsed().as_secs_f64();
-                let after = s.stage_times();
-                let stages = [
-                    after.neighbours - before.neighbours,
-                    after.pair_forces - before.pair_forces,
-                    after.walls_and_kick - before.walls_and_kick,
-                    after.integration - before.integration,
-                    after.container - before.container,
-                ];
-                let total: f64 = stages.iter().sum::<f64>().max(1e-12);
-                let np = s.world().particles.len();
-                runs[v * opts.threads.len() + t].push(BenchResult {
-                    particles: np,
-                    threads,
-                    engines: 1,
-                    variant: *variant,
-                    steps: opts.timed_steps,
-                    wall_seconds: wall,
-                    particle_steps_per_second: np as f64 * opts.timed_steps as f64 / wall,
-                    neighbour_builds: s.neighbour_builds() - builds,
-                    pairs_per_particle: s.neighbour_pairs() as f64 / np as f64,
-                    bytes_per_particle: s.memory().total() as f64 / np as f64,
-                    memory: s.memory(),
-                    stage_share: stages.map(|x| x / total),
-                });
+                runs[v * opts.threads.len() + t].push(timed_run(sc, &settled, *variant, threads, opts, None)?);
             }
         }
     }
@@ -323,6 +293,47 @@ fn time_variants(variants: &[(Variant, Scene)], settled: crate::world::World, op
     Ok(out)
 }
 
+/// One engine on `threads` from the settled bed: `warm_steps` untimed, then `timed_steps` timed; with
+/// `start_line`, the timed steps start when every engine sharing it has warmed up.
+fn timed_run(sc: &Scene, settled: &crate::world::World, variant: Variant, threads: usize, opts: &BenchOptions, start_line: Option<&std::sync::Barrier>) -> Result<BenchResult> {
+    let mut s = build_stepper(sc, settled.clone(), threads);
+    let warm = s.step_n(opts.warm_steps);
+    if let Some(b) = start_line {
+        // at the barrier even after an error, so that no other engine is left waiting there
+        b.wait();
+    }
+    warm?;
+    let before = s.stage_times();
+    let builds = s.neighbour_builds();
+    let start = Instant::now();
+    s.step_n(opts.timed_steps)?;
+    let wall = start.elapsed().as_secs_f64();
+    let after = s.stage_times();
+    let stages = [
+        after.neighbours - before.neighbours,
+        after.pair_forces - before.pair_forces,
+        after.walls_and_kick - before.walls_and_kick,
+        after.integration - before.integration,
+        after.container - before.container,
+    ];
+    let total: f64 = stages.iter().sum::<f64>().max(1e-12);
+    let np = s.world().particles.len();
+    Ok(BenchResult {
+        particles: np,
+        threads,
+        engines: 1,
+        variant,
+        steps: opts.timed_steps,
+        wall_seconds: wall,
+        particle_steps_per_second: np as f64 * opts.timed_steps as f64 / wall,
+        neighbour_builds: s.neighbour_builds() - builds,
+        pairs_per_particle: s.neighbour_pairs() as f64 / np as f64,
+        bytes_per_particle: s.memory().total() as f64 / np as f64,
+        memory: s.memory(),
+        stage_share: stages.map(|x| x / total),
+    })
+}
+
 /// The pair ceiling: two one-thread engines, each stepping its own copy of the settled bed, timed over the
 /// same steps at once (started together at a barrier). Nothing is shared between them, so the ratio of
 /// their summed throughput to one engine alone is what this machine gives two threads that never
@@ -332,38 +343,18 @@ fn time_variants(variants: &[(Variant, Scene)], settled: crate::world::World, op
 /// the machine takes from any two threads.
 fn time_pair_ceiling(sc: &Scene, settled: &crate::world::World, variant: Variant, opts: &BenchOptions) -> Result<BenchResult> {
     let start_line = std::sync::Barrier::new(2);
-    let one = || -> Result<(f64, usize, crate::step::MemoryUse, u64, usize)> {
-        let mut s = build_stepper(sc, settled.clone(), 1);
-        let warm = s.step_n(opts.warm_steps);
-        // at the barrier even after an error, so that the other engine is not left waiting there
-        start_line.wait();
-        warm?;
-        let builds = s.neighbour_builds();
-        let start = Instant::now();
-        s.step_n(opts.timed_steps)?;
-        Ok((start.elapsed().as_secs_f64(), s.world().particles.len(), s.memory(), s.neighbour_builds() - builds, s.neighbour_pairs()))
-    };
+    let one = || timed_run(sc, settled, variant, 1, opts, Some(&start_line));
     let (a, b) = std::thread::scope(|scope| {
         let other = scope.spawn(one);
         let a = one();
         (a, other.join().expect("the second engine of the pair ceiling panicked"))
     });
     let (a, b) = (a?, b?);
-    let np = a.1;
-    let rate = |wall: f64| np as f64 * opts.timed_steps as f64 / wall;
     Ok(BenchResult {
-        particles: np,
-        threads: 1,
         engines: 2,
-        variant,
-        steps: opts.timed_steps,
-        wall_seconds: a.0.max(b.0),
-        particle_steps_per_second: rate(a.0) + rate(b.0),
-        neighbour_builds: a.3,
-        pairs_per_particle: a.4 as f64 / np as f64,
-        bytes_per_particle: a.2.total() as f64 / np as f64,
-        memory: a.2,
-        stage_share: [0.0; 5],
+        wall_seconds: a.wall_seconds.max(b.wall_seconds),
+        particle_steps_per_second: a.particle_steps_per_second + b.particle_steps_per_second,
+        ..a
     })
 }
 
