@@ -198,6 +198,9 @@ fn bench_runs_and_prints_its_figures() {
         let total: f64 = stages.split('%').filter_map(|x| x.split_whitespace().last()?.parse::<f64>().ok()).sum();
         assert!((total - 100.0).abs() <= 3.0, "stage shares sum to {total}: {l}");
         assert!(l.contains("(state ") && l.contains("contact history "), "{l}");
+        // and, on Linux, the CPU time the host took from the machine over the timed steps
+        #[cfg(target_os = "linux")]
+        assert!(l.contains(" host_steal_ms=") && l.contains("% of the machine's CPU time)"), "{l}");
     }
 }
 

@@ -170,6 +170,7 @@ pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String
             bytes_per_particle: s.memory().total() as f64 / np as f64,
             memory: s.memory(),
             stage_share: stages.map(|x| x / total),
+            host_steal_seconds: None,
         },
         s.backend(),
     ))
@@ -193,6 +194,24 @@ pub struct BenchResult {
     pub memory: crate::step::MemoryUse,
     /// neighbours, pair contacts, wall contacts + closing kick, integration, container.
     pub stage_share: [f64; 5],
+    /// CPU time the host took from this virtual machine during the timed steps, summed over its CPUs [s]
+    /// (see [`host_steal_seconds`]; `None` where the system does not say).
+    pub host_steal_seconds: Option<f64>,
+}
+
+/// The CPU time the hypervisor has given other guests while this machine's virtual CPUs were ready to run
+/// ("steal", the eighth figure of the `cpu` line of Linux's /proc/stat), summed over the CPUs, in seconds
+/// since boot; `None` off Linux or where the line has no such figure. Its unit is USER_HZ, 100 per second
+/// in Linux's ABI on x86 and ARM whatever the kernel's own tick (proc(5)). A timed run of two threads that
+/// meet at barriers every step waits for whichever of its CPUs the host took, so the steal over a run is
+/// printed beside its rate: on a shared host it tells a slow run of the engine from a run the host slowed.
+pub fn host_steal_seconds() -> Option<f64> {
+    const USER_HZ: f64 = 100.0;
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let line = stat.lines().next()?;
+    let mut fields = line.split_whitespace();
+    (fields.next()? == "cpu").then_some(())?;
+    fields.nth(7)?.parse::<f64>().ok().map(|ticks| ticks / USER_HZ)
 }
 
 /// A preset with its media count set to `n`, filled as a dense jittered lattice (spacing 2.2 r) from the
@@ -305,9 +324,11 @@ fn timed_run(sc: &Scene, settled: &crate::world::World, variant: Variant, thread
     warm?;
     let before = s.stage_times();
     let builds = s.neighbour_builds();
+    let steal = host_steal_seconds();
     let start = Instant::now();
     s.step_n(opts.timed_steps)?;
     let wall = start.elapsed().as_secs_f64();
+    let steal = steal.zip(host_steal_seconds()).map(|(a, b)| b - a);
     let after = s.stage_times();
     let stages = [
         after.neighbours - before.neighbours,
@@ -331,6 +352,7 @@ fn timed_run(sc: &Scene, settled: &crate::world::World, variant: Variant, thread
         bytes_per_particle: s.memory().total() as f64 / np as f64,
         memory: s.memory(),
         stage_share: stages.map(|x| x / total),
+        host_steal_seconds: steal,
     })
 }
 
@@ -354,8 +376,16 @@ fn time_pair_ceiling(sc: &Scene, settled: &crate::world::World, variant: Variant
         engines: 2,
         wall_seconds: a.wall_seconds.max(b.wall_seconds),
         particle_steps_per_second: a.particle_steps_per_second + b.particle_steps_per_second,
+        // the machine's steal over the two engines' common steps: each saw the whole machine's
+        host_steal_seconds: a.host_steal_seconds.zip(b.host_steal_seconds).map(|(x, y)| x.max(y)),
         ..a
     })
+}
+
+/// ` host_steal_ms=X (Y% of the machine's CPU time)` for a run whose host steal is known, else nothing.
+fn steal_text(r: &BenchResult) -> String {
+    let cpus = std::thread::available_parallelism().map_or(1, |c| c.get()) as f64;
+    r.host_steal_seconds.map_or(String::new(), |s| format!(" host_steal_ms={:.0} ({:.1}% of the machine's CPU time)", 1e3 * s, 100.0 * s / (r.wall_seconds * cpus)))
 }
 
 /// Runs the benchmark and prints its figures and the ratios measured in this one run.
@@ -381,9 +411,9 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
         for r in results.iter().filter(|r| r.engines == 1) {
             let per = |b: usize| b as f64 / r.particles as f64;
             println!(
-                "bench {what} N={} threads={} law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} per_thread={:.3e} neigh_builds={} listed_pairs_per_particle={:.2} bytes_per_particle={:.0} (state {:.0}, neighbours {:.0}, scratch {:.0}, contact history {:.0}) stages: neighbours {:.0}% pair contacts {:.0}% wall contacts+kick {:.0}% integration {:.0}% container {:.0}% output 0% (none written)",
+                "bench {what} N={} threads={} law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} per_thread={:.3e}{} neigh_builds={} listed_pairs_per_particle={:.2} bytes_per_particle={:.0} (state {:.0}, neighbours {:.0}, scratch {:.0}, contact history {:.0}) stages: neighbours {:.0}% pair contacts {:.0}% wall contacts+kick {:.0}% integration {:.0}% container {:.0}% output 0% (none written)",
                 r.particles, r.threads, r.variant.name(), r.steps, r.wall_seconds, r.particle_steps_per_second,
-                r.particle_steps_per_second / r.threads as f64, r.neighbour_builds,
+                r.particle_steps_per_second / r.threads as f64, steal_text(r), r.neighbour_builds,
                 r.pairs_per_particle, r.bytes_per_particle,
                 per(r.memory.particle_state), per(r.memory.neighbour_list), per(r.memory.scratch), per(r.memory.contact_history),
                 100.0 * r.stage_share[0], 100.0 * r.stage_share[1], 100.0 * r.stage_share[2], 100.0 * r.stage_share[3], 100.0 * r.stage_share[4]
@@ -396,8 +426,8 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
         }
         if let Some(c) = results.iter().find(|r| r.engines == 2) {
             println!(
-                "bench {what} N={} pair-ceiling: two independent 1-thread engines at once, law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} (summed)",
-                c.particles, c.variant.name(), c.steps, c.wall_seconds, rate(c)
+                "bench {what} N={} pair-ceiling: two independent 1-thread engines at once, law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} (summed){}",
+                c.particles, c.variant.name(), c.steps, c.wall_seconds, rate(c), steal_text(c)
             );
             if let Some(a) = find(c.variant, 1) {
                 println!("ratio {what} N={n}: pair ceiling / 1 thread = {:.2} (what this machine gives two threads that share nothing)", rate(c) / rate(a));
@@ -416,4 +446,19 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Linux's /proc/stat has had the steal figure since 2.6.11 (proc(5)); a count of CPU time since boot
+    /// never decreases.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn host_steal_is_read_and_never_decreases() {
+        let a = host_steal_seconds().expect("a steal figure in /proc/stat");
+        let b = host_steal_seconds().expect("a steal figure in /proc/stat");
+        assert!(a >= 0.0 && b >= a, "{a} then {b}");
+    }
 }
