@@ -171,6 +171,7 @@ pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String
             memory: s.memory(),
             stage_share: stages.map(|x| x / total),
             host_steal_seconds: None,
+            core_round_trip_seconds: None,
         },
         s.backend(),
     ))
@@ -197,6 +198,43 @@ pub struct BenchResult {
     /// CPU time the host took from this virtual machine during the timed steps, summed over its CPUs [s]
     /// (see [`host_steal_seconds`]; `None` where the system does not say).
     pub host_steal_seconds: Option<f64>,
+    /// The machine's core-to-core round trip beside the timed steps [s] (see [`core_round_trip`]): the
+    /// mean of one measured just before and one just after them; `None` for one thread.
+    pub core_round_trip_seconds: Option<f64>,
+}
+
+/// The time for one cache line to go from one core to another and back: two threads pass a counter to
+/// each other through one atomic word, `ROUND_TRIPS` times, and the mean is returned [s]. The engine's
+/// threads pay about this much for every line of the other thread's spheres they read, and for every
+/// barrier, so it sets the cost of a step's boundary exchange; on a shared host it is not fixed (the host
+/// may put a machine's two virtual cores on one core complex, or far apart), and it is printed beside
+/// each run of more than one thread.
+pub fn core_round_trip() -> f64 {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    const ROUND_TRIPS: u64 = 20_000;
+    // a line of its own (128 B: the adjacent-line prefetcher fetches lines in pairs)
+    #[repr(align(128))]
+    struct Line(AtomicU64);
+    let line = Line(AtomicU64::new(0));
+    let pass = |odd: bool| {
+        for k in 0..ROUND_TRIPS {
+            let (wait, next) = if odd { (2 * k + 1, 2 * k + 2) } else { (2 * k, 2 * k + 1) };
+            while line.0.load(Ordering::Acquire) != wait {
+                std::hint::spin_loop();
+            }
+            line.0.store(next, Ordering::Release);
+        }
+    };
+    std::thread::scope(|scope| {
+        scope.spawn(|| pass(true));
+        let start = Instant::now();
+        pass(false);
+        // the last pass is back once the word reaches 2 ROUND_TRIPS
+        while line.0.load(Ordering::Acquire) != 2 * ROUND_TRIPS {
+            std::hint::spin_loop();
+        }
+        start.elapsed().as_secs_f64() / ROUND_TRIPS as f64
+    })
 }
 
 /// The CPU time the hypervisor has given other guests while this machine's virtual CPUs were ready to run
@@ -324,11 +362,14 @@ fn timed_run(sc: &Scene, settled: &crate::world::World, variant: Variant, thread
     warm?;
     let before = s.stage_times();
     let builds = s.neighbour_builds();
+    let round_trip = |threads: usize| (threads > 1).then(core_round_trip);
+    let trip = round_trip(threads);
     let steal = host_steal_seconds();
     let start = Instant::now();
     s.step_n(opts.timed_steps)?;
     let wall = start.elapsed().as_secs_f64();
     let steal = steal.zip(host_steal_seconds()).map(|(a, b)| b - a);
+    let trip = trip.zip(round_trip(threads)).map(|(a, b)| 0.5 * (a + b));
     let after = s.stage_times();
     let stages = [
         after.neighbours - before.neighbours,
@@ -353,6 +394,7 @@ fn timed_run(sc: &Scene, settled: &crate::world::World, variant: Variant, thread
         memory: s.memory(),
         stage_share: stages.map(|x| x / total),
         host_steal_seconds: steal,
+        core_round_trip_seconds: trip,
     })
 }
 
@@ -366,26 +408,33 @@ fn timed_run(sc: &Scene, settled: &crate::world::World, variant: Variant, thread
 fn time_pair_ceiling(sc: &Scene, settled: &crate::world::World, variant: Variant, opts: &BenchOptions) -> Result<BenchResult> {
     let start_line = std::sync::Barrier::new(2);
     let one = || timed_run(sc, settled, variant, 1, opts, Some(&start_line));
+    // before and after, not beside: the ping-pong needs both cores
+    let trip = core_round_trip();
     let (a, b) = std::thread::scope(|scope| {
         let other = scope.spawn(one);
         let a = one();
         (a, other.join().expect("the second engine of the pair ceiling panicked"))
     });
     let (a, b) = (a?, b?);
+    let trip = 0.5 * (trip + core_round_trip());
     Ok(BenchResult {
         engines: 2,
         wall_seconds: a.wall_seconds.max(b.wall_seconds),
         particle_steps_per_second: a.particle_steps_per_second + b.particle_steps_per_second,
         // the machine's steal over the two engines' common steps: each saw the whole machine's
         host_steal_seconds: a.host_steal_seconds.zip(b.host_steal_seconds).map(|(x, y)| x.max(y)),
+        core_round_trip_seconds: Some(trip),
         ..a
     })
 }
 
-/// ` host_steal_ms=X (Y% of the machine's CPU time)` for a run whose host steal is known, else nothing.
-fn steal_text(r: &BenchResult) -> String {
+/// What the host did beside a run: ` core_round_trip_ns=X` where measured (more than one thread), and
+/// ` host_steal_ms=Y (Z% of the machine's CPU time)` where the system says.
+fn host_text(r: &BenchResult) -> String {
     let cpus = std::thread::available_parallelism().map_or(1, |c| c.get()) as f64;
-    r.host_steal_seconds.map_or(String::new(), |s| format!(" host_steal_ms={:.0} ({:.1}% of the machine's CPU time)", 1e3 * s, 100.0 * s / (r.wall_seconds * cpus)))
+    let trip = r.core_round_trip_seconds.map_or(String::new(), |t| format!(" core_round_trip_ns={:.0}", 1e9 * t));
+    let steal = r.host_steal_seconds.map_or(String::new(), |s| format!(" host_steal_ms={:.0} ({:.1}% of the machine's CPU time)", 1e3 * s, 100.0 * s / (r.wall_seconds * cpus)));
+    trip + &steal
 }
 
 /// Runs the benchmark and prints its figures and the ratios measured in this one run.
@@ -413,7 +462,7 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
             println!(
                 "bench {what} N={} threads={} law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} per_thread={:.3e}{} neigh_builds={} listed_pairs_per_particle={:.2} bytes_per_particle={:.0} (state {:.0}, neighbours {:.0}, scratch {:.0}, contact history {:.0}) stages: neighbours {:.0}% pair contacts {:.0}% wall contacts+kick {:.0}% integration {:.0}% container {:.0}% output 0% (none written)",
                 r.particles, r.threads, r.variant.name(), r.steps, r.wall_seconds, r.particle_steps_per_second,
-                r.particle_steps_per_second / r.threads as f64, steal_text(r), r.neighbour_builds,
+                r.particle_steps_per_second / r.threads as f64, host_text(r), r.neighbour_builds,
                 r.pairs_per_particle, r.bytes_per_particle,
                 per(r.memory.particle_state), per(r.memory.neighbour_list), per(r.memory.scratch), per(r.memory.contact_history),
                 100.0 * r.stage_share[0], 100.0 * r.stage_share[1], 100.0 * r.stage_share[2], 100.0 * r.stage_share[3], 100.0 * r.stage_share[4]
@@ -427,7 +476,7 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
         if let Some(c) = results.iter().find(|r| r.engines == 2) {
             println!(
                 "bench {what} N={} pair-ceiling: two independent 1-thread engines at once, law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} (summed){}",
-                c.particles, c.variant.name(), c.steps, c.wall_seconds, rate(c), steal_text(c)
+                c.particles, c.variant.name(), c.steps, c.wall_seconds, rate(c), host_text(c)
             );
             if let Some(a) = find(c.variant, 1) {
                 println!("ratio {what} N={n}: pair ceiling / 1 thread = {:.2} (what this machine gives two threads that share nothing)", rate(c) / rate(a));
