@@ -9,6 +9,11 @@
 # cores (`taskset`; CORES="a b" picks them), the cores swapped every round. Both then see the same host load,
 # so the ratio moves far less (here: per-round ratios within ~1.5 % of their median, against up to +-20 %
 # one after the other); for one-thread benches only, each binary having one core.
+#
+# Runs of more than one thread print the core-to-core round trip beside them (`core_round_trip_ns`, see
+# `vibrobowl bench`); a shared host moves it between ~80 ns (two virtual cores on one core complex) and
+# ~450 ns (far apart), and two threads' throughput with it. Rounds whose two runs saw it on the same side of
+# 200 ns are then also summed per side, so that a change is judged against its baseline in the same state.
 set -euo pipefail
 pinned=0
 if [ "${1:-}" = "--pinned" ]; then pinned=1; shift; fi
@@ -17,6 +22,7 @@ read -r C0 C1 <<< "${CORES:-0 1}"
 TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 rate() { grep -o 'particle_steps_per_s=[0-9.e+-]*' "$1" | head -1 | cut -d= -f2; }
+trip() { grep -o 'core_round_trip_ns=[0-9]*' "$1" | head -1 | cut -d= -f2 || true; }
 pairs=()
 for i in $(seq 1 "$R"); do
   if [ "$pinned" = 1 ]; then
@@ -28,12 +34,21 @@ for i in $(seq 1 "$R"); do
     "$A" bench "$@" > "$TMP/a" 2>&1
     "$B" bench "$@" > "$TMP/b" 2>&1
   fi
-  pairs+=("$(rate "$TMP/a"):$(rate "$TMP/b")")
+  pairs+=("$(rate "$TMP/a"):$(rate "$TMP/b"):$(trip "$TMP/a"):$(trip "$TMP/b")")
 done
 python3 - "${pairs[@]}" <<'PY'
 import statistics as s, sys
-pairs = [tuple(float(v) for v in x.split(":")) for x in sys.argv[1:]]
+rows = [x.split(":") for x in sys.argv[1:]]
+pairs = [(float(a), float(b)) for a, b, _, _ in rows]
+trips = [(int(ta), int(tb)) if ta and tb else None for _, _, ta, tb in rows]
 r = [b / a for a, b in pairs]
 print("A median %.3e, B median %.3e particle-steps/s; B/A per round %s; median B/A %.3f"
       % (s.median(a for a, _ in pairs), s.median(b for _, b in pairs), " ".join("%.3f" % x for x in r), s.median(r)))
+if any(trips):
+    print("core round trip per round (A/B, ns): " + " ".join("%d/%d" % t if t else "-" for t in trips))
+    for name, near in (("near (both < 200 ns)", True), ("far (both >= 200 ns)", False)):
+        side = [(p, x) for p, t, x in zip(pairs, trips, r) if t and (max(t) < 200 if near else min(t) >= 200)]
+        if side:
+            print("%s: %d rounds, A median %.3e, B median %.3e, median B/A %.3f"
+                  % (name, len(side), s.median(p[0] for p, _ in side), s.median(p[1] for p, _ in side), s.median(x for _, x in side)))
 PY
