@@ -199,41 +199,57 @@ pub struct BenchResult {
     /// (see [`host_steal_seconds`]; `None` where the system does not say).
     pub host_steal_seconds: Option<f64>,
     /// The machine's core-to-core round trip beside the timed steps [s] (see [`core_round_trip`]): the
-    /// mean of one measured just before and one just after them; `None` for one thread.
+    /// mean of one measured just before and one just after them; `None` for one thread or one CPU.
     pub core_round_trip_seconds: Option<f64>,
 }
 
 /// The time for one cache line to go from one core to another and back: two threads pass a counter to
-/// each other through one atomic word, `ROUND_TRIPS` times, and the mean is returned [s]. The engine's
-/// threads pay about this much for every line of the other thread's spheres they read, and for every
-/// barrier, so it sets the cost of a step's boundary exchange; on a shared host it is not fixed (the host
-/// may put a machine's two virtual cores on one core complex, or far apart), and it is printed beside
-/// each run of more than one thread.
-pub fn core_round_trip() -> f64 {
+/// each other through one atomic word, `ROUND_TRIPS` times (the first, which waits for the second thread to
+/// start, not timed), and the mean is returned [s]; `None` on a machine of one CPU. The engine's threads pay
+/// about this much for every line of the other thread's spheres they read, and for every barrier, so it
+/// sets the cost of a step's boundary exchange; on a shared host it is not fixed (the host may put a
+/// machine's two virtual cores on one core complex, or far apart), and it is printed beside each run of
+/// more than one thread.
+pub fn core_round_trip() -> Option<f64> {
     use std::sync::atomic::{AtomicU64, Ordering};
     const ROUND_TRIPS: u64 = 20_000;
+    if std::thread::available_parallelism().map_or(1, |c| c.get()) < 2 {
+        return None;
+    }
     // a line of its own (128 B: the adjacent-line prefetcher fetches lines in pairs)
     #[repr(align(128))]
     struct Line(AtomicU64);
     let line = Line(AtomicU64::new(0));
-    let pass = |odd: bool| {
-        for k in 0..ROUND_TRIPS {
-            let (wait, next) = if odd { (2 * k + 1, 2 * k + 2) } else { (2 * k, 2 * k + 1) };
-            while line.0.load(Ordering::Acquire) != wait {
+    let wait_for = |value: u64| {
+        let mut spins = 0u32;
+        while line.0.load(Ordering::Acquire) != value {
+            // spinning, then yielding: should the scheduler put both threads on one core, each pass
+            // would otherwise wait out the other's whole time slice
+            if spins < 1 << 12 {
+                spins += 1;
                 std::hint::spin_loop();
+            } else {
+                std::thread::yield_now();
             }
-            line.0.store(next, Ordering::Release);
         }
     };
     std::thread::scope(|scope| {
-        scope.spawn(|| pass(true));
-        let start = Instant::now();
-        pass(false);
-        // the last pass is back once the word reaches 2 ROUND_TRIPS
-        while line.0.load(Ordering::Acquire) != 2 * ROUND_TRIPS {
-            std::hint::spin_loop();
+        // the other thread answers each odd count with the next even one
+        scope.spawn(|| {
+            for k in 0..=ROUND_TRIPS {
+                wait_for(2 * k + 1);
+                line.0.store(2 * k + 2, Ordering::Release);
+            }
+        });
+        let mut start = Instant::now();
+        for k in 0..=ROUND_TRIPS {
+            if k == 1 {
+                start = Instant::now();
+            }
+            line.0.store(2 * k + 1, Ordering::Release);
+            wait_for(2 * k + 2);
         }
-        start.elapsed().as_secs_f64() / ROUND_TRIPS as f64
+        Some(start.elapsed().as_secs_f64() / ROUND_TRIPS as f64)
     })
 }
 
@@ -362,7 +378,7 @@ fn timed_run(sc: &Scene, settled: &crate::world::World, variant: Variant, thread
     warm?;
     let before = s.stage_times();
     let builds = s.neighbour_builds();
-    let round_trip = |threads: usize| (threads > 1).then(core_round_trip);
+    let round_trip = |threads: usize| if threads > 1 { core_round_trip() } else { None };
     let trip = round_trip(threads);
     let steal = host_steal_seconds();
     let start = Instant::now();
@@ -416,14 +432,14 @@ fn time_pair_ceiling(sc: &Scene, settled: &crate::world::World, variant: Variant
         (a, other.join().expect("the second engine of the pair ceiling panicked"))
     });
     let (a, b) = (a?, b?);
-    let trip = 0.5 * (trip + core_round_trip());
+    let trip = trip.zip(core_round_trip()).map(|(a, b)| 0.5 * (a + b));
     Ok(BenchResult {
         engines: 2,
         wall_seconds: a.wall_seconds.max(b.wall_seconds),
         particle_steps_per_second: a.particle_steps_per_second + b.particle_steps_per_second,
         // the machine's steal over the two engines' common steps: each saw the whole machine's
         host_steal_seconds: a.host_steal_seconds.zip(b.host_steal_seconds).map(|(x, y)| x.max(y)),
-        core_round_trip_seconds: Some(trip),
+        core_round_trip_seconds: trip,
         ..a
     })
 }
@@ -509,5 +525,16 @@ mod tests {
         let a = host_steal_seconds().expect("a steal figure in /proc/stat");
         let b = host_steal_seconds().expect("a steal figure in /proc/stat");
         assert!(a >= 0.0 && b >= a, "{a} then {b}");
+    }
+
+    /// A cache line's round trip between two cores is tens to hundreds of nanoseconds on any machine of
+    /// this century (here 70-90 ns near, ~450 ns far, README "Speed"); far below a millisecond even where
+    /// the two threads share one core and hand over by yielding.
+    #[test]
+    fn core_round_trip_is_a_plausible_time() {
+        match core_round_trip() {
+            Some(t) => assert!(t > 1e-9 && t < 1e-3, "{t} s"),
+            None => assert_eq!(std::thread::available_parallelism().map_or(1, |c| c.get()), 1),
+        }
     }
 }
