@@ -5,13 +5,13 @@
 # threads), and the big box again on 1 thread, which must match its 2-thread run (results do not depend
 # on the thread count). Run it on the old and the new build of a change and compare.
 #
-#   benches/bitcheck.sh [BINARY]        default: builds and uses target/release/vibrobowl
+#   benches/bitcheck.sh [BINARY]        default: builds and uses the release binary (in $CARGO_TARGET_DIR if set)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${1:-}
 if [ -z "$BIN" ]; then
   cargo build --release --quiet --no-default-features
-  BIN=./target/release/vibrobowl
+  BIN=${CARGO_TARGET_DIR:-target}/release/vibrobowl
 fi
 OUT=$(mktemp -d)
 trap 'rm -rf "$OUT"' EXIT

@@ -268,6 +268,14 @@ pub fn host_steal_seconds() -> Option<f64> {
     fields.nth(7)?.parse::<f64>().ok().map(|ticks| ticks / USER_HZ)
 }
 
+/// The machine's CPUs as /proc/stat counts them (its `cpuN` lines): those the steal is summed over, which
+/// a process pinned to fewer (`taskset`) does not see in `available_parallelism`.
+fn machine_cpus() -> Option<usize> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let n = stat.lines().filter(|l| l.strip_prefix("cpu").is_some_and(|r| r.starts_with(|c: char| c.is_ascii_digit()))).count();
+    (n > 0).then_some(n)
+}
+
 /// A preset with its media count set to `n`, filled as a dense jittered lattice (spacing 2.2 r) from the
 /// bowl's floor up to the height that holds them, so that a bench starts from a packed bed whatever `n`.
 pub fn bowl_scene(path: &std::path::Path, n: usize) -> Result<Scene> {
@@ -447,7 +455,7 @@ fn time_pair_ceiling(sc: &Scene, settled: &crate::world::World, variant: Variant
 /// What the host did beside a run: ` core_round_trip_ns=X` where measured (more than one thread), and
 /// ` host_steal_ms=Y (Z% of the machine's CPU time)` where the system says.
 fn host_text(r: &BenchResult) -> String {
-    let cpus = std::thread::available_parallelism().map_or(1, |c| c.get()) as f64;
+    let cpus = machine_cpus().unwrap_or(1) as f64;
     let trip = r.core_round_trip_seconds.map_or(String::new(), |t| format!(" core_round_trip_ns={:.0}", 1e9 * t));
     let steal = r.host_steal_seconds.map_or(String::new(), |s| format!(" host_steal_ms={:.0} ({:.1}% of the machine's CPU time)", 1e3 * s, 100.0 * s / (r.wall_seconds * cpus)));
     trip + &steal
