@@ -39,6 +39,7 @@ pub mod runner;
 pub mod scene;
 pub mod step;
 pub mod study;
+pub mod surface;
 pub mod sweep;
 pub mod world;
 

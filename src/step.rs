@@ -20,6 +20,7 @@ use crate::integrate::{self, CHUNK};
 use crate::neighbour::NeighbourList;
 use crate::scene::material::{PairParams, PairTable};
 use crate::scene::{GuardSpec, Integrator};
+use crate::surface::{SurfaceAccounts, SurfaceEvent};
 use crate::world::{Particles, PermuteScratch, World};
 use glam::DVec3;
 use std::time::Instant;
@@ -76,6 +77,15 @@ pub trait Stepper: Send {
     fn contact_elastic_energy(&self) -> f64;
     /// Starts (or stops) gathering wall-impact statistics; returns what was gathered so far.
     fn record_impacts(&mut self, on: bool) -> ImpactHistogram;
+    /// Starts (or stops) surface accounting ([`crate::surface`]): per triangle of every mesh wall and per
+    /// analytic wall, from the next step on. The totals are kept when it stops.
+    fn record_surfaces(&mut self, _on: bool) {}
+    /// The surface totals so far (`None`: never started, or an engine without accounting).
+    fn surfaces(&self) -> Option<&SurfaceAccounts> {
+        None
+    }
+    /// Sets the surface totals back to zero (a new operating point in the app).
+    fn reset_surfaces(&mut self) {}
     /// Everything needed to continue exactly (postcard bytes of an [`EngineState`]).
     fn save_state(&self) -> Vec<u8>;
     /// Restores a state saved by an engine of the same scene and contact law.
@@ -139,6 +149,9 @@ pub struct EngineState {
     pub record_impacts: bool,
     pub impacts: (Vec<u32>, u64, f64, Vec<u32>, u64, f64),
     pub stats: StepStats,
+    /// The surface totals and whether they are being gathered.
+    pub surfaces: Option<SurfaceAccounts>,
+    pub record_surfaces: bool,
 }
 
 /// Where a sphere's centre was (wall frame, f32) when its clearance from a wall was last known, and how
@@ -385,6 +398,14 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     /// laws with a tangential or rolling part record them).
     record_impacts: bool,
     impacts: ImpactHistogram,
+    /// Surface totals (once accounting has started) and whether they are being gathered.
+    surfaces: Option<SurfaceAccounts>,
+    record_surfaces: bool,
+    /// Per particle chunk, the surface events of the step's wall pass (added to `surfaces` in chunk order).
+    surface_events: Vec<Vec<SurfaceEvent>>,
+    /// Contact onsets are not known in the next accounted pass (the wall-contact memory of a law without
+    /// history has just been started, so every touching sphere would look new).
+    onsets_unknown: bool,
     /// Runs the pair loop's domains without the particle chunks, and the particle pass after the pair
     /// loop (the reference the fused schedule is tested against).
     #[cfg(test)]
@@ -438,6 +459,10 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             step_origin: 0,
             record_impacts: false,
             impacts: ImpactHistogram::default(),
+            surfaces: None,
+            record_surfaces: false,
+            surface_events: Vec::new(),
+            onsets_unknown: false,
             #[cfg(test)]
             unfused: false,
         };
@@ -495,6 +520,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 }
                 *list = out;
             });
+        }
+        if !self.wall_memory.is_empty() {
             // wall-contact histories follow their spheres (few: those touching a wall), sorted back
             // into sphere, wall, slot order, which is unique (no allocation: an unstable sort)
             self.wall_carry.clear();
@@ -541,13 +568,22 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
     /// Contact forces and torques on every particle, and the walls' reactions; then, with `kick`, the
     /// particles' closing half kick. `moved`: whether the drift took a particle past half the skin
     /// (`None`: find out).
-    fn compute_forces(&mut self, moved: Option<bool>, kick: Option<f64>, then_drift: bool) {
+    /// `account`: the step's own evaluation, whose contacts the surface accounts count (not a priming one).
+    fn compute_forces(&mut self, moved: Option<bool>, kick: Option<f64>, then_drift: bool, account: bool) {
         let moved = moved.unwrap_or_else(|| self.nlist.needs_rebuild(&self.world.particles.pos));
         if moved || self.nlist.build_positions().len() != self.world.particles.len() {
             self.rebuild();
         }
         let t0 = Instant::now();
-        let (pair_stats, wall_stats) = self.force_pass(kick, then_drift);
+        let account = account && self.record_surfaces && !self.world.walls.is_empty();
+        let (pair_stats, wall_stats) = self.force_pass(kick, then_drift, account);
+        if account {
+            // the chunks' events in chunk order: the same sums whatever the thread count
+            if let Some(s) = self.surfaces.as_mut() {
+                s.add_step(self.surface_events.iter().flatten(), self.dt);
+            }
+            self.onsets_unknown = false;
+        }
         // the pair loop and the particle pass are interleaved: their wall time is split in proportion
         // to the time the tasks spent in each
         let elapsed = t0.elapsed().as_secs_f64();
@@ -654,7 +690,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
     /// the same task as the last pair chunk that writes it, right after it (while its particles are in
     /// cache, and with no loop of its own). Either way each particle's sums, and each particle chunk's
     /// wall reactions, are made in one fixed order, so the results are the same for any thread count.
-    fn force_pass(&mut self, kick: Option<f64>, then_drift: bool) -> (ChunkStats, ChunkStats) {
+    fn force_pass(&mut self, kick: Option<f64>, then_drift: bool, account: bool) -> (ChunkStats, ChunkStats) {
         let n = self.world.particles.len();
         let nw = self.world.walls.len();
         let stride = nw.max(1);
@@ -684,8 +720,14 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let team = self.team.as_ref();
         let (law, table, dt, nl) = (&self.law, &self.pairs, self.dt, &self.nlist);
         let (walls, frames) = (&self.world.walls, &self.wall_frames);
-        let keeps = Self::KEEPS_HISTORY && nw > 0;
-        let record = self.record_impacts && keeps;
+        // wall-contact memory: the law's history, or the contacts alone for surface accounting's onsets
+        let keeps = !self.wall_memory.is_empty() && nw > 0;
+        let record = self.record_impacts && Self::KEEPS_HISTORY && keeps;
+        if account {
+            self.surface_events.resize_with(part_chunks, Vec::new);
+            self.surface_events.iter_mut().for_each(Vec::clear);
+        }
+        let onsets_known = !self.onsets_unknown;
         self.impact_partials.clear();
         if record {
             self.impact_partials.resize(part_chunks, ImpactHistogram::default());
@@ -702,6 +744,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let (mems, sks, pas) = (DisjointMut::new(&mut self.wall_memory), DisjointMut::new(&mut self.wall_skip), DisjointMut::new(&mut self.wall_partials));
         let (pair_out, part_out) = (DisjointMut::new(&mut self.pair_stats), DisjointMut::new(&mut self.particle_stats));
         let impact_out = DisjointMut::new(&mut self.impact_partials);
+        let event_out = DisjointMut::new(&mut self.surface_events);
         // Every `range` below is of what one task alone touches while the loop runs (SAFETY): a
         // particle chunk's own particles; the forces and torques of a pair chunk's window up to its
         // domain's end (chunks running together write disjoint ones) and its own pairs' histories; one
@@ -828,6 +871,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             let mut impacts = if record { Some(unsafe { &mut impact_out.range(c, c + 1)[0] }) } else { None };
             // SAFETY: see above
             let mut memory = if keeps { Some(unsafe { &mut mems.range(c, c + 1)[0] }) } else { None };
+            // SAFETY: see above
+            let mut events = if account { Some(unsafe { &mut event_out.range(c, c + 1)[0] }) } else { None };
             if let Some(m) = memory.as_deref_mut() {
                 m.next.clear();
             }
@@ -893,6 +938,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         continue;
                     }
                     s.dropped += buf.dropped;
+                    // an impact: the sphere touched no feature of this wall the step before
+                    let begins = mine.is_empty() && onsets_known;
                     // the histories of the contacts found, by the contact's key (a contact's slot may
                     // move when the set changes)
                     let known: [Option<History<T, R>>; MAX_CONTACTS_PER_WALL] = std::array::from_fn(|ci| {
@@ -919,6 +966,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         s.contacts += 1;
                         s.max_overlap_ratio = s.max_overlap_ratio.max(wc.overlap / r);
                         let resp = law.respond(&mut h, table.get(material[g], wall.material), &kin, dt);
+                        if let Some(ev) = events.as_deref_mut() {
+                            ev.push(surface_event(w, &wall.shape, wc.key, begins && ci == 0, &kin, &resp, dt));
+                        }
                         if let Some(impacts) = impacts.as_deref_mut() {
                             if onset {
                                 impacts.add_impact((-kin.v_rel.dot(nrm)).max(0.0));
@@ -1154,7 +1204,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         match self.integrator {
             Integrator::VelocityVerlet => {
                 if !self.forces_current {
-                    self.compute_forces(None, None, false);
+                    self.compute_forces(None, None, false, false);
                     self.container_forces(0.0);
                     self.drifted = None;
                 }
@@ -1171,14 +1221,14 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 self.times.integration += (t1 - t0).as_secs_f64();
                 self.times.container += t1.elapsed().as_secs_f64();
                 // forces, and the particles' closing half kick in the same pass
-                self.compute_forces(Some(moved), Some(0.5 * self.dt), fuse);
+                self.compute_forces(Some(moved), Some(0.5 * self.dt), fuse, true);
                 let t2 = Instant::now();
                 self.container_forces(self.dt);
                 self.container_kick(0.5 * self.dt);
                 self.times.container += t2.elapsed().as_secs_f64();
             }
             Integrator::SymplecticEuler => {
-                self.compute_forces(None, None, false);
+                self.compute_forces(None, None, false, true);
                 self.container_forces(self.dt);
                 let t0 = Instant::now();
                 self.kick_drift(self.dt);
@@ -1236,6 +1286,30 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         }
         self.max_overlap_since_check = 0.0;
         Ok(())
+    }
+}
+
+/// One contact step of a sphere on wall `w` for the surface accounts (see [`crate::surface`] for the
+/// definitions): the triangle that holds the contact's feature, and this step's impact energy (when the
+/// contact `begins`), normal force, dissipated normal work, sliding work and Archard load-distance.
+#[inline]
+fn surface_event(w: usize, shape: &crate::geometry::WallShape, key: u32, begins: bool, kin: &ContactKinematics, resp: &crate::contact::ContactResponse, dt: f64) -> SurfaceEvent {
+    let v_n = kin.v_rel.dot(kin.n);
+    let slip = kin.v_rel - kin.n * v_n;
+    let cell = match shape {
+        crate::geometry::WallShape::Mesh(m) => m.triangle_of_key(key),
+        _ => 0,
+    };
+    SurfaceEvent {
+        wall: w as u32,
+        cell,
+        onset: begins,
+        // the approach speed (v_n < 0 approaching; a contact found already separating brings none)
+        impact_energy: if begins { 0.5 * kin.m_eff * v_n.min(0.0).powi(2) } else { 0.0 },
+        normal_force: resp.normal_force,
+        dissipated: -(resp.normal_force - resp.normal_elastic) * v_n * dt,
+        sliding: if resp.sliding { resp.tangential.dot(slip).abs() * dt } else { 0.0 },
+        load_slide: resp.normal_force.max(0.0) * slip.length() * dt,
     }
 }
 
@@ -1314,6 +1388,30 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         self.record_impacts = on;
         self.impacts
     }
+    fn record_surfaces(&mut self, on: bool) {
+        self.record_surfaces = on;
+        if on && self.surfaces.is_none() {
+            let cells = self.world.walls.iter().map(|w| match &w.shape {
+                crate::geometry::WallShape::Mesh(m) => m.triangles.len(),
+                _ => 1,
+            });
+            self.surfaces = Some(SurfaceAccounts::new(cells));
+        }
+        if on && self.wall_memory.is_empty() && !self.world.walls.is_empty() {
+            // a law without history keeps no wall memory of its own: the contacts alone, for the onsets
+            let n = self.world.particles.len();
+            self.wall_memory.resize_with(n.div_ceil(particle_chunk(n)), Default::default);
+            self.onsets_unknown = true;
+        }
+    }
+    fn surfaces(&self) -> Option<&SurfaceAccounts> {
+        self.surfaces.as_ref()
+    }
+    fn reset_surfaces(&mut self) {
+        if let Some(s) = self.surfaces.as_mut() {
+            s.reset();
+        }
+    }
     fn save_state(&self) -> Vec<u8> {
         // the wall-contact histories as a dense table of n x walls x MAX_CONTACTS_PER_WALL slots (the
         // checkpoint format from before they were kept sparse)
@@ -1342,6 +1440,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             record_impacts: self.record_impacts,
             impacts: self.impacts.to_parts(),
             stats: self.stats,
+            surfaces: self.surfaces.clone(),
+            record_surfaces: self.record_surfaces,
         };
         postcard::to_allocvec(&state).expect("engine state serialises")
     }
@@ -1385,7 +1485,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             self.pair_history = pair_history;
         }
         let nw = self.world.walls.len();
-        if Self::KEEPS_HISTORY && nw > 0 {
+        if (Self::KEEPS_HISTORY && nw > 0) || !slots.is_empty() {
             if slots.len() != n * nw * MAX_CONTACTS_PER_WALL {
                 return Err(bad("its wall-contact histories do not match the particles and walls".into()));
             }
@@ -1404,6 +1504,19 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         self.record_impacts = st.record_impacts;
         self.impacts = ImpactHistogram::from_parts(&st.impacts).ok_or_else(|| bad("its impact statistics do not decode".into()))?;
         self.stats = st.stats;
+        if let Some(s) = &st.surfaces {
+            let fits = s.walls.len() == nw
+                && s.walls.iter().zip(&self.world.walls).all(|(c, w)| c.len() == match &w.shape {
+                    crate::geometry::WallShape::Mesh(m) => m.triangles.len(),
+                    _ => 1,
+                });
+            if !fits {
+                return Err(bad("its surface accounts do not match this scene's walls".into()));
+            }
+        }
+        self.surfaces = st.surfaces;
+        self.record_surfaces = st.record_surfaces;
+        self.onsets_unknown = false;
         Ok(())
     }
     fn retune(&mut self, pairs: PairTable, dt: f64) {
@@ -1448,6 +1561,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             + self.wall_partials.capacity() * size_of::<WallPartial>()
             + (self.pair_stats.capacity() + self.particle_stats.capacity()) * size_of::<ChunkStats>()
             + self.impact_partials.capacity() * size_of::<ImpactHistogram>()
+            + self.surface_events.iter().map(Vec::capacity).sum::<usize>() * size_of::<SurfaceEvent>()
+            + self.surfaces.as_ref().map_or(0, |s| s.walls.iter().map(Vec::capacity).sum::<usize>() * size_of::<crate::surface::CellTotals>())
             + (self.crossings.start.capacity() + self.crossings.made.capacity()) * size_of::<usize>()
             + self.crossings.sphere.capacity() * 4;
         let contact_history = self.pair_history.capacity() * size_of::<History<T, R>>()

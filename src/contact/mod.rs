@@ -47,7 +47,8 @@ pub trait TangentialModel: Send + Sync + Clone + Default + 'static {
     const NAME: &'static str;
     const ENABLED: bool;
     type History: Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + serde::Serialize + serde::de::DeserializeOwned + 'static;
-    /// Returns the tangential force on i. `s_t` stiffness, `gamma_t` damping coefficient.
+    /// Returns the tangential force on i, and whether the contact slides (the Coulomb cap holds). `s_t`
+    /// stiffness, `gamma_t` damping coefficient.
     #[allow(clippy::too_many_arguments)]
     fn force(
         &self,
@@ -58,7 +59,7 @@ pub trait TangentialModel: Send + Sync + Clone + Default + 'static {
         gamma_t: f64,
         friction_cap: f64,
         dt: f64,
-    ) -> DVec3;
+    ) -> (DVec3, bool);
 }
 
 /// Rolling-resistance part; returns a torque on i (j gets the opposite).
@@ -115,8 +116,8 @@ impl TangentialModel for TangentialOff {
     const ENABLED: bool = false;
     type History = ();
     #[inline(always)]
-    fn force(&self, _: &mut (), _: DVec3, _: DVec3, _: f64, _: f64, _: f64, _: f64) -> DVec3 {
-        DVec3::ZERO
+    fn force(&self, _: &mut (), _: DVec3, _: DVec3, _: f64, _: f64, _: f64, _: f64) -> (DVec3, bool) {
+        (DVec3::ZERO, false)
     }
 }
 
@@ -176,6 +177,11 @@ pub struct ContactResponse {
     pub rolling_torque: DVec3,
     /// Signed normal force magnitude (> 0 repulsive) [N].
     pub normal_force: f64,
+    /// Its elastic part [N]: `normal_force - normal_elastic` is the damping (and any clamp), whose power
+    /// against the normal velocity is what the contact dissipates normally.
+    pub normal_elastic: f64,
+    /// Whether the tangential force is at the Coulomb cap (gross sliding) this step.
+    pub sliding: bool,
 }
 
 /// A contact law composed from its three parts.
@@ -225,11 +231,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> ContactLaw<N, T, R> {
         }
         let mut force = n * f_n;
         let mut tangential = DVec3::ZERO;
+        let mut sliding = false;
         if T::ENABLED {
             let v_t = k.v_rel - n * v_n;
             let s_t = pair.kt_over_kn * s_n;
             let gamma_t = gamma_n * pair.sqrt_kt_over_kn;
-            tangential = self.tangential.force(
+            (tangential, sliding) = self.tangential.force(
                 &mut history.0,
                 n,
                 v_t,
@@ -259,6 +266,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> ContactLaw<N, T, R> {
             tangential,
             rolling_torque,
             normal_force: f_n,
+            normal_elastic: f_elastic,
+            sliding,
         }
     }
 }

@@ -27,7 +27,7 @@ impl TangentialModel for MindlinHistory {
         gamma_t: f64,
         friction_cap: f64,
         dt: f64,
-    ) -> DVec3 {
+    ) -> (DVec3, bool) {
         let x = turn_into_tangent_plane(*xi, n) + v_t * dt;
         let spring = x * -s_t;
         let spring2 = spring.length_squared();
@@ -35,10 +35,10 @@ impl TangentialModel for MindlinHistory {
             let ratio = friction_cap / spring2.sqrt();
             // xi = -F_t / S_t = x ratio (the spring is -S_t x): no division by S_t
             *xi = x * ratio;
-            spring * ratio
+            (spring * ratio, true)
         } else {
             *xi = x;
-            spring - v_t * gamma_t
+            (spring - v_t * gamma_t, false)
         }
     }
 }

@@ -14,6 +14,9 @@ use super::{ContactBuf, WallContact, MAX_CONTACTS_PER_WALL};
 use glam::DVec3;
 use std::collections::HashMap;
 
+mod props;
+pub use props::MassProperties;
+
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
     #[error("the mesh has no triangles")]
@@ -68,6 +71,8 @@ pub struct TriangleMesh {
     cell_clearance: Vec<f32>,
     /// The margin the grid was built with (the largest sphere radius) [m].
     grid_margin: f64,
+    /// The lowest-index triangle at each vertex: where a vertex contact is accounted.
+    vertex_tri: Vec<u32>,
 }
 
 #[inline]
@@ -200,7 +205,15 @@ impl TriangleMesh {
             cell_tris: Vec::new(),
             cell_clearance: Vec::new(),
             grid_margin: margin,
+            vertex_tri: Vec::new(),
         };
+        mesh.vertex_tri = vec![u32::MAX; mesh.vertices.len()];
+        for (ti, t) in mesh.triangles.iter().enumerate() {
+            for &v in t {
+                let slot = &mut mesh.vertex_tri[v as usize];
+                *slot = (*slot).min(ti as u32);
+            }
+        }
         mesh.build_grid(margin)?;
         Ok(mesh)
     }

@@ -7,10 +7,11 @@
 
 mod bowl;
 mod mesh;
+pub mod parts;
 mod plane;
 
 pub use bowl::AnnularBowl;
-pub use mesh::{MeshError, TriangleMesh};
+pub use mesh::{MassProperties, MeshError, TriangleMesh};
 pub use plane::Plane;
 
 use glam::DVec3;

@@ -253,6 +253,9 @@ impl GpuEngine {
         if scene.contact.rolling != RollingKind::Off {
             return Err("the GPU backend has no rolling resistance (contact.rolling)".into());
         }
+        if scene.output.surfaces {
+            return Err("the GPU backend has no surface accounting (output.surfaces, on with workpieces)".into());
+        }
         if world.walls.len() > MAX_WALLS {
             return Err(format!("the GPU backend takes at most {MAX_WALLS} walls; this scene has {}", world.walls.len()));
         }
@@ -961,6 +964,8 @@ impl Stepper for GpuEngine {
             record_impacts: false,
             impacts: ImpactHistogram::default().to_parts(),
             stats: self.stats,
+            surfaces: None,
+            record_surfaces: false,
         };
         postcard::to_allocvec(&state).expect("engine state serialises")
     }

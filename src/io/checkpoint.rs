@@ -7,7 +7,7 @@ use std::path::Path;
 
 pub const MAGIC: &[u8; 15] = b"VIBROBOWL-CKPT\n";
 /// Bump when the body's layout changes; older files are then refused with a clear message.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// What a headless run needs to continue: the engine's state and where the run and its outputs stood.
 #[derive(Debug, serde::Serialize, serde::Deserialize)]
@@ -27,6 +27,9 @@ pub struct Checkpoint {
     pub engine: Vec<u8>,
     /// Run-stage machine samples so far (for the summary's period averages).
     pub samples: Vec<(f64, f64, [f64; 6], f64, f64)>,
+    /// The surface totals at the last timeseries row: its time and per wall (impact energy, sliding work)
+    /// [s], [J] (the next row's powers are the rates since).
+    pub surface_rows: (f64, Vec<(f64, f64)>),
 }
 
 /// FNV-1a, 64 bit: a fingerprint, not a security hash.

@@ -145,3 +145,55 @@ pub fn write_frame(dir: &Path, world: &World, frames: &mut Vec<(f64, String)>) -
     write_atomic(&dir.join("particles.pvd"), &pvd(&list("particles")))?;
     write_atomic(&dir.join("walls.pvd"), &pvd(&list("walls")))
 }
+
+/// One accounted mesh surface as triangles with its per-triangle totals as cell data (the names of
+/// [`crate::surface`]: impacts, normal_impulse [N s], impact_energy, dissipated_normal_work, sliding_work
+/// [J], max_normal_force [N], mean_pressure [Pa], wear_volume [m^3] where the material has wear constants,
+/// and impact energy and sliding work per area [J/m^2]). `to_world` places the mesh's vertices.
+pub fn surface_vtp(mesh: &crate::geometry::TriangleMesh, to_world: impl Fn(DVec3) -> DVec3, cells: &[crate::surface::CellTotals], seconds: f64, wear: Option<(f64, f64)>) -> String {
+    let areas: Vec<f64> = (0..mesh.triangles.len()).map(|t| mesh.triangle_area(t)).collect();
+    let mut s = String::new();
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>\n");
+    let _ = writeln!(s, "<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{}\">", mesh.vertices.len(), cells.len());
+    s.push_str("<Points>\n");
+    data_array(&mut s, "Points", "Float64", 3, mesh.vertices.iter().map(|p| v3(to_world(*p))));
+    s.push_str("</Points>\n<CellData Scalars=\"impact_energy\">\n");
+    let field = |s: &mut String, name: &str, f: &dyn Fn(usize) -> f64| data_array(s, name, "Float64", 1, (0..cells.len()).map(|k| format!("{:e}", f(k))));
+    data_array(&mut s, "impacts", "Int64", 1, cells.iter().map(|c| c.impacts.to_string()));
+    field(&mut s, "normal_impulse", &|k| cells[k].normal_impulse);
+    field(&mut s, "impact_energy", &|k| cells[k].impact_energy);
+    field(&mut s, "dissipated_normal_work", &|k| cells[k].dissipated_normal_work);
+    field(&mut s, "sliding_work", &|k| cells[k].sliding_work);
+    field(&mut s, "max_normal_force", &|k| cells[k].max_normal_force);
+    field(&mut s, "mean_pressure", &|k| if seconds > 0.0 { cells[k].normal_impulse / areas[k] / seconds } else { 0.0 });
+    if let Some((kw, h)) = wear {
+        field(&mut s, "wear_volume", &|k| kw / h * cells[k].load_sliding_distance);
+    }
+    field(&mut s, "impact_energy_per_area", &|k| cells[k].impact_energy / areas[k]);
+    field(&mut s, "sliding_work_per_area", &|k| cells[k].sliding_work / areas[k]);
+    s.push_str("</CellData>\n<Polys>\n");
+    data_array(&mut s, "connectivity", "Int32", 1, mesh.triangles.iter().map(|t| format!("{} {} {}", t[0], t[1], t[2])));
+    data_array(&mut s, "offsets", "Int32", 1, (1..=cells.len()).map(|k| (3 * k).to_string()));
+    s.push_str("</Polys>\n</Piece>\n</PolyData>\n</VTKFile>\n");
+    s
+}
+
+/// Writes every accounted mesh surface of `world`: `dir/surfaces/NAME.vtp` in the bowl frame (the wall's
+/// own), or with `frame = Some(index)` the frame's `dir/vtk/NAME_NNNNNN.vtp` in the world pose.
+pub fn write_surfaces(dir: &Path, world: &World, accounts: &crate::surface::SurfaceAccounts, wear: &[Option<(f64, f64)>], frame: Option<usize>) -> Result<()> {
+    let sub = dir.join(if frame.is_some() { "vtk" } else { "surfaces" });
+    std::fs::create_dir_all(&sub).map_err(|source| Error::Output { path: sub.clone(), source })?;
+    for (k, w) in world.walls.iter().enumerate() {
+        let WallShape::Mesh(m) = &w.shape else { continue };
+        let text = match frame {
+            Some(_) => surface_vtp(m, |x| w.state.translation + w.state.rotation * x, &accounts.walls[k], accounts.seconds, wear[k]),
+            None => surface_vtp(m, |x| x, &accounts.walls[k], accounts.seconds, wear[k]),
+        };
+        let file = match frame {
+            Some(i) => format!("{}_{i:06}.vtp", w.name),
+            None => format!("{}.vtp", w.name),
+        };
+        write_atomic(&sub.join(file), &text)?;
+    }
+    Ok(())
+}

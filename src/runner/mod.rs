@@ -182,6 +182,8 @@ pub struct Summary {
     /// Seconds the run's thread spent on frame sinks (building snapshots and handing them to a Rerun
     /// logger, which runs on its own thread).
     pub sink_seconds: f64,
+    /// What the media did to each wall and workpiece during the spin (empty without `output.surfaces`).
+    pub surfaces: Vec<crate::surface::SurfaceSummary>,
 }
 
 /// Container motion and media flow over the last shaft periods of the run.
@@ -390,7 +392,15 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     if let Some(ck) = &resume {
         stepper.load_state(&ck.engine)?;
     }
-    let header = if moving { format!("{},{}", io::TIMESERIES_HEADER, MACHINE_COLUMNS) } else { io::TIMESERIES_HEADER.to_string() };
+    let mut header = if moving { format!("{},{}", io::TIMESERIES_HEADER, MACHINE_COLUMNS) } else { io::TIMESERIES_HEADER.to_string() };
+    let infos = scene.surface_infos();
+    if scene.output.surfaces {
+        for i in &infos {
+            header.push_str(&format!(",{0}_impact_power,{0}_sliding_power", i.name));
+        }
+    }
+    // the surface totals at the last row, for the next row's powers
+    let surface_rows = std::cell::RefCell::new(resume.as_ref().map(|ck| ck.surface_rows.clone()).unwrap_or_default());
     let (mut ts, mut frames) = match &resume {
         None => (
             CsvSink::create(&out.join("timeseries.csv"), &header)?,
@@ -434,6 +444,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         stage_seconds: StageTimes::default(),
         machine: None,
         sink_seconds: 0.0,
+        surfaces: Vec::new(),
     };
     let mut samples: Vec<MachineSample> = match &resume {
         Some(ck) => ck.samples.iter().map(|&(t, shaft, coords, circulation, rollover)| MachineSample { t, shaft, coords, flow: crate::diagnostics::BowlFlow { circulation, rollover } }).collect(),
@@ -442,17 +453,19 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     let mut vtk_frames: Vec<(f64, String)> = resume.as_ref().map(|ck| ck.vtk_frames.clone()).unwrap_or_default();
     let write_row = |ts: &mut CsvSink, s: &dyn Stepper, stage: &str| -> Result<Option<MachineSample>> {
         let row = Sample::of(s.world(), s.stats());
+        let powers = if scene.output.surfaces { surface_powers(s, &mut surface_rows.borrow_mut()) } else { String::new() };
         if !moving {
-            row.write(ts, stage)?;
+            row.write_with(ts, stage, &powers)?;
             return Ok(None);
         }
         let m = machine_sample(s, bowl);
         row.write_with(ts, stage, &format!(
-            ",{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e}",
+            ",{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e}{powers}",
             m.coords[0], m.coords[1], m.coords[2], m.coords[3], m.coords[4], m.coords[5], m.flow.circulation, m.flow.rollover
         ))?;
         Ok(Some(m))
     };
+    let wear: Vec<Option<(f64, f64)>> = infos.iter().map(|i| i.wear).collect();
     let steps_of = |secs: f64| ((secs / dt).round() as u64).max(1);
     let mut sink_forces = Vec::new();
     let mut sink_seconds = 0.0;
@@ -485,11 +498,14 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                 let t_spin = stepper.world().time;
                 stepper.machine_mut().start_spin(t_spin);
                 stepper.record_impacts(true);
+                if scene.output.surfaces {
+                    stepper.record_surfaces(true);
+                }
                 if let Some(f) = frames.as_mut() {
                     io::write_particles(f, stepper.world(), &mut order)?;
                 }
                 if opts.vtk_every.is_some() {
-                    io::vtk::write_frame(out, stepper.world(), &mut vtk_frames)?;
+                    write_vtk_frame(out, stepper.as_ref(), &wear, &mut vtk_frames)?;
                 }
                 (stepper.world().step, steps_of(opts.duration.unwrap_or(scene.duration)), 0)
             }
@@ -528,7 +544,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                 }
             }
             if every_vtk.is_some_and(|e| done % e == 0) {
-                io::vtk::write_frame(out, stepper.world(), &mut vtk_frames)?;
+                write_vtk_frame(out, stepper.as_ref(), &wear, &mut vtk_frames)?;
             }
             if every_ck.is_some_and(|e| done % e == 0) && done < run_steps {
                 let ck = io::checkpoint::Checkpoint {
@@ -542,6 +558,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                     vtk_frames: vtk_frames.clone(),
                     engine: stepper.save_state(),
                     samples: samples.iter().map(|m| (m.t, m.shaft, m.coords, m.flow.circulation, m.flow.rollover)).collect(),
+                    surface_rows: surface_rows.borrow().clone(),
                 };
                 io::checkpoint::write(&out.join("checkpoint.vbck"), &ck)?;
             }
@@ -567,11 +584,16 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     if moving {
         summary.machine = Some(machine_summary(stepper.as_mut(), &samples));
     }
+    let mut surfaces_written = Ok(());
+    if let Some(acc) = stepper.surfaces() {
+        summary.surfaces = infos.iter().zip(&acc.walls).map(|(i, c)| crate::surface::SurfaceSummary::of(i, c, acc.seconds)).collect();
+        surfaces_written = io::vtk::write_surfaces(out, stepper.world(), acc, &wear, None);
+    }
     // the sink is closed however the run ended, so a recording is readable up to its last frame
     let result = match (result, sink.map(|k| k.finish())) {
         (Err(e), _) => Err(e),
         (Ok(()), Some(Err(e))) => Err(e),
-        (Ok(()), _) => Ok(()),
+        (Ok(()), _) => surfaces_written,
     };
     match &result {
         Ok(()) => summary.status = "completed".into(),
@@ -586,6 +608,38 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     }
     io::write_json(&out.join("summary.json"), &summary)?;
     result.map(|_| summary)
+}
+
+/// The surfaces' impact and sliding power since the last row [W], as CSV columns (`,P_imp,P_slide` a
+/// surface); `last` holds the time and totals of the last row and is moved on.
+fn surface_powers(s: &dyn Stepper, last: &mut (f64, Vec<(f64, f64)>)) -> String {
+    let t = s.world().time;
+    let walls = s.world().walls.len();
+    let now: Vec<(f64, f64)> = match s.surfaces() {
+        Some(acc) => (0..walls).map(|w| {
+            let c = acc.wall_total(w);
+            (c.impact_energy, c.sliding_work)
+        }).collect(),
+        None => vec![(0.0, 0.0); walls],
+    };
+    let span = t - last.0;
+    let mut out = String::new();
+    for (k, &(e, w)) in now.iter().enumerate() {
+        let (e0, w0) = last.1.get(k).copied().unwrap_or((0.0, 0.0));
+        let rate = |a: f64, b: f64| if span > 0.0 { (a - b) / span } else { 0.0 };
+        out.push_str(&format!(",{:.6e},{:.6e}", rate(e, e0), rate(w, w0)));
+    }
+    *last = (t, now);
+    out
+}
+
+/// A VTK frame: particles and walls, and with surface accounts each mesh surface's totals so far.
+fn write_vtk_frame(out: &std::path::Path, s: &dyn Stepper, wear: &[Option<(f64, f64)>], frames: &mut Vec<(f64, String)>) -> Result<()> {
+    io::vtk::write_frame(out, s.world(), frames)?;
+    match s.surfaces() {
+        Some(acc) => io::vtk::write_surfaces(out, s.world(), acc, wear, Some(frames.len() - 1)),
+        None => Ok(()),
+    }
 }
 
 /// Builds a snapshot and hands it to the sink; adds the time it took to `seconds`.

@@ -24,6 +24,8 @@ pub struct Material {
     pub friction: f64,
     /// Rolling friction coefficient mu_r [-] (torque = mu_r R* |F_n|).
     pub rolling_friction: f64,
+    /// Archard wear coefficient k [-] and hardness H [Pa] of a surface of this material, when given.
+    pub wear: Option<(f64, f64)>,
 }
 
 impl Material {
@@ -152,6 +154,7 @@ mod tests {
             restitution: 1.0,
             friction: 0.0,
             rolling_friction: 0.0,
+            wear: None,
         }
     }
 

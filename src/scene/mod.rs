@@ -6,6 +6,7 @@
 mod machine_spec;
 pub mod material;
 pub mod raw;
+mod workpiece;
 
 use crate::diagnostics;
 use crate::error::{Error, Result};
@@ -112,6 +113,8 @@ pub struct FillSpec {
 pub struct OutputSpec {
     pub particles_every: Option<f64>,
     pub timeseries_every: f64,
+    /// Surface accounting ([`crate::surface`]) during the spin.
+    pub surfaces: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -229,6 +232,14 @@ impl Scene {
                 restitution: unit_interval(&key("restitution"), m.restitution)?,
                 friction: non_negative(&key("friction"), m.friction, "a friction coefficient >= 0, e.g. 0.35")?,
                 rolling_friction: non_negative(&key("rolling_friction"), m.rolling_friction, "a rolling friction coefficient >= 0, e.g. 0.01")?,
+                wear: match (m.wear_coefficient, m.hardness) {
+                    (None, None) => None,
+                    (Some(k), Some(h)) => Some((
+                        non_negative(&key("wear_coefficient"), k, "Archard's dimensionless wear coefficient, e.g. 1e-4")?,
+                        positive(&key("hardness"), h, "a hardness in Pa, e.g. 2e9 (HV 200)")?,
+                    )),
+                    _ => return Err(Error::invalid(key("wear_coefficient"), format!("{:?} / hardness {:?}", m.wear_coefficient, m.hardness), "Archard wear needs both the wear coefficient and the hardness", "give both wear_coefficient and hardness, or neither")),
+                },
             });
         }
         let material_id = |key: &str, name: &str| -> Result<u16> {
@@ -440,6 +451,10 @@ impl Scene {
                 carried.push(k);
             }
             let mut wall = Wall::new(shape, material_id(&key("material"), material)?);
+            wall.name = format!("wall_{k}");
+            if matches!(w, RawWall::BoxMesh { .. }) {
+                wall.kind = "box_mesh";
+            }
             if let Some(RawMotion::Sine { amplitude, omega, phase_deg }) = motion {
                 wall.state.motion = WallMotion::Sine {
                     amplitude: vec3(&key("motion.amplitude"), *amplitude)?,
@@ -448,6 +463,14 @@ impl Scene {
                 };
             }
             walls.push(wall);
+        }
+
+        // fixtured parts ride on the container with the walls it carries (or stand still with a fixed bowl)
+        for part in workpiece::build(&raw.workpieces, base_dir, r_max, &walls, &material_id)? {
+            if !carried.is_empty() {
+                carried.push(walls.len());
+            }
+            walls.push(part);
         }
 
         let machine = machine_spec::build(raw.container.as_ref(), raw.drive.as_ref(), carried, gravity)?;
@@ -541,6 +564,7 @@ impl Scene {
                 let base = duration / 200.0;
                 machine.omega().map(|w| base.min(std::f64::consts::TAU / w.abs() / 20.0)).unwrap_or(base)
             }), "an interval in s")?,
+            surfaces: raw.output.surfaces.unwrap_or(!raw.workpieces.is_empty()),
         };
         let g = &raw.guard;
         let guard = GuardSpec {
@@ -583,6 +607,23 @@ impl Scene {
             ));
         }
         Ok(scene)
+    }
+
+    /// What each wall is for the surface accounts: name, kind, triangle areas (none for an unbounded
+    /// analytic wall) and its material's wear constants.
+    pub fn surface_infos(&self) -> Vec<crate::surface::SurfaceInfo> {
+        self.walls
+            .iter()
+            .map(|w| crate::surface::SurfaceInfo {
+                name: w.name.clone(),
+                kind: w.kind.to_string(),
+                cell_areas: match &w.shape {
+                    WallShape::Mesh(m) => Some((0..m.triangles.len()).map(|t| m.triangle_area(t)).collect()),
+                    _ => None,
+                },
+                wear: self.materials[w.material as usize].wear,
+            })
+            .collect()
     }
 
     /// Largest number of particles the scene will have.

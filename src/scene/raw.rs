@@ -43,6 +43,32 @@ pub struct RawScene {
     pub container: Option<RawContainer>,
     #[serde(default)]
     pub drive: Option<RawDrive>,
+    /// Parts in the media, whose surfaces are accounted (see `crate::surface`).
+    #[serde(default)]
+    pub workpieces: Vec<RawWorkpiece>,
+}
+
+/// A part in the media: an STL surface placed in the bowl frame.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawWorkpiece {
+    /// Letters, digits, `_` and `-` (it names the part's outputs, e.g. `surfaces/NAME.vtp`).
+    pub name: String,
+    /// STL path, relative to the scene file.
+    pub file: String,
+    /// Length unit of the file in m (0.001 for a file in mm).
+    #[serde(default)]
+    pub scale: Option<f64>,
+    /// Where the file's origin goes, bowl frame [m].
+    #[serde(default)]
+    pub position: Option<[f64; 3]>,
+    /// Rotation of the part about the bowl frame's x, then y, then z axis [deg].
+    #[serde(default)]
+    pub orientation_deg: Option<[f64; 3]>,
+    pub material: String,
+    /// "fixtured": held by a fixture on the container, moving with it (its reactions act on the
+    /// container as the walls' do).
+    pub mode: String,
 }
 
 /// The machine's container (Table 1 of the paper, in SI; see presets/paper-table1.toml).
@@ -180,6 +206,12 @@ pub struct RawMaterial {
     pub friction: f64,
     #[serde(default)]
     pub rolling_friction: f64,
+    /// Archard wear coefficient k of a surface of this material [-] (with `hardness`: wear volumes).
+    #[serde(default)]
+    pub wear_coefficient: Option<f64>,
+    /// Hardness H [Pa] (Vickers, in Pa: HV x 9.807e6).
+    #[serde(default)]
+    pub hardness: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -326,6 +358,9 @@ pub struct RawOutput {
     /// Interval of timeseries.csv rows [s]; default duration / 200.
     #[serde(default)]
     pub timeseries_every: Option<f64>,
+    /// Surface accounting on every wall and workpiece (default: on when the scene has workpieces).
+    #[serde(default)]
+    pub surfaces: Option<bool>,
 }
 
 #[derive(Debug, Deserialize, Default)]

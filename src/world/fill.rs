@@ -42,12 +42,27 @@ pub fn place(
         }
     };
     let mut buf = ContactBuf::default();
+    // closed workpieces: a sphere wholly inside one touches no triangle, yet does not fit
+    let solids: Vec<(usize, &crate::geometry::TriangleMesh)> = walls
+        .iter()
+        .enumerate()
+        .filter_map(|(k, w)| match &w.shape {
+            crate::geometry::WallShape::Mesh(m) if w.kind == "workpiece" && m.open_edges() == 0 => Some((k, &**m)),
+            _ => None,
+        })
+        .collect();
     let fits = |placed: &[ParticleInit], grid: &HashMap<(i64, i64, i64), Vec<usize>>, p: DVec3, r: f64, buf: &mut ContactBuf| {
         for w in walls {
             buf.clear();
             let local = w.state.rotation.inverse() * (p - w.state.translation);
             w.shape.contacts(local, r, buf);
             if !buf.is_empty() {
+                return false;
+            }
+        }
+        for &(k, m) in &solids {
+            let w = &walls[k];
+            if m.contains(w.state.rotation.inverse() * (p - w.state.translation)) {
                 return false;
             }
         }

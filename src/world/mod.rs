@@ -228,13 +228,20 @@ pub struct Wall {
     pub shape: WallShape,
     pub material: u16,
     pub state: WallState,
+    /// What the user calls it (a workpiece's `name`, else `walls[K]`), and what it is (`plane`, `bowl`,
+    /// `mesh`, `box_mesh`, `workpiece`): the surface accounts' names.
+    pub name: String,
+    pub kind: &'static str,
 }
 
 impl Wall {
     pub fn new(shape: WallShape, material: u16) -> Self {
+        let kind = shape.kind();
         Wall {
             shape,
             material,
+            name: String::new(),
+            kind,
             state: WallState {
                 rotation: DQuat::IDENTITY,
                 translation: DVec3::ZERO,

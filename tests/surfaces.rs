@@ -1,0 +1,259 @@
+//! Surface accounting on workpieces ([`vibrobowl::surface`]) against analytic values and invariants:
+//! a normal impact on a fixtured plate (impact energy, dissipated work, impulse), a sphere sliding into
+//! rolling (the sliding work the rigid-body solution dissipates), the same plate as 2 and 200 triangles,
+//! bit-identical totals for 1 and 2 threads, and accounting that never changes the trajectories.
+
+mod common;
+use common::rel;
+use glam::DVec3;
+use std::path::Path;
+use vibrobowl::geometry::parts;
+use vibrobowl::runner::{build_stepper, build_world};
+use vibrobowl::scene::Scene;
+use vibrobowl::step::Stepper;
+
+const R: f64 = 0.005;
+const RHO: f64 = 2500.0;
+
+fn sphere_mass() -> f64 {
+    RHO * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3)
+}
+
+/// A sphere and a fixtured square plate of side 0.1 m (z = 0, centred on the origin) cut into
+/// `cells` x `cells` squares, in `dir`.
+fn plate_scene(dir: &Path, cells: usize, sphere: &str, extra: &str) -> Scene {
+    parts::write_stl(&dir.join("plate.stl"), &parts::plate(0.1, 0.1, cells, cells)).unwrap();
+    let text = format!(
+        r#"
+format_version = 1
+name = "plate"
+duration = 0.01
+{extra}
+[time_step]
+dt = 2e-7
+[[materials]]
+name = "media"
+young_modulus = 1e8
+poisson_ratio = 0.25
+density = {RHO}
+restitution = 0.5
+friction = 0.3
+[[materials]]
+name = "steel"
+young_modulus = 2e11
+poisson_ratio = 0.3
+density = 7800.0
+restitution = 0.5
+friction = 0.3
+[[particles]]
+{sphere}
+radius = {R}
+material = "media"
+[[workpieces]]
+name = "plate"
+file = "plate.stl"
+position = [-0.05, -0.05, 0.0]
+material = "steel"
+mode = "fixtured"
+"#
+    );
+    Scene::from_toml(&text, "test", dir, &[]).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn accounted(scene: &Scene, threads: usize, steps: u64) -> Box<dyn Stepper> {
+    let mut s = build_stepper(scene, build_world(scene).unwrap(), threads);
+    s.record_surfaces(true);
+    s.step_n(steps).unwrap();
+    s
+}
+
+/// A sphere hits the plate normally at v = 1 m/s without gravity. The impact energy is 1/2 m v^2 taken
+/// at the first contact step, where the free flight has left v exact (1e-9: round-off). The damped Hertz
+/// law with the attractive end of contact rebounds at exactly e (tests/impact.rs), so the contact
+/// dissipates 1/2 m v^2 (1 - e^2) and its impulse is m v (1 + e); 1 % covers the rectangle rule at
+/// t_c / 1800 (dt 2e-7 s against t_c ~ 3.6e-4 s). One impact, on one triangle.
+#[test]
+fn a_normal_impact_on_a_plate_gives_the_rigid_body_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let (v, e, m) = (1.0, 0.5, sphere_mass());
+    let scene = plate_scene(dir.path(), 1, &format!("position = [0.013, -0.021, {}]\nvelocity = [0.0, 0.0, -{v}]", R + 1e-4), "gravity = [0.0, 0.0, 0.0]");
+    let s = accounted(&scene, 1, 5000);
+    let p = s.world().particles.vel[0];
+    assert!(p.z > 0.0 && (p.z / v - e).abs() < 1e-3, "rebound {p}");
+    let acc = s.surfaces().unwrap();
+    let t = acc.wall_total(0);
+    assert_eq!(t.impacts, 1);
+    assert!(rel(t.impact_energy, 0.5 * m * v * v) < 1e-9, "impact energy {} against {}", t.impact_energy, 0.5 * m * v * v);
+    assert!(rel(t.dissipated_normal_work, 0.5 * m * v * v * (1.0 - e * e)) < 0.01, "dissipated {}", t.dissipated_normal_work);
+    assert!(rel(t.normal_impulse, m * v * (1.0 + e)) < 0.01, "impulse {}", t.normal_impulse);
+    assert_eq!(t.sliding_work, 0.0, "a normal impact does not slide");
+    assert_eq!(acc.walls[0].iter().filter(|c| c.impacts > 0).count(), 1);
+    assert!((acc.seconds - 5000.0 * 2e-7).abs() < 1e-15);
+}
+
+/// A sphere launched sliding at v0 without spin on the plate under gravity: Coulomb friction mu m g
+/// brakes it until it rolls at 5 v0 / 7, dissipating 1/2 m v0^2 - 1/2 (7/5) m (5 v0/7)^2 = m v0^2 / 7
+/// (DESIGN.md's sliding-to-rolling solution). All of it is sliding work: 1 % (the tangential spring's
+/// stored energy and the time the contact first sticks are far below it).
+#[test]
+fn sliding_into_rolling_dissipates_the_rigid_body_energy_as_sliding_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let (v0, m, g) = (0.4, sphere_mass(), 9.81);
+    // rest at the static Hertz overlap, so the start rings little
+    let e_star = 1.0 / ((1.0 - 0.25f64.powi(2)) / 1e8 + (1.0 - 0.3f64.powi(2)) / 2e11);
+    let d0 = (m * g / (4.0 / 3.0 * e_star * R.sqrt())).powf(2.0 / 3.0);
+    // along x at y = -0.03 from x = 0: inside one triangle of the two (the diagonal is y = x)
+    let scene = plate_scene(dir.path(), 1, &format!("position = [0.0, -0.03, {}]\nvelocity = [{v0}, 0.0, 0.0]", R - d0), "");
+    let t_roll = 2.0 * v0 / (7.0 * 0.3 * g);
+    let s = accounted(&scene, 1, ((1.5 * t_roll) / 2e-7) as u64);
+    let w = s.surfaces().unwrap().wall_total(0).sliding_work;
+    let want = m * v0 * v0 / 7.0;
+    assert!(rel(w, want) < 0.01, "sliding work {w} against m v0^2 / 7 = {want}");
+    let v = s.world().particles.vel[0];
+    assert!(rel(v.x, 5.0 * v0 / 7.0) < 0.01, "rolling speed {v}");
+}
+
+/// The same impacts (one normal, one oblique with sliding) on the plate as 2 triangles and as 200: the
+/// contacts lie inside a face of either, so the totals agree to round-off (1e-9).
+#[test]
+fn two_or_two_hundred_triangles_give_the_same_totals() {
+    let run = |cells: usize| {
+        let dir = tempfile::tempdir().unwrap();
+        let sphere = format!("position = [0.0131, -0.0217, {}]\nvelocity = [0.6, 0.2, -1.0]\nangular_velocity = [30.0, 0.0, 0.0]", R + 1e-4);
+        let scene = plate_scene(dir.path(), cells, &sphere, "gravity = [0.0, 0.0, 0.0]");
+        let s = accounted(&scene, 1, 5000);
+        (s.surfaces().unwrap().wall_total(0), s.surfaces().unwrap().walls[0].len())
+    };
+    let ((a, na), (b, nb)) = (run(1), run(10));
+    assert_eq!((na, nb), (2, 200));
+    assert_eq!(a.impacts, 1);
+    assert_eq!(a.impacts, b.impacts);
+    assert!(a.sliding_work > 0.0, "the oblique impact slides");
+    for (x, y, what) in [
+        (a.impact_energy, b.impact_energy, "impact energy"),
+        (a.normal_impulse, b.normal_impulse, "impulse"),
+        (a.dissipated_normal_work, b.dissipated_normal_work, "dissipated"),
+        (a.sliding_work, b.sliding_work, "sliding work"),
+        (a.max_normal_force, b.max_normal_force, "max force"),
+    ] {
+        assert!(rel(x, y) < 1e-9, "{what}: {x} with 2 triangles, {y} with 200");
+    }
+}
+
+/// Media poured on a fixtured ring in a box: the totals, per triangle, are bit for bit the same on 1 and
+/// 2 threads (chunk events are added in chunk order), and turning the accounting on changes no
+/// trajectory.
+#[test]
+fn accounting_repeats_for_any_thread_count_and_changes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    parts::write_stl(&dir.path().join("ring.stl"), &parts::ring(0.02, 0.035, 0.012, 32)).unwrap();
+    let text = r#"
+format_version = 1
+name = "ring bed"
+duration = 0.05
+[[materials]]
+name = "media"
+young_modulus = 5e7
+poisson_ratio = 0.25
+density = 2500.0
+restitution = 0.5
+friction = 0.4
+[[materials]]
+name = "steel"
+young_modulus = 2e11
+poisson_ratio = 0.3
+density = 7800.0
+restitution = 0.5
+friction = 0.3
+wear_coefficient = 1e-4
+hardness = 2e9
+[[walls]]
+type = "box_mesh"
+min = [-0.1, -0.1, 0.0]
+max = [0.1, 0.1, 0.3]
+material = "steel"
+[fill]
+count = 1500
+material = "media"
+radius = 0.004
+region = { type = "box", min = [-0.1, -0.1, 0.0], max = [0.1, 0.1, 0.12] }
+[[workpieces]]
+name = "ring"
+file = "ring.stl"
+position = [0.0, 0.0, 0.04]
+orientation_deg = [90.0, 0.0, 0.0]
+material = "steel"
+mode = "fixtured"
+"#;
+    let scene = Scene::from_toml(text, "test", dir.path(), &[]).unwrap_or_else(|e| panic!("{e}"));
+    assert!(scene.output.surfaces, "on by default with a workpiece");
+    let run = |threads: usize, account: bool| {
+        let mut s = build_stepper(&scene, build_world(&scene).unwrap(), threads);
+        s.record_surfaces(account);
+        s.step_n(12000).unwrap();
+        let acc = s.surfaces().cloned();
+        (s.world().particles.pos.clone(), acc)
+    };
+    let (pos1, acc1) = run(1, true);
+    let (pos2, acc2) = run(2, true);
+    let (pos_off, acc_off) = run(2, false);
+    let (acc1, acc2) = (acc1.unwrap(), acc2.unwrap());
+    assert!(acc_off.is_none());
+    assert_eq!(pos1, pos2);
+    assert_eq!(pos1, pos_off, "accounting changed a trajectory");
+    assert_eq!(acc1, acc2, "the totals differ between 1 and 2 threads");
+    let ring = acc1.wall_total(1);
+    assert!(ring.impacts > 20 && ring.impact_energy > 0.0 && ring.sliding_work > 0.0, "{ring:?}");
+    let floor = acc1.wall_total(0);
+    assert!(floor.impacts > ring.impacts, "the box takes most of the pour: {floor:?} against {ring:?}");
+    let infos = scene.surface_infos();
+    let summary = vibrobowl::surface::SurfaceSummary::of(&infos[1], &acc1.walls[1], acc1.seconds);
+    assert_eq!(summary.name, "ring");
+    assert!(summary.wear_volume_m3.unwrap() > 0.0);
+    assert!(summary.energy_per_area_cov.unwrap() > 0.0 && summary.low_intensity_area_fraction.unwrap() < 1.0);
+}
+
+/// Parts that would start inside a wall or another part, and the modes this build has not, are refused
+/// by name before anything runs.
+#[test]
+fn misplaced_parts_and_unknown_modes_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    parts::write_stl(&dir.path().join("bar.stl"), &parts::closed_box(DVec3::ZERO, DVec3::new(0.05, 0.01, 0.01))).unwrap();
+    let base = |parts: &str| {
+        format!(
+            r#"
+format_version = 1
+duration = 0.1
+[[materials]]
+name = "m"
+young_modulus = 1e8
+poisson_ratio = 0.25
+density = 2500.0
+restitution = 0.5
+friction = 0.3
+[[walls]]
+type = "bowl"
+inner_radius = 0.1
+outer_radius = 0.2
+floor_z = 0.0
+material = "m"
+[[particles]]
+position = [0.15, 0.0, 0.05]
+radius = 0.004
+material = "m"
+{parts}
+"#
+        )
+    };
+    let part = |name: &str, pos: [f64; 3], mode: &str| format!("[[workpieces]]\nname = \"{name}\"\nfile = \"bar.stl\"\nposition = {pos:?}\nmaterial = \"m\"\nmode = \"{mode}\"\n");
+    let err = |text: String| Scene::from_toml(&text, "t", dir.path(), &[]).err().map(|e| e.to_string()).unwrap_or_default();
+    assert!(Scene::from_toml(&base(&part("bar", [0.13, 0.0, 0.03], "fixtured")), "t", dir.path(), &[]).is_ok());
+    let e = err(base(&part("bar", [0.13, 0.0, -0.01], "fixtured")));
+    assert!(e.contains("`bar` overlaps wall_0"), "{e}");
+    let e = err(base(&(part("a", [0.13, 0.0, 0.03], "fixtured") + &part("b", [0.14, 0.005, 0.035], "fixtured"))));
+    assert!(e.contains("`b` and `a` overlap"), "{e}");
+    let e = err(base(&part("bar", [0.13, 0.0, 0.03], "free")));
+    assert!(e.contains("workpieces[0].mode") && e.contains("free"), "{e}");
+    let e = err(base(&(part("a", [0.13, 0.0, 0.03], "fixtured") + &part("a", [0.13, 0.05, 0.03], "fixtured"))));
+    assert!(e.contains("another surface has this name"), "{e}");
+}
