@@ -69,6 +69,21 @@ pub enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Write a workpiece's surface as binary STL, in metres: `ring INNER OUTER HEIGHT`, `bar LENGTH WIDTH
+    /// HEIGHT` (a closed box from the origin), `cylinder RADIUS HEIGHT` or `plate SIDE_X SIDE_Y` (an open
+    /// square at z = 0).
+    Part {
+        #[arg(value_enum)]
+        kind: PartKind,
+        /// The part's dimensions [m].
+        #[arg(required = true, num_args = 2..=3)]
+        size: Vec<f64>,
+        /// Segments round a ring or cylinder; squares a side of a plate.
+        #[arg(long, default_value_t = 48)]
+        segments: usize,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Throughput of the LIGGGHTS reference bed (shaken box), in particle-steps per second.
     Bench {
         /// Particle counts.
@@ -177,7 +192,22 @@ pub enum StudyKind {
 #[derive(Debug, Subcommand)]
 pub enum SweepAction {
     /// Gather the finished points of DIR into results.csv, results.md and results.png.
-    Collect { dir: PathBuf },
+    Collect {
+        dir: PathBuf,
+        /// Also plot these outputs, each to results_OUTPUT.png (circulation, rollover, amp_x, amp_z,
+        /// tilt_x, or a surface metric NAME.METRIC such as ring.sliding_work_per_area_j_m2).
+        #[arg(long = "plot", value_name = "OUTPUT")]
+        plots: Vec<String>,
+    },
     /// Run point INDEX of DIR/plan.json (what a Slurm array task does).
     RunPoint { dir: PathBuf, index: usize },
+}
+
+/// The shapes `vibrobowl part` makes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PartKind {
+    Ring,
+    Bar,
+    Cylinder,
+    Plate,
 }

@@ -50,8 +50,8 @@ fn run_sweep(action: Option<cli::SweepAction>, file: Option<std::path::PathBuf>,
         println!("{done} of {} points finished ({failed} failed or blew up); results in {}", rows.len(), dir.join("results.md").display());
     };
     match (action, file) {
-        (Some(cli::SweepAction::Collect { dir }), _) => {
-            let rows = sweep::collect(&dir)?;
+        (Some(cli::SweepAction::Collect { dir, plots }), _) => {
+            let rows = sweep::collect_plotting(&dir, &plots)?;
             print(&rows, &dir);
             Ok(())
         }
@@ -112,6 +112,31 @@ fn run_study(study: cli::StudyKind) -> vibrobowl::Result<()> {
     }
 }
 
+/// `vibrobowl part`: the surface of a generated workpiece, checked as the scene will check it, to STL.
+fn write_part(kind: cli::PartKind, size: &[f64], segments: usize, out: &std::path::Path) -> vibrobowl::Result<()> {
+    use vibrobowl::geometry::parts;
+    let bad = |why: &str| vibrobowl::Error::invalid("size", format!("{size:?}"), why.to_string(), "give the part's dimensions in metres, e.g. `vibrobowl part ring 0.02 0.035 0.01 --out ring.stl`");
+    if size.iter().any(|x| !(x.is_finite() && *x > 0.0 && *x < 100.0)) {
+        return Err(bad("every dimension is a length in m, above 0 and below 100"));
+    }
+    if !(3..=4096).contains(&segments) {
+        return Err(vibrobowl::Error::invalid("--segments", segments, "between 3 and 4096 segments", "use e.g. --segments 48"));
+    }
+    let surface = match (kind, size) {
+        (cli::PartKind::Ring, &[ri, ro, h]) if ri < ro => parts::ring(ri, ro, h, segments),
+        (cli::PartKind::Ring, _) => return Err(bad("a ring takes INNER OUTER HEIGHT, inner < outer")),
+        (cli::PartKind::Bar, &[l, w, h]) => parts::closed_box(glam::DVec3::ZERO, glam::DVec3::new(l, w, h)),
+        (cli::PartKind::Cylinder, &[r, h]) => parts::prism(r, h, segments),
+        (cli::PartKind::Plate, &[x, y]) => parts::plate(x, y, segments, segments),
+        _ => return Err(bad("a bar takes LENGTH WIDTH HEIGHT, a cylinder RADIUS HEIGHT, a plate SIDE_X SIDE_Y")),
+    };
+    let mesh = vibrobowl::geometry::TriangleMesh::new(surface.0.clone(), surface.1.clone(), 0.001).map_err(|e| bad(&e.to_string()))?;
+    parts::write_stl(out, &surface).map_err(|source| vibrobowl::Error::Output { path: out.to_path_buf(), source })?;
+    let closed = if mesh.open_edges() == 0 { "closed" } else { "open" };
+    println!("wrote {} ({} triangles, {closed}, area {:.4e} m^2)", out.display(), mesh.triangles.len(), (0..mesh.triangles.len()).map(|t| mesh.triangle_area(t)).sum::<f64>());
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -129,6 +154,7 @@ fn main() -> ExitCode {
             println!("placed: {} particles without overlap", world.particles.len());
             Ok(())
         }),
+        Some(Command::Part { kind, size, segments, out }) => write_part(kind, &size, segments, &out),
         Some(Command::Run { threads, .. }) if threads > 256 => {
             eprintln!("error: --threads {threads}: at most 256 worker threads\n  fix: use the number of cores, e.g. --threads 2");
             return ExitCode::FAILURE;

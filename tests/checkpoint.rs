@@ -58,6 +58,33 @@ fn a_checkpoint_of_another_format_version_or_scene_is_refused() {
     assert!(!o.status.success() && e.contains("format version 99") && e.contains("fix:"), "{e}");
 }
 
+/// Single-bit flips anywhere in a checkpoint's body or checksum (40 spread over the file) are refused by
+/// name (the checksum), never resumed with other values; a file cut short is refused the same way.
+#[test]
+fn a_damaged_checkpoint_is_refused_by_its_checksum() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = preset("bowl-small.toml");
+    run(&[small.as_str(), "--duration", "0.02", "--checkpoint-every", "0.01", "--set", "fill.count=40"], dir.path());
+    let good = std::fs::read(dir.path().join("checkpoint.vbck")).unwrap();
+    // the body starts after the magic, the format version and the crate version string
+    let header = 15 + 4 + 2 + u16::from_le_bytes([good[19], good[20]]) as usize;
+    let bad = dir.path().join("bad.vbck");
+    let resume = |bytes: &[u8]| {
+        std::fs::write(&bad, bytes).unwrap();
+        let o = vibrobowl().args(["run", "--headless", "--quiet", &small, "--set", "fill.count=40", "--resume"]).arg(&bad).arg("--out").arg(dir.path()).output().unwrap();
+        (o.status.success(), String::from_utf8_lossy(&o.stderr).to_string())
+    };
+    for k in 0..40 {
+        let bit = header * 8 + k * (good.len() - header) * 8 / 40 + k % 8;
+        let mut bytes = good.clone();
+        bytes[bit / 8] ^= 1 << (bit % 8);
+        let (ok, e) = resume(&bytes);
+        assert!(!ok && e.contains("checksum"), "bit {bit} of {}: {e}", good.len() * 8);
+    }
+    let (ok, e) = resume(&good[..good.len() - 100]);
+    assert!(!ok && e.contains("checksum"), "cut file: {e}");
+}
+
 /// Parses a .vtp file fully (well-formed XML) and returns NumberOfPoints and the names and value counts of
 /// its DataArrays.
 fn parse_vtp(path: &Path) -> (usize, Vec<(String, usize)>) {

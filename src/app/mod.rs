@@ -291,6 +291,9 @@ impl AppState {
             ui.selectable_value(&mut self.view.colour_by, ColourBy::ContactForce, "force");
             ui.selectable_value(&mut self.view.colour_by, ColourBy::Height, "height");
         });
+        if !self.latest.surfaces.is_empty() {
+            self.surfaces_ui(ui);
+        }
         ui.checkbox(&mut self.view.show_contacts, "contact-force network");
         ui.checkbox(&mut self.view.show_grid, "ground grid and axes");
         ui.add(egui::Slider::new(&mut self.view.magnification, 1.0..=100.0).logarithmic(true).text("container motion x"));
@@ -298,6 +301,43 @@ impl AppState {
         {
             ui.separator();
             self.record_ui(ui);
+        }
+    }
+
+    /// The surface map: which field colours the accounted surfaces, its colour bar with units, and a
+    /// reset of the accounts (so that after a change of operating point the map shows the new one).
+    fn surfaces_ui(&mut self, ui: &mut egui::Ui) {
+        use crate::surface::Intensity;
+        ui.horizontal(|ui| {
+            ui.label("surfaces by");
+            ui.selectable_value(&mut self.view.surface_map, None, "off");
+            for i in Intensity::ALL {
+                let short = match i {
+                    Intensity::ImpactEnergy => "impact energy",
+                    Intensity::SlidingWork => "sliding work",
+                    Intensity::Pressure => "pressure",
+                };
+                ui.selectable_value(&mut self.view.surface_map, Some(i), short);
+            }
+        });
+        if let Some(i) = self.view.surface_map {
+            let top = view::surface_map_top(&self.latest, i);
+            ui.horizontal(|ui| {
+                ui.label("0");
+                let (rect, _) = ui.allocate_exact_size(egui::vec2(160.0, 12.0), egui::Sense::hover());
+                let steps = 32;
+                for k in 0..steps {
+                    let [r, g, b] = crate::io::viridis((k as f32 + 0.5) / steps as f32);
+                    let x0 = rect.left() + rect.width() * k as f32 / steps as f32;
+                    let cell = egui::Rect::from_min_max(egui::pos2(x0, rect.top()), egui::pos2(x0 + rect.width() / steps as f32 + 0.5, rect.bottom()));
+                    ui.painter().rect_filled(cell, 0.0, egui::Color32::from_rgb((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8));
+                }
+                ui.label(format!("{top:.2e} {}", i.unit()));
+            });
+            ui.label(format!("{} per triangle, over {:.2} s of accounts", i.label(), self.latest.surfaces.first().map_or(0.0, |v| v.seconds)));
+        }
+        if ui.button("reset accumulators").on_hover_text("set every surface's totals to zero: the maps then show the operating point from now on").clicked() {
+            self.sim.send(Command::ResetSurfaces);
         }
     }
 
@@ -335,6 +375,9 @@ impl AppState {
                 row("displacement", format!("{:.2} {:.2} {:.2} mm", c.displacement.x * 1e3, c.displacement.y * 1e3, c.displacement.z * 1e3));
             }
             row("circulation", format!("{:.1} mm/s", s.circulation * 1e3));
+            for v in &s.surfaces {
+                row(&format!("{}: impact, sliding power", v.name), format!("{:.3e} W, {:.3e} W", v.impact_power, v.sliding_power));
+            }
         });
         if let Some(n) = &s.notice {
             ui.label(n);

@@ -87,11 +87,34 @@ pub struct ViewSettings {
     /// The container's displacement is drawn this many times larger (1: true scale).
     pub magnification: f32,
     pub show_grid: bool,
+    /// Accounted mesh surfaces drawn coloured by this field (their triangles' edges), else plain.
+    pub surface_map: Option<crate::surface::Intensity>,
 }
 
 impl Default for ViewSettings {
     fn default() -> Self {
-        ViewSettings { colour_by: ColourBy::Speed, range: None, show_contacts: true, magnification: 1.0, show_grid: true }
+        ViewSettings { colour_by: ColourBy::Speed, range: None, show_contacts: true, magnification: 1.0, show_grid: true, surface_map: Some(crate::surface::Intensity::ImpactEnergy) }
+    }
+}
+
+/// The largest value of field `i` over every accounted mesh surface (the top of the map's colour bar).
+pub fn surface_map_top(s: &Snapshot, i: crate::surface::Intensity) -> f32 {
+    let k = crate::surface::Intensity::ALL.iter().position(|&x| x == i).unwrap_or(0);
+    s.surfaces.iter().flat_map(|v| v.fields[k].iter().copied()).fold(0.0f32, f32::max)
+}
+
+/// An accounted mesh surface as the edges of its triangles, each triangle's in the colour of its value
+/// of `field` on a 0..`top` scale (so the map shows triangle by triangle).
+fn surface_wireframe(wall: &WallView, field: &[f32], top: f32, out: &mut Vec<LineInstance>) {
+    let WallShape::Mesh(m) = &wall.shape else { return };
+    let to_world = |p: DVec3| (wall.rotation * p + wall.translation).as_vec3();
+    let top = top.max(f32::MIN_POSITIVE);
+    for (t, &v) in m.triangles.iter().zip(field) {
+        let [r, g, b] = colour_map(v / top);
+        let [a, bb, c] = t.map(|k| to_world(m.vertices[k as usize]));
+        for (p, q) in [(a, bb), (bb, c), (c, a)] {
+            out.push(line(p, q, 2.5, wall.on_container, [r, g, b, 1.0]));
+        }
     }
 }
 
@@ -266,8 +289,13 @@ pub fn build_frame(s: &Snapshot, settings: &ViewSettings, camera: &OrbitCamera, 
         }
     }
     let (mlo, mhi) = media_bounds(s);
-    for w in &s.walls {
-        wall_wireframe(w, (mhi.z as f64).max(mlo.z as f64 + 0.05), lines);
+    let map = settings.surface_map.map(|i| (crate::surface::Intensity::ALL.iter().position(|&x| x == i).unwrap_or(0), surface_map_top(s, i)));
+    for (k, w) in s.walls.iter().enumerate() {
+        let field = map.and_then(|(f, top)| s.surfaces.iter().find(|v| v.wall == k && !v.fields[f].is_empty()).map(|v| (&v.fields[f], top)));
+        match field {
+            Some((values, top)) => surface_wireframe(w, values, top, lines),
+            None => wall_wireframe(w, (mhi.z as f64).max(mlo.z as f64 + 0.05), lines),
+        }
     }
     if settings.show_grid {
         let half = ((mhi - mlo).max_element() * 0.75).max(0.1);

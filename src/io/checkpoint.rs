@@ -1,5 +1,6 @@
 //! Checkpoint files: `VIBROBOWL-CKPT\n`, the format version (u32, little endian), the crate version
-//! (u16 length + UTF-8), then a postcard body ([`Checkpoint`]). Written to a temporary name and renamed, so
+//! (u16 length + UTF-8), then a postcard body ([`Checkpoint`]) and the FNV-1a 64 checksum of the body (u64,
+//! little endian; a flipped bit or a cut file is refused by name instead of resuming with other values). Written to a temporary name and renamed, so
 //! a kill during a write never spoils the last good checkpoint.
 
 use crate::error::{Error, Result};
@@ -34,7 +35,12 @@ pub struct Checkpoint {
 
 /// FNV-1a, 64 bit: a fingerprint, not a security hash.
 pub fn fingerprint(text: &str) -> u64 {
-    text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+    fnv1a(text.as_bytes())
+}
+
+/// FNV-1a, 64 bit, of bytes (it catches every single-bit flip: each byte step is a bijection of the state).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
 }
 
 pub fn write(path: &Path, ck: &Checkpoint) -> Result<()> {
@@ -44,7 +50,9 @@ pub fn write(path: &Path, ck: &Checkpoint) -> Result<()> {
     let version = env!("CARGO_PKG_VERSION").as_bytes();
     bytes.extend_from_slice(&(version.len() as u16).to_le_bytes());
     bytes.extend_from_slice(version);
-    bytes.extend_from_slice(&postcard::to_allocvec(ck).expect("checkpoint serialises"));
+    let body = postcard::to_allocvec(ck).expect("checkpoint serialises");
+    bytes.extend_from_slice(&body);
+    bytes.extend_from_slice(&fnv1a(&body).to_le_bytes());
     let tmp = path.with_extension("tmp");
     let io = |source| Error::Output { path: path.to_path_buf(), source };
     {
@@ -75,6 +83,15 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
             "resume with the vibrobowl version that wrote it, or start the run again",
         ));
     }
-    postcard::from_bytes(bytes.get(at..).unwrap_or_default())
-        .map_err(|e| bad(format!("the checkpoint body does not decode ({e}); the file may be truncated"), "use the last complete checkpoint, or start the run again"))
+    let rest = bytes.get(at..).unwrap_or_default();
+    let damaged = "use the last complete checkpoint, or start the run again";
+    let Some(split) = rest.len().checked_sub(8) else {
+        return Err(bad("the checkpoint is cut short (no body and checksum)".into(), damaged));
+    };
+    let (body, sum) = rest.split_at(split);
+    let want = u64::from_le_bytes(sum.try_into().expect("8 bytes"));
+    if fnv1a(body) != want {
+        return Err(bad("the checkpoint's checksum does not match its contents: the file is damaged or cut short".into(), damaged));
+    }
+    postcard::from_bytes(body).map_err(|e| bad(format!("the checkpoint body does not decode ({e})"), damaged))
 }

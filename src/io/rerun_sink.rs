@@ -5,6 +5,8 @@
 //! What is logged, on the timelines `sim_time` (simulated seconds) and `step`:
 //! - `world/media`: Points3D with radii, coloured by speed (viridis, 0 to `speed_scale` m/s);
 //! - `world/contacts`: LineStrips3D of the contacts above the threshold, width and colour by force;
+//! - `world/walls/K/intensity` (with surface accounting): each mesh surface coloured by impact energy
+//!   per area, every few frames; `plots/surfaces/NAME/{impact_power,sliding_power}` [W].
 //! - `world/walls/K`: Transform3D of each wall's pose every frame, with its Mesh3D logged once, static,
 //!   in the wall frame (the bowl wall moves with the container this way);
 //! - `world/springs`: the support springs from their attachment on the container to their seat;
@@ -105,7 +107,7 @@ impl RerunSink {
             .spawn(move || {
                 let mut n = 0;
                 for s in rx {
-                    log_frame(&rec, &s, n == 0, speed_scale).map_err(|e| e.to_string())?;
+                    log_frame(&rec, &s, n, speed_scale).map_err(|e| e.to_string())?;
                     n += 1;
                 }
                 rec.flush_blocking().map_err(|e| e.to_string())?;
@@ -167,6 +169,7 @@ pub fn default_blueprint() -> Blueprint {
             TimeSeriesView::new("container tilt [mrad]").with_origin("plots/tilt").into(),
             TimeSeriesView::new("flow [mm/s]").with_origin("plots/flow").into(),
             TimeSeriesView::new("kinetic energy [J]").with_origin("plots/kinetic_energy").into(),
+            TimeSeriesView::new("surface powers [W]").with_origin("plots/surfaces").into(),
         ])
         .into(),
     ]))
@@ -176,7 +179,32 @@ fn rgb(c: [f32; 3]) -> rerun::Color {
     rerun::Color::from_rgb((c[0] * 255.0) as u8, (c[1] * 255.0) as u8, (c[2] * 255.0) as u8)
 }
 
-fn log_frame(rec: &rerun::RecordingStream, s: &Snapshot, first: bool, speed_scale: f32) -> rerun::RecordingStreamResult<()> {
+/// Frames between two logs of the surfaces' intensity maps (a mesh each: at 30 frames a second, 5 maps).
+const SURFACE_EVERY: usize = 6;
+
+/// Each accounted mesh surface as `world/walls/K/intensity`, in the wall's frame (it moves with the
+/// wall): its triangles unwelded, each coloured by its impact energy per area on a viridis scale from 0
+/// to the surface's largest value; and `plots/surfaces/NAME/impact_power` and `sliding_power` [W].
+fn log_surfaces(rec: &rerun::RecordingStream, s: &Snapshot, maps: bool) -> rerun::RecordingStreamResult<()> {
+    for v in &s.surfaces {
+        rec.log(format!("plots/surfaces/{}/impact_power", v.name), &rerun::Scalars::single(v.impact_power))?;
+        rec.log(format!("plots/surfaces/{}/sliding_power", v.name), &rerun::Scalars::single(v.sliding_power))?;
+        let (Some(w), true) = (s.walls.get(v.wall), maps) else { continue };
+        let crate::geometry::WallShape::Mesh(m) = &w.shape else { continue };
+        let field = &v.fields[0];
+        let top = field.iter().copied().fold(0.0f32, f32::max).max(f32::MIN_POSITIVE);
+        let verts = m.triangles.iter().flat_map(|t| t.map(|k| m.vertices[k as usize].as_vec3().to_array()));
+        let colours = field.iter().flat_map(|&e| [rgb(crate::io::viridis(e / top)); 3]);
+        let mesh = rerun::Mesh3D::new(verts)
+            .with_triangle_indices((0..m.triangles.len() as u32).map(|t| glam::UVec3::new(3 * t, 3 * t + 1, 3 * t + 2)))
+            .with_vertex_colors(colours);
+        rec.log(format!("world/walls/{}/intensity", v.wall), &mesh)?;
+    }
+    Ok(())
+}
+
+fn log_frame(rec: &rerun::RecordingStream, s: &Snapshot, n: usize, speed_scale: f32) -> rerun::RecordingStreamResult<()> {
+    let first = n == 0;
     rec.set_duration_secs("sim_time", s.time);
     rec.set_time_sequence("step", s.step as i64);
     if first {
@@ -218,5 +246,6 @@ fn log_frame(rec: &rerun::RecordingStream, s: &Snapshot, first: bool, speed_scal
     scalar("plots/kinetic_energy", s.kinetic_energy)?;
     scalar("plots/contacts", s.contact_count as f64)?;
     scalar("plots/dt", s.dt)?;
+    log_surfaces(rec, s, n.is_multiple_of(SURFACE_EVERY))?;
     Ok(())
 }

@@ -332,6 +332,11 @@ impl Machine {
         self.container().and_then(|c| c.drive.as_ref()).and_then(|d| d.phase())
     }
 
+    /// How long the drive takes to reach its speed after the spin starts [s] (0 without a ramp).
+    pub fn ramp_time(&self) -> f64 {
+        self.container().and_then(|c| c.drive.as_ref()).map_or(0.0, |d| d.ramp_time)
+    }
+
     /// Shaft speed [rad/s] when spinning, for period averages.
     pub fn omega(&self) -> Option<f64> {
         match self {

@@ -45,6 +45,9 @@ pub enum Variant {
     /// Hertz with the tangential part off: the same trajectories as `HistoryMuZero` (a Coulomb cap of 0
     /// leaves no tangential force), without the tangential code or its history.
     TangentialOff,
+    /// The scene's law with surface accounting on (a scene with workpieces; the same trajectories as
+    /// `Friction` with it off).
+    Surfaces,
 }
 
 impl Variant {
@@ -53,6 +56,7 @@ impl Variant {
             Variant::Friction => "hertz+history mu=0.35",
             Variant::HistoryMuZero => "hertz+history mu=0",
             Variant::TangentialOff => "hertz, tangential off",
+            Variant::Surfaces => "hertz+history mu=0.35, surface accounting",
         }
     }
 }
@@ -313,7 +317,12 @@ pub fn measure_scene(path: &std::path::Path, n: usize, opts: &BenchOptions) -> R
     let settled = s.world().clone();
     // the settling engine's idle workers would wake beside the timed runs
     drop(s);
-    time_variants(&[(Variant::Friction, scene)], settled, opts)
+    // a scene with accounted surfaces is timed with the accounting off and on (the same trajectories)
+    let mut variants = vec![(Variant::Friction, Scene { output: crate::scene::OutputSpec { surfaces: false, ..scene.output }, ..scene.clone() })];
+    if scene.output.surfaces {
+        variants.push((Variant::Surfaces, scene));
+    }
+    time_variants(&variants, settled, opts)
 }
 
 /// Settles the bed, then times the shaken bed for every variant and thread count, from the same settled
@@ -378,6 +387,7 @@ fn time_variants(variants: &[(Variant, Scene)], settled: crate::world::World, op
 /// `start_line`, the timed steps start when every engine sharing it has warmed up.
 fn timed_run(sc: &Scene, settled: &crate::world::World, variant: Variant, threads: usize, opts: &BenchOptions, start_line: Option<&std::sync::Barrier>) -> Result<BenchResult> {
     let mut s = build_stepper(sc, settled.clone(), threads);
+    s.record_surfaces(sc.output.surfaces);
     let warm = s.step_n(opts.warm_steps);
     if let Some(b) = start_line {
         // at the barrier even after an error, so that no other engine is left waiting there

@@ -182,6 +182,9 @@ pub enum Command {
     SetOperatingPoint(OperatingPoint),
     /// Smallest contact force [N] included in snapshots (the force network).
     SetContactThreshold(f64),
+    /// Sets the surface accounts back to zero (after a change of operating point, so that the maps show
+    /// the new one alone).
+    ResetSurfaces,
     /// End the thread.
     Shutdown,
 }
@@ -282,6 +285,23 @@ pub struct Snapshot {
     pub contact_threshold: f64,
     /// Each support spring: its attachment on the container and its seat on the ground [m].
     pub springs: Vec<[[f32; 3]; 2]>,
+    /// What the media have done to each wall and workpiece so far (empty without surface accounting).
+    pub surfaces: Vec<SurfaceView>,
+}
+
+/// One accounted surface for a viewer: per triangle (meshes only) its intensity fields, and its rates.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SurfaceView {
+    /// The wall it is (index into `walls`).
+    pub wall: usize,
+    pub name: String,
+    /// Per triangle, each of [`crate::surface::Intensity::ALL`] (empty for an analytic wall).
+    pub fields: [Vec<f32>; 3],
+    /// Impact energy and sliding work per second of accounted time [W].
+    pub impact_power: f64,
+    pub sliding_power: f64,
+    /// Accounted time [s].
+    pub seconds: f64,
 }
 
 impl Snapshot {
@@ -315,6 +335,7 @@ impl Snapshot {
             notice: None,
             contact_threshold: 0.0,
             springs: Vec::new(),
+            surfaces: Vec::new(),
         }
     }
 }
@@ -550,6 +571,9 @@ impl LiveSim {
             let t = s.world().time;
             s.machine_mut().start_spin(t);
             s.record_impacts(true);
+            if self.scene.as_ref().is_some_and(|sc| sc.output.surfaces) {
+                s.record_surfaces(true);
+            }
         }
         self.stage = Stage::Spinning;
     }
@@ -600,6 +624,12 @@ impl LiveSim {
             }
             Command::SetOperatingPoint(op) => self.retune(op),
             Command::SetContactThreshold(f) => self.contact_threshold = f.max(0.0),
+            Command::ResetSurfaces => {
+                if let Some(s) = self.stepper.as_mut() {
+                    s.reset_surfaces();
+                }
+                self.notice = Some("surface accounts reset".into());
+            }
             Command::Shutdown => return false,
         }
         true
@@ -804,4 +834,21 @@ pub fn fill_snapshot(s: &mut Snapshot, stepper: &dyn Stepper, scene: &Scene, con
     s.rollover = m.flow.rollover;
     let (t, r) = p.kinetic_energy();
     s.kinetic_energy = t + r;
+    fill_surfaces(&mut s.surfaces, w, stepper.surfaces());
+}
+
+/// The snapshot's surface views from the engine's accounts.
+fn fill_surfaces(out: &mut Vec<SurfaceView>, w: &World, accounts: Option<&crate::surface::SurfaceAccounts>) {
+    use crate::surface::Intensity;
+    out.clear();
+    let Some(acc) = accounts else { return };
+    for (k, (wall, cells)) in w.walls.iter().zip(&acc.walls).enumerate() {
+        let fields = match &wall.shape {
+            crate::geometry::WallShape::Mesh(m) => Intensity::ALL.map(|i| cells.iter().enumerate().map(|(t, c)| i.of(c, m.triangle_area(t), acc.seconds) as f32).collect()),
+            _ => Default::default(),
+        };
+        let total = acc.wall_total(k);
+        let rate = |x: f64| if acc.seconds > 0.0 { x / acc.seconds } else { 0.0 };
+        out.push(SurfaceView { wall: k, name: wall.name.clone(), fields, impact_power: rate(total.impact_energy), sliding_power: rate(total.sliding_work), seconds: acc.seconds });
+    }
 }

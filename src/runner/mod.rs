@@ -498,9 +498,6 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                 let t_spin = stepper.world().time;
                 stepper.machine_mut().start_spin(t_spin);
                 stepper.record_impacts(true);
-                if scene.output.surfaces {
-                    stepper.record_surfaces(true);
-                }
                 if let Some(f) = frames.as_mut() {
                     io::write_particles(f, stepper.world(), &mut order)?;
                 }
@@ -515,6 +512,17 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         let every_vtk = opts.vtk_every.map(steps_of);
         let every_ck = opts.checkpoint_every.map(steps_of);
         let every_sink = sink.as_ref().map(|k| steps_of(k.interval()));
+        // the surface accounts cover the steady spin: from the end of the drive's ramp
+        let accounts_from = scene.output.surfaces.then(|| {
+            let ramp = stepper.world().machine.ramp_time();
+            if ramp > 0.0 { steps_of(ramp).min(run_steps) } else { 0 }
+        });
+        let start_accounts = |s: &mut dyn Stepper, done: u64| {
+            if accounts_from == Some(done) {
+                s.record_surfaces(true);
+            }
+        };
+        start_accounts(stepper.as_mut(), done);
         let to_next = |done: u64, e: Option<u64>| e.map(|e| e - done % e).unwrap_or(u64::MAX);
         let mut progress = Progress::new(opts.progress, run_steps, n);
         while done < run_steps {
@@ -523,11 +531,13 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                 .min(to_next(done, every_vtk))
                 .min(to_next(done, every_ck))
                 .min(to_next(done, every_sink))
+                .min(accounts_from.filter(|&a| a > done).map_or(u64::MAX, |a| a - done))
                 .min(run_steps - done)
                 .min(5000);
             interrupted()?;
             stepper.step_n(batch)?;
             done = stepper.world().step - first;
+            start_accounts(stepper.as_mut(), done);
             if let (Some(k), Some(e)) = (sink.as_deref_mut(), every_sink) {
                 if done % e == 0 {
                     send_frame(k, stepper.as_ref(), scene, &mut sink_forces, &mut sink_seconds)?;

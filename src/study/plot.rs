@@ -15,17 +15,24 @@ pub struct Series {
 /// Log-log axes (errors against dt or wall time).
 #[cfg(feature = "plots")]
 pub fn loglog(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Result<()> {
-    chart(path, title, x_label, y_label, series, true)
+    chart(path, title, x_label, y_label, series, true, &[])
 }
 
 /// Linear axes (sweep outputs against an input).
 #[cfg(feature = "plots")]
 pub fn lines(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Result<()> {
-    chart(path, title, x_label, y_label, series, false)
+    chart(path, title, x_label, y_label, series, false, &[])
+}
+
+/// Linear axes with a vertical bar per point of each series from `ranges[k]`'s (x, low, high) (the
+/// spread over seeds).
+#[cfg(feature = "plots")]
+pub fn lines_with_ranges(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series], ranges: &[Vec<(f64, f64, f64)>]) -> Result<()> {
+    chart(path, title, x_label, y_label, series, false, ranges)
 }
 
 #[cfg(feature = "plots")]
-fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series], log: bool) -> Result<()> {
+fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series], log: bool, ranges: &[Vec<(f64, f64, f64)>]) -> Result<()> {
     use plotters::coord::ranged1d::{Ranged, ValueFormatter};
     use plotters::coord::types::RangedCoordf64;
     use plotters::prelude::*;
@@ -41,7 +48,7 @@ fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Serie
         return Ok(());
     }
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for &(x, y) in &pts {
+    for &(x, y) in pts.iter().chain(ranges.iter().flatten().flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)]).filter(ok).collect::<Vec<_>>().iter()) {
         x0 = x0.min(x);
         x1 = x1.max(x);
         y0 = y0.min(y);
@@ -52,7 +59,8 @@ fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Serie
     let mut builder = ChartBuilder::on(&root);
     builder.caption(title, ("sans-serif", 22)).margin(12).x_label_area_size(45).y_label_area_size(70);
 
-    fn draw<'a, X, Y>(mut chart: ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>, x_label: &str, y_label: &str, series: &[Series], ok: &dyn Fn(&(f64, f64)) -> bool, fmt: &dyn Fn(&f64) -> String) -> std::result::Result<(), String>
+    #[allow(clippy::too_many_arguments)]
+    fn draw<'a, X, Y>(mut chart: ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>, x_label: &str, y_label: &str, series: &[Series], ranges: &[Vec<(f64, f64, f64)>], ok: &dyn Fn(&(f64, f64)) -> bool, fmt: &dyn Fn(&f64) -> String) -> std::result::Result<(), String>
     where
         X: Ranged<ValueType = f64> + ValueFormatter<f64>,
         Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
@@ -67,17 +75,21 @@ fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Serie
                 .label(s.label.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
             chart.draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled()))).map_err(|e| e.to_string())?;
+            if let Some(bars) = ranges.get(k) {
+                let bars = bars.iter().filter(|&&(x, lo, hi)| ok(&(x, lo)) && ok(&(x, hi)) && hi > lo);
+                chart.draw_series(bars.map(|&(x, lo, hi)| PathElement::new(vec![(x, lo), (x, hi)], colour.stroke_width(2)))).map_err(|e| e.to_string())?;
+            }
         }
         chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 13)).position(SeriesLabelPosition::LowerRight).draw().map_err(|e| e.to_string())?;
         Ok(())
     }
     if log {
         let c = builder.build_cartesian_2d((x0 / 1.5..x1 * 1.5).log_scale(), (y0 / 3.0..y1 * 3.0).log_scale()).map_err(|e| fail(e.to_string()))?;
-        draw(c, x_label, y_label, series, &ok, &|v| format!("{v:.0e}")).map_err(fail)?;
+        draw(c, x_label, y_label, series, ranges, &ok, &|v| format!("{v:.0e}")).map_err(fail)?;
     } else {
         let (dx, dy) = ((x1 - x0).abs().max(1e-12) * 0.05, (y1 - y0).abs().max(1e-12) * 0.1);
         let c = builder.build_cartesian_2d::<RangedCoordf64, RangedCoordf64>((x0 - dx..x1 + dx).into(), (y0 - dy..y1 + dy).into()).map_err(|e| fail(e.to_string()))?;
-        draw(c, x_label, y_label, series, &ok, &|v| format!("{v:.3}")).map_err(fail)?;
+        draw(c, x_label, y_label, series, ranges, &ok, &|v| format!("{v:.3}")).map_err(fail)?;
     }
     root.present().map_err(|e| fail(e.to_string()))?;
     Ok(())
@@ -90,6 +102,11 @@ pub fn loglog(_path: &Path, _title: &str, _x_label: &str, _y_label: &str, _serie
 
 #[cfg(not(feature = "plots"))]
 pub fn lines(_path: &Path, _title: &str, _x_label: &str, _y_label: &str, _series: &[Series]) -> Result<()> {
+    Ok(())
+}
+
+#[cfg(not(feature = "plots"))]
+pub fn lines_with_ranges(_path: &Path, _title: &str, _x_label: &str, _y_label: &str, _series: &[Series], _ranges: &[Vec<(f64, f64, f64)>]) -> Result<()> {
     Ok(())
 }
 

@@ -247,12 +247,21 @@ impl Plan {
             a.extend(["--duration".into(), format!("{d}")]);
         }
         if self.shared_fill {
-            a.extend(["--start-from".into(), dir.join("fill").join("settled.json").display().to_string()]);
+            a.extend(["--start-from".into(), fill_dir(dir, p.seed).join("settled.json").display().to_string()]);
         }
         for o in self.overrides(p) {
             a.extend(["--set".into(), o]);
         }
         a
+    }
+}
+
+/// Where the shared fill of a seed lives: one fill per seed, so that repeats over seeds start from other
+/// beds (one fill for all would make every repeat the same run).
+fn fill_dir(dir: &Path, seed: Option<u64>) -> PathBuf {
+    match seed {
+        Some(s) => dir.join(format!("fill-seed{s}")),
+        None => dir.join("fill"),
     }
 }
 
@@ -272,14 +281,22 @@ pub fn prepare(sweep_path: &Path, dir: &Path, exe: &Path) -> Result<Plan> {
         }
     }
     plan.write(dir)?;
-    if plan.shared_fill && !dir.join("fill").join("settled.json").exists() {
+    let mut seeds: Vec<Option<u64>> = plan.points.iter().map(|p| p.seed).collect();
+    seeds.sort();
+    seeds.dedup();
+    for seed in seeds.into_iter().filter(|_| plan.shared_fill) {
+        let fill = fill_dir(dir, seed);
+        if fill.join("settled.json").exists() {
+            continue;
+        }
         let status = std::process::Command::new(exe)
-            .args(["run", &plan.base.display().to_string(), "--headless", "--quiet", "--duration", "1e-6", "--out", &dir.join("fill").display().to_string(), "--threads", &plan.threads.to_string()])
+            .args(["run", &plan.base.display().to_string(), "--headless", "--quiet", "--duration", "1e-6", "--out", &fill.display().to_string(), "--threads", &plan.threads.to_string()])
             .args(plan.set.iter().flat_map(|o| ["--set".to_string(), o.clone()]))
+            .args(seed.iter().flat_map(|s| ["--set".to_string(), format!("seed={s}")]))
             .status()
             .map_err(|source| Error::Io { path: exe.to_path_buf(), source })?;
         if !status.success() {
-            return Err(bad("shared_fill", dir.join("fill").display(), "the shared fill did not complete", "read fill/summary.json; run the base scene alone to see why"));
+            return Err(bad("shared_fill", fill.display(), "the shared fill did not complete", "read its summary.json; run the base scene alone to see why"));
         }
     }
     Ok(plan)
@@ -376,10 +393,51 @@ pub struct ResultRow {
     pub impact_speed_mean: f64,
     pub wall_seconds: f64,
     pub particle_steps_per_second: f64,
+    /// Each accounted surface's summary (summary.json `surfaces`), by name.
+    pub surfaces: Vec<(String, serde_json::Value)>,
+}
+
+/// The surface metrics results.csv carries per surface (summary.json's names; any numeric one of those
+/// can be plotted as `plot = "NAME.METRIC"`).
+const SURFACE_COLUMNS: [&str; 8] = [
+    "impact_energy_per_area_j_m2",
+    "sliding_work_per_area_j_m2",
+    "mean_pressure_pa",
+    "energy_per_area_cov",
+    "low_intensity_area_fraction",
+    "wear_volume_m3",
+    "impact_power_w",
+    "sliding_power_w",
+];
+
+impl ResultRow {
+    /// A surface metric, `NAME.METRIC` (NaN where the point has none).
+    fn surface_metric(&self, name_metric: &str) -> f64 {
+        let Some((name, metric)) = name_metric.split_once('.') else { return f64::NAN };
+        self.surfaces.iter().find(|(n, _)| n == name).and_then(|(_, v)| v[metric].as_f64()).unwrap_or(f64::NAN)
+    }
 }
 
 /// Gathers every finished point into results.csv, results.md and (feature `plots`) results.png.
 pub fn collect(dir: &Path) -> Result<Vec<ResultRow>> {
+    collect_plotting(dir, &[])
+}
+
+/// [`collect`], and each of `plots` (an output as the sweep file's `plot` names it) to
+/// `results_OUTPUT.png`.
+pub fn collect_plotting(dir: &Path, plots: &[String]) -> Result<Vec<ResultRow>> {
+    let rows = collect_rows(dir)?;
+    let plan = Plan::read(dir)?;
+    if let Some(x_key) = plan.keys.first() {
+        for output in plots {
+            let file = format!("results_{}.png", output.replace(|c: char| !c.is_ascii_alphanumeric() && c != '_', "-"));
+            plot(&dir.join(file), &plan, &rows, x_key, plan.keys.get(1), output)?;
+        }
+    }
+    Ok(rows)
+}
+
+fn collect_rows(dir: &Path) -> Result<Vec<ResultRow>> {
     let plan = Plan::read(dir)?;
     let mut rows = Vec::new();
     for p in &plan.points {
@@ -402,6 +460,9 @@ pub fn collect(dir: &Path) -> Result<Vec<ResultRow>> {
             }
             r.wall_impacts = m["wall_impacts"]["impacts"].as_f64().unwrap_or(f64::NAN);
             r.impact_speed_mean = m["wall_impacts"]["impact_speed_mean"].as_f64().unwrap_or(f64::NAN);
+            if let Some(list) = v["surfaces"].as_array() {
+                r.surfaces = list.iter().map(|x| (x["name"].as_str().unwrap_or("?").to_string(), x.clone())).collect();
+            }
         } else if let Ok(t) = std::fs::read_to_string(pd.join("failed.json")) {
             let v: serde_json::Value = serde_json::from_str(&t).unwrap_or_default();
             r.status = "failed".into();
@@ -419,7 +480,15 @@ fn write_results(dir: &Path, plan: &Plan, rows: &[ResultRow]) -> Result<()> {
     for k in &plan.keys {
         let _ = write!(csv, ",{k}");
     }
-    csv.push_str(",status,circulation_m_s,rollover_m_s,amp_x_m,amp_y_m,amp_z_m,tilt_x_rad,tilt_y_rad,wall_impacts,impact_speed_mean_m_s,wall_seconds,particle_steps_per_second,error\n");
+    csv.push_str(",status,circulation_m_s,rollover_m_s,amp_x_m,amp_y_m,amp_z_m,tilt_x_rad,tilt_y_rad,wall_impacts,impact_speed_mean_m_s,wall_seconds,particle_steps_per_second");
+    // the surfaces of the first point that has any (every point runs the same scene's walls)
+    let surface_names: Vec<String> = rows.iter().find(|r| !r.surfaces.is_empty()).map(|r| r.surfaces.iter().map(|s| s.0.clone()).collect()).unwrap_or_default();
+    for n in &surface_names {
+        for m in SURFACE_COLUMNS {
+            let _ = write!(csv, ",{n}.{m}");
+        }
+    }
+    csv.push_str(",error\n");
     let mut md = format!("# Sweep results\n\n`{}` over `{}`; {} points. Circulation and roll-over: averages over the whole shaft periods of the run's second half [mm/s] (NaN when it holds none); amplitudes: first harmonic at the shaft speed.\n\n| id | seed |", plan.sweep_file.display(), plan.base.display(), rows.len());
     for k in &plan.keys {
         let _ = write!(md, " {k} |");
@@ -438,7 +507,13 @@ fn write_results(dir: &Path, plan: &Plan, rows: &[ResultRow]) -> Result<()> {
             let _ = write!(md, " {v} |");
         }
         let a = r.amplitude;
-        let _ = writeln!(csv, ",{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:.3},{:e},\"{}\"", r.status, r.circulation, r.rollover, a[0], a[1], a[2], a[3], a[4], r.wall_impacts, r.impact_speed_mean, r.wall_seconds, r.particle_steps_per_second, r.error.replace('"', "'"));
+        let _ = write!(csv, ",{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:.3},{:e}", r.status, r.circulation, r.rollover, a[0], a[1], a[2], a[3], a[4], r.wall_impacts, r.impact_speed_mean, r.wall_seconds, r.particle_steps_per_second);
+        for n in &surface_names {
+            for m in SURFACE_COLUMNS {
+                let _ = write!(csv, ",{:e}", r.surface_metric(&format!("{n}.{m}")));
+            }
+        }
+        let _ = writeln!(csv, ",\"{}\"", r.error.replace('"', "'"));
         let _ = writeln!(md, " {} | {:.1} | {:.1} | {:.3}, {:.3}, {:.3} | {:.2}, {:.2} | {:.1} | {} |", r.status, r.circulation * 1e3, r.rollover * 1e3, a[0] * 1e3, a[1] * 1e3, a[2] * 1e3, a[3] * 1e3, a[4] * 1e3, r.wall_seconds, r.error);
     }
     let save = |name: &str, text: &str| std::fs::write(dir.join(name), text).map_err(|source| Error::Output { path: dir.join(name), source });
@@ -446,13 +521,14 @@ fn write_results(dir: &Path, plan: &Plan, rows: &[ResultRow]) -> Result<()> {
     save("results.md", &md)?;
     if let Some(x_key) = plan.keys.first() {
         let output = plan.plot.clone().unwrap_or_else(|| "circulation".into());
-        plot(dir, plan, rows, x_key, plan.keys.get(1), &output)?;
+        plot(&dir.join("results.png"), plan, rows, x_key, plan.keys.get(1), &output)?;
     }
     Ok(())
 }
 
-/// An output [mm/s or mm] against the first varied key, one line per value of the second.
-fn plot(dir: &Path, plan: &Plan, rows: &[ResultRow], x_key: &str, series_key: Option<&String>, output: &str) -> Result<()> {
+/// An output [mm/s or mm, or a surface metric's unit] against the first varied key, one line per value
+/// of the second: the mean over seeds, with a bar from the lowest to the highest seed.
+fn plot(path: &Path, plan: &Plan, rows: &[ResultRow], x_key: &str, series_key: Option<&String>, output: &str) -> Result<()> {
     let value = |r: &ResultRow| -> Option<f64> {
         let v = match output {
             "circulation" => r.circulation * 1e3,
@@ -460,12 +536,14 @@ fn plot(dir: &Path, plan: &Plan, rows: &[ResultRow], x_key: &str, series_key: Op
             "amp_x" => r.amplitude[0] * 1e3,
             "amp_z" => r.amplitude[2] * 1e3,
             "tilt_x" => r.amplitude[3] * 1e3,
+            o if o.contains('.') => r.surface_metric(o),
             _ => return None,
         };
         v.is_finite().then_some(v)
     };
     let input = |r: &ResultRow, k: &str| r.inputs.iter().find(|(key, _)| key == k).map(|(_, v)| v.clone());
     let mut groups: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    let mut ranges: Vec<Vec<(f64, f64, f64)>> = Vec::new();
     for r in rows.iter().filter(|r| r.status == "completed") {
         let (Some(x), Some(y)) = (input(r, x_key).and_then(|v| v.parse::<f64>().ok()), value(r)) else { continue };
         let label = series_key.and_then(|k| input(r, k)).map(|v| format!("{} = {v}", series_key.unwrap())).unwrap_or_else(|| output.to_string());
@@ -476,19 +554,38 @@ fn plot(dir: &Path, plan: &Plan, rows: &[ResultRow], x_key: &str, series_key: Op
     }
     for g in &mut groups {
         g.1.sort_by(|a, b| a.0.total_cmp(&b.0));
-        // repeats over seeds: the mean at each x
-        let mut merged: Vec<(f64, f64, usize)> = Vec::new();
+        // repeats over seeds: the mean at each x, and the range
+        let mut merged: Vec<(f64, f64, usize, f64, f64)> = Vec::new();
         for &(x, y) in &g.1 {
             match merged.last_mut() {
                 Some(m) if m.0 == x => {
                     m.1 += y;
                     m.2 += 1;
+                    m.3 = m.3.min(y);
+                    m.4 = m.4.max(y);
                 }
-                _ => merged.push((x, y, 1)),
+                _ => merged.push((x, y, 1, y, y)),
             }
         }
-        g.1 = merged.into_iter().map(|(x, y, n)| (x, y / n as f64)).collect();
+        g.1 = merged.iter().map(|&(x, y, n, _, _)| (x, y / n as f64)).collect();
+        ranges.push(merged.iter().map(|&(x, _, _, lo, hi)| (x, lo, hi)).collect());
     }
-    let unit = if output.starts_with("tilt") { "mrad" } else if output.starts_with("amp") { "mm" } else { "mm/s" };
-    crate::study::plot::lines(&dir.join("results.png"), &format!("{output} against {x_key} ({})", plan.base.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default()), x_key, &format!("{output} [{unit}]"), &groups.into_iter().map(|(label, points)| crate::study::plot::Series { label, points }).collect::<Vec<_>>())
+    let unit = if output.contains('.') {
+        // a surface metric's unit is its name's suffix
+        match output.rsplit('_').next().unwrap_or("") {
+            "m2" => "J/m^2",
+            "pa" => "Pa",
+            "w" => "W",
+            "m3" => "m^3",
+            "j" => "J",
+            _ => "-",
+        }
+    } else if output.starts_with("tilt") {
+        "mrad"
+    } else if output.starts_with("amp") {
+        "mm"
+    } else {
+        "mm/s"
+    };
+    crate::study::plot::lines_with_ranges(path, &format!("{output} against {x_key} ({})", plan.base.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default()), x_key, &format!("{output} [{unit}]"), &groups.into_iter().map(|(label, points)| crate::study::plot::Series { label, points }).collect::<Vec<_>>(), &ranges)
 }
