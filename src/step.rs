@@ -152,6 +152,8 @@ pub struct EngineState {
     /// The surface totals and whether they are being gathered.
     pub surfaces: Option<SurfaceAccounts>,
     pub record_surfaces: bool,
+    /// The free parts.
+    pub bodies: Vec<crate::world::body::FreeBody>,
 }
 
 /// Where a sphere's centre was (wall frame, f32) when its clearance from a wall was last known, and how
@@ -476,6 +478,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         }
         let (machine, walls, t) = (&e.world.machine, &mut e.world.walls, e.world.time);
         machine.place_walls(walls, t);
+        for b in &e.world.bodies {
+            b.place(&mut e.world.walls[b.wall]);
+        }
         e
     }
 
@@ -602,6 +607,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             dropped_wall_contacts: wall_stats.dropped,
         };
         self.max_overlap_since_check = self.max_overlap_since_check.max(self.stats.max_overlap_ratio);
+        if !self.world.bodies.is_empty() {
+            // the free parts' loads: the media's reaction on their walls (just summed) and their corners'
+            // contacts with the other walls, which load those walls (before the container reads them)
+            let w = &mut self.world;
+            crate::world::body::evaluate(&mut w.bodies, &mut w.walls, w.gravity, &self.pairs);
+        }
         if self.record_impacts {
             // over the chunks in order, then into the total, the same sums whatever the thread count
             let step = self.impact_partials.iter().fold(ImpactHistogram::default(), |mut a, b| {
@@ -1169,6 +1180,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         }
         let (machine, walls, t) = (&self.world.machine, &mut self.world.walls, self.world.time);
         machine.place_walls(walls, t);
+        for b in &self.world.bodies {
+            b.place(&mut self.world.walls[b.wall]);
+        }
     }
 
     /// Container forces at the current state (after the walls' reactions are known). `work_dt` is the
@@ -1180,16 +1194,24 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         }
     }
 
+    /// The container's and the free parts' half kick.
     fn container_kick(&mut self, h: f64) {
         if let Some(c) = self.world.machine.container_mut() {
             c.kick(h);
         }
+        for b in &mut self.world.bodies {
+            b.kick(h);
+        }
     }
 
+    /// The container's and the free parts' drift.
     fn container_drift(&mut self) {
         let dt = self.dt;
         if let Some(c) = self.world.machine.container_mut() {
             c.drift(dt);
+        }
+        for b in &mut self.world.bodies {
+            b.drift(dt);
         }
     }
 
@@ -1271,6 +1293,15 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let fix = "use time_step.dt = \"auto\" (or a smaller dt), and check stiffness, restitution and the start overlap";
         if let Some(k) = bad {
             return Err(blow(format!("particle {} has a non-finite position or velocity", p.id[k]), fix));
+        }
+        for b in &self.world.bodies {
+            let name = &self.world.walls[b.wall].name;
+            if !(b.position.is_finite() && b.velocity.is_finite() && b.angular_velocity.is_finite()) {
+                return Err(blow(format!("the free part `{name}` has a non-finite position or velocity"), fix));
+            }
+            if b.velocity.length() > self.guard.max_speed {
+                return Err(blow(format!("the free part `{name}` reached {:.3e} m/s, above guard.max_speed = {} m/s", b.velocity.length(), self.guard.max_speed), fix));
+            }
         }
         if worst.sqrt() > self.guard.max_speed {
             return Err(blow(
@@ -1442,6 +1473,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             stats: self.stats,
             surfaces: self.surfaces.clone(),
             record_surfaces: self.record_surfaces,
+            bodies: w.bodies.clone(),
         };
         postcard::to_allocvec(&state).expect("engine state serialises")
     }
@@ -1514,6 +1546,10 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
                 return Err(bad("its surface accounts do not match this scene's walls".into()));
             }
         }
+        if st.bodies.len() != self.world.bodies.len() || st.bodies.iter().zip(&self.world.bodies).any(|(a, b)| a.wall != b.wall) {
+            return Err(bad("its free parts do not match this scene's".into()));
+        }
+        self.world.bodies = st.bodies;
         self.surfaces = st.surfaces;
         self.record_surfaces = st.record_surfaces;
         self.onsets_unknown = false;

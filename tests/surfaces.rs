@@ -252,8 +252,115 @@ material = "m"
     assert!(e.contains("`bar` overlaps wall_0"), "{e}");
     let e = err(base(&(part("a", [0.13, 0.0, 0.03], "fixtured") + &part("b", [0.14, 0.005, 0.035], "fixtured"))));
     assert!(e.contains("`b` and `a` overlap"), "{e}");
-    let e = err(base(&part("bar", [0.13, 0.0, 0.03], "free")));
-    assert!(e.contains("workpieces[0].mode") && e.contains("free"), "{e}");
+    let e = err(base(&part("bar", [0.13, 0.0, 0.03], "glued")));
+    assert!(e.contains("workpieces[0].mode") && e.contains("unknown mode"), "{e}");
     let e = err(base(&(part("a", [0.13, 0.0, 0.03], "fixtured") + &part("a", [0.13, 0.05, 0.03], "fixtured"))));
     assert!(e.contains("another surface has this name"), "{e}");
+}
+
+/// A closed cube as a free part in `dir`, with a plane floor and one far sphere (a scene needs media).
+fn cube_scene(dir: &Path, side: f64, centre: [f64; 3], gravity: &str, sphere: &str) -> Scene {
+    parts::write_stl(&dir.join("cube.stl"), &parts::closed_box(DVec3::splat(-side / 2.0), DVec3::splat(side / 2.0))).unwrap();
+    let text = format!(
+        r#"
+format_version = 1
+duration = 1.0
+{gravity}
+[time_step]
+dt = 2e-6
+[[materials]]
+name = "media"
+young_modulus = 1e8
+poisson_ratio = 0.25
+density = {RHO}
+restitution = 0.5
+friction = 0.3
+[[materials]]
+name = "steel"
+young_modulus = 1e8
+poisson_ratio = 0.3
+density = 7800.0
+restitution = 0.3
+friction = 0.3
+[[walls]]
+type = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "steel"
+[[particles]]
+{sphere}
+radius = {R}
+material = "media"
+[[workpieces]]
+name = "cube"
+file = "cube.stl"
+position = {centre:?}
+material = "steel"
+mode = "free"
+"#
+    );
+    Scene::from_toml(&text, "test", dir, &[]).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A free cube's mass and inertia are those of a cube (rho a^3, rho a^5 / 6 about any axis through its
+/// centre; 1e-6: STL stores f32 coordinates, 6e-8 relative each, a^5 five times that); dropped on a plane it comes to rest with its corners' contact forces summing
+/// to its weight (1e-3: the remaining ring-down of the contact after 0.4 s of damping).
+#[test]
+fn a_free_part_settles_with_its_weight_on_its_corners() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = 0.03;
+    let scene = cube_scene(dir.path(), a, [0.0, 0.0, a / 2.0 + 0.002], "", "position = [0.3, 0.3, 0.005]");
+    let b = &scene.bodies[0];
+    let m = 7800.0 * a.powi(3);
+    assert!(rel(b.mass, m) < 1e-6, "{} against {m}", b.mass);
+    assert!(rel(b.inertia.x_axis.x, m * a * a / 6.0) < 1e-6 && rel(b.inertia.z_axis.z, m * a * a / 6.0) < 1e-6);
+    let mut s = build_stepper(&scene, build_world(&scene).unwrap(), 1);
+    s.step_n(200_000).unwrap();
+    let body = &s.world().bodies[0];
+    let weight = m * 9.81;
+    assert!(body.velocity.length() < 1e-4, "still moving: {}", body.velocity);
+    assert!((body.wall_contact_force.z / weight - 1.0).abs() < 1e-3, "corner forces {} against the weight {weight}", body.wall_contact_force);
+    assert!(body.wall_contact_force.truncate().length() < 1e-3 * weight);
+    // the plane carries it and the resting sphere: its reaction is their weight, downwards
+    let carried = weight + sphere_mass() * 9.81;
+    assert!((s.world().walls[0].state.reaction_force.z / -carried - 1.0).abs() < 1e-3, "{}", s.world().walls[0].state.reaction_force);
+}
+
+/// A sphere strikes a free cube off its centre without gravity: the impact sets the cube moving and
+/// spinning, and the total linear momentum and the angular momentum about the origin (sphere orbit and
+/// spin plus the cube's) stay as they were: the forces are equal and opposite and act at the same point.
+/// A cube's inertia is isotropic, so its free rotation has no gyroscopic error: 1e-9 of the sphere's
+/// momentum (round-off over the steps).
+#[test]
+fn a_struck_free_part_conserves_momentum() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = 0.03;
+    let sphere = format!("position = [-0.03, 0.008, 0.1]\nvelocity = [2.0, 0.0, 0.0]\nangular_velocity = [0.0, 0.0, 50.0]");
+    let scene = cube_scene(dir.path(), a, [0.0, 0.0, 0.1], "gravity = [0.0, 0.0, 0.0]", &sphere);
+    let mut s = build_stepper(&scene, build_world(&scene).unwrap(), 1);
+    let momenta = |s: &dyn Stepper| {
+        let w = s.world();
+        let (p, l) = w.bodies[0].momenta();
+        (p + w.particles.momentum(), l + w.particles.angular_momentum())
+    };
+    let (p0, l0) = momenta(s.as_ref());
+    s.step_n(10_000).unwrap();
+    let (p1, l1) = momenta(s.as_ref());
+    let body = &s.world().bodies[0];
+    assert!(body.velocity.x > 0.01 && body.angular_velocity.length() > 0.1, "the impact moved the cube: {body:?}");
+    let scale = p0.length();
+    assert!((p1 - p0).length() < 1e-9 * scale, "linear momentum {p0} -> {p1}");
+    assert!((l1 - l0).length() < 1e-9 * scale * 0.1, "angular momentum {l0} -> {l1}");
+}
+
+/// A free part needs a closed surface (its mass comes from the volume): an open one is refused with the
+/// number of open edges.
+#[test]
+fn an_open_free_part_is_refused_with_its_open_edges() {
+    let dir = tempfile::tempdir().unwrap();
+    parts::write_stl(&dir.path().join("cube.stl"), &parts::plate(0.03, 0.03, 2, 2)).unwrap();
+    let scene = |mode: &str| format!("format_version = 1\nduration = 1.0\n[[materials]]\nname = \"m\"\nyoung_modulus = 1e8\npoisson_ratio = 0.25\ndensity = 2500.0\nrestitution = 0.5\nfriction = 0.3\n[[particles]]\nposition = [0.3, 0.0, 0.0]\nradius = 0.005\nmaterial = \"m\"\n[[workpieces]]\nname = \"p\"\nfile = \"cube.stl\"\nmaterial = \"m\"\nmode = \"{mode}\"\n");
+    let e = Scene::from_toml(&scene("free"), "t", dir.path(), &[]).err().map(|e| e.to_string()).unwrap_or_default();
+    assert!(e.contains("8 open edges") && e.contains("closed"), "{e}");
+    assert!(Scene::from_toml(&scene("fixtured"), "t", dir.path(), &[]).is_ok());
 }

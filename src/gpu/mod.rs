@@ -966,6 +966,7 @@ impl Stepper for GpuEngine {
             stats: self.stats,
             surfaces: None,
             record_surfaces: false,
+            bodies: Vec::new(),
         };
         postcard::to_allocvec(&state).expect("engine state serialises")
     }

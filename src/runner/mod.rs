@@ -46,6 +46,7 @@ pub fn build_world(scene: &Scene) -> Result<World> {
         time: 0.0,
         step: 0,
         machine,
+        bodies: scene.bodies.clone(),
     })
 }
 
@@ -399,6 +400,10 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
             header.push_str(&format!(",{0}_impact_power,{0}_sliding_power", i.name));
         }
     }
+    // a free part's centre of mass [m] and orientation (unit quaternion, world from body)
+    for b in &scene.bodies {
+        header.push_str(&format!(",{0}_x,{0}_y,{0}_z,{0}_qw,{0}_qx,{0}_qy,{0}_qz", scene.walls[b.wall].name));
+    }
     // the surface totals at the last row, for the next row's powers
     let surface_rows = std::cell::RefCell::new(resume.as_ref().map(|ck| ck.surface_rows.clone()).unwrap_or_default());
     let (mut ts, mut frames) = match &resume {
@@ -453,7 +458,11 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     let mut vtk_frames: Vec<(f64, String)> = resume.as_ref().map(|ck| ck.vtk_frames.clone()).unwrap_or_default();
     let write_row = |ts: &mut CsvSink, s: &dyn Stepper, stage: &str| -> Result<Option<MachineSample>> {
         let row = Sample::of(s.world(), s.stats());
-        let powers = if scene.output.surfaces { surface_powers(s, &mut surface_rows.borrow_mut()) } else { String::new() };
+        let mut powers = if scene.output.surfaces { surface_powers(s, &mut surface_rows.borrow_mut()) } else { String::new() };
+        for b in &s.world().bodies {
+            let (p, q) = (b.position, b.rotation);
+            powers.push_str(&format!(",{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}", p.x, p.y, p.z, q.w, q.x, q.y, q.z));
+        }
         if !moving {
             row.write_with(ts, stage, &powers)?;
             return Ok(None);

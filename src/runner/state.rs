@@ -20,6 +20,9 @@ pub struct SettledState {
     /// In id order (the id is the index).
     pub particles: Vec<ParticleInit>,
     pub machine: Machine,
+    /// The free parts where the fill left them.
+    #[serde(default)]
+    pub bodies: Vec<crate::world::body::FreeBody>,
 }
 
 impl SettledState {
@@ -33,6 +36,7 @@ impl SettledState {
             time: world.time,
             particles: order.iter().map(|&k| p.init_of(k as usize)).collect(),
             machine: world.machine.clone(),
+            bodies: world.bodies.clone(),
         }
     }
 
@@ -75,8 +79,15 @@ impl SettledState {
                 return Err(Error::invalid("--start-from", "machine", "the state's container mode differs from the scene's", "start from a state written by a run of the same scene"));
             }
         }
+        if self.bodies.len() != world.bodies.len() || self.bodies.iter().zip(&world.bodies).any(|(a, b)| a.wall != b.wall) {
+            return Err(Error::invalid("--start-from", "bodies", "the state's free parts differ from the scene's", "start from a state written by a run of the same scene"));
+        }
+        world.bodies = self.bodies.clone();
         world.time = self.time;
         world.machine.place_walls(&mut world.walls, world.time);
+        for b in &world.bodies {
+            b.place(&mut world.walls[b.wall]);
+        }
         Ok(())
     }
 }

@@ -146,6 +146,8 @@ pub struct Scene {
     pub guard: GuardSpec,
     /// How the bowl moves (its container, supports and drive).
     pub machine: Machine,
+    /// Free parts at their placed pose, at rest.
+    pub bodies: Vec<crate::world::body::FreeBody>,
 }
 
 impl Scene {
@@ -466,11 +468,18 @@ impl Scene {
         }
 
         // fixtured parts ride on the container with the walls it carries (or stand still with a fixed bowl)
-        for part in workpiece::build(&raw.workpieces, base_dir, r_max, &walls, &material_id)? {
-            if !carried.is_empty() {
-                carried.push(walls.len());
+        let mut bodies = Vec::new();
+        let density = |m: u16| materials[m as usize].density;
+        for part in workpiece::build(&raw.workpieces, base_dir, r_max, &walls, &material_id, &density)? {
+            match part.body {
+                Some(mut b) => {
+                    b.wall = walls.len();
+                    bodies.push(b);
+                }
+                None if !carried.is_empty() => carried.push(walls.len()),
+                None => {}
             }
-            walls.push(part);
+            walls.push(part.wall);
         }
 
         let machine = machine_spec::build(raw.container.as_ref(), raw.drive.as_ref(), carried, gravity)?;
@@ -596,6 +605,7 @@ impl Scene {
             output,
             guard,
             machine,
+            bodies,
         };
         const MEMORY_LIMIT: usize = 16 << 30;
         if scene.memory_estimate() > MEMORY_LIMIT {

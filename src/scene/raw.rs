@@ -67,8 +67,14 @@ pub struct RawWorkpiece {
     pub orientation_deg: Option<[f64; 3]>,
     pub material: String,
     /// "fixtured": held by a fixture on the container, moving with it (its reactions act on the
-    /// container as the walls' do).
+    /// container as the walls' do); "free": a rigid body of its own in the media.
     pub mode: String,
+    /// "before_fill" (the default: the part is in place before the media are filled round it).
+    #[serde(default)]
+    pub placement: Option<String>,
+    /// A free part's corner rounding where it touches a wall [m] (default 5e-4).
+    #[serde(default)]
+    pub corner_radius: Option<f64>,
 }
 
 /// The machine's container (Table 1 of the paper, in SI; see presets/paper-table1.toml).

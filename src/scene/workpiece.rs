@@ -1,6 +1,7 @@
 //! Workpieces: parts in the media, read from STL and placed in the bowl frame; a fixtured part is a mesh
-//! wall carried by the container (its reactions act on the container as the bowl's do), whose surface is
-//! accounted triangle by triangle ([`crate::surface`]).
+//! wall carried by the container (its reactions act on the container as the bowl's do), a free part a
+//! rigid body of its own ([`crate::world::body`]: mass, centre and inertia from its closed mesh and its
+//! material's density); either's surface is accounted triangle by triangle ([`crate::surface`]).
 //!
 //! Checks before anything runs: the name (it names the outputs), the mesh, and that the part lies in the
 //! media's space: every vertex inside each analytic wall (the trough of a bowl, the front of a plane), and
@@ -10,14 +11,22 @@ use super::raw::RawWorkpiece;
 use super::{positive, vec3};
 use crate::error::{Error, Result};
 use crate::geometry::{TriangleMesh, WallShape};
+use crate::world::body::FreeBody;
 use crate::world::Wall;
 use glam::{DQuat, DVec3};
 use std::path::Path;
 use std::sync::Arc;
 
-/// The parts as walls, checked against the scene's other walls (`walls`, at rest).
-pub(super) fn build(raw: &[RawWorkpiece], base_dir: &Path, margin: f64, walls: &[Wall], material_id: &dyn Fn(&str, &str) -> Result<u16>) -> Result<Vec<Wall>> {
+/// A part as its wall, and its rigid body when it is free.
+pub(super) struct Part {
+    pub wall: Wall,
+    pub body: Option<FreeBody>,
+}
+
+/// The parts, checked against the scene's other walls (`walls`, at rest); `density` of each material.
+pub(super) fn build(raw: &[RawWorkpiece], base_dir: &Path, margin: f64, walls: &[Wall], material_id: &dyn Fn(&str, &str) -> Result<u16>, density: &dyn Fn(u16) -> f64) -> Result<Vec<Part>> {
     let mut parts: Vec<Wall> = Vec::new();
+    let mut out = Vec::new();
     for (k, w) in raw.iter().enumerate() {
         let key = |f: &str| format!("workpieces[{k}].{f}");
         let name_ok = !w.name.is_empty() && w.name.len() <= 64 && w.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
@@ -27,9 +36,18 @@ pub(super) fn build(raw: &[RawWorkpiece], base_dir: &Path, margin: f64, walls: &
         if parts.iter().any(|p| p.name == w.name) || w.name.starts_with("wall_") {
             return Err(Error::invalid(key("name"), format!("\"{}\"", w.name), "another surface has this name (walls are wall_0, wall_1, ...)", "give each part its own name"));
         }
-        if w.mode != "fixtured" {
-            let why = if w.mode == "free" { "free (6-DOF) parts are not in this build yet" } else { "unknown mode" };
-            return Err(Error::invalid(key("mode"), format!("\"{}\"", w.mode), why, "use mode = \"fixtured\" (the part is held by a fixture on the container)"));
+        let free = match w.mode.as_str() {
+            "fixtured" => false,
+            "free" => true,
+            other => return Err(Error::invalid(key("mode"), format!("\"{other}\""), "unknown mode", "use mode = \"fixtured\" (held by a fixture on the container) or \"free\" (a rigid body in the media)")),
+        };
+        match w.placement.as_deref() {
+            None | Some("before_fill") => {}
+            Some("after_settle") => return Err(Error::invalid(key("placement"), "\"after_settle\"", "dropping a part in after the settle is not in this build", "use placement = \"before_fill\" (the fill is placed round the part)")),
+            Some(other) => return Err(Error::invalid(key("placement"), format!("\"{other}\""), "unknown placement", "use placement = \"before_fill\"")),
+        }
+        if !free && w.corner_radius.is_some() {
+            return Err(Error::invalid(key("corner_radius"), format!("{:?}", w.corner_radius), "only a free part touches the walls at its corners", "remove corner_radius, or set mode = \"free\""));
         }
         let scale = positive(&key("scale"), w.scale.unwrap_or(1.0), "the file's length unit in m (0.001 for mm)")?;
         let position = vec3(&key("position"), w.position.unwrap_or([0.0; 3]))?;
@@ -51,12 +69,50 @@ pub(super) fn build(raw: &[RawWorkpiece], base_dir: &Path, margin: f64, walls: &
                 }
             }
         }
-        let mut wall = Wall::new(WallShape::Mesh(Arc::new(mesh)), material_id(&key("material"), &w.material)?);
+        let material = material_id(&key("material"), &w.material)?;
+        let (surface, body) = if free { free_body(&mesh, &key, margin, material, density(material), w.corner_radius)? } else { (mesh.clone(), None) };
+        let mut wall = Wall::new(WallShape::Mesh(Arc::new(surface)), material);
         wall.name = w.name.clone();
         wall.kind = "workpiece";
-        parts.push(wall);
+        if let Some(b) = &body {
+            b.place(&mut wall);
+        }
+        let mut placed = wall.clone();
+        placed.shape = WallShape::Mesh(Arc::new(mesh));
+        placed.state = Wall::new(placed.shape.clone(), material).state;
+        parts.push(placed);
+        out.push(Part { wall, body });
     }
-    Ok(parts)
+    Ok(out)
+}
+
+/// A free part's surface in its body frame (origin at the centre of mass) and its body at the placed pose
+/// (`placed`: the mesh where the scene puts it, bowl frame). The mesh must be closed.
+fn free_body(placed: &TriangleMesh, key: &dyn Fn(&str) -> String, margin: f64, material: u16, density: f64, corner_radius: Option<f64>) -> Result<(TriangleMesh, Option<FreeBody>)> {
+    let open = placed.open_edges();
+    if open > 0 {
+        return Err(Error::invalid(key("file"), format!("{open} open edges"), "a free part's mesh must be closed (its mass and inertia come from the volume it bounds)", "close the surface (every edge shared by two triangles), or fixture the part"));
+    }
+    let props = placed.mass_properties(density).ok_or_else(|| Error::invalid(key("file"), "(volume 0)", "the mesh encloses no volume", "give a closed solid part"))?;
+    let corner_radius = positive(&key("corner_radius"), corner_radius.unwrap_or(5e-4), "the rounding of the part's corners in m, e.g. 5e-4")?;
+    // body axes = the bowl's axes at placement; the inertia is taken about the centre there
+    let vertices = placed.vertices.iter().map(|v| *v - props.centre).collect();
+    let surface = TriangleMesh::new(vertices, placed.triangles.clone(), margin).map_err(|e| Error::invalid(key("file"), "(centred)", e.to_string(), "check the mesh"))?;
+    let body = FreeBody {
+        wall: 0,
+        mass: props.mass,
+        inertia: props.inertia,
+        position: props.centre,
+        rotation: DQuat::IDENTITY,
+        velocity: DVec3::ZERO,
+        angular_velocity: DVec3::ZERO,
+        force: DVec3::ZERO,
+        torque: DVec3::ZERO,
+        wall_contact_force: DVec3::ZERO,
+        corner_radius,
+        material,
+    };
+    Ok((surface, Some(body)))
 }
 
 /// The first analytic wall some vertex of the mesh lies behind (in the wall's solid), named.

@@ -3,6 +3,7 @@
 //! Particles are kept in cell order (the engine re-sorts them at each neighbour rebuild); `id` is the
 //! stable identity a user sees in outputs.
 
+pub mod body;
 pub mod fill;
 
 use crate::geometry::WallShape;
@@ -283,4 +284,6 @@ pub struct World {
     pub step: u64,
     /// The machine that moves the carried walls.
     pub machine: crate::machine::Machine,
+    /// Free parts: rigid bodies that place their own walls ([`body`]).
+    pub bodies: Vec<body::FreeBody>,
 }
