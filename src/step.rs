@@ -210,6 +210,14 @@ struct ChunkWallMemory<H> {
     next: Vec<WallMemory<H>>,
 }
 
+/// One particle chunk's surface accounting in a wall pass: the events on mesh triangles (added to the
+/// totals in order after the pass), and per wall the sum on an analytic wall (one cell).
+#[derive(Debug, Clone, Default)]
+struct ChunkSurfaces {
+    events: Vec<SurfaceEvent>,
+    whole: Vec<crate::surface::CellTotals>,
+}
+
 /// The key of an empty slot in a checkpoint's dense table of wall-contact histories.
 const EMPTY: u32 = u32::MAX;
 
@@ -404,7 +412,7 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     surfaces: Option<SurfaceAccounts>,
     record_surfaces: bool,
     /// Per particle chunk, the surface events of the step's wall pass (added to `surfaces` in chunk order).
-    surface_events: Vec<Vec<SurfaceEvent>>,
+    surface_events: Vec<ChunkSurfaces>,
     /// Contact onsets are not known in the next accounted pass (the wall-contact memory of a law without
     /// history has just been started, so every touching sphere would look new).
     onsets_unknown: bool,
@@ -585,7 +593,11 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         if account {
             // the chunks' events in chunk order: the same sums whatever the thread count
             if let Some(s) = self.surfaces.as_mut() {
-                s.add_step(self.surface_events.iter().flatten(), self.dt);
+                for c in &self.surface_events {
+                    s.add_events(&c.events, self.dt);
+                    s.add_whole(&c.whole);
+                }
+                s.seconds += self.dt;
             }
             self.onsets_unknown = false;
         }
@@ -735,8 +747,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let keeps = !self.wall_memory.is_empty() && nw > 0;
         let record = self.record_impacts && Self::KEEPS_HISTORY && keeps;
         if account {
-            self.surface_events.resize_with(part_chunks, Vec::new);
-            self.surface_events.iter_mut().for_each(Vec::clear);
+            self.surface_events.resize_with(part_chunks, Default::default);
+            for c in &mut self.surface_events {
+                c.events.clear();
+                c.whole.clear();
+                c.whole.resize(nw, Default::default());
+            }
         }
         let onsets_known = !self.onsets_unknown;
         self.impact_partials.clear();
@@ -978,7 +994,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                         s.max_overlap_ratio = s.max_overlap_ratio.max(wc.overlap / r);
                         let resp = law.respond(&mut h, table.get(material[g], wall.material), &kin, dt);
                         if let Some(ev) = events.as_deref_mut() {
-                            ev.push(surface_event(w, &wall.shape, wc.key, begins && ci == 0, &kin, &resp, dt));
+                            let e = surface_event(w, &wall.shape, wc.key, begins && ci == 0, &kin, &resp, dt);
+                            // an analytic wall is one cell: summed here, in the chunk's order
+                            match wall.shape {
+                                crate::geometry::WallShape::Mesh(_) => ev.events.push(e),
+                                _ => ev.whole[w].add(&e, dt),
+                            }
                         }
                         if let Some(impacts) = impacts.as_deref_mut() {
                             if onset {
@@ -1597,7 +1618,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             + self.wall_partials.capacity() * size_of::<WallPartial>()
             + (self.pair_stats.capacity() + self.particle_stats.capacity()) * size_of::<ChunkStats>()
             + self.impact_partials.capacity() * size_of::<ImpactHistogram>()
-            + self.surface_events.iter().map(Vec::capacity).sum::<usize>() * size_of::<SurfaceEvent>()
+            + self.surface_events.iter().map(|c| c.events.capacity() * size_of::<SurfaceEvent>() + c.whole.capacity() * size_of::<crate::surface::CellTotals>()).sum::<usize>()
             + self.surfaces.as_ref().map_or(0, |s| s.walls.iter().map(Vec::capacity).sum::<usize>() * size_of::<crate::surface::CellTotals>())
             + (self.crossings.start.capacity() + self.crossings.made.capacity()) * size_of::<usize>()
             + self.crossings.sphere.capacity() * 4;

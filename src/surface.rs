@@ -71,7 +71,8 @@ impl CellTotals {
         self.load_sliding_distance += e.load_slide;
     }
 
-    fn merge(&mut self, o: &CellTotals) {
+    /// Adds another cell's totals (the largest force is the larger).
+    pub fn merge(&mut self, o: &CellTotals) {
         self.impacts += o.impacts;
         self.normal_impulse += o.normal_impulse;
         self.impact_energy += o.impact_energy;
@@ -97,12 +98,18 @@ impl SurfaceAccounts {
         SurfaceAccounts { walls: cells.into_iter().map(|c| vec![CellTotals::default(); c]).collect(), seconds: 0.0 }
     }
 
-    /// Adds one step's events (in the order given) and the step's time.
-    pub fn add_step<'a>(&mut self, events: impl IntoIterator<Item = &'a SurfaceEvent>, dt: f64) {
+    /// Adds events (in the order given) of a step of `dt`.
+    pub fn add_events(&mut self, events: &[SurfaceEvent], dt: f64) {
         for e in events {
             self.walls[e.wall as usize][e.cell as usize].add(e, dt);
         }
-        self.seconds += dt;
+    }
+
+    /// Adds per wall a sum made elsewhere to its first cell (an analytic wall's only one).
+    pub fn add_whole(&mut self, whole: &[CellTotals]) {
+        for (w, t) in whole.iter().enumerate() {
+            self.walls[w][0].merge(t);
+        }
     }
 
     /// Back to zero (the app's "reset accumulators").
