@@ -23,7 +23,7 @@ pub enum Command {
         #[arg(long, default_value = "out")]
         out: PathBuf,
         /// Simulated seconds of the run stage (default: the scene's `duration`).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         duration: Option<f64>,
         /// Worker threads (results are identical for any count).
         #[arg(long, default_value_t = 1)]
@@ -42,13 +42,13 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         start_from: Option<PathBuf>,
         /// Write DIR/checkpoint.vbck every SECS of simulated run time.
-        #[arg(long, value_name = "SECS")]
+        #[arg(long, allow_negative_numbers = true, value_name = "SECS")]
         checkpoint_every: Option<f64>,
         /// Continue from a checkpoint; give the same scene, --set values and --out as the run that wrote it.
         #[arg(long, value_name = "FILE")]
         resume: Option<PathBuf>,
         /// Write ParaView frames (DIR/vtk/*.vtp, DIR/particles.pvd, DIR/walls.pvd) every SECS.
-        #[arg(long, value_name = "SECS")]
+        #[arg(long, allow_negative_numbers = true, value_name = "SECS")]
         vtk_every: Option<f64>,
         /// Stream to Rerun: save=FILE.rrd, spawn (a viewer on PATH) or connect=ADDR (feature `rerun`).
         #[arg(long, value_name = "TARGET")]

@@ -44,8 +44,8 @@ pub enum Error {
         fix: String,
     },
 
-    /// Stopped by Ctrl-C between two steps; the outputs are complete up to there.
-    #[error("interrupted (Ctrl-C); the outputs are complete up to the last step taken\n  fix: run again, or resume from a checkpoint (--checkpoint-every, --resume)")]
+    /// Stopped by Ctrl-C, SIGTERM or SIGHUP between two steps; the outputs are complete up to there.
+    #[error("interrupted (Ctrl-C, SIGTERM or SIGHUP); the outputs are complete up to the last step taken\n  fix: run again, or resume from a checkpoint (--checkpoint-every, --resume)")]
     Interrupted,
 
     #[error("writing output {path}: {source}")]

@@ -150,9 +150,14 @@ fn main() -> ExitCode {
         Some(Command::Check { scene, set }) => Scene::load(&scene, &set).and_then(|s| {
             // placing the fill is part of the check: a fill that cannot fit is refused here
             let world = runner::build_world(&s)?;
-            print!("{}", s.report());
-            println!("placed: {} particles without overlap", world.particles.len());
-            Ok(())
+            // a closed pipe (`check | head -1`) ends the output quietly: the reader wanted no more
+            use std::io::Write;
+            let mut out = std::io::stdout().lock();
+            let written = write!(out, "{}", s.report()).and_then(|_| writeln!(out, "placed: {} particles without overlap", world.particles.len())).and_then(|_| out.flush());
+            match written {
+                Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(vibrobowl::Error::Output { path: "(standard output)".into(), source: e }),
+                _ => Ok(()),
+            }
         }),
         Some(Command::Part { kind, size, segments, out }) => write_part(kind, &size, segments, &out),
         Some(Command::Run { threads, .. }) if threads > 256 => {

@@ -225,7 +225,7 @@ const EMPTY: u32 = u32::MAX;
 /// chunks are whole particle chunks, more where the list's reach needs it): at most [`CHUNK`], and as even
 /// as `n` allows. 10^4 spheres make 40 chunks of 250, not 39 of 256 and one of 16: the pair loop's
 /// domains, whole chunks, then split the spheres evenly between threads (with 256, the first of two
-/// threads had 20 chunks and the second 19.06, 2.4 % over an even share; README "Speed").
+/// threads had 20 chunks and the second 19.06, 2.4 % over an even share; docs/performance.md).
 fn particle_chunk(n: usize) -> usize {
     n.div_ceil(n.div_ceil(CHUNK).max(1)).max(1)
 }
@@ -239,7 +239,7 @@ const PREFETCH_ROWS: usize = 8;
 /// The list's reach (largest j - i, about a slab of cells) from which the pair loop prefetches partners.
 /// Measured on the box bed, one thread, prefetch on against off in one process: at 1e4 particles (reach
 /// ~540) it costs 2-3 %, at 2e4 (~780) it is within the noise (-5 to +5 %), at 5e4 (~1210) 0 to +2 %, at
-/// 2e5 (~1780) +7 %: a partner a slab ahead is then farther than the core's cache holds (README, Speed).
+/// 2e5 (~1780) +7 %: a partner a slab ahead is then farther than the core's cache holds (docs/performance.md).
 const PREFETCH_REACH: usize = 1000;
 
 /// Rows of the old neighbour list per task when contact histories are carried over a rebuild.
@@ -1072,7 +1072,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             // second loop adds each domain's head its previous domain's shares, in the order they were
             // made, and finishes the head's particle chunks (kicks them), on the thread that owns them.
             // (Written straight into the head by the other thread, its spheres' forces went to and fro
-            // between the cores every step: 1.8 % slower at 10^4 on two threads, README "Speed".)
+            // between the cores every step: 1.8 % slower at 10^4 on two threads, docs/performance.md.)
             //
             // Pair chunk c is written (and read) by chunks c - k + 1 ..= c, so its particles are final
             // once chunk c has run, if chunks c - k + 1 .. c ran before it in the same task: in the first

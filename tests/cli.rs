@@ -239,3 +239,47 @@ fn bench_pair_ceiling_prints_the_machine_ceiling_beside_the_thread_ratio() {
     assert!((ratio("pair ceiling / 1 thread") - pair / one).abs() < 0.006, "{s}");
     assert!((ratio("2 threads / pair ceiling") - two / pair).abs() < 0.006, "{s}");
 }
+
+/// SIGTERM (what `kill`, systemd and Slurm time limits send) and SIGHUP stop a run as Ctrl-C does: status
+/// `interrupted` in summary.json, whole rows, exit code non-zero.
+#[test]
+fn sigterm_and_sighup_stop_a_run_with_its_summary() {
+    for signal in ["TERM", "HUP"] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut child = vibrobowl().args(["run", "--headless", "--quiet", &preset("bowl-small.toml"), "--duration", "30", "--out"]).arg(dir.path()).spawn().unwrap();
+        // until the run has started writing rows
+        let ts = dir.path().join("timeseries.csv");
+        let t0 = std::time::Instant::now();
+        while std::fs::read_to_string(&ts).map_or(true, |t| t.lines().count() < 3) && t0.elapsed().as_secs() < 60 {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        let st = Command::new("kill").arg(format!("-{signal}")).arg(child.id().to_string()).status().unwrap();
+        assert!(st.success());
+        let status = child.wait().unwrap();
+        assert!(!status.success(), "SIG{signal}: the run reported success");
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap_or_else(|e| panic!("SIG{signal}: no summary.json ({e})"))).unwrap();
+        assert_eq!(summary["status"], "interrupted", "SIG{signal}");
+        check_csv(&ts);
+    }
+}
+
+/// `check` into a pipe whose reader has gone (`| true`, `| head -1`) ends quietly, without a panic.
+#[test]
+fn check_into_a_closed_pipe_does_not_panic() {
+    let exe = env!("CARGO_BIN_EXE_vibrobowl");
+    let o = Command::new("sh").arg("-c").arg(format!("'{exe}' check '{}' | true", preset("paper-table1.toml"))).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{err}");
+}
+
+/// A negative interval is refused by the program's own check, naming the option (not clap's `-- -1`
+/// tip, which would be wrong here).
+#[test]
+fn a_negative_interval_is_refused_by_name() {
+    for opt in ["--checkpoint-every", "--vtk-every", "--duration"] {
+        let dir = tempfile::tempdir().unwrap();
+        let o = vibrobowl().args(["run", "--headless", "--quiet", &preset("bowl-small.toml"), opt, "-1", "--out"]).arg(dir.path()).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(opt) && err.contains("positive") && !err.contains("-- -1"), "{opt}: {err}");
+    }
+}

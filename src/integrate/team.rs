@@ -50,7 +50,7 @@ impl Shared {
     /// takes its own block's tasks from the front, then the other blocks' from the back. A loop's block
     /// of tasks is the same range every time, so that in the engine's loops, whose tasks are fixed ranges
     /// of particles, each thread works on the same particles step after step and finds them in its own
-    /// core's caches (on two threads -2 to +7 % against one shared ticket, README "Speed"); a thread
+    /// core's caches (on two threads -2 to +7 % against one shared ticket, docs/performance.md); a thread
     /// done early takes over the far end of another's block, the end that thread would reach last.
     fn work(&self, me: usize) -> bool {
         let k = self.blocks.len();

@@ -546,7 +546,7 @@ mod tests {
     }
 
     /// A cache line's round trip between two cores is tens to hundreds of nanoseconds on any machine of
-    /// this century (here 70-90 ns near, ~450 ns far, README "Speed"); far below a millisecond even where
+    /// this century (here 70-90 ns near, ~450 ns far, docs/performance.md); far below a millisecond even where
     /// the two threads share one core and hand over by yielding.
     #[test]
     fn core_round_trip_is_a_plausible_time() {

@@ -57,10 +57,13 @@ impl SettledState {
 
     /// Replaces the world's particles, machine and time with this state's.
     pub fn apply(&self, world: &mut World, material_count: usize) -> Result<()> {
+        if self.particles.is_empty() {
+            return Err(Error::invalid("--start-from", "particles", "the state holds no particles", "start from the settled.json of a run whose fill placed media"));
+        }
         let mut particles = crate::world::Particles::default();
         for (k, p) in self.particles.iter().enumerate() {
-            if p.material as usize >= material_count || !(p.radius > 0.0 && p.density > 0.0) {
-                return Err(Error::invalid("--start-from", format!("particle {k}"), "its material does not exist in this scene, or its radius or density is not positive", "use a settled.json written for this scene"));
+            if p.material as usize >= material_count || !(p.radius > 0.0 && p.density > 0.0) || !(p.pos.abs().max_element() <= crate::scene::MAX_COORDINATE && p.vel.is_finite() && p.omega.is_finite()) {
+                return Err(Error::invalid("--start-from", format!("particle {k}"), "its material does not exist in this scene, its radius or density is not positive, or its position or velocity is absurd", "use a settled.json written for this scene"));
             }
             particles.push(p);
         }

@@ -22,6 +22,9 @@ use std::sync::Arc;
 /// The preset format this build reads.
 pub const FORMAT_VERSION: u32 = 1;
 
+/// The farthest a particle may start from the origin [m].
+pub const MAX_COORDINATE: f64 = 1e3;
+
 /// Normal contact law as chosen by the scene.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub enum NormalSpec {
@@ -311,6 +314,10 @@ impl Scene {
         for (k, p) in raw.particles.iter().enumerate() {
             let key = |f: &str| format!("particles[{k}].{f}");
             let material = material_id(&key("material"), &p.material)?;
+            // a finite but absurd position would size the neighbour grid to nothing useful (and hang it)
+            if p.position.iter().any(|x| x.abs() > MAX_COORDINATE) {
+                return Err(Error::invalid(key("position"), format!("{:?}", p.position), format!("a coordinate is beyond {MAX_COORDINATE:e} m of the origin"), "give positions in metres near the machine (a bowl is well under 10 m across)"));
+            }
             particles.push(ParticleInit {
                 pos: vec3(&key("position"), p.position)?,
                 vel: vec3(&key("velocity"), p.velocity)?,
