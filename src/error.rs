@@ -18,34 +18,20 @@ pub enum Error {
 
     /// A scene value that is malformed or physically invalid.
     #[error("scene key `{key}` = {value}: {problem}\n  fix: {fix}")]
-    Invalid {
-        key: String,
-        value: String,
-        problem: String,
-        fix: String,
-    },
+    Invalid { key: String, value: String, problem: String, fix: String },
 
     /// A `--set key=value` that cannot be applied.
     #[error("--set {assignment}: {problem}\n  fix: {fix}")]
-    Override {
-        assignment: String,
-        problem: String,
-        fix: String,
-    },
+    Override { assignment: String, problem: String, fix: String },
 
     /// The simulation became unphysical; everything written before stays readable.
-    #[error(
-        "simulation blew up at t = {time:.6e} s (step {step}): {cause}\n  fix: {fix}"
-    )]
-    BlowUp {
-        time: f64,
-        step: u64,
-        cause: String,
-        fix: String,
-    },
+    #[error("simulation blew up at t = {time:.6e} s (step {step}): {cause}\n  fix: {fix}")]
+    BlowUp { time: f64, step: u64, cause: String, fix: String },
 
     /// Stopped by Ctrl-C, SIGTERM or SIGHUP between two steps; the outputs are complete up to there.
-    #[error("interrupted (Ctrl-C, SIGTERM or SIGHUP); the outputs are complete up to the last step taken\n  fix: run again, or resume from a checkpoint (--checkpoint-every, --resume)")]
+    #[error(
+        "interrupted (Ctrl-C, SIGTERM or SIGHUP); the outputs are complete up to the last step taken\n  fix: run again, or resume from a checkpoint (--checkpoint-every, --resume)"
+    )]
     Interrupted,
 
     #[error("writing output {path}: {source}")]
@@ -58,17 +44,7 @@ pub enum Error {
 
 impl Error {
     /// An invalid scene value, with the key path, the offending value, why, and the fix.
-    pub fn invalid(
-        key: impl Into<String>,
-        value: impl std::fmt::Display,
-        problem: impl Into<String>,
-        fix: impl Into<String>,
-    ) -> Self {
-        Error::Invalid {
-            key: key.into(),
-            value: value.to_string(),
-            problem: problem.into(),
-            fix: fix.into(),
-        }
+    pub fn invalid(key: impl Into<String>, value: impl std::fmt::Display, problem: impl Into<String>, fix: impl Into<String>) -> Self {
+        Error::Invalid { key: key.into(), value: value.to_string(), problem: problem.into(), fix: fix.into() }
     }
 }

@@ -38,10 +38,22 @@ fn rerun_sink(target: &str, name: &str, interval: f64, contacts: f64) -> vibrobo
 
 #[cfg(not(feature = "rerun"))]
 fn rerun_sink(target: &str, _name: &str, _interval: f64, _contacts: f64) -> vibrobowl::Result<Box<dyn runner::FrameSink>> {
-    Err(vibrobowl::Error::invalid("--rerun", target, "this build has no Rerun sink", "build with the `rerun` feature: cargo run --release --features rerun -- run ..."))
+    Err(vibrobowl::Error::invalid(
+        "--rerun",
+        target,
+        "this build has no Rerun sink",
+        "build with the `rerun` feature: cargo run --release --features rerun -- run ...",
+    ))
 }
 
-fn run_sweep(action: Option<cli::SweepAction>, file: Option<std::path::PathBuf>, out: std::path::PathBuf, workers: Option<usize>, slurm: bool, dry_run: bool) -> vibrobowl::Result<()> {
+fn run_sweep(
+    action: Option<cli::SweepAction>,
+    file: Option<std::path::PathBuf>,
+    out: std::path::PathBuf,
+    workers: Option<usize>,
+    slurm: bool,
+    dry_run: bool,
+) -> vibrobowl::Result<()> {
     use vibrobowl::sweep;
     let exe = std::env::current_exe().map_err(|source| vibrobowl::Error::Io { path: "vibrobowl".into(), source })?;
     let print = |rows: &[sweep::ResultRow], dir: &std::path::Path| {
@@ -82,7 +94,12 @@ fn run_sweep(action: Option<cli::SweepAction>, file: Option<std::path::PathBuf>,
             print(&rows, &out);
             Ok(())
         }
-        (None, None) => Err(vibrobowl::Error::invalid("sweep", "(nothing)", "no sweep file and no action", "run `vibrobowl sweep SWEEP.toml --out DIR` or `vibrobowl sweep collect DIR`")),
+        (None, None) => Err(vibrobowl::Error::invalid(
+            "sweep",
+            "(nothing)",
+            "no sweep file and no action",
+            "run `vibrobowl sweep SWEEP.toml --out DIR` or `vibrobowl sweep collect DIR`",
+        )),
     }
 }
 
@@ -105,7 +122,12 @@ fn run_study(study: cli::StudyKind) -> vibrobowl::Result<()> {
             }
             println!("{} cases, {} not as expected; report in {}", r.cases.len(), bad, out.join("stability.md").display());
             if bad > 0 {
-                return Err(vibrobowl::Error::invalid("study stability", bad, "cases did not behave as expected", "read stability.md and harden the time step or the guards"));
+                return Err(vibrobowl::Error::invalid(
+                    "study stability",
+                    bad,
+                    "cases did not behave as expected",
+                    "read stability.md and harden the time step or the guards",
+                ));
             }
             Ok(())
         }
@@ -115,7 +137,14 @@ fn run_study(study: cli::StudyKind) -> vibrobowl::Result<()> {
 /// `vibrobowl part`: the surface of a generated workpiece, checked as the scene will check it, to STL.
 fn write_part(kind: cli::PartKind, size: &[f64], segments: usize, out: &std::path::Path) -> vibrobowl::Result<()> {
     use vibrobowl::geometry::parts;
-    let bad = |why: &str| vibrobowl::Error::invalid("size", format!("{size:?}"), why.to_string(), "give the part's dimensions in metres, e.g. `vibrobowl part ring 0.02 0.035 0.01 --out ring.stl`");
+    let bad = |why: &str| {
+        vibrobowl::Error::invalid(
+            "size",
+            format!("{size:?}"),
+            why.to_string(),
+            "give the part's dimensions in metres, e.g. `vibrobowl part ring 0.02 0.035 0.01 --out ring.stl`",
+        )
+    };
     if size.iter().any(|x| !(x.is_finite() && *x > 0.0 && *x < 100.0)) {
         return Err(bad("every dimension is a length in m, above 0 and below 100"));
     }
@@ -133,7 +162,12 @@ fn write_part(kind: cli::PartKind, size: &[f64], segments: usize, out: &std::pat
     let mesh = vibrobowl::geometry::TriangleMesh::new(surface.0.clone(), surface.1.clone(), 0.001).map_err(|e| bad(&e.to_string()))?;
     parts::write_stl(out, &surface).map_err(|source| vibrobowl::Error::Output { path: out.to_path_buf(), source })?;
     let closed = if mesh.open_edges() == 0 { "closed" } else { "open" };
-    println!("wrote {} ({} triangles, {closed}, area {:.4e} m^2)", out.display(), mesh.triangles.len(), (0..mesh.triangles.len()).map(|t| mesh.triangle_area(t)).sum::<f64>());
+    println!(
+        "wrote {} ({} triangles, {closed}, area {:.4e} m^2)",
+        out.display(),
+        mesh.triangles.len(),
+        (0..mesh.triangles.len()).map(|t| mesh.triangle_area(t)).sum::<f64>()
+    );
     Ok(())
 }
 
@@ -153,7 +187,9 @@ fn main() -> ExitCode {
             // a closed pipe (`check | head -1`) ends the output quietly: the reader wanted no more
             use std::io::Write;
             let mut out = std::io::stdout().lock();
-            let written = write!(out, "{}", s.report()).and_then(|_| writeln!(out, "placed: {} particles without overlap", world.particles.len())).and_then(|_| out.flush());
+            let written = write!(out, "{}", s.report())
+                .and_then(|_| writeln!(out, "placed: {} particles without overlap", world.particles.len()))
+                .and_then(|_| out.flush());
             match written {
                 Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(vibrobowl::Error::Output { path: "(standard output)".into(), source: e }),
                 _ => Ok(()),
@@ -164,7 +200,24 @@ fn main() -> ExitCode {
             eprintln!("error: --threads {threads}: at most 256 worker threads\n  fix: use the number of cores, e.g. --threads 2");
             return ExitCode::FAILURE;
         }
-        Some(Command::Run { scene, headless, out, duration, threads, backend, set, quiet, start_from, checkpoint_every, resume, vtk_every, rerun, rerun_every, rerun_every_steps, rerun_contacts }) => {
+        Some(Command::Run {
+            scene,
+            headless,
+            out,
+            duration,
+            threads,
+            backend,
+            set,
+            quiet,
+            start_from,
+            checkpoint_every,
+            resume,
+            vtk_every,
+            rerun,
+            rerun_every,
+            rerun_every_steps,
+            rerun_contacts,
+        }) => {
             if !headless {
                 #[cfg(feature = "gui")]
                 return open_app(Some(scene), threads, backend, None);
@@ -180,7 +233,17 @@ fn main() -> ExitCode {
                 if !(rerun_every.is_finite() && rerun_every > 0.0) {
                     return Err(vibrobowl::Error::invalid("--rerun-every", rerun_every, "must be a positive number of seconds", "give e.g. 0.0333"));
                 }
-                let opts = RunOptions { out_dir: out.clone(), duration, threads: threads.max(1), progress: !quiet, start_from, checkpoint_every, resume, vtk_every, backend };
+                let opts = RunOptions {
+                    out_dir: out.clone(),
+                    duration,
+                    threads: threads.max(1),
+                    progress: !quiet,
+                    start_from,
+                    checkpoint_every,
+                    resume,
+                    vtk_every,
+                    backend,
+                };
                 // Ctrl-C stops between steps with the outputs (and a recording) complete; twice, at once
                 let _ = ctrlc::set_handler(|| {
                     if runner::INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) {
@@ -200,7 +263,14 @@ fn main() -> ExitCode {
                 runner::run_headless_with(&s, &opts, sink_ref).map(|sum| {
                     println!(
                         "{}: {} particles, {} steps of {:.3e} s, {:.3} s simulated in {:.2} s wall, {:.3e} particle-steps/s; output in {}",
-                        sum.status, sum.particles, sum.steps, sum.dt, sum.sim_time, sum.wall_seconds, sum.particle_steps_per_second, out.display()
+                        sum.status,
+                        sum.particles,
+                        sum.steps,
+                        sum.dt,
+                        sum.sim_time,
+                        sum.wall_seconds,
+                        sum.particle_steps_per_second,
+                        out.display()
                     )
                 })
             })
@@ -208,7 +278,18 @@ fn main() -> ExitCode {
         Some(Command::Study { study }) => run_study(study),
         Some(Command::Sweep { action, file, out, workers, slurm, dry_run }) => run_sweep(action, file, out, workers, slurm, dry_run),
         Some(Command::Bench { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats, pair_ceiling, scene, backend }) => {
-            runner::bench::run(&runner::bench::BenchOptions { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats, pair_ceiling, scene, backend })
+            runner::bench::run(&runner::bench::BenchOptions {
+                particles,
+                threads,
+                settle_steps,
+                warm_steps,
+                timed_steps,
+                frictionless,
+                repeats,
+                pair_ceiling,
+                scene,
+                backend,
+            })
         }
     };
     match result {

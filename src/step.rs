@@ -9,13 +9,11 @@
 //! then over chunks in order. The arithmetic is the same whether the chunks run on one thread or many,
 //! so results are bit-identical for any thread count.
 
-use crate::contact::{
-    ContactKinematics, ContactLaw, History, NormalModel, RollingModel, TangentialModel,
-};
+use crate::contact::{ContactKinematics, ContactLaw, History, NormalModel, RollingModel, TangentialModel};
 use crate::diagnostics::{ImpactHistogram, StepStats};
 use crate::error::{Error, Result};
 use crate::geometry::{ContactBuf, MAX_CONTACTS_PER_WALL};
-use crate::integrate::team::{for_each_task, DisjointMut, Team};
+use crate::integrate::team::{DisjointMut, Team, for_each_task};
 use crate::integrate::{self, CHUNK};
 use crate::neighbour::NeighbourList;
 use crate::scene::material::{PairParams, PairTable};
@@ -423,16 +421,7 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
 }
 
 impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
-    pub fn new(
-        law: ContactLaw<N, T, R>,
-        world: World,
-        pairs: PairTable,
-        dt: f64,
-        integrator: Integrator,
-        skin: f64,
-        guard: GuardSpec,
-        threads: usize,
-    ) -> Self {
+    pub fn new(law: ContactLaw<N, T, R>, world: World, pairs: PairTable, dt: f64, integrator: Integrator, skin: f64, guard: GuardSpec, threads: usize) -> Self {
         let max_radius = world.particles.radius.iter().cloned().fold(0.0, f64::max);
         let team = (threads > 1).then(|| Team::new(threads));
         let mut e = Engine {
@@ -547,13 +536,10 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 self.wall_memory[m.sphere as usize / chunk].last.push(*m);
             }
         }
-        self.world
-            .particles
-            .permute(&self.order, &mut self.permute_scratch, self.team.as_ref());
+        self.world.particles.permute(&self.order, &mut self.permute_scratch, self.team.as_ref());
         // the spheres are reordered: every clearance is forgotten (the wall pass sizes the array afresh)
         self.wall_skip.clear();
-        self.nlist
-            .build_sorted(&self.world.particles.pos, &self.world.particles.radius, particle_chunk(n), self.team.as_ref());
+        self.nlist.build_sorted(&self.world.particles.pos, &self.world.particles.radius, particle_chunk(n), self.team.as_ref());
         let pairs = self.nlist.pair_count();
         crate::neighbour::reserve_with_headroom(&mut self.pair_history, pairs);
         self.pair_history.resize(pairs, Default::default());
@@ -688,10 +674,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             },
         };
         let resp = law.respond(history, table.get(p.material[i], p.material[j]), &k, dt);
-        let mut out = PairOut {
-            force: resp.force,
-            ..Default::default()
-        };
+        let mut out = PairOut { force: resp.force, ..Default::default() };
         if T::ENABLED {
             let c = n.cross(resp.tangential);
             out.torque_i = c * -ai;
@@ -762,8 +745,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         let gravity = self.world.gravity;
         let reference = nl.build_positions();
         let lim2 = 0.25 * nl.skin * nl.skin;
-        let Particles { pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, material, .. } =
-            &mut self.world.particles;
+        let Particles { pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, material, .. } = &mut self.world.particles;
         let (radius, material, inv_mass, inv_inertia) = (&*radius, &*material, &*inv_mass, &*inv_inertia);
         let (xs, vs, ws) = (DisjointMut::new(pos), DisjointMut::new(vel), DisjointMut::new(omega));
         let (fs, ts) = (DisjointMut::new(force), DisjointMut::new(torque));
@@ -804,14 +786,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             // SAFETY: see above
             let (x, v, w, f, t, hist) =
                 unsafe { (xs.read(w0, w1), vs.read(w0, w1), ws.read(w0, w1), fs.range(w0, limit), ts.range(w0, limit), hist.range(p0, p1)) };
-            let view = ParticleView {
-                pos: x,
-                vel: v,
-                omega: w,
-                radius: &radius[w0..w1],
-                inv_mass: &inv_mass[w0..w1],
-                material: &material[w0..w1],
-            };
+            let view = ParticleView { pos: x, vel: v, omega: w, radius: &radius[w0..w1], inv_mass: &inv_mass[w0..w1], material: &material[w0..w1] };
             #[cfg(target_arch = "x86_64")]
             let prefetch = nl.reach >= PREFETCH_REACH;
             for i in lo..hi {
@@ -910,11 +885,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             // turning by the quaternion)
             let to_local = |x: DVec3, w: usize| {
                 let (frame, wall) = (&frames[w], &walls[w]);
-                if frame.turned {
-                    frame.to_local * (x - wall.state.translation)
-                } else {
-                    x - wall.state.translation
-                }
+                if frame.turned { frame.to_local * (x - wall.state.translation) } else { x - wall.state.translation }
             };
             // First the (sphere, wall) pairs that may touch, a batch at a time, in sphere-then-wall order:
             // a short loop over every sphere (most are clear of every wall), then the contacts of the
@@ -1084,11 +1055,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             debug_assert!(nl.chunk_start[..pair_chunks].iter().all(|&s| (s as usize).is_multiple_of(chunk)));
             let bound = |d: usize| d * pair_chunks / domains;
             let particles_of = |c: usize| {
-                if fused {
-                    nl.chunk_start[c] as usize / chunk..(nl.chunk_start[c + 1] as usize).div_ceil(chunk)
-                } else {
-                    0..0
-                }
+                if fused { nl.chunk_start[c] as usize / chunk..(nl.chunk_start[c + 1] as usize).div_ceil(chunk) } else { 0..0 }
             };
             let cr = &mut self.crossings;
             if cr.made.len() != domains || cr.sized_for != nl.builds {
@@ -1305,12 +1272,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             }
             worst = worst.max(v2);
         }
-        let blow = |cause: String, fix: &str| Error::BlowUp {
-            time: self.world.time,
-            step: self.world.step,
-            cause,
-            fix: fix.to_string(),
-        };
+        let blow = |cause: String, fix: &str| Error::BlowUp { time: self.world.time, step: self.world.step, cause, fix: fix.to_string() };
         let fix = "use time_step.dt = \"auto\" (or a smaller dt), and check stiffness, restitution and the start overlap";
         if let Some(k) = bad {
             return Err(blow(format!("particle {} has a non-finite position or velocity", p.id[k]), fix));
@@ -1321,18 +1283,28 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 return Err(blow(format!("the free part `{name}` has a non-finite position or velocity"), fix));
             }
             if b.velocity.length() > self.guard.max_speed {
-                return Err(blow(format!("the free part `{name}` reached {:.3e} m/s, above guard.max_speed = {} m/s", b.velocity.length(), self.guard.max_speed), fix));
+                return Err(blow(
+                    format!("the free part `{name}` reached {:.3e} m/s, above guard.max_speed = {} m/s", b.velocity.length(), self.guard.max_speed),
+                    fix,
+                ));
             }
         }
         if worst.sqrt() > self.guard.max_speed {
             return Err(blow(
-                format!("a particle reached {:.3e} m/s, above guard.max_speed = {} m/s (its kinetic energy grew past the bound)", worst.sqrt(), self.guard.max_speed),
+                format!(
+                    "a particle reached {:.3e} m/s, above guard.max_speed = {} m/s (its kinetic energy grew past the bound)",
+                    worst.sqrt(),
+                    self.guard.max_speed
+                ),
                 fix,
             ));
         }
         if self.max_overlap_since_check > self.guard.max_overlap_ratio {
             return Err(blow(
-                format!("an overlap reached {:.3} of the radius, above guard.max_overlap_ratio = {}", self.max_overlap_since_check, self.guard.max_overlap_ratio),
+                format!(
+                    "an overlap reached {:.3} of the radius, above guard.max_overlap_ratio = {}",
+                    self.max_overlap_since_check, self.guard.max_overlap_ratio
+                ),
                 fix,
             ));
         }
@@ -1345,7 +1317,15 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
 /// definitions): the triangle that holds the contact's feature, and this step's impact energy (when the
 /// contact `begins`), normal force, dissipated normal work, sliding work and Archard load-distance.
 #[inline]
-fn surface_event(w: usize, shape: &crate::geometry::WallShape, key: u32, begins: bool, kin: &ContactKinematics, resp: &crate::contact::ContactResponse, dt: f64) -> SurfaceEvent {
+fn surface_event(
+    w: usize,
+    shape: &crate::geometry::WallShape,
+    key: u32,
+    begins: bool,
+    kin: &ContactKinematics,
+    resp: &crate::contact::ContactResponse,
+    dt: f64,
+) -> SurfaceEvent {
     let v_n = kin.v_rel.dot(kin.n);
     let slip = kin.v_rel - kin.n * v_n;
     let cell = match shape {
@@ -1369,7 +1349,12 @@ fn surface_event(w: usize, shape: &crate::geometry::WallShape, key: u32, begins:
 /// every wall. Calls `f` with sphere i, sphere j or `None` for a wall, the pair's parameters, the overlap,
 /// the effective radius, and the contact's other end (sphere j's centre, or the contact point on the wall).
 /// A diagnostic (contact network, elastic energy) for both backends, not for every step.
-pub fn for_each_contact_in(world: &World, table: &PairTable, candidates: impl IntoIterator<Item = (usize, usize)>, mut f: impl FnMut(usize, Option<usize>, &PairParams, f64, f64, DVec3)) {
+pub fn for_each_contact_in(
+    world: &World,
+    table: &PairTable,
+    candidates: impl IntoIterator<Item = (usize, usize)>,
+    mut f: impl FnMut(usize, Option<usize>, &PairParams, f64, f64, DVec3),
+) {
     let p = &world.particles;
     for (i, j) in candidates {
         let rs = p.radius[i] + p.radius[j];
@@ -1499,7 +1484,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         postcard::to_allocvec(&state).expect("engine state serialises")
     }
     fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
-        let bad = |problem: String| Error::invalid("--resume", "checkpoint", problem, "resume with the scene (and --set values) of the run that wrote the checkpoint");
+        let bad = |problem: String| {
+            Error::invalid("--resume", "checkpoint", problem, "resume with the scene (and --set values) of the run that wrote the checkpoint")
+        };
         let st: EngineState = postcard::from_bytes(bytes).map_err(|e| bad(format!("the engine state does not decode: {e}")))?;
         if st.law != self.law.name() {
             return Err(bad(format!("written with contact law `{}`, this scene uses `{}`", st.law, self.law.name())));
@@ -1559,9 +1546,12 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         self.stats = st.stats;
         if let Some(s) = &st.surfaces {
             let fits = s.walls.len() == nw
-                && s.walls.iter().zip(&self.world.walls).all(|(c, w)| c.len() == match &w.shape {
-                    crate::geometry::WallShape::Mesh(m) => m.triangles.len(),
-                    _ => 1,
+                && s.walls.iter().zip(&self.world.walls).all(|(c, w)| {
+                    c.len()
+                        == match &w.shape {
+                            crate::geometry::WallShape::Mesh(m) => m.triangles.len(),
+                            _ => 1,
+                        }
                 });
             if !fits {
                 return Err(bad("its surface accounts do not match this scene's walls".into()));
@@ -1618,7 +1608,11 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             + self.wall_partials.capacity() * size_of::<WallPartial>()
             + (self.pair_stats.capacity() + self.particle_stats.capacity()) * size_of::<ChunkStats>()
             + self.impact_partials.capacity() * size_of::<ImpactHistogram>()
-            + self.surface_events.iter().map(|c| c.events.capacity() * size_of::<SurfaceEvent>() + c.whole.capacity() * size_of::<crate::surface::CellTotals>()).sum::<usize>()
+            + self
+                .surface_events
+                .iter()
+                .map(|c| c.events.capacity() * size_of::<SurfaceEvent>() + c.whole.capacity() * size_of::<crate::surface::CellTotals>())
+                .sum::<usize>()
             + self.surfaces.as_ref().map_or(0, |s| s.walls.iter().map(Vec::capacity).sum::<usize>() * size_of::<crate::surface::CellTotals>())
             + (self.crossings.start.capacity() + self.crossings.made.capacity()) * size_of::<usize>()
             + self.crossings.sphere.capacity() * 4;

@@ -3,14 +3,14 @@
 //! whatever adapter there is (Mesa's lavapipe on CI), checked for spheres where the camera looks.
 #![cfg(feature = "gui")]
 
-use egui_kittest::kittest::Queryable;
-use egui_kittest::Harness;
 use eframe::wgpu;
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
 use std::path::Path;
 use std::time::{Duration, Instant};
-use vibrobowl::app::render::{headless_device, Frame, SceneRenderer};
-use vibrobowl::app::view::{build_frame, OrbitCamera, ViewSettings};
 use vibrobowl::app::AppState;
+use vibrobowl::app::render::{Frame, SceneRenderer, headless_device};
+use vibrobowl::app::view::{OrbitCamera, ViewSettings, build_frame};
 use vibrobowl::runner::live::{Command, LiveHandle, LiveOptions, SceneSource, Stage};
 
 #[test]
@@ -61,7 +61,9 @@ fn a_stiffer_medium_makes_the_simulation_re_derive_its_time_step() {
     let mut op = s0.operating_point.unwrap();
     op.young_modulus *= 100.0;
     assert!(sim.send(Command::SetOperatingPoint(op)));
-    let s1 = sim.wait_for(Duration::from_secs(30), |s| s.operating_point.is_some_and(|o| o.young_modulus == op.young_modulus) && s.dt < s0.dt).expect("dt was not re-derived");
+    let s1 = sim
+        .wait_for(Duration::from_secs(30), |s| s.operating_point.is_some_and(|o| o.young_modulus == op.young_modulus) && s.dt < s0.dt)
+        .expect("dt was not re-derived");
     // Hertz contact time scales as E^(-2/5) and the Rayleigh time as E^(-1/2); auto dt is the smaller of
     // fractions of both, so it must fall by a factor between 100^(2/5) = 6.3 and 100^(1/2) = 10
     // (or hit the machine's own bound, which does not depend on E)

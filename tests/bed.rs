@@ -5,7 +5,7 @@ mod common;
 use common::*;
 use glam::DVec3;
 use proptest::prelude::*;
-use vibrobowl::neighbour::{brute, NeighbourList};
+use vibrobowl::neighbour::{NeighbourList, brute};
 
 fn bed(n: usize, extra: &str) -> String {
     format!(
@@ -58,10 +58,8 @@ fn dense_bed_settles_and_stays_at_rest() {
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
     for (n, half_width) in [(300, "0.05"), (3000, "0.15")] {
-        let shaken = bed(n, "")
-            .replace("-0.05, -0.05", &format!("-{half_width}, -{half_width}"))
-            .replace("0.05, 0.05", &format!("{half_width}, {half_width}"))
-            .replace(
+        let shaken =
+            bed(n, "").replace("-0.05, -0.05", &format!("-{half_width}, -{half_width}")).replace("0.05, 0.05", &format!("{half_width}, {half_width}")).replace(
                 "material = \"wall\"\n\n[fill]",
                 "material = \"wall\"\nmotion = { type = \"sine\", amplitude = [0.0, 0.0, 0.002], omega = 146.9 }\n[fill]",
             );

@@ -45,7 +45,13 @@ fn a_checkpoint_of_another_format_version_or_scene_is_refused() {
     run(&[small.as_str(), "--duration", "0.02", "--checkpoint-every", "0.01", "--set", "fill.count=40"], dir.path());
     let ck = dir.path().join("checkpoint.vbck");
     // another scene (other --set values)
-    let o = vibrobowl().args(["run", "--headless", "--quiet", &small, "--set", "fill.count=41", "--resume"]).arg(&ck).arg("--out").arg(dir.path()).output().unwrap();
+    let o = vibrobowl()
+        .args(["run", "--headless", "--quiet", &small, "--set", "fill.count=41", "--resume"])
+        .arg(&ck)
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("another scene"), "{}", String::from_utf8_lossy(&o.stderr));
     // another format version
@@ -53,7 +59,13 @@ fn a_checkpoint_of_another_format_version_or_scene_is_refused() {
     bytes[15..19].copy_from_slice(&99u32.to_le_bytes());
     let bad = dir.path().join("v99.vbck");
     std::fs::write(&bad, bytes).unwrap();
-    let o = vibrobowl().args(["run", "--headless", "--quiet", &small, "--set", "fill.count=40", "--resume"]).arg(&bad).arg("--out").arg(dir.path()).output().unwrap();
+    let o = vibrobowl()
+        .args(["run", "--headless", "--quiet", &small, "--set", "fill.count=40", "--resume"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains("format version 99") && e.contains("fix:"), "{e}");
 }
@@ -71,7 +83,13 @@ fn a_damaged_checkpoint_is_refused_by_its_checksum() {
     let bad = dir.path().join("bad.vbck");
     let resume = |bytes: &[u8]| {
         std::fs::write(&bad, bytes).unwrap();
-        let o = vibrobowl().args(["run", "--headless", "--quiet", &small, "--set", "fill.count=40", "--resume"]).arg(&bad).arg("--out").arg(dir.path()).output().unwrap();
+        let o = vibrobowl()
+            .args(["run", "--headless", "--quiet", &small, "--set", "fill.count=40", "--resume"])
+            .arg(&bad)
+            .arg("--out")
+            .arg(dir.path())
+            .output()
+            .unwrap();
         (o.status.success(), String::from_utf8_lossy(&o.stderr).to_string())
     };
     for k in 0..40 {
@@ -97,9 +115,7 @@ fn parse_vtp(path: &Path) -> (usize, Vec<(String, usize)>) {
         match reader.read_event().unwrap() {
             Event::Start(e) => {
                 let name = e.name().as_ref().to_string();
-                let attr = |key: &str| {
-                    e.attributes().flatten().find(|a| a.key.as_ref() == key).map(|a| a.value.to_string())
-                };
+                let attr = |key: &str| e.attributes().flatten().find(|a| a.key.as_ref() == key).map(|a| a.value.to_string());
                 if name == "Piece" {
                     points = attr("NumberOfPoints").unwrap().parse().unwrap();
                 }

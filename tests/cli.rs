@@ -42,8 +42,7 @@ fn headless_run_writes_summary_timeseries_and_particle_frames() {
         .status()
         .unwrap();
     assert!(st.success());
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.path().join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.path().join("summary.json")).unwrap()).unwrap();
     for key in ["particles", "steps", "dt", "sim_time", "wall_seconds", "particle_steps_per_second", "kinetic_energy", "contact_law"] {
         assert!(summary.get(key).is_some(), "summary lacks {key}");
     }
@@ -73,10 +72,7 @@ fn check_prints_the_derived_values() {
 
 #[test]
 fn explicit_dt_above_the_limit_is_refused_naming_both_times() {
-    let o = vibrobowl()
-        .args(["check", &preset("box-settle.toml"), "--set", "time_step.dt=1e-3"])
-        .output()
-        .unwrap();
+    let o = vibrobowl().args(["check", &preset("box-settle.toml"), "--set", "time_step.dt=1e-3"]).output().unwrap();
     assert!(!o.status.success());
     let e = String::from_utf8(o.stderr).unwrap();
     assert!(e.contains("time_step.dt") && e.contains("Rayleigh time") && e.contains("contact time"), "{e}");
@@ -98,8 +94,7 @@ fn a_blow_up_is_caught_named_and_leaves_readable_outputs() {
     assert!(!o.status.success());
     let e = String::from_utf8(o.stderr).unwrap();
     assert!(e.contains("blew up") && e.contains("fix:"), "{e}");
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.path().join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.path().join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "blew_up");
     assert!(summary["error"].as_str().unwrap().contains("blew up"));
     assert!(summary["steps"].as_u64().unwrap() < 1000, "caught late: {}", summary["steps"]);
@@ -208,7 +203,21 @@ fn bench_runs_and_prints_its_figures() {
 #[test]
 fn bench_times_a_bowl_preset() {
     let o = vibrobowl()
-        .args(["bench", "--scene", &preset("bowl-small.toml"), "--particles", "500", "--settle-steps", "200", "--warm-steps", "20", "--timed-steps", "100", "--threads", "1,2"])
+        .args([
+            "bench",
+            "--scene",
+            &preset("bowl-small.toml"),
+            "--particles",
+            "500",
+            "--settle-steps",
+            "200",
+            "--warm-steps",
+            "20",
+            "--timed-steps",
+            "100",
+            "--threads",
+            "1,2",
+        ])
         .output()
         .unwrap();
     let s = String::from_utf8(o.stdout).unwrap();
@@ -224,7 +233,22 @@ fn bench_times_a_bowl_preset() {
 #[test]
 fn bench_pair_ceiling_prints_the_machine_ceiling_beside_the_thread_ratio() {
     let o = vibrobowl()
-        .args(["bench", "--particles", "300", "--settle-steps", "300", "--warm-steps", "20", "--timed-steps", "200", "--threads", "1,2", "--frictionless", "false", "--pair-ceiling"])
+        .args([
+            "bench",
+            "--particles",
+            "300",
+            "--settle-steps",
+            "300",
+            "--warm-steps",
+            "20",
+            "--timed-steps",
+            "200",
+            "--threads",
+            "1,2",
+            "--frictionless",
+            "false",
+            "--pair-ceiling",
+        ])
         .output()
         .unwrap();
     let s = String::from_utf8(o.stdout).unwrap();
@@ -246,7 +270,8 @@ fn bench_pair_ceiling_prints_the_machine_ceiling_beside_the_thread_ratio() {
 fn sigterm_and_sighup_stop_a_run_with_its_summary() {
     for signal in ["TERM", "HUP"] {
         let dir = tempfile::tempdir().unwrap();
-        let mut child = vibrobowl().args(["run", "--headless", "--quiet", &preset("bowl-small.toml"), "--duration", "30", "--out"]).arg(dir.path()).spawn().unwrap();
+        let mut child =
+            vibrobowl().args(["run", "--headless", "--quiet", &preset("bowl-small.toml"), "--duration", "30", "--out"]).arg(dir.path()).spawn().unwrap();
         // until the run has started writing rows
         let ts = dir.path().join("timeseries.csv");
         let t0 = std::time::Instant::now();
@@ -257,7 +282,9 @@ fn sigterm_and_sighup_stop_a_run_with_its_summary() {
         assert!(st.success());
         let status = child.wait().unwrap();
         assert!(!status.success(), "SIG{signal}: the run reported success");
-        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap_or_else(|e| panic!("SIG{signal}: no summary.json ({e})"))).unwrap();
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap_or_else(|e| panic!("SIG{signal}: no summary.json ({e})")))
+                .unwrap();
         assert_eq!(summary["status"], "interrupted", "SIG{signal}");
         check_csv(&ts);
     }

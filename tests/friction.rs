@@ -20,7 +20,12 @@ fn sphere_on_plane(v: DVec3, w: DVec3, mu: f64, contact: &str, rolling_friction:
          [[materials]]\nname = \"floor\"\nyoung_modulus = 1e30\npoisson_ratio = 0.3\ndensity = 1\nrestitution = 0.5\nfriction = {mu}\nrolling_friction = {rolling_friction}\n\
          [[walls]]\ntype = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 1]\nmaterial = \"floor\"\n\
          [[particles]]\nposition = [0, 0, {z:e}]\nvelocity = [{}, {}, {}]\nangular_velocity = [{}, {}, {}]\nradius = {r}\nmaterial = \"m\"\n",
-        v.x, v.y, v.z, w.x, w.y, w.z,
+        v.x,
+        v.y,
+        v.z,
+        w.x,
+        w.y,
+        w.z,
         z = r - d
     )
 }
@@ -69,13 +74,7 @@ fn frictionless_scene_has_no_tangential_force() {
 /// saturates within a few micro-radians of rolling, after which it is the same plastic torque.
 fn rolling_deceleration(model: &str) -> (f64, f64) {
     let (v0, r, mu_r) = (0.5, 0.005, 0.05);
-    let sc = scene(&sphere_on_plane(
-        DVec3::new(v0, 0.0, 0.0),
-        DVec3::new(0.0, v0 / r, 0.0),
-        0.5,
-        &format!("rolling = \"{model}\""),
-        mu_r,
-    ));
+    let sc = scene(&sphere_on_plane(DVec3::new(v0, 0.0, 0.0), DVec3::new(0.0, v0 / r, 0.0), 0.5, &format!("rolling = \"{model}\""), mu_r));
     let mut s = stepper(&sc, 1);
     let t = 0.5;
     s.step_n((t / s.dt()).round() as u64).unwrap();
@@ -105,10 +104,7 @@ fn epsd_decelerates_at_five_sevenths_mu_r_g_and_then_stays_at_rest() {
 }
 
 fn two_sphere_scene(r: [f64; 2], x: [DVec3; 2], v: [DVec3; 2], w: [DVec3; 2], e: f64, mu: f64, dt: &str) -> String {
-    let mut s = format!(
-        "format_version = 1\nduration = 1.0\ngravity = [0, 0, 0]\n[time_step]\ndt = {dt}\n{}",
-        material("m", 48e9, 0.2, 2800.0, e, mu)
-    );
+    let mut s = format!("format_version = 1\nduration = 1.0\ngravity = [0, 0, 0]\n[time_step]\ndt = {dt}\n{}", material("m", 48e9, 0.2, 2800.0, e, mu));
     for k in 0..2 {
         s += &format!(
             "[[particles]]\nposition = [{}, {}, {}]\nvelocity = [{}, {}, {}]\nangular_velocity = [{}, {}, {}]\nradius = {}\nmaterial = \"m\"\n",
@@ -145,13 +141,9 @@ fn collide(s: &mut Box<dyn vibrobowl::step::Stepper>, r: [f64; 2]) {
 fn elastic_frictional_impacts_keep_energy() {
     let r = [0.01, 0.01];
     let x = [DVec3::new(-0.0100001, 0.0, 0.0), DVec3::new(0.0100001, 0.0, 0.0)];
-    let t_c = 2.0 * hertz_duration_integral()
-        * vibrobowl::diagnostics::hertz_max_overlap(
-            2800.0 * 4.0 / 3.0 * std::f64::consts::PI * 1e-6 / 2.0,
-            0.005,
-            48e9 / (2.0 * 0.96),
-            1.0,
-        );
+    let t_c = 2.0
+        * hertz_duration_integral()
+        * vibrobowl::diagnostics::hertz_max_overlap(2800.0 * 4.0 / 3.0 * std::f64::consts::PI * 1e-6 / 2.0, 0.005, 48e9 / (2.0 * 0.96), 1.0);
     let dt = format!("{:e}", t_c / 50.0);
     let cases = [
         ([DVec3::new(0.5, 0.0, 0.0), DVec3::new(-0.5, 0.0, 0.0)], [DVec3::ZERO; 2], 0.35),
@@ -187,10 +179,14 @@ fn frictional_impacts_conserve_linear_and_angular_momentum() {
     collide(&mut s, r);
     let p = &s.world().particles;
     let (p1, l1) = (p.momentum(), p.angular_momentum());
-    assert!(total_energy(s.as_ref()) < 0.9 * {
-        let sc = scene(&two_sphere_scene(r, x, v, w, 0.5, 0.35, "\"auto\""));
-        total_energy(stepper(&sc, 1).as_ref())
-    }, "the impact dissipated energy (it really was frictional and damped)");
+    assert!(
+        total_energy(s.as_ref())
+            < 0.9 * {
+                let sc = scene(&two_sphere_scene(r, x, v, w, 0.5, 0.35, "\"auto\""));
+                total_energy(stepper(&sc, 1).as_ref())
+            },
+        "the impact dissipated energy (it really was frictional and damped)"
+    );
     assert!((p1 - p0).length() < 1e-12 * p_scale, "momentum {p0} -> {p1}");
     assert!((l1 - l0).length() < 1e-12 * l_scale, "angular momentum {l0} -> {l1}");
 }

@@ -5,9 +5,9 @@
 
 mod common;
 use common::*;
-use vibrobowl::runner::{build_world, run_headless, Backend, RunOptions};
+use vibrobowl::runner::{Backend, RunOptions, build_world, run_headless};
 use vibrobowl::step::Stepper;
-use vibrobowl::study::impact::{material, measure_on, pair_overlap, sphere_on_rigid_plane, Impact, ImpactCase};
+use vibrobowl::study::impact::{Impact, ImpactCase, material, measure_on, pair_overlap, sphere_on_rigid_plane};
 
 /// Whether an adapter is there; `false` (skip) only when CI does not require one.
 fn have_gpu() -> bool {
@@ -65,7 +65,14 @@ fn chung_ooi_3_on_the_gpu() {
     }
     for e in [0.2, 0.6, 1.0] {
         let case = ImpactCase::chung_ooi_3(e);
-        let text = sphere_on_rigid_plane(case.radius, case.speed, &material("m", case.young_modulus, case.poisson_ratio, case.density, e, 0.0), case.contact_time / 2000.0, "[contact]\nattractive = true\n", e);
+        let text = sphere_on_rigid_plane(
+            case.radius,
+            case.speed,
+            &material("m", case.young_modulus, case.poisson_ratio, case.density, e, 0.0),
+            case.contact_time / 2000.0,
+            "[contact]\nattractive = true\n",
+            e,
+        );
         let r = case.radius;
         let got = gpu_measure(&text, move |s| r - pos(s, 0).z);
         let ratio = got.rebound_speed / case.speed;

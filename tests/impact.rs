@@ -4,7 +4,7 @@
 mod common;
 use common::*;
 use vibrobowl::diagnostics::{hertz_max_force, hertz_max_overlap};
-use vibrobowl::study::impact::{pair_overlap, sphere_on_rigid_plane, two_spheres, Impact};
+use vibrobowl::study::impact::{Impact, pair_overlap, sphere_on_rigid_plane, two_spheres};
 
 fn measure(text: &str, overlap_of: impl Fn(&dyn vibrobowl::step::Stepper) -> f64) -> Impact {
     vibrobowl::study::impact::measure(text, overlap_of).unwrap_or_else(|e| panic!("{e}"))
@@ -56,14 +56,7 @@ fn rebound_ratio(e: f64, attractive: bool) -> f64 {
     let m = 4000.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
     let e_star = 380e9 / (1.0 - 0.23f64.powi(2));
     let t_c = 2.0 * hertz_duration_integral() * hertz_max_overlap(m, r, e_star, v) / v;
-    let text = sphere_on_rigid_plane(
-        r,
-        v,
-        &material("m", 380e9, 0.23, 4000.0, e, 0.0),
-        t_c / 2000.0,
-        &format!("[contact]\nattractive = {attractive}\n"),
-        e,
-    );
+    let text = sphere_on_rigid_plane(r, v, &material("m", 380e9, 0.23, 4000.0, e, 0.0), t_c / 2000.0, &format!("[contact]\nattractive = {attractive}\n"), e);
     let got = measure(&text, move |s| r - pos(s, 0).z);
     got.rebound_speed / v
 }

@@ -7,7 +7,7 @@ mod common;
 use common::*;
 use glam::{DQuat, DVec3};
 use nalgebra::{Complex, SymmetricEigen};
-use vibrobowl::machine::{linear, Container};
+use vibrobowl::machine::{Container, linear};
 use vibrobowl::step::Stepper;
 
 fn preset_text(name: &str) -> String {
@@ -85,10 +85,7 @@ fn empty_container_steady_state_matches_the_linear_solution() {
 /// zero crossings of the modal coordinate).
 #[test]
 fn natural_frequencies_match_the_eigenvalues() {
-    let zero_damping = [
-        "container.support_rings[0].damping=0.0",
-        "container.support_rings[1].damping=0.0",
-    ];
+    let zero_damping = ["container.support_rings[0].damping=0.0", "container.support_rings[1].damping=0.0"];
     let sc = empty_machine(&zero_damping);
     let c0 = container(stepper(&sc, 1).as_ref()).clone();
     let (m, k, _) = linear::small_motion_matrices(&c0, 9.81);
@@ -163,8 +160,8 @@ fn energy_balance_without_damping_or_friction() {
         let w = s.world();
         let (t, r) = w.particles.kinetic_energy();
         let c = w.machine.container().unwrap();
-        t + r + w.particles.potential_energy(w.gravity) + s.contact_elastic_energy()
-            + c.kinetic_energy() + c.spring_energy() + c.mass * g * c.position.z - c.drive_work
+        t + r + w.particles.potential_energy(w.gravity) + s.contact_elastic_energy() + c.kinetic_energy() + c.spring_energy() + c.mass * g * c.position.z
+            - c.drive_work
     };
     let e0 = energy(s.as_ref());
     let period = std::f64::consts::TAU / 146.9;

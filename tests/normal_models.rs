@@ -84,7 +84,9 @@ fn rest_overlap(wall: &str, at: DVec3) -> f64 {
          [[particles]]\nposition = [{}, {}, {}]\nradius = {r}\nmaterial = \"m\"\n",
         material("m", 1e8, 0.3, 2500.0, 0.1, 0.3),
         material("rigid", 1e30, 0.3, 1.0, 0.1, 0.3),
-        at.x, at.y, at.z
+        at.x,
+        at.y,
+        at.z
     );
     let sc = scene(&text);
     let mut s = stepper(&sc, 1);
@@ -115,9 +117,6 @@ fn resting_on_a_plane_a_mesh_edge_a_mesh_vertex_and_the_bowl_floor() {
         assert!(rel(z, d) < 1e-3, "{wall}: overlap {z}, static overlap {d}");
     }
     // analytic bowl: resting at the bottom of the trough (R* = R: the wall is treated as flat)
-    let z = rest_overlap(
-        "type = \"bowl\"\ninner_radius = 0.1\nouter_radius = 0.2\nfloor_z = 0.0",
-        DVec3::new(0.15, 0.0, r),
-    );
+    let z = rest_overlap("type = \"bowl\"\ninner_radius = 0.1\nouter_radius = 0.2\nfloor_z = 0.0", DVec3::new(0.15, 0.0, r));
     assert!(rel(z, d) < 1e-3, "bowl: {z} vs {d}");
 }

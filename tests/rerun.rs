@@ -4,9 +4,9 @@
 //! recording that decodes up to its last frame.
 #![cfg(feature = "rerun")]
 
-use rerun::log::{Chunk, LogMsg};
 use rerun::external::re_log_encoding::Decoder;
 use rerun::external::re_log_types::StoreKind;
+use rerun::log::{Chunk, LogMsg};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::process::Command;
@@ -55,10 +55,27 @@ fn record(dir: &Path, scene: &str, name: &str, args: &[&str]) -> (std::process::
 #[test]
 fn a_recording_reads_back_with_every_frame_and_particle() {
     let dir = tempfile::tempdir().unwrap();
-    let (o, rrd) = record(dir.path(), "presets/bowl-small.toml", "bowl.rrd", &["--duration", "0.1", "--rerun-every", "0.01", "--set", "fill.count=60", "--set", "fill.settle_time=0.05"]);
+    let (o, rrd) = record(
+        dir.path(),
+        "presets/bowl-small.toml",
+        "bowl.rrd",
+        &["--duration", "0.1", "--rerun-every", "0.01", "--set", "fill.count=60", "--set", "fill.settle_time=0.05"],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (paths, media) = read(&rrd);
-    for p in ["/world/media", "/world/contacts", "/world/walls/0", "/world/walls/0/mesh", "/world/springs", "/plots/displacement/x", "/plots/tilt/x", "/plots/flow/circulation", "/plots/kinetic_energy", "/plots/contacts", "/plots/dt"] {
+    for p in [
+        "/world/media",
+        "/world/contacts",
+        "/world/walls/0",
+        "/world/walls/0/mesh",
+        "/world/springs",
+        "/plots/displacement/x",
+        "/plots/tilt/x",
+        "/plots/flow/circulation",
+        "/plots/kinetic_energy",
+        "/plots/contacts",
+        "/plots/dt",
+    ] {
         assert!(paths.contains(p), "no entity {p} in {paths:?}");
     }
     eprintln!("{} frames, entities {paths:?}", media.len());
@@ -84,7 +101,12 @@ fn a_recording_reads_back_with_every_frame_and_particle() {
 #[test]
 fn a_run_that_blows_up_leaves_a_readable_recording() {
     let dir = tempfile::tempdir().unwrap();
-    let (o, rrd) = record(dir.path(), "presets/box-settle.toml", "blow.rrd", &["--rerun-every", "0.002", "--set", "time_step.dt=1e-3", "--set", "time_step.allow_unstable=true"]);
+    let (o, rrd) = record(
+        dir.path(),
+        "presets/box-settle.toml",
+        "blow.rrd",
+        &["--rerun-every", "0.002", "--set", "time_step.dt=1e-3", "--set", "time_step.allow_unstable=true"],
+    );
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("blew up"));
     let (paths, media) = read(&rrd);
@@ -96,7 +118,12 @@ fn a_run_that_blows_up_leaves_a_readable_recording() {
 #[test]
 fn decimation_by_steps_logs_every_kth_step() {
     let dir = tempfile::tempdir().unwrap();
-    let (o, rrd) = record(dir.path(), "presets/bowl-small.toml", "k.rrd", &["--duration", "0.02", "--rerun-every-steps", "50", "--set", "fill.count=30", "--set", "fill.settle_time=0.0"]);
+    let (o, rrd) = record(
+        dir.path(),
+        "presets/bowl-small.toml",
+        "k.rrd",
+        &["--duration", "0.02", "--rerun-every-steps", "50", "--set", "fill.count=30", "--set", "fill.settle_time=0.0"],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (_, media) = read(&rrd);
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/summary.json")).unwrap()).unwrap();

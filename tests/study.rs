@@ -12,21 +12,24 @@ fn vibrobowl() -> Command {
 fn csv(path: &Path) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(path).unwrap();
     assert!(!text.contains("NaN") && !text.to_lowercase().contains(",inf"), "{} holds a non-finite value", path.display());
-    text.lines().skip(1).map(|l| {
-        // the cause (last but one column of stability.csv) is quoted and may hold commas
-        let mut cells = Vec::new();
-        let mut cur = String::new();
-        let mut quoted = false;
-        for ch in l.chars() {
-            match ch {
-                '"' => quoted = !quoted,
-                ',' if !quoted => cells.push(std::mem::take(&mut cur)),
-                c => cur.push(c),
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            // the cause (last but one column of stability.csv) is quoted and may hold commas
+            let mut cells = Vec::new();
+            let mut cur = String::new();
+            let mut quoted = false;
+            for ch in l.chars() {
+                match ch {
+                    '"' => quoted = !quoted,
+                    ',' if !quoted => cells.push(std::mem::take(&mut cur)),
+                    c => cur.push(c),
+                }
             }
-        }
-        cells.push(cur);
-        cells
-    }).collect()
+            cells.push(cur);
+            cells
+        })
+        .collect()
 }
 
 #[test]
@@ -45,11 +48,16 @@ fn convergence_quick_shows_second_order_for_velocity_verlet() {
         }
     }
     let order = |problem: &str, quantity: &str| -> f64 {
-        let line = stdout.lines().find(|l| l.starts_with(problem) && l.contains(&format!("{quantity}, velocity Verlet"))).unwrap_or_else(|| panic!("no order for {problem} {quantity}:\n{stdout}"));
+        let line = stdout
+            .lines()
+            .find(|l| l.starts_with(problem) && l.contains(&format!("{quantity}, velocity Verlet")))
+            .unwrap_or_else(|| panic!("no order for {problem} {quantity}:\n{stdout}"));
         line.rsplit(' ').next().unwrap().parse().unwrap()
     };
     // elastic Hertz impacts are smooth: second order, within 0.25 (the fit spans a factor 4-8 in dt)
-    for (p, q) in [("Chung & Ooi 1", "contact duration"), ("Chung & Ooi 1", "peak force"), ("Chung & Ooi 2", "contact duration"), ("Chung & Ooi 2", "peak force")] {
+    for (p, q) in
+        [("Chung & Ooi 1", "contact duration"), ("Chung & Ooi 1", "peak force"), ("Chung & Ooi 2", "contact duration"), ("Chung & Ooi 2", "peak force")]
+    {
         let k = order(p, q);
         assert!((k - 2.0).abs() < 0.25, "{p} {q}: order {k}");
     }
@@ -95,7 +103,17 @@ fn stability_quick_classifies_every_case_as_expected() {
     }
     // the matrix covers both outcomes: dt far above the limit must be caught
     assert!(stable >= 20 && caught >= 1, "stable {stable}, caught {caught}");
-    for needle in ["Young's modulus 1e5", "Young's modulus 2e11", "restitution 0,", "friction 10", "size ratio 1:5", "10 % overlapped", "phase angle 180", "shaft speed 2x", "dt 5 x the limit"] {
+    for needle in [
+        "Young's modulus 1e5",
+        "Young's modulus 2e11",
+        "restitution 0,",
+        "friction 10",
+        "size ratio 1:5",
+        "10 % overlapped",
+        "phase angle 180",
+        "shaft speed 2x",
+        "dt 5 x the limit",
+    ] {
         assert!(std::fs::read_to_string(out.path().join("stability.csv")).unwrap().contains(needle), "no case {needle}");
     }
 }

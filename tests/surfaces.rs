@@ -245,7 +245,9 @@ material = "m"
 "#
         )
     };
-    let part = |name: &str, pos: [f64; 3], mode: &str| format!("[[workpieces]]\nname = \"{name}\"\nfile = \"bar.stl\"\nposition = {pos:?}\nmaterial = \"m\"\nmode = \"{mode}\"\n");
+    let part = |name: &str, pos: [f64; 3], mode: &str| {
+        format!("[[workpieces]]\nname = \"{name}\"\nfile = \"bar.stl\"\nposition = {pos:?}\nmaterial = \"m\"\nmode = \"{mode}\"\n")
+    };
     let err = |text: String| Scene::from_toml(&text, "t", dir.path(), &[]).err().map(|e| e.to_string()).unwrap_or_default();
     assert!(Scene::from_toml(&base(&part("bar", [0.13, 0.0, 0.03], "fixtured")), "t", dir.path(), &[]).is_ok());
     let e = err(base(&part("bar", [0.13, 0.0, -0.01], "fixtured")));
@@ -335,8 +337,8 @@ fn a_free_part_settles_with_its_weight_on_its_corners() {
 fn a_struck_free_part_conserves_momentum() {
     let dir = tempfile::tempdir().unwrap();
     let a = 0.03;
-    let sphere = format!("position = [-0.03, 0.008, 0.1]\nvelocity = [2.0, 0.0, 0.0]\nangular_velocity = [0.0, 0.0, 50.0]");
-    let scene = cube_scene(dir.path(), a, [0.0, 0.0, 0.1], "gravity = [0.0, 0.0, 0.0]", &sphere);
+    let sphere = "position = [-0.03, 0.008, 0.1]\nvelocity = [2.0, 0.0, 0.0]\nangular_velocity = [0.0, 0.0, 50.0]";
+    let scene = cube_scene(dir.path(), a, [0.0, 0.0, 0.1], "gravity = [0.0, 0.0, 0.0]", sphere);
     let mut s = build_stepper(&scene, build_world(&scene).unwrap(), 1);
     let momenta = |s: &dyn Stepper| {
         let w = s.world();
@@ -359,7 +361,11 @@ fn a_struck_free_part_conserves_momentum() {
 fn an_open_free_part_is_refused_with_its_open_edges() {
     let dir = tempfile::tempdir().unwrap();
     parts::write_stl(&dir.path().join("cube.stl"), &parts::plate(0.03, 0.03, 2, 2)).unwrap();
-    let scene = |mode: &str| format!("format_version = 1\nduration = 1.0\n[[materials]]\nname = \"m\"\nyoung_modulus = 1e8\npoisson_ratio = 0.25\ndensity = 2500.0\nrestitution = 0.5\nfriction = 0.3\n[[particles]]\nposition = [0.3, 0.0, 0.0]\nradius = 0.005\nmaterial = \"m\"\n[[workpieces]]\nname = \"p\"\nfile = \"cube.stl\"\nmaterial = \"m\"\nmode = \"{mode}\"\n");
+    let scene = |mode: &str| {
+        format!(
+            "format_version = 1\nduration = 1.0\n[[materials]]\nname = \"m\"\nyoung_modulus = 1e8\npoisson_ratio = 0.25\ndensity = 2500.0\nrestitution = 0.5\nfriction = 0.3\n[[particles]]\nposition = [0.3, 0.0, 0.0]\nradius = 0.005\nmaterial = \"m\"\n[[workpieces]]\nname = \"p\"\nfile = \"cube.stl\"\nmaterial = \"m\"\nmode = \"{mode}\"\n"
+        )
+    };
     let e = Scene::from_toml(&scene("free"), "t", dir.path(), &[]).err().map(|e| e.to_string()).unwrap_or_default();
     assert!(e.contains("8 open edges") && e.contains("closed"), "{e}");
     assert!(Scene::from_toml(&scene("fixtured"), "t", dir.path(), &[]).is_ok());

@@ -31,7 +31,11 @@ fn results(dir: &Path) -> Vec<Vec<String>> {
 #[test]
 fn a_small_grid_runs_end_to_end() {
     let tmp = tempfile::tempdir().unwrap();
-    let file = sweep_file(tmp.path(), "[[vary]]\nkey = \"drive.phase_deg\"\nvalues = [0, 90]\n[[vary]]\nkey = \"drive.omega\"\nrange = { from = 120.0, to = 160.0, steps = 2 }\n", "");
+    let file = sweep_file(
+        tmp.path(),
+        "[[vary]]\nkey = \"drive.phase_deg\"\nvalues = [0, 90]\n[[vary]]\nkey = \"drive.omega\"\nrange = { from = 120.0, to = 160.0, steps = 2 }\n",
+        "",
+    );
     let out = tmp.path().join("out");
     let o = vibrobowl().arg("sweep").arg(&file).arg("--out").arg(&out).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -103,7 +107,11 @@ fn a_failing_point_is_reported_and_the_others_complete() {
 
 #[test]
 fn a_job_array_runs_on_slurm_and_is_collected() {
-    let up = Command::new("sinfo").args(["-h", "-o", "%T"]).output().map(|o| String::from_utf8_lossy(&o.stdout).contains("idle") || String::from_utf8_lossy(&o.stdout).contains("mix")).unwrap_or(false);
+    let up = Command::new("sinfo")
+        .args(["-h", "-o", "%T"])
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).contains("idle") || String::from_utf8_lossy(&o.stdout).contains("mix"))
+        .unwrap_or(false);
     if !up {
         assert!(std::env::var_os("VIBROBOWL_REQUIRE_SLURM").is_none(), "VIBROBOWL_REQUIRE_SLURM is set but no Slurm node is up (scripts/slurm-local.sh)");
         eprintln!("skipped: no Slurm cluster (start one with scripts/slurm-local.sh)");
@@ -120,7 +128,11 @@ fn a_job_array_runs_on_slurm_and_is_collected() {
     assert!(script.contains("#SBATCH --array=0,1") && script.contains("#SBATCH --time=00:10:00"), "{script}");
     let start = Instant::now();
     while !(out.join("points/p0000/summary.json").exists() && out.join("points/p0001/summary.json").exists()) {
-        assert!(start.elapsed() < Duration::from_secs(300), "the job array did not finish: {:?}", Command::new("squeue").output().map(|o| String::from_utf8_lossy(&o.stdout).to_string()));
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "the job array did not finish: {:?}",
+            Command::new("squeue").output().map(|o| String::from_utf8_lossy(&o.stdout).to_string())
+        );
         std::thread::sleep(Duration::from_millis(200));
     }
     let o = vibrobowl().args(["sweep", "collect"]).arg(&out).output().unwrap();

@@ -218,16 +218,17 @@ impl AppState {
     pub fn controls_ui(&mut self, ui: &mut egui::Ui) {
         ui.heading("Scene");
         let mut pick = None;
-        egui::ComboBox::from_label("preset")
-            .selected_text(self.scene_path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default())
-            .show_ui(ui, |ui| {
+        egui::ComboBox::from_label("preset").selected_text(self.scene_path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default()).show_ui(
+            ui,
+            |ui| {
                 for p in &self.presets {
                     let name = p.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
                     if ui.selectable_label(*p == self.scene_path, name).clicked() {
                         pick = Some(p.clone());
                     }
                 }
-            });
+            },
+        );
         if let Some(p) = pick.filter(|p| *p != self.scene_path) {
             self.open(p);
         }
@@ -490,7 +491,15 @@ impl VibrobowlApp {
             queue: rs.queue.clone(),
             adapter: rs.adapter.get_info(),
         });
-        VibrobowlApp { state: AppState::with_device(scene, threads, backend, device), renderer, texture: None, spheres: Vec::new(), lines: Vec::new(), measure: None, repaint }
+        VibrobowlApp {
+            state: AppState::with_device(scene, threads, backend, device),
+            renderer,
+            texture: None,
+            spheres: Vec::new(),
+            lines: Vec::new(),
+            measure: None,
+            repaint,
+        }
     }
 
     fn viewport_ui(&mut self, ui: &mut egui::Ui, frame: &eframe::Frame) {
@@ -498,13 +507,25 @@ impl VibrobowlApp {
         let (rect, response) = ui.allocate_exact_size(size, egui::Sense::click_and_drag());
         self.state.camera_input(ui, &response);
         let (Some(renderer), Some(rs)) = (self.renderer.as_mut(), frame.wgpu_render_state()) else {
-            ui.painter().text(rect.center(), egui::Align2::CENTER_CENTER, "no wgpu device: the 3D view is off", egui::FontId::proportional(16.0), egui::Color32::LIGHT_GRAY);
+            ui.painter().text(
+                rect.center(),
+                egui::Align2::CENTER_CENTER,
+                "no wgpu device: the 3D view is off",
+                egui::FontId::proportional(16.0),
+                egui::Color32::LIGHT_GRAY,
+            );
             return;
         };
         let ppp = ui.pixels_per_point();
         let px = [(rect.width() * ppp).round() as u32, (rect.height() * ppp).round() as u32];
         // a GPU engine on this device: its spheres are drawn from its own buffer, as they are now
-        let on_device = self.state.latest.device_particles.as_ref().and_then(|d| d.0.downcast_ref::<crate::gpu::DeviceParticles>()).zip(view::device_colouring(&self.state.latest, &self.state.view));
+        let on_device = self
+            .state
+            .latest
+            .device_particles
+            .as_ref()
+            .and_then(|d| d.0.downcast_ref::<crate::gpu::DeviceParticles>())
+            .zip(view::device_colouring(&self.state.latest, &self.state.view));
         let camera = view::build_frame(&self.state.latest, &self.state.view, &self.state.camera, px, on_device.is_some(), &mut self.spheres, &mut self.lines);
         let device_spheres = on_device.map(|(d, colouring)| render::DeviceSpheres { buffer: &d.buffer, count: d.count, colouring });
         let f = render::Frame { camera, spheres: &self.spheres, device_spheres, lines: &self.lines, background: [0.02, 0.02, 0.025, 1.0] };
@@ -540,7 +561,13 @@ impl eframe::App for VibrobowlApp {
                 let with = meter.mean();
                 println!(
                     "viewer cost, {} ({} media, {} thread(s)): without a window {:.4e} particle-steps/s, with the window {:.4e} ({} windows of 1 s); with/without = {:.3}",
-                    self.state.latest.scene_name, self.state.latest.positions.len(), self.state.threads, baseline, with, meter.windows.len(), with / *baseline
+                    self.state.latest.scene_name,
+                    self.state.latest.positions.len(),
+                    self.state.threads,
+                    baseline,
+                    with,
+                    meter.windows.len(),
+                    with / *baseline
                 );
                 ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
                 self.measure = None;
@@ -591,10 +618,14 @@ pub fn run(scene: Option<PathBuf>, threads: usize, backend: crate::runner::Backe
         wgpu_options: wgpu_options(),
         ..Default::default()
     };
-    eframe::run_native("vibrobowl", options, Box::new(move |cc| {
-        let mut app = VibrobowlApp::new(cc, &scene, threads, backend);
-        app.measure = measure.zip(baseline).map(|(secs, b)| (secs, RateMeter::default(), b));
-        Ok(Box::new(app))
-    }))
-        .map_err(|e| format!("the window did not open: {e}\n  run headless instead: cargo run --release -- run {} --headless", DEFAULT_SCENE))
+    eframe::run_native(
+        "vibrobowl",
+        options,
+        Box::new(move |cc| {
+            let mut app = VibrobowlApp::new(cc, &scene, threads, backend);
+            app.measure = measure.zip(baseline).map(|(secs, b)| (secs, RateMeter::default(), b));
+            Ok(Box::new(app))
+        }),
+    )
+    .map_err(|e| format!("the window did not open: {e}\n  run headless instead: cargo run --release -- run {} --headless", DEFAULT_SCENE))
 }

@@ -180,11 +180,8 @@ impl SceneRenderer {
             layout: &layout,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: camera.as_entire_binding() }],
         });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("viewport"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
+        let pipeline_layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("viewport"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
         let pipeline = |name: &str, vs: &str, fs: &str, stride: usize, attributes: &[wgpu::VertexAttribute]| {
             let buffers = [Some(wgpu::VertexBufferLayout { array_stride: stride as u64, step_mode: wgpu::VertexStepMode::Instance, attributes })];
             impostor_pipeline(device, &pipeline_layout, name, vs, fs, &buffers)
@@ -235,14 +232,14 @@ impl SceneRenderer {
                     view_formats: &[],
                 })
             };
-            let colour = texture("viewport colour", COLOUR_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC);
+            let colour = texture(
+                "viewport colour",
+                COLOUR_FORMAT,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
+            );
             let depth = texture("viewport depth", DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
-            self.target = Some(Target {
-                size,
-                colour_view: colour.create_view(&Default::default()),
-                depth_view: depth.create_view(&Default::default()),
-                colour,
-            });
+            self.target =
+                Some(Target { size, colour_view: colour.create_view(&Default::default()), depth_view: depth.create_view(&Default::default()), colour });
         }
         queue.write_buffer(&self.camera, 0, bytemuck::bytes_of(&frame.camera));
         self.sphere_buf.write(device, queue, bytemuck::cast_slice(frame.spheres));
@@ -298,7 +295,10 @@ impl SceneRenderer {
         device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("device spheres"),
             layout: &p.layout,
-            entries: &[wgpu::BindGroupEntry { binding: 0, resource: d.buffer.as_entire_binding() }, wgpu::BindGroupEntry { binding: 1, resource: p.colouring.as_entire_binding() }],
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: d.buffer.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: p.colouring.as_entire_binding() },
+            ],
         })
     }
 
@@ -341,7 +341,14 @@ impl SceneRenderer {
 
 /// A pipeline of the viewport: one quad (six vertices) per instance, depth-tested, alpha-blended into the
 /// colour target; `buffers` are its per-instance vertex buffers (none when the vertex stage reads storage).
-fn impostor_pipeline(device: &wgpu::Device, layout: &wgpu::PipelineLayout, name: &str, vs: &str, fs: &str, buffers: &[Option<wgpu::VertexBufferLayout>]) -> wgpu::RenderPipeline {
+fn impostor_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    name: &str,
+    vs: &str,
+    fs: &str,
+    buffers: &[Option<wgpu::VertexBufferLayout>],
+) -> wgpu::RenderPipeline {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(shader_source(name).into()) });
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some(name),
@@ -360,7 +367,11 @@ fn impostor_pipeline(device: &wgpu::Device, layout: &wgpu::PipelineLayout, name:
             module: &module,
             entry_point: Some(fs),
             compilation_options: Default::default(),
-            targets: &[Some(wgpu::ColorTargetState { format: COLOUR_FORMAT, blend: Some(wgpu::BlendState::ALPHA_BLENDING), write_mask: wgpu::ColorWrites::ALL })],
+            targets: &[Some(wgpu::ColorTargetState {
+                format: COLOUR_FORMAT,
+                blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
         }),
         multiview_mask: None,
         cache: None,
@@ -387,7 +398,11 @@ impl DevicePipeline {
             label: Some("device spheres"),
             entries: &[entry(0, wgpu::BufferBindingType::Storage { read_only: true }), entry(1, wgpu::BufferBindingType::Uniform)],
         });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("device spheres"), bind_group_layouts: &[Some(camera_layout), Some(&layout)], immediate_size: 0 });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("device spheres"),
+            bind_group_layouts: &[Some(camera_layout), Some(&layout)],
+            immediate_size: 0,
+        });
         let pipeline = impostor_pipeline(device, &pipeline_layout, "spheres_device", "vs_sphere_device", "fs_sphere", &[]);
         let colouring = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("device colouring"),

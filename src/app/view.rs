@@ -93,7 +93,14 @@ pub struct ViewSettings {
 
 impl Default for ViewSettings {
     fn default() -> Self {
-        ViewSettings { colour_by: ColourBy::Speed, range: None, show_contacts: true, magnification: 1.0, show_grid: true, surface_map: Some(crate::surface::Intensity::ImpactEnergy) }
+        ViewSettings {
+            colour_by: ColourBy::Speed,
+            range: None,
+            show_contacts: true,
+            magnification: 1.0,
+            show_grid: true,
+            surface_map: Some(crate::surface::Intensity::ImpactEnergy),
+        }
     }
 }
 
@@ -186,7 +193,8 @@ pub fn wall_wireframe(wall: &WallView, z_top: f64, out: &mut Vec<LineInstance>) 
         }
         WallShape::Mesh(m) => {
             // every edge once; a huge mesh is thinned to keep the frame cheap
-            let mut edges: Vec<(u32, u32)> = m.triangles.iter().flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]).map(|(a, b)| (a.min(b), a.max(b))).collect();
+            let mut edges: Vec<(u32, u32)> =
+                m.triangles.iter().flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]).map(|(a, b)| (a.min(b), a.max(b))).collect();
             edges.sort_unstable();
             edges.dedup();
             let stride = edges.len().div_ceil(20_000).max(1);
@@ -244,7 +252,13 @@ pub fn colour_range(s: &Snapshot, settings: &ViewSettings) -> (f32, f32) {
         ColourBy::Height => Box::new(s.positions.iter().map(|p| p[2])),
     };
     let (lo, hi) = values.fold((f32::MAX, f32::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
-    if lo > hi { (0.0, 1.0) } else if hi - lo < 1e-9 { (lo, lo + 1.0) } else { (lo, hi) }
+    if lo > hi {
+        (0.0, 1.0)
+    } else if hi - lo < 1e-9 {
+        (lo, lo + 1.0)
+    } else {
+        (lo, hi)
+    }
 }
 
 /// The colouring of spheres drawn from the device buffer under these settings; `None` where the quantity
@@ -265,7 +279,15 @@ pub fn device_colouring(s: &Snapshot, settings: &ViewSettings) -> Option<DeviceC
 
 /// Everything one frame draws; with `spheres_on_device` the spheres are left to the device buffer (see
 /// [`device_colouring`]).
-pub fn build_frame(s: &Snapshot, settings: &ViewSettings, camera: &OrbitCamera, size: [u32; 2], spheres_on_device: bool, spheres: &mut Vec<SphereInstance>, lines: &mut Vec<LineInstance>) -> CameraUniform {
+pub fn build_frame(
+    s: &Snapshot,
+    settings: &ViewSettings,
+    camera: &OrbitCamera,
+    size: [u32; 2],
+    spheres_on_device: bool,
+    spheres: &mut Vec<SphereInstance>,
+    lines: &mut Vec<LineInstance>,
+) -> CameraUniform {
     spheres.clear();
     lines.clear();
     let (lo, hi) = colour_range(s, settings);

@@ -50,16 +50,7 @@ pub trait TangentialModel: Send + Sync + Clone + Default + 'static {
     /// Returns the tangential force on i, and whether the contact slides (the Coulomb cap holds). `s_t`
     /// stiffness, `gamma_t` damping coefficient.
     #[allow(clippy::too_many_arguments)]
-    fn force(
-        &self,
-        history: &mut Self::History,
-        n: DVec3,
-        v_t: DVec3,
-        s_t: f64,
-        gamma_t: f64,
-        friction_cap: f64,
-        dt: f64,
-    ) -> (DVec3, bool);
+    fn force(&self, history: &mut Self::History, n: DVec3, v_t: DVec3, s_t: f64, gamma_t: f64, friction_cap: f64, dt: f64) -> (DVec3, bool);
 }
 
 /// Rolling-resistance part; returns a torque on i (j gets the opposite).
@@ -130,18 +121,7 @@ impl RollingModel for RollingOff {
     const ENABLED: bool = false;
     type History = ();
     #[inline(always)]
-    fn torque(
-        &self,
-        _: &mut (),
-        _: &PairParams,
-        _: DVec3,
-        _: DVec3,
-        _: f64,
-        _: f64,
-        _: f64,
-        _: f64,
-        _: f64,
-    ) -> DVec3 {
+    fn torque(&self, _: &mut (), _: &PairParams, _: DVec3, _: DVec3, _: f64, _: f64, _: f64, _: f64, _: f64) -> DVec3 {
         DVec3::ZERO
     }
 }
@@ -201,24 +181,12 @@ pub type History<T, R> = (<T as TangentialModel>::History, <R as RollingModel>::
 
 impl<N: NormalModel, T: TangentialModel, R: RollingModel> ContactLaw<N, T, R> {
     pub fn name(&self) -> String {
-        format!(
-            "normal {} tangential {} rolling {}{}",
-            N::NAME,
-            T::NAME,
-            R::NAME,
-            if self.attractive { "" } else { " (normal force clamped >= 0)" }
-        )
+        format!("normal {} tangential {} rolling {}{}", N::NAME, T::NAME, R::NAME, if self.attractive { "" } else { " (normal force clamped >= 0)" })
     }
 
     /// Evaluates the contact, updating its history.
     #[inline(always)]
-    pub fn respond(
-        &self,
-        history: &mut History<T, R>,
-        pair: &PairParams,
-        k: &ContactKinematics,
-        dt: f64,
-    ) -> ContactResponse {
+    pub fn respond(&self, history: &mut History<T, R>, pair: &PairParams, k: &ContactKinematics, dt: f64) -> ContactResponse {
         let n = k.n;
         let (f_elastic, s_n) = self.normal.elastic(pair, k.overlap, k.r_eff);
         let v_n = k.v_rel.dot(n);
@@ -236,39 +204,14 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> ContactLaw<N, T, R> {
             let v_t = k.v_rel - n * v_n;
             let s_t = pair.kt_over_kn * s_n;
             let gamma_t = gamma_n * pair.sqrt_kt_over_kn;
-            (tangential, sliding) = self.tangential.force(
-                &mut history.0,
-                n,
-                v_t,
-                s_t,
-                gamma_t,
-                pair.friction * f_n.abs(),
-                dt,
-            );
+            (tangential, sliding) = self.tangential.force(&mut history.0, n, v_t, s_t, gamma_t, pair.friction * f_n.abs(), dt);
             force += tangential;
         }
         let mut rolling_torque = DVec3::ZERO;
         if R::ENABLED {
-            rolling_torque = self.rolling.torque(
-                &mut history.1,
-                pair,
-                n,
-                k.w_rel,
-                k.r_eff,
-                k.rolling_inertia,
-                s_n,
-                f_n.abs(),
-                dt,
-            );
+            rolling_torque = self.rolling.torque(&mut history.1, pair, n, k.w_rel, k.r_eff, k.rolling_inertia, s_n, f_n.abs(), dt);
         }
-        ContactResponse {
-            force,
-            tangential,
-            rolling_torque,
-            normal_force: f_n,
-            normal_elastic: f_elastic,
-            sliding,
-        }
+        ContactResponse { force, tangential, rolling_torque, normal_force: f_n, normal_elastic: f_elastic, sliding }
     }
 }
 

@@ -29,11 +29,7 @@ impl TabularCurve {
             x0 = p[0];
             f0 = p[1];
         }
-        TabularCurve {
-            overlaps: overlaps.into(),
-            forces: forces.into(),
-            slopes: slopes.into(),
-        }
+        TabularCurve { overlaps: overlaps.into(), forces: forces.into(), slopes: slopes.into() }
     }
 }
 
@@ -45,16 +41,8 @@ impl NormalModel for TabularCurve {
     fn elastic(&self, _pair: &PairParams, overlap: f64, _r_eff: f64) -> (f64, f64) {
         // Tables are short (tens of points): a linear scan beats a binary search.
         let last = self.overlaps.len() - 1;
-        let k = self
-            .overlaps
-            .iter()
-            .position(|&x| overlap <= x)
-            .unwrap_or(last);
-        let (x0, f0) = if k == 0 {
-            (0.0, 0.0)
-        } else {
-            (self.overlaps[k - 1], self.forces[k - 1])
-        };
+        let k = self.overlaps.iter().position(|&x| overlap <= x).unwrap_or(last);
+        let (x0, f0) = if k == 0 { (0.0, 0.0) } else { (self.overlaps[k - 1], self.forces[k - 1]) };
         let s = self.slopes[k];
         (f0 + s * (overlap - x0), s)
     }

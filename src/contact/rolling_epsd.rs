@@ -5,7 +5,7 @@
 //! below its limit a viscous torque `-eta_r 2 sqrt(I_r k_r) w_r` damps the elastic rocking (Ai et al.'s
 //! damping with f = 0 at full mobilisation); eta_r = 0.3 by default, the value Ai et al. recommend.
 
-use super::{turn_into_tangent_plane, RollingModel};
+use super::{RollingModel, turn_into_tangent_plane};
 use crate::scene::material::PairParams;
 use glam::DVec3;
 
@@ -27,18 +27,7 @@ impl RollingModel for Epsd {
     type History = DVec3;
 
     #[inline(always)]
-    fn torque(
-        &self,
-        m: &mut DVec3,
-        pair: &PairParams,
-        n: DVec3,
-        w_rel: DVec3,
-        r_eff: f64,
-        rolling_inertia: f64,
-        s_n: f64,
-        fn_abs: f64,
-        dt: f64,
-    ) -> DVec3 {
+    fn torque(&self, m: &mut DVec3, pair: &PairParams, n: DVec3, w_rel: DVec3, r_eff: f64, rolling_inertia: f64, s_n: f64, fn_abs: f64, dt: f64) -> DVec3 {
         let w_r = w_rel - n * w_rel.dot(n);
         let mut t = turn_into_tangent_plane(*m, n);
         let mu_r_r = pair.rolling_friction * r_eff;

@@ -6,7 +6,7 @@
 //! `xi += v_t dt`, `F_t = -S_t xi - gamma_t v_t`. If the spring force exceeds `mu |F_n|` the contact slides:
 //! the force is the spring force scaled to the cap and `xi` is reset to match it (`xi = -F_t / S_t`).
 
-use super::{turn_into_tangent_plane, TangentialModel};
+use super::{TangentialModel, turn_into_tangent_plane};
 use glam::DVec3;
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -18,16 +18,7 @@ impl TangentialModel for MindlinHistory {
     type History = DVec3;
 
     #[inline(always)]
-    fn force(
-        &self,
-        xi: &mut DVec3,
-        n: DVec3,
-        v_t: DVec3,
-        s_t: f64,
-        gamma_t: f64,
-        friction_cap: f64,
-        dt: f64,
-    ) -> (DVec3, bool) {
+    fn force(&self, xi: &mut DVec3, n: DVec3, v_t: DVec3, s_t: f64, gamma_t: f64, friction_cap: f64, dt: f64) -> (DVec3, bool) {
         let x = turn_into_tangent_plane(*xi, n) + v_t * dt;
         let spring = x * -s_t;
         let spring2 = spring.length_squared();

@@ -65,14 +65,7 @@ const FORCE_LO: f64 = -5.0;
 
 impl Default for ImpactHistogram {
     fn default() -> Self {
-        ImpactHistogram {
-            speed_bins: [0; SPEED_BINS],
-            speed_count: 0,
-            speed_sum: 0.0,
-            force_bins: [0; FORCE_BINS],
-            force_count: 0,
-            force_sum: 0.0,
-        }
+        ImpactHistogram { speed_bins: [0; SPEED_BINS], speed_count: 0, speed_sum: 0.0, force_bins: [0; FORCE_BINS], force_count: 0, force_sum: 0.0 }
     }
 }
 

@@ -52,20 +52,12 @@ impl AnnularBowl {
     #[inline]
     pub fn signed_distance(&self, p: DVec3) -> (f64, DVec3) {
         let r = (p.x * p.x + p.y * p.y).sqrt();
-        let e_r = if r > 0.0 {
-            DVec3::new(p.x / r, p.y / r, 0.0)
-        } else {
-            DVec3::X
-        };
+        let e_r = if r > 0.0 { DVec3::new(p.x / r, p.y / r, 0.0) } else { DVec3::X };
         let zb = self.bend_z();
         if p.z >= zb {
             let d_inner = r - self.inner_radius;
             let d_outer = self.outer_radius - r;
-            if d_inner <= d_outer {
-                (d_inner, e_r)
-            } else {
-                (d_outer, -e_r)
-            }
+            if d_inner <= d_outer { (d_inner, e_r) } else { (d_outer, -e_r) }
         } else {
             let dr = r - self.centre_radius();
             let dz = p.z - zb;
@@ -84,12 +76,7 @@ impl AnnularBowl {
     pub fn contacts(&self, p: DVec3, r: f64, out: &mut ContactBuf) -> f64 {
         let (s, n) = self.signed_distance(p);
         if s < r {
-            out.push(WallContact {
-                key: 0,
-                normal: n,
-                overlap: r - s,
-                point: p - n * s,
-            });
+            out.push(WallContact { key: 0, normal: n, overlap: r - s, point: p - n * s });
         }
         s
     }
@@ -101,11 +88,7 @@ mod tests {
 
     #[test]
     fn distances_on_each_part_of_the_u() {
-        let b = AnnularBowl {
-            inner_radius: 0.1,
-            outer_radius: 0.3,
-            floor_z: 0.0,
-        };
+        let b = AnnularBowl { inner_radius: 0.1, outer_radius: 0.3, floor_z: 0.0 };
         // above the bend, near the outer wall
         let (s, n) = b.signed_distance(DVec3::new(0.0, 0.28, 0.5));
         assert!((s - 0.02).abs() < 1e-12 && (n - DVec3::new(0.0, -1.0, 0.0)).length() < 1e-12);

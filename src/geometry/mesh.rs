@@ -10,7 +10,7 @@
 //! Triangles are binned into a uniform grid (cells inflated by the largest sphere radius), so a query looks
 //! at one cell's list only.
 
-use super::{ContactBuf, WallContact, MAX_CONTACTS_PER_WALL};
+use super::{ContactBuf, MAX_CONTACTS_PER_WALL, WallContact};
 use glam::DVec3;
 use std::collections::HashMap;
 
@@ -228,11 +228,7 @@ impl TriangleMesh {
         hi += DVec3::splat(margin);
         let extent = hi - lo;
         // Cells of about a sphere diameter and a quarter, but no more than ~2^21 in all.
-        let (cell, dims) = crate::neighbour::fit_grid(
-            extent,
-            (2.5 * margin).max(extent.max_element() / 256.0).max(1e-9),
-            (1u64 << 21) as f64,
-        );
+        let (cell, dims) = crate::neighbour::fit_grid(extent, (2.5 * margin).max(extent.max_element() / 256.0).max(1e-9), (1u64 << 21) as f64);
         self.grid_dims = dims;
         self.grid_origin = lo;
         self.grid_cell = cell;
@@ -246,10 +242,7 @@ impl TriangleMesh {
             let i0 = (tlo / cell).floor().max(DVec3::ZERO);
             let i1 = (thi / cell).floor();
             let cl = |x: f64, n: usize| (x as usize).min(n - 1);
-            (
-                [cl(i0.x, nx), cl(i0.y, ny), cl(i0.z, nz)],
-                [cl(i1.x, nx), cl(i1.y, ny), cl(i1.z, nz)],
-            )
+            ([cl(i0.x, nx), cl(i0.y, ny), cl(i0.z, nz)], [cl(i1.x, nx), cl(i1.y, ny), cl(i1.z, nz)])
         };
         let mut total = 0usize;
         for t in &self.triangles {
@@ -358,10 +351,7 @@ impl TriangleMesh {
 
     /// Axis-aligned bounds of the vertices.
     pub fn bounds(&self) -> (DVec3, DVec3) {
-        self.vertices.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), v| (lo.min(*v), hi.max(*v)),
-        )
+        self.vertices.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), v| (lo.min(*v), hi.max(*v)))
     }
 
     /// Contacts of a sphere with the mesh (see the module notes), and the centre's clearance: a lower bound
@@ -454,12 +444,7 @@ impl TriangleMesh {
                 let [a, b, c] = self.corners(t);
                 (b - a).cross(c - a).normalize()
             };
-            out.push(WallContact {
-                key,
-                normal,
-                overlap: r - dist,
-                point: q,
-            });
+            out.push(WallContact { key, normal, overlap: r - dist, point: q });
         };
         // faces
         for &(t, f, q, d) in cand {
@@ -487,12 +472,8 @@ impl TriangleMesh {
         for &(t, f, q, d) in cand {
             if let Feature::Vertex(k) = f {
                 let v = self.triangles[t as usize][k as usize];
-                let touches_face = cand
-                    .iter()
-                    .any(|c| c.1 == Feature::Face && self.triangles[c.0 as usize].contains(&v));
-                let touches_edge = used_edges[..n_edges]
-                    .iter()
-                    .any(|&e| self.edge_verts[e as usize].contains(&v));
+                let touches_face = cand.iter().any(|c| c.1 == Feature::Face && self.triangles[c.0 as usize].contains(&v));
+                let touches_edge = used_edges[..n_edges].iter().any(|&e| self.edge_verts[e as usize].contains(&v));
                 if touches_face || touches_edge || used_verts[..n_verts].contains(&v) {
                     continue;
                 }
@@ -508,16 +489,8 @@ impl TriangleMesh {
     pub fn from_stl(path: &std::path::Path, scale: f64, margin: f64) -> Result<Self, String> {
         let mut file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
         let mesh = stl_io::read_stl(&mut file).map_err(|e| format!("not a readable STL file: {e}"))?;
-        let vertices = mesh
-            .vertices
-            .iter()
-            .map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64) * scale)
-            .collect();
-        let triangles = mesh
-            .faces
-            .iter()
-            .map(|f| f.vertices.map(|k| k as u32))
-            .collect();
+        let vertices = mesh.vertices.iter().map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64) * scale).collect();
+        let triangles = mesh.faces.iter().map(|f| f.vertices.map(|k| k as u32)).collect();
         TriangleMesh::new(vertices, triangles, margin).map_err(|e| e.to_string())
     }
 
@@ -573,12 +546,7 @@ mod tests {
 
     fn square() -> TriangleMesh {
         // unit square in z = 0 made of two triangles sharing the diagonal (0,0)-(1,1)
-        let v = vec![
-            DVec3::new(0.0, 0.0, 0.0),
-            DVec3::new(1.0, 0.0, 0.0),
-            DVec3::new(1.0, 1.0, 0.0),
-            DVec3::new(0.0, 1.0, 0.0),
-        ];
+        let v = vec![DVec3::new(0.0, 0.0, 0.0), DVec3::new(1.0, 0.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(0.0, 1.0, 0.0)];
         TriangleMesh::new(v, vec![[0, 1, 2], [0, 2, 3]], 0.1).unwrap()
     }
 
@@ -586,9 +554,9 @@ mod tests {
     fn a_sphere_over_the_shared_edge_or_vertex_touches_once() {
         let m = square();
         for p in [
-            DVec3::new(0.5, 0.5, 0.05),   // on the shared diagonal
-            DVec3::new(0.0, 0.0, 0.05),   // on a shared vertex
-            DVec3::new(0.3, 0.31, 0.05),  // face of one triangle next to the diagonal
+            DVec3::new(0.5, 0.5, 0.05),  // on the shared diagonal
+            DVec3::new(0.0, 0.0, 0.05),  // on a shared vertex
+            DVec3::new(0.3, 0.31, 0.05), // face of one triangle next to the diagonal
         ] {
             let mut out = ContactBuf::default();
             m.contacts(p, 0.1, &mut out);
@@ -713,9 +681,6 @@ mod tests {
     #[test]
     fn degenerate_triangles_are_refused() {
         let v = vec![DVec3::ZERO, DVec3::X, DVec3::X * 2.0];
-        assert!(matches!(
-            TriangleMesh::new(v, vec![[0, 1, 2]], 0.1),
-            Err(MeshError::Degenerate { index: 0 })
-        ));
+        assert!(matches!(TriangleMesh::new(v, vec![[0, 1, 2]], 0.1), Err(MeshError::Degenerate { index: 0 })));
     }
 }

@@ -44,16 +44,7 @@ pub struct ContactBuf {
 
 impl Default for ContactBuf {
     fn default() -> Self {
-        ContactBuf {
-            len: 0,
-            items: [WallContact {
-                key: 0,
-                normal: DVec3::ZERO,
-                overlap: 0.0,
-                point: DVec3::ZERO,
-            }; MAX_CONTACTS_PER_WALL],
-            dropped: 0,
-        }
+        ContactBuf { len: 0, items: [WallContact { key: 0, normal: DVec3::ZERO, overlap: 0.0, point: DVec3::ZERO }; MAX_CONTACTS_PER_WALL], dropped: 0 }
     }
 }
 

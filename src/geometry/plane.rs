@@ -15,12 +15,7 @@ impl Plane {
     pub fn contacts(&self, p: DVec3, r: f64, out: &mut ContactBuf) -> f64 {
         let s = (p - self.point).dot(self.normal);
         if s < r {
-            out.push(WallContact {
-                key: 0,
-                normal: self.normal,
-                overlap: r - s,
-                point: p - self.normal * s,
-            });
+            out.push(WallContact { key: 0, normal: self.normal, overlap: r - s, point: p - self.normal * s });
         }
         s
     }

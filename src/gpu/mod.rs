@@ -20,7 +20,7 @@
 
 mod shader;
 
-pub use shader::{assemble, every_spec, KernelSpec, NormalPart};
+pub use shader::{KernelSpec, NormalPart, assemble, every_spec};
 
 use crate::contact::{Hertz, LinearSpring, NormalModel};
 use crate::diagnostics::{ImpactHistogram, StepStats};
@@ -269,7 +269,13 @@ impl GpuEngine {
     }
 
     /// The GPU engine on a given device (the app's, so that it can draw from the particle buffer).
-    pub fn with_device(scene: &Scene, world: World, device: wgpu::Device, queue: wgpu::Queue, adapter: wgpu::AdapterInfo) -> std::result::Result<GpuEngine, String> {
+    pub fn with_device(
+        scene: &Scene,
+        world: World,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        adapter: wgpu::AdapterInfo,
+    ) -> std::result::Result<GpuEngine, String> {
         Self::check_scene(scene, &world)?;
         let p = &world.particles;
         let n = p.len();
@@ -366,7 +372,8 @@ impl GpuEngine {
                 storage(12, false),
             ],
         });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("dem"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
+        let pipeline_layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("dem"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
         let pipeline = |entry: &str, mode: Option<f64>| {
             let constants = mode.map(|m| [("MODE", m)]);
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -396,7 +403,9 @@ impl GpuEngine {
         let nw = world.walls.len().max(1);
         // the largest buffers against what the device binds, named, before any is made
         let limit = device.limits().max_storage_buffer_binding_size;
-        for (what, bytes) in [("the grid's cells", cells as usize * (1 + cell_capacity as usize) * 4), ("each pair-history buffer", n * k * 16), ("the spheres", n * 64)] {
+        for (what, bytes) in
+            [("the grid's cells", cells as usize * (1 + cell_capacity as usize) * 4), ("each pair-history buffer", n * k * 16), ("the spheres", n * 64)]
+        {
             if bytes as u64 > limit {
                 return Err(format!(
                     "{what} would take {:.0} MiB in one buffer; the adapter {} binds at most {:.0} MiB (max_storage_buffer_binding_size): fewer spheres, or a GPU with a larger limit",
@@ -421,9 +430,22 @@ impl GpuEngine {
         let read_stats = make("read stats", STATS * 4, read);
         let read_reaction = make("read reaction", MAX_WALLS * 32, read);
         let material: Vec<u32> = p.material.iter().map(|&m| m as u32).collect();
-        let material = device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("material"), contents: bytemuck::cast_slice(&material), usage: wgpu::BufferUsages::STORAGE });
-        let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("params"), contents: bytemuck::bytes_of(&params), usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST });
-        let step = device.create_buffer(&wgpu::BufferDescriptor { label: Some("step"), size: std::mem::size_of::<StepData>() as u64, usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+        let material = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("material"),
+            contents: bytemuck::cast_slice(&material),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::bytes_of(&params),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let step = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("step"),
+            size: std::mem::size_of::<StepData>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let group = |old: &wgpu::Buffer, new: &wgpu::Buffer| {
             fn e(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
                 wgpu::BindGroupEntry { binding, resource: b.as_entire_binding() }
@@ -784,13 +806,36 @@ impl GpuEngine {
             Err(blow(&self.world, format!("particle {} has a non-finite position or velocity", p.id[k]), fix))
         } else if (f32::from_bits(s[STAT_SPEED2]) as f64).sqrt() > self.guard.max_speed {
             let v = (f32::from_bits(s[STAT_SPEED2]) as f64).sqrt();
-            Err(blow(&self.world, format!("a particle reached {v:.3e} m/s, above guard.max_speed = {} m/s (its kinetic energy grew past the bound)", self.guard.max_speed), fix))
+            Err(blow(
+                &self.world,
+                format!("a particle reached {v:.3e} m/s, above guard.max_speed = {} m/s (its kinetic energy grew past the bound)", self.guard.max_speed),
+                fix,
+            ))
         } else if f32::from_bits(s[STAT_OVERLAP]) as f64 > self.guard.max_overlap_ratio {
-            Err(blow(&self.world, format!("an overlap reached {:.3} of the radius, above guard.max_overlap_ratio = {}", f32::from_bits(s[STAT_OVERLAP]), self.guard.max_overlap_ratio), fix))
+            Err(blow(
+                &self.world,
+                format!(
+                    "an overlap reached {:.3} of the radius, above guard.max_overlap_ratio = {}",
+                    f32::from_bits(s[STAT_OVERLAP]),
+                    self.guard.max_overlap_ratio
+                ),
+                fix,
+            ))
         } else if s[STAT_CELL_FULL] > 0 {
-            Err(blow(&self.world, format!("{} spheres did not fit their cell of the GPU grid (at most {} a cell; spheres that leave the grid's box pile into its edge cells)", s[STAT_CELL_FULL], self.spec.cell_capacity), "run this scene with --backend cpu"))
+            Err(blow(
+                &self.world,
+                format!(
+                    "{} spheres did not fit their cell of the GPU grid (at most {} a cell; spheres that leave the grid's box pile into its edge cells)",
+                    s[STAT_CELL_FULL], self.spec.cell_capacity
+                ),
+                "run this scene with --backend cpu",
+            ))
         } else if s[STAT_HISTORY_FULL] > 0 {
-            Err(blow(&self.world, format!("a sphere touched more than {} others (the GPU's history slots)", self.spec.history_slots), "run this scene with --backend cpu"))
+            Err(blow(
+                &self.world,
+                format!("a sphere touched more than {} others (the GPU's history slots)", self.spec.history_slots),
+                "run this scene with --backend cpu",
+            ))
         } else {
             Ok(())
         };
@@ -841,7 +886,12 @@ impl GpuEngine {
     /// The last step's pair slots and the wall slots, as bytes (checkpoints only).
     fn read_histories(&self) -> (Vec<u8>, Vec<u8>) {
         let copy = |src: &wgpu::Buffer| {
-            let dst = self.device.create_buffer(&wgpu::BufferDescriptor { label: Some("checkpoint"), size: src.size(), usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST, mapped_at_creation: false });
+            let dst = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("checkpoint"),
+                size: src.size(),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
             let mut enc = self.device.create_command_encoder(&Default::default());
             enc.copy_buffer_to_buffer(src, 0, &dst, 0, None);
             self.queue.submit([enc.finish()]);
@@ -971,7 +1021,9 @@ impl Stepper for GpuEngine {
         postcard::to_allocvec(&state).expect("engine state serialises")
     }
     fn load_state(&mut self, bytes: &[u8]) -> Result<()> {
-        let bad = |problem: String| Error::invalid("--resume", "checkpoint", problem, "resume with the scene (and --set values and --backend) of the run that wrote the checkpoint");
+        let bad = |problem: String| {
+            Error::invalid("--resume", "checkpoint", problem, "resume with the scene (and --set values and --backend) of the run that wrote the checkpoint")
+        };
         let st: EngineState = postcard::from_bytes(bytes).map_err(|e| bad(format!("the engine state does not decode: {e}")))?;
         if st.law != self.checkpoint_law() {
             return Err(bad(format!("written with contact law `{}`, this run uses `{}`", st.law, self.checkpoint_law())));

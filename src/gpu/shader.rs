@@ -28,10 +28,7 @@ const HISTORY: &str = include_str!("../../shaders/dem_tangential_history.wgsl");
 /// The WGSL of the step for `spec`: constants, the main file with the `//#if tangential` blocks kept or
 /// dropped, and the parts.
 pub fn assemble(spec: KernelSpec) -> String {
-    let mut out = format!(
-        "const K: u32 = {}u;\nconst CAP: u32 = {}u;\n",
-        spec.history_slots, spec.cell_capacity
-    );
+    let mut out = format!("const K: u32 = {}u;\nconst CAP: u32 = {}u;\n", spec.history_slots, spec.cell_capacity);
     let mut keep = true;
     for line in MAIN.lines() {
         match line.trim() {

@@ -7,10 +7,11 @@
 //!
 //! Gravity is applied here as an acceleration; the force arrays hold contact forces only.
 
+pub mod rigid;
 pub mod team;
 
 use glam::DVec3;
-use team::{for_each_task, DisjointMut, Team};
+use team::{DisjointMut, Team, for_each_task};
 
 /// Particles per parallel task: large enough that scheduling is negligible, and fixed so that results do not
 /// depend on the thread count.

@@ -12,8 +12,8 @@
 //! what is left of the others'. Which thread runs a task never changes what the task computes, and results are gathered
 //! per task and reduced in task order by the caller, so the engine stays deterministic.
 
-use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicU64, AtomicUsize, Ordering};
 use std::thread::JoinHandle;
 
 /// The job of the current loop: a type-erased `&(dyn Fn(usize) + Sync)` living on the caller's stack.

@@ -22,14 +22,8 @@ pub struct CsvSink {
 
 impl CsvSink {
     pub fn create(path: &Path, header: &str) -> Result<Self> {
-        let file = File::create(path).map_err(|source| Error::Output {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let mut s = CsvSink {
-            path: path.to_path_buf(),
-            out: BufWriter::new(file),
-        };
+        let file = File::create(path).map_err(|source| Error::Output { path: path.to_path_buf(), source })?;
+        let mut s = CsvSink { path: path.to_path_buf(), out: BufWriter::new(file) };
         s.write_flushed(|w| writeln!(w, "{header}"))?;
         Ok(s)
     }
@@ -51,16 +45,8 @@ impl CsvSink {
     }
 
     /// Writes with `f` and flushes, mapping I/O errors to [`Error::Output`].
-    pub fn write_flushed(
-        &mut self,
-        f: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
-    ) -> Result<()> {
-        f(&mut self.out)
-            .and_then(|_| self.out.flush())
-            .map_err(|source| Error::Output {
-                path: self.path.clone(),
-                source,
-            })
+    pub fn write_flushed(&mut self, f: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>) -> Result<()> {
+        f(&mut self.out).and_then(|_| self.out.flush()).map_err(|source| Error::Output { path: self.path.clone(), source })
     }
 }
 
@@ -147,12 +133,7 @@ pub fn write_particles(sink: &mut CsvSink, world: &World, order: &mut Vec<u32>) 
 pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
     let tmp = path.with_extension("json.tmp");
     let text = serde_json::to_string_pretty(value).expect("summary serialises");
-    std::fs::write(&tmp, text + "\n")
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|source| Error::Output {
-            path: path.to_path_buf(),
-            source,
-        })
+    std::fs::write(&tmp, text + "\n").and_then(|_| std::fs::rename(&tmp, path)).map_err(|source| Error::Output { path: path.to_path_buf(), source })
 }
 
 /// A perceptually ordered colour map (viridis control points, linearly interpolated), t in [0, 1] ->

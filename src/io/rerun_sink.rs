@@ -18,12 +18,12 @@
 //! stopped by an error or by Ctrl-C leaves a readable file up to its last frame.
 
 use crate::error::{Error, Result};
-use crate::runner::live::Snapshot;
 use crate::runner::FrameSink;
+use crate::runner::live::Snapshot;
 use rerun::blueprint::{Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TimeSeriesView, Vertical};
 use std::path::PathBuf;
-use std::sync::mpsc::{sync_channel, SyncSender};
 use std::sync::Arc;
+use std::sync::mpsc::{SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 /// Where the stream goes.

@@ -12,9 +12,7 @@ use std::path::Path;
 
 fn write_atomic(path: &Path, text: &str) -> Result<()> {
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|source| Error::Output { path: path.to_path_buf(), source })
+    std::fs::write(&tmp, text).and_then(|_| std::fs::rename(&tmp, path)).map_err(|source| Error::Output { path: path.to_path_buf(), source })
 }
 
 fn data_array(out: &mut String, name: &str, kind: &str, comps: usize, values: impl Iterator<Item = String>) {
@@ -113,7 +111,8 @@ pub fn walls_vtp(world: &World) -> String {
     let (pts, tris) = wall_triangles(world);
     let mut s = String::new();
     s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>\n");
-    let _ = writeln!(s, "<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{}\">", pts.len(), tris.len());
+    let _ =
+        writeln!(s, "<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{}\">", pts.len(), tris.len());
     s.push_str("<Points>\n");
     data_array(&mut s, "Points", "Float64", 3, pts.iter().map(|p| v3(*p)));
     s.push_str("</Points>\n<Polys>\n");
@@ -150,11 +149,22 @@ pub fn write_frame(dir: &Path, world: &World, frames: &mut Vec<(f64, String)>) -
 /// [`crate::surface`]: impacts, normal_impulse [N s], impact_energy, dissipated_normal_work, sliding_work
 /// [J], max_normal_force [N], mean_pressure [Pa], wear_volume [m^3] where the material has wear constants,
 /// and impact energy and sliding work per area [J/m^2]). `to_world` places the mesh's vertices.
-pub fn surface_vtp(mesh: &crate::geometry::TriangleMesh, to_world: impl Fn(DVec3) -> DVec3, cells: &[crate::surface::CellTotals], seconds: f64, wear: Option<(f64, f64)>) -> String {
+pub fn surface_vtp(
+    mesh: &crate::geometry::TriangleMesh,
+    to_world: impl Fn(DVec3) -> DVec3,
+    cells: &[crate::surface::CellTotals],
+    seconds: f64,
+    wear: Option<(f64, f64)>,
+) -> String {
     let areas: Vec<f64> = (0..mesh.triangles.len()).map(|t| mesh.triangle_area(t)).collect();
     let mut s = String::new();
     s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>\n");
-    let _ = writeln!(s, "<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{}\">", mesh.vertices.len(), cells.len());
+    let _ = writeln!(
+        s,
+        "<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{}\">",
+        mesh.vertices.len(),
+        cells.len()
+    );
     s.push_str("<Points>\n");
     data_array(&mut s, "Points", "Float64", 3, mesh.vertices.iter().map(|p| v3(to_world(*p))));
     s.push_str("</Points>\n<CellData Scalars=\"impact_energy\">\n");

@@ -118,8 +118,7 @@ impl Container {
     }
 
     fn inertia_world(&self) -> DMat3 {
-        let r = DMat3::from_quat(self.rotation);
-        r * self.inertia * r.transpose()
+        crate::integrate::rigid::inertia_world(self.inertia, self.rotation)
     }
 
     /// Forces and moments at the current state: gravity, supports, drive (at time t, with angular
@@ -164,21 +163,16 @@ impl Container {
 
     /// `v += h F/M`, `w += h I_w^-1 (T - w x I_w w)`.
     pub fn kick(&mut self, h: f64) {
-        self.velocity += self.force * (h / self.mass);
-        let iw = self.inertia_world();
-        let gyro = self.angular_velocity.cross(iw * self.angular_velocity);
-        self.angular_velocity += iw.inverse() * (self.torque - gyro) * h;
+        crate::integrate::rigid::kick(&mut self.velocity, &mut self.angular_velocity, self.force, self.torque, self.mass, self.inertia, self.rotation, h);
     }
 
     /// `x += dt v`, `q = exp(w dt) q`.
     pub fn drift(&mut self, dt: f64) {
-        self.position += self.velocity * dt;
-        self.rotation = (DQuat::from_scaled_axis(self.angular_velocity * dt) * self.rotation).normalize();
+        crate::integrate::rigid::drift(&mut self.position, &mut self.rotation, self.velocity, self.angular_velocity, dt);
     }
 
     pub fn kinetic_energy(&self) -> f64 {
-        0.5 * self.mass * self.velocity.length_squared()
-            + 0.5 * self.angular_velocity.dot(self.inertia_world() * self.angular_velocity)
+        0.5 * self.mass * self.velocity.length_squared() + 0.5 * self.angular_velocity.dot(self.inertia_world() * self.angular_velocity)
     }
 
     /// Elastic energy of the supports (from their unloaded length) [J].
@@ -238,11 +232,7 @@ impl Machine {
         match self {
             Machine::Fixed => {}
             Machine::Prescribed { motion, carried, rest, running } => {
-                let (r, tr, v, w) = if *running {
-                    motion.pose(t)
-                } else {
-                    (DQuat::IDENTITY, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO)
-                };
+                let (r, tr, v, w) = if *running { motion.pose(t) } else { (DQuat::IDENTITY, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO) };
                 for (k, &i) in carried.iter().enumerate() {
                     let (r0, t0) = rest[k];
                     let wall = &mut walls[i];

@@ -18,7 +18,7 @@
 
 pub mod brute;
 
-use crate::integrate::team::{for_each_task, DisjointMut, Team};
+use crate::integrate::team::{DisjointMut, Team, for_each_task};
 use glam::DVec3;
 
 /// A uniform grid over the particles' bounding box. Buffers are kept between rebuilds.
@@ -118,11 +118,7 @@ impl CellGrid {
     fn coords(&self, p: DVec3) -> [usize; 3] {
         let r = ((p - self.origin) / self.cell).max(DVec3::ZERO);
         let a = self.axes;
-        [
-            (r[a[0]] as usize).min(self.dims[0] - 1),
-            (r[a[1]] as usize).min(self.dims[1] - 1),
-            (r[a[2]] as usize).min(self.dims[2] - 1),
-        ]
+        [(r[a[0]] as usize).min(self.dims[0] - 1), (r[a[1]] as usize).min(self.dims[1] - 1), (r[a[2]] as usize).min(self.dims[2] - 1)]
     }
 
     /// Particle indices (as given to `build`) in cell order.
@@ -168,12 +164,7 @@ const BUILD_BLOCK: usize = 512;
 
 impl NeighbourList {
     pub fn new(skin: f64) -> Self {
-        NeighbourList {
-            skin,
-            colours: 1,
-            reach: 0,
-            ..Default::default()
-        }
+        NeighbourList { skin, colours: 1, reach: 0, ..Default::default() }
     }
 
     pub fn pair_count(&self) -> usize {
@@ -191,9 +182,7 @@ impl NeighbourList {
             return true;
         }
         let lim2 = 0.25 * self.skin * self.skin;
-        pos.iter()
-            .zip(&self.pos_at_build)
-            .any(|(p, q)| (*p - *q).length_squared() > lim2)
+        pos.iter().zip(&self.pos_at_build).any(|(p, q)| (*p - *q).length_squared() > lim2)
     }
 
     /// Bins particles and returns the cell order (a permutation `new -> old`) for the caller to apply to
@@ -306,10 +295,7 @@ impl NeighbourList {
         let mut colours = 1;
         for c in 0..chunks {
             let (lo, hi) = (self.chunk_start[c] as usize, self.chunk_start[c + 1] as usize);
-            let far = (lo..hi)
-                .filter(|&i| self.row_start[i + 1] > self.row_start[i])
-                .map(|i| self.pair_j[self.row_start[i + 1] as usize - 1] as usize)
-                .max();
+            let far = (lo..hi).filter(|&i| self.row_start[i + 1] > self.row_start[i]).map(|i| self.pair_j[self.row_start[i + 1] as usize - 1] as usize).max();
             if let Some(j) = far {
                 colours = colours.max(j / size - c + 1);
             }
@@ -337,9 +323,8 @@ impl NeighbourList {
 
     /// Every listed pair (i, j), i < j, in pair order.
     pub fn pairs(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
-        (0..self.row_start.len().saturating_sub(1)).flat_map(move |i| {
-            self.pair_j[self.row_start[i] as usize..self.row_start[i + 1] as usize].iter().map(move |&j| (i, j as usize))
-        })
+        (0..self.row_start.len().saturating_sub(1))
+            .flat_map(move |i| self.pair_j[self.row_start[i] as usize..self.row_start[i + 1] as usize].iter().map(move |&j| (i, j as usize)))
     }
 
     /// Index of pair (i, j), i < j, if listed.

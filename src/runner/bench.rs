@@ -120,7 +120,13 @@ pub fn box_bed_planes_toml(n: usize) -> String {
     let start = text.find("[[walls]]").expect("walls");
     let end = text.find("[fill]").expect("fill");
     let mut walls = String::new();
-    for (p, nrm) in [([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]), ([-h, 0.0, 0.0], [1.0, 0.0, 0.0]), ([h, 0.0, 0.0], [-1.0, 0.0, 0.0]), ([0.0, -h, 0.0], [0.0, 1.0, 0.0]), ([0.0, h, 0.0], [0.0, -1.0, 0.0])] {
+    for (p, nrm) in [
+        ([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+        ([-h, 0.0, 0.0], [1.0, 0.0, 0.0]),
+        ([h, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+        ([0.0, -h, 0.0], [0.0, 1.0, 0.0]),
+        ([0.0, h, 0.0], [0.0, -1.0, 0.0]),
+    ] {
         walls += &format!("[[walls]]\ntype = \"plane\"\npoint = {p:?}\nnormal = {nrm:?}\nmaterial = \"media\"\n");
     }
     format!("{}{}{}", &text[..start], walls, &text[end..])
@@ -132,7 +138,14 @@ pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String
     let scene = Scene::from_toml(&box_bed_planes_toml(n), "bench", std::path::Path::new("."), &[])?;
     let world = build_world(&scene)?;
     let gpu = |world: crate::world::World| -> Result<Box<dyn crate::step::Stepper>> {
-        let bad = |why: String| crate::error::Error::invalid("bench --backend", "gpu", why, "run it where wgpu finds an adapter (Mesa's software one: apt-get install mesa-vulkan-drivers), or with fewer --particles");
+        let bad = |why: String| {
+            crate::error::Error::invalid(
+                "bench --backend",
+                "gpu",
+                why,
+                "run it where wgpu finds an adapter (Mesa's software one: apt-get install mesa-vulkan-drivers), or with fewer --particles",
+            )
+        };
         #[cfg(feature = "gpu")]
         return crate::gpu::GpuEngine::new(&scene, world).map(|e| Box::new(e) as Box<dyn crate::step::Stepper>).map_err(bad);
         #[cfg(not(feature = "gpu"))]
@@ -284,9 +297,21 @@ fn machine_cpus() -> Option<usize> {
 /// bowl's floor up to the height that holds them, so that a bench starts from a packed bed whatever `n`.
 pub fn bowl_scene(path: &std::path::Path, n: usize) -> Result<Scene> {
     let base = Scene::load(path, &[])?;
-    let fill = base.fill.ok_or_else(|| crate::error::Error::invalid("bench --scene", path.display(), "the scene has no [fill]", "time a preset with a [fill] (presets/bowl-small.toml, presets/paper-table1.toml)"))?;
+    let fill = base.fill.ok_or_else(|| {
+        crate::error::Error::invalid(
+            "bench --scene",
+            path.display(),
+            "the scene has no [fill]",
+            "time a preset with a [fill] (presets/bowl-small.toml, presets/paper-table1.toml)",
+        )
+    })?;
     let crate::scene::FillRegion::Bowl { wall, .. } = fill.region else {
-        return Err(crate::error::Error::invalid("bench --scene", path.display(), "its fill region is not a bowl", "time a bowl preset (fill.region.type = \"bowl\")"));
+        return Err(crate::error::Error::invalid(
+            "bench --scene",
+            path.display(),
+            "its fill region is not a bowl",
+            "time a bowl preset (fill.region.type = \"bowl\")",
+        ));
     };
     let Some(crate::geometry::WallShape::Bowl(b)) = base.walls.get(wall).map(|w| &w.shape) else {
         return Err(crate::error::Error::invalid("bench --scene", path.display(), "its fill wall is not an analytic bowl", "time a bowl preset"));
@@ -296,12 +321,8 @@ pub fn bowl_scene(path: &std::path::Path, n: usize) -> Result<Scene> {
     let per_layer = std::f64::consts::PI * ((b.outer_radius - fill.radius_max).powi(2) - (b.inner_radius + fill.radius_max).powi(2)) / (a * a);
     let layers = (n as f64 / per_layer.max(1.0)).ceil() + 3.0;
     let z_max = b.floor_z + layers * a;
-    let set = [
-        format!("fill.count={n}"),
-        "fill.arrangement=\"lattice\"".to_string(),
-        format!("fill.lattice_spacing={a}"),
-        format!("fill.region.z_max={z_max}"),
-    ];
+    let set =
+        [format!("fill.count={n}"), "fill.arrangement=\"lattice\"".to_string(), format!("fill.lattice_spacing={a}"), format!("fill.region.z_max={z_max}")];
     Scene::load(path, &set)
 }
 
@@ -339,11 +360,7 @@ pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
     let t0 = settled.time;
     for w in &mut settled.walls {
         w.state.rest_translation = w.state.translation;
-        w.state.motion = WallMotion::Sine {
-            amplitude: DVec3::new(0.0, 0.0, AMPLITUDE),
-            omega: OMEGA,
-            phase: -OMEGA * t0,
-        };
+        w.state.motion = WallMotion::Sine { amplitude: DVec3::new(0.0, 0.0, AMPLITUDE), omega: OMEGA, phase: -OMEGA * t0 };
     }
     let mut variants = vec![(Variant::Friction, scene.clone())];
     if opts.frictionless {
@@ -385,7 +402,14 @@ fn time_variants(variants: &[(Variant, Scene)], settled: crate::world::World, op
 
 /// One engine on `threads` from the settled bed: `warm_steps` untimed, then `timed_steps` timed; with
 /// `start_line`, the timed steps start when every engine sharing it has warmed up.
-fn timed_run(sc: &Scene, settled: &crate::world::World, variant: Variant, threads: usize, opts: &BenchOptions, start_line: Option<&std::sync::Barrier>) -> Result<BenchResult> {
+fn timed_run(
+    sc: &Scene,
+    settled: &crate::world::World,
+    variant: Variant,
+    threads: usize,
+    opts: &BenchOptions,
+    start_line: Option<&std::sync::Barrier>,
+) -> Result<BenchResult> {
     let mut s = build_stepper(sc, settled.clone(), threads);
     s.record_surfaces(sc.output.surfaces);
     let warm = s.step_n(opts.warm_steps);
@@ -467,7 +491,9 @@ fn time_pair_ceiling(sc: &Scene, settled: &crate::world::World, variant: Variant
 fn host_text(r: &BenchResult) -> String {
     let cpus = machine_cpus().unwrap_or(1) as f64;
     let trip = r.core_round_trip_seconds.map_or(String::new(), |t| format!(" core_round_trip_ns={:.0}", 1e9 * t));
-    let steal = r.host_steal_seconds.map_or(String::new(), |s| format!(" host_steal_ms={:.0} ({:.1}% of the machine's CPU time)", 1e3 * s, 100.0 * s / (r.wall_seconds * cpus)));
+    let steal = r
+        .host_steal_seconds
+        .map_or(String::new(), |s| format!(" host_steal_ms={:.0} ({:.1}% of the machine's CPU time)", 1e3 * s, 100.0 * s / (r.wall_seconds * cpus)));
     trip + &steal
 }
 
@@ -479,9 +505,20 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
             let per = |b: usize| b as f64 / r.particles as f64;
             println!(
                 "bench box-bed-planes backend={adapter} N={} law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} contacts_per_particle={:.2} gpu_bytes_per_particle={:.0} (state {:.0}, grid {:.0}, scratch {:.0}, contact history {:.0}) host time: gpu steps {:.0}% copies back {:.0}% container {:.0}%",
-                r.particles, r.variant.name(), r.steps, r.wall_seconds, r.particle_steps_per_second, r.pairs_per_particle, r.bytes_per_particle,
-                per(r.memory.particle_state), per(r.memory.neighbour_list), per(r.memory.scratch), per(r.memory.contact_history),
-                100.0 * r.stage_share[1], 100.0 * r.stage_share[3], 100.0 * r.stage_share[4]
+                r.particles,
+                r.variant.name(),
+                r.steps,
+                r.wall_seconds,
+                r.particle_steps_per_second,
+                r.pairs_per_particle,
+                r.bytes_per_particle,
+                per(r.memory.particle_state),
+                per(r.memory.neighbour_list),
+                per(r.memory.scratch),
+                per(r.memory.contact_history),
+                100.0 * r.stage_share[1],
+                100.0 * r.stage_share[3],
+                100.0 * r.stage_share[4]
             );
         }
         return Ok(());
@@ -495,11 +532,26 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
             let per = |b: usize| b as f64 / r.particles as f64;
             println!(
                 "bench {what} N={} threads={} law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} per_thread={:.3e}{} neigh_builds={} listed_pairs_per_particle={:.2} bytes_per_particle={:.0} (state {:.0}, neighbours {:.0}, scratch {:.0}, contact history {:.0}) stages: neighbours {:.0}% pair contacts {:.0}% wall contacts+kick {:.0}% integration {:.0}% container {:.0}% output 0% (none written)",
-                r.particles, r.threads, r.variant.name(), r.steps, r.wall_seconds, r.particle_steps_per_second,
-                r.particle_steps_per_second / r.threads as f64, host_text(r), r.neighbour_builds,
-                r.pairs_per_particle, r.bytes_per_particle,
-                per(r.memory.particle_state), per(r.memory.neighbour_list), per(r.memory.scratch), per(r.memory.contact_history),
-                100.0 * r.stage_share[0], 100.0 * r.stage_share[1], 100.0 * r.stage_share[2], 100.0 * r.stage_share[3], 100.0 * r.stage_share[4]
+                r.particles,
+                r.threads,
+                r.variant.name(),
+                r.steps,
+                r.wall_seconds,
+                r.particle_steps_per_second,
+                r.particle_steps_per_second / r.threads as f64,
+                host_text(r),
+                r.neighbour_builds,
+                r.pairs_per_particle,
+                r.bytes_per_particle,
+                per(r.memory.particle_state),
+                per(r.memory.neighbour_list),
+                per(r.memory.scratch),
+                per(r.memory.contact_history),
+                100.0 * r.stage_share[0],
+                100.0 * r.stage_share[1],
+                100.0 * r.stage_share[2],
+                100.0 * r.stage_share[3],
+                100.0 * r.stage_share[4]
             );
         }
         let find = |v: Variant, t: usize| results.iter().find(|r| r.variant == v && r.threads == t && r.engines == 1);
@@ -510,7 +562,12 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
         if let Some(c) = results.iter().find(|r| r.engines == 2) {
             println!(
                 "bench {what} N={} pair-ceiling: two independent 1-thread engines at once, law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} (summed){}",
-                c.particles, c.variant.name(), c.steps, c.wall_seconds, rate(c), host_text(c)
+                c.particles,
+                c.variant.name(),
+                c.steps,
+                c.wall_seconds,
+                rate(c),
+                host_text(c)
             );
             if let Some(a) = find(c.variant, 1) {
                 println!("ratio {what} N={n}: pair ceiling / 1 thread = {:.2} (what this machine gives two threads that share nothing)", rate(c) / rate(a));
@@ -521,10 +578,18 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
         }
         for t in [1, 2] {
             if let (Some(a), Some(b)) = (find(Variant::HistoryMuZero, t), find(Variant::TangentialOff, t)) {
-                println!("ratio {what} N={n}: tangential off / history with mu=0, same trajectories ({t} thread{}) = {:.2}", if t > 1 { "s" } else { "" }, rate(b) / rate(a));
+                println!(
+                    "ratio {what} N={n}: tangential off / history with mu=0, same trajectories ({t} thread{}) = {:.2}",
+                    if t > 1 { "s" } else { "" },
+                    rate(b) / rate(a)
+                );
             }
             if let (Some(a), Some(b)) = (find(Variant::Friction, t), find(Variant::TangentialOff, t)) {
-                println!("ratio {what} N={n}: frictionless (tangential off) / friction mu=0.35 ({t} thread{}) = {:.2}", if t > 1 { "s" } else { "" }, rate(b) / rate(a));
+                println!(
+                    "ratio {what} N={n}: frictionless (tangential off) / friction mu=0.35 ({t} thread{}) = {:.2}",
+                    if t > 1 { "s" } else { "" },
+                    rate(b) / rate(a)
+                );
             }
         }
     }

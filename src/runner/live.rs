@@ -16,8 +16,8 @@ use crate::world::World;
 use arc_swap::ArcSwap;
 use glam::{DQuat, DVec3};
 use std::path::PathBuf;
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::Arc;
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::time::{Duration, Instant};
 
 /// The preset text a live simulation is built from (kept, so that a change re-reads it).
@@ -47,9 +47,10 @@ impl SceneSource {
             op.apply(&mut table)?;
         }
         if let Some(n) = count {
-            let fill = table.get_mut("fill").and_then(|f| f.as_table_mut()).ok_or_else(|| {
-                Error::invalid("fill.count", n, "this scene has no [fill] to refill", "pick a preset with a [fill] table")
-            })?;
+            let fill = table
+                .get_mut("fill")
+                .and_then(|f| f.as_table_mut())
+                .ok_or_else(|| Error::invalid("fill.count", n, "this scene has no [fill] to refill", "pick a preset with a [fill] table"))?;
             fill.insert("count".into(), toml::Value::Integer(n as i64));
         }
         let text = toml::to_string(&table).map_err(|e| Error::Toml { origin: self.origin.clone(), message: e.to_string() })?;
@@ -129,7 +130,8 @@ impl OperatingPoint {
             }
         }
         let pairs = table.entry("material_pairs").or_insert_with(|| toml::Value::Array(Vec::new()));
-        let pairs = pairs.as_array_mut().ok_or_else(|| Error::invalid("material_pairs", "(as written)", "not a list of tables", "write [[material_pairs]] entries"))?;
+        let pairs =
+            pairs.as_array_mut().ok_or_else(|| Error::invalid("material_pairs", "(as written)", "not a list of tables", "write [[material_pairs]] entries"))?;
         let names_of = |p: &toml::Value| (p.get("a").and_then(|a| a.as_str()).map(str::to_string), p.get("b").and_then(|b| b.as_str()).map(str::to_string));
         for p in pairs.iter_mut() {
             let (a, b) = names_of(p);
@@ -178,7 +180,9 @@ pub enum Command {
     /// Back to the start of the scene (fill placed again, same seed and media count).
     Reset,
     /// Fill again with this many media.
-    Refill { count: usize },
+    Refill {
+        count: usize,
+    },
     SetOperatingPoint(OperatingPoint),
     /// Smallest contact force [N] included in snapshots (the force network).
     SetContactThreshold(f64),
@@ -844,11 +848,20 @@ fn fill_surfaces(out: &mut Vec<SurfaceView>, w: &World, accounts: Option<&crate:
     let Some(acc) = accounts else { return };
     for (k, (wall, cells)) in w.walls.iter().zip(&acc.walls).enumerate() {
         let fields = match &wall.shape {
-            crate::geometry::WallShape::Mesh(m) => Intensity::ALL.map(|i| cells.iter().enumerate().map(|(t, c)| i.of(c, m.triangle_area(t), acc.seconds) as f32).collect()),
+            crate::geometry::WallShape::Mesh(m) => {
+                Intensity::ALL.map(|i| cells.iter().enumerate().map(|(t, c)| i.of(c, m.triangle_area(t), acc.seconds) as f32).collect())
+            }
             _ => Default::default(),
         };
         let total = acc.wall_total(k);
         let rate = |x: f64| if acc.seconds > 0.0 { x / acc.seconds } else { 0.0 };
-        out.push(SurfaceView { wall: k, name: wall.name.clone(), fields, impact_power: rate(total.impact_energy), sliding_power: rate(total.sliding_work), seconds: acc.seconds });
+        out.push(SurfaceView {
+            wall: k,
+            name: wall.name.clone(),
+            fields,
+            impact_power: rate(total.impact_energy),
+            sliding_power: rate(total.sliding_work),
+            seconds: acc.seconds,
+        });
     }
 }

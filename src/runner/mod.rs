@@ -6,14 +6,14 @@ pub mod live;
 pub mod state;
 
 use crate::contact::{
-    ConstantDirectionalTorque, ContactLaw, Epsd, Hertz, LinearSpring, MindlinHistory, NormalModel,
-    RollingModel, RollingOff, TabularCurve, TangentialModel, TangentialOff,
+    ConstantDirectionalTorque, ContactLaw, Epsd, Hertz, LinearSpring, MindlinHistory, NormalModel, RollingModel, RollingOff, TabularCurve, TangentialModel,
+    TangentialOff,
 };
 use crate::error::{Error, Result};
 use crate::io::{self, CsvSink, Sample};
 use crate::scene::{NormalSpec, RollingKind, Scene, TangentialKind};
 use crate::step::{Engine, StageTimes, Stepper};
-use crate::world::{fill, Particles, World};
+use crate::world::{Particles, World, fill};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -39,15 +39,7 @@ pub fn build_world(scene: &Scene) -> Result<World> {
             particles.push(&p);
         }
     }
-    Ok(World {
-        particles,
-        walls,
-        gravity: scene.gravity,
-        time: 0.0,
-        step: 0,
-        machine,
-        bodies: scene.bodies.clone(),
-    })
+    Ok(World { particles, walls, gravity: scene.gravity, time: 0.0, step: 0, machine, bodies: scene.bodies.clone() })
 }
 
 fn engine<N: NormalModel, T: TangentialModel, R: RollingModel>(
@@ -58,22 +50,8 @@ fn engine<N: NormalModel, T: TangentialModel, R: RollingModel>(
     tangential: T,
     rolling: R,
 ) -> Box<dyn Stepper> {
-    let law = ContactLaw {
-        normal,
-        tangential,
-        rolling,
-        attractive: scene.contact.attractive,
-    };
-    Box::new(Engine::new(
-        law,
-        world,
-        scene.pairs.clone(),
-        scene.time_step.dt,
-        scene.time_step.integrator,
-        scene.skin,
-        scene.guard,
-        threads,
-    ))
+    let law = ContactLaw { normal, tangential, rolling, attractive: scene.contact.attractive };
+    Box::new(Engine::new(law, world, scene.pairs.clone(), scene.time_step.dt, scene.time_step.integrator, scene.skin, scene.guard, threads))
 }
 
 /// Picks the monomorphised engine for the scene's contact law (the supported combinations).
@@ -81,12 +59,8 @@ pub fn build_stepper(scene: &Scene, world: World, threads: usize) -> Box<dyn Ste
     fn with_normal<N: NormalModel>(scene: &Scene, world: World, threads: usize, n: N) -> Box<dyn Stepper> {
         match (scene.contact.tangential, scene.contact.rolling) {
             (TangentialKind::Off, _) => engine(scene, world, threads, n, TangentialOff, RollingOff),
-            (TangentialKind::History, RollingKind::Off) => {
-                engine(scene, world, threads, n, MindlinHistory, RollingOff)
-            }
-            (TangentialKind::History, RollingKind::Cdt) => {
-                engine(scene, world, threads, n, MindlinHistory, ConstantDirectionalTorque)
-            }
+            (TangentialKind::History, RollingKind::Off) => engine(scene, world, threads, n, MindlinHistory, RollingOff),
+            (TangentialKind::History, RollingKind::Cdt) => engine(scene, world, threads, n, MindlinHistory, ConstantDirectionalTorque),
             (TangentialKind::History, RollingKind::Epsd) => {
                 let epsd = Epsd { damping_ratio: scene.contact.rolling_damping };
                 engine(scene, world, threads, n, MindlinHistory, epsd)
@@ -95,14 +69,7 @@ pub fn build_stepper(scene: &Scene, world: World, threads: usize) -> Box<dyn Ste
     }
     match &scene.contact.normal {
         NormalSpec::Hertz => with_normal(scene, world, threads, Hertz),
-        NormalSpec::Linear { stiffness } => with_normal(
-            scene,
-            world,
-            threads,
-            LinearSpring {
-                stiffness: *stiffness,
-            },
-        ),
+        NormalSpec::Linear { stiffness } => with_normal(scene, world, threads, LinearSpring { stiffness: *stiffness }),
         NormalSpec::Tabular { points } => with_normal(scene, world, threads, TabularCurve::new(points)),
     }
 }
@@ -295,7 +262,17 @@ pub struct RunOptions {
 impl RunOptions {
     /// Headless, quiet, one thread, nothing optional.
     pub fn new(out_dir: impl Into<PathBuf>) -> Self {
-        RunOptions { out_dir: out_dir.into(), duration: None, threads: 1, progress: false, start_from: None, checkpoint_every: None, resume: None, vtk_every: None, backend: Backend::Cpu }
+        RunOptions {
+            out_dir: out_dir.into(),
+            duration: None,
+            threads: 1,
+            progress: false,
+            start_from: None,
+            checkpoint_every: None,
+            resume: None,
+            vtk_every: None,
+            backend: Backend::Cpu,
+        }
     }
 }
 
@@ -349,12 +326,7 @@ pub fn settle(scene: &Scene, stepper: &mut dyn Stepper, on_sample: &mut dyn FnMu
         }
     }
     let w = stepper.world();
-    Ok(Some(SettleReport {
-        time: w.time,
-        steps: w.step - start,
-        settled,
-        kinetic_energy: w.particles.kinetic_energy().0,
-    }))
+    Ok(Some(SettleReport { time: w.time, steps: w.step - start, settled, kinetic_energy: w.particles.kinetic_energy().0 }))
 }
 
 /// Runs a scene headless, writing `timeseries.csv`, `particles.csv` (when asked) and `summary.json` to
@@ -374,7 +346,12 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         Some(path) => {
             let ck = io::checkpoint::read(path)?;
             if ck.scene_fingerprint != io::checkpoint::fingerprint(&report) {
-                return Err(Error::invalid("--resume", path.display(), format!("the checkpoint was written by a run of another scene (or other --set values) than `{}`", scene.name), format!("resume with the scene and --set values of scene `{}`", ck.scene_name)));
+                return Err(Error::invalid(
+                    "--resume",
+                    path.display(),
+                    format!("the checkpoint was written by a run of another scene (or other --set values) than `{}`", scene.name),
+                    format!("resume with the scene and --set values of scene `{}`", ck.scene_name),
+                ));
             }
             Some(ck)
         }
@@ -452,7 +429,11 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         surfaces: Vec::new(),
     };
     let mut samples: Vec<MachineSample> = match &resume {
-        Some(ck) => ck.samples.iter().map(|&(t, shaft, coords, circulation, rollover)| MachineSample { t, shaft, coords, flow: crate::diagnostics::BowlFlow { circulation, rollover } }).collect(),
+        Some(ck) => ck
+            .samples
+            .iter()
+            .map(|&(t, shaft, coords, circulation, rollover)| MachineSample { t, shaft, coords, flow: crate::diagnostics::BowlFlow { circulation, rollover } })
+            .collect(),
         None => Vec::new(),
     };
     let mut vtk_frames: Vec<(f64, String)> = resume.as_ref().map(|ck| ck.vtk_frames.clone()).unwrap_or_default();
@@ -468,10 +449,14 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
             return Ok(None);
         }
         let m = machine_sample(s, bowl);
-        row.write_with(ts, stage, &format!(
-            ",{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e}{powers}",
-            m.coords[0], m.coords[1], m.coords[2], m.coords[3], m.coords[4], m.coords[5], m.flow.circulation, m.flow.rollover
-        ))?;
+        row.write_with(
+            ts,
+            stage,
+            &format!(
+                ",{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e}{powers}",
+                m.coords[0], m.coords[1], m.coords[2], m.coords[3], m.coords[4], m.coords[5], m.flow.circulation, m.flow.rollover
+            ),
+        )?;
         Ok(Some(m))
     };
     let wear: Vec<Option<(f64, f64)>> = infos.iter().map(|i| i.wear).collect();
@@ -635,10 +620,12 @@ fn surface_powers(s: &dyn Stepper, last: &mut (f64, Vec<(f64, f64)>)) -> String 
     let t = s.world().time;
     let walls = s.world().walls.len();
     let now: Vec<(f64, f64)> = match s.surfaces() {
-        Some(acc) => (0..walls).map(|w| {
-            let c = acc.wall_total(w);
-            (c.impact_energy, c.sliding_work)
-        }).collect(),
+        Some(acc) => (0..walls)
+            .map(|w| {
+                let c = acc.wall_total(w);
+                (c.impact_energy, c.sliding_work)
+            })
+            .collect(),
         None => vec![(0.0, 0.0); walls],
     };
     let span = t - last.0;
@@ -728,10 +715,7 @@ impl Progress {
         let tty = std::io::stderr().is_terminal();
         let bar = (enabled && tty).then(|| {
             let b = indicatif::ProgressBar::new(total);
-            b.set_style(
-                indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}  ETA {eta}")
-                    .expect("valid template"),
-            );
+            b.set_style(indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}  ETA {eta}").expect("valid template"));
             b
         });
         Progress { bar, plain: enabled && !tty, particles, total, started: Instant::now(), last_line: Instant::now() }

@@ -50,7 +50,12 @@ impl SettledState {
             Error::invalid("--start-from", path.display(), format!("not a settled-state file: {e}"), "give the settled.json that a run with a fill wrote")
         })?;
         if s.version != STATE_VERSION {
-            return Err(Error::invalid("--start-from", path.display(), format!("state format version {} (this build reads {STATE_VERSION})", s.version), "re-run the fill with this build"));
+            return Err(Error::invalid(
+                "--start-from",
+                path.display(),
+                format!("state format version {} (this build reads {STATE_VERSION})", s.version),
+                "re-run the fill with this build",
+            ));
         }
         Ok(s)
     }
@@ -58,12 +63,25 @@ impl SettledState {
     /// Replaces the world's particles, machine and time with this state's.
     pub fn apply(&self, world: &mut World, material_count: usize) -> Result<()> {
         if self.particles.is_empty() {
-            return Err(Error::invalid("--start-from", "particles", "the state holds no particles", "start from the settled.json of a run whose fill placed media"));
+            return Err(Error::invalid(
+                "--start-from",
+                "particles",
+                "the state holds no particles",
+                "start from the settled.json of a run whose fill placed media",
+            ));
         }
         let mut particles = crate::world::Particles::default();
         for (k, p) in self.particles.iter().enumerate() {
-            if p.material as usize >= material_count || !(p.radius > 0.0 && p.density > 0.0) || !(p.pos.abs().max_element() <= crate::scene::MAX_COORDINATE && p.vel.is_finite() && p.omega.is_finite()) {
-                return Err(Error::invalid("--start-from", format!("particle {k}"), "its material does not exist in this scene, its radius or density is not positive, or its position or velocity is absurd", "use a settled.json written for this scene"));
+            if p.material as usize >= material_count
+                || !(p.radius > 0.0 && p.density > 0.0)
+                || !(p.pos.abs().max_element() <= crate::scene::MAX_COORDINATE && p.vel.is_finite() && p.omega.is_finite())
+            {
+                return Err(Error::invalid(
+                    "--start-from",
+                    format!("particle {k}"),
+                    "its material does not exist in this scene, its radius or density is not positive, or its position or velocity is absurd",
+                    "use a settled.json written for this scene",
+                ));
             }
             particles.push(p);
         }
@@ -79,11 +97,21 @@ impl SettledState {
             }
             (None, None) => {}
             _ => {
-                return Err(Error::invalid("--start-from", "machine", "the state's container mode differs from the scene's", "start from a state written by a run of the same scene"));
+                return Err(Error::invalid(
+                    "--start-from",
+                    "machine",
+                    "the state's container mode differs from the scene's",
+                    "start from a state written by a run of the same scene",
+                ));
             }
         }
         if self.bodies.len() != world.bodies.len() || self.bodies.iter().zip(&world.bodies).any(|(a, b)| a.wall != b.wall) {
-            return Err(Error::invalid("--start-from", "bodies", "the state's free parts differ from the scene's", "start from a state written by a run of the same scene"));
+            return Err(Error::invalid(
+                "--start-from",
+                "bodies",
+                "the state's free parts differ from the scene's",
+                "start from a state written by a run of the same scene",
+            ));
         }
         world.bodies = self.bodies.clone();
         world.time = self.time;

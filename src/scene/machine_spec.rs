@@ -9,22 +9,37 @@ use glam::{DMat3, DQuat, DVec3};
 pub fn build(container: Option<&RawContainer>, drive: Option<&RawDrive>, carried: Vec<usize>, gravity: DVec3) -> Result<Machine> {
     let Some(c) = container else {
         if drive.is_some() {
-            return Err(Error::invalid("drive", "[drive]", "a drive needs a container to shake", "add a [container] table with mode = \"dynamic\", or remove [drive]"));
+            return Err(Error::invalid(
+                "drive",
+                "[drive]",
+                "a drive needs a container to shake",
+                "add a [container] table with mode = \"dynamic\", or remove [drive]",
+            ));
         }
         return Ok(Machine::Fixed);
     };
-    let needs_walls = || {
-        Error::invalid("walls", "(none on the container)", "the container carries no wall", "set on_container = true on the bowl wall")
-    };
+    let needs_walls = || Error::invalid("walls", "(none on the container)", "the container carries no wall", "set on_container = true on the bowl wall");
     match c.mode.as_str() {
         "fixed" => Ok(Machine::Fixed),
         "prescribed" => {
-            let p = c.prescribed.as_ref().ok_or_else(|| Error::invalid("container.prescribed", "(missing)", "mode = \"prescribed\" needs the motion", "add [container.prescribed] with amplitude, omega, tilt_deg, tilt_lag_deg, pivot_z"))?;
+            let p = c.prescribed.as_ref().ok_or_else(|| {
+                Error::invalid(
+                    "container.prescribed",
+                    "(missing)",
+                    "mode = \"prescribed\" needs the motion",
+                    "add [container.prescribed] with amplitude, omega, tilt_deg, tilt_lag_deg, pivot_z",
+                )
+            })?;
             if carried.is_empty() {
                 return Err(needs_walls());
             }
             if drive.is_some() {
-                return Err(Error::invalid("drive", "[drive]", "a prescribed container is not driven by weights", "remove [drive], or use container.mode = \"dynamic\""));
+                return Err(Error::invalid(
+                    "drive",
+                    "[drive]",
+                    "a prescribed container is not driven by weights",
+                    "remove [drive], or use container.mode = \"dynamic\"",
+                ));
             }
             let motion = PrescribedMotion {
                 amplitude: non_negative("container.prescribed.amplitude", p.amplitude, "a radius in m, e.g. 0.0013")?,
@@ -35,7 +50,12 @@ pub fn build(container: Option<&RawContainer>, drive: Option<&RawDrive>, carried
                 start_time: 0.0,
             };
             if motion.tilt.abs() > 0.2 {
-                return Err(Error::invalid("container.prescribed.tilt_deg", p.tilt_deg, "the tilt model is first order in the angle", "use a small tilt (a few degrees at most)"));
+                return Err(Error::invalid(
+                    "container.prescribed.tilt_deg",
+                    p.tilt_deg,
+                    "the tilt model is first order in the angle",
+                    "use a small tilt (a few degrees at most)",
+                ));
             }
             Ok(Machine::Prescribed { motion, carried, rest: Vec::new(), running: false })
         }
@@ -43,7 +63,18 @@ pub fn build(container: Option<&RawContainer>, drive: Option<&RawDrive>, carried
             if carried.is_empty() {
                 return Err(needs_walls());
             }
-            let mass = positive("container.mass", c.mass.ok_or_else(|| Error::invalid("container.mass", "(missing)", "a dynamic container needs its mass", "set container.mass in kg (Table 1: 564.5 N / 9.81 = 57.54 kg)"))?, "a mass in kg")?;
+            let mass = positive(
+                "container.mass",
+                c.mass.ok_or_else(|| {
+                    Error::invalid(
+                        "container.mass",
+                        "(missing)",
+                        "a dynamic container needs its mass",
+                        "set container.mass in kg (Table 1: 564.5 N / 9.81 = 57.54 kg)",
+                    )
+                })?,
+                "a mass in kg",
+            )?;
             let inertia = match (c.inertia, c.inertia_diagonal) {
                 (Some(m), None) => {
                     let t = DMat3::from_cols_array_2d(&m).transpose();
@@ -63,13 +94,25 @@ pub fn build(container: Option<&RawContainer>, drive: Option<&RawDrive>, carried
                     }
                     DMat3::from_diagonal(DVec3::from_array(d))
                 }
-                _ => return Err(Error::invalid("container.inertia", "(inertia, inertia_diagonal)", "give exactly one of the full tensor and the principal values", "set container.inertia_diagonal = [Ixx, Iyy, Izz] in kg m^2")),
+                _ => {
+                    return Err(Error::invalid(
+                        "container.inertia",
+                        "(inertia, inertia_diagonal)",
+                        "give exactly one of the full tensor and the principal values",
+                        "set container.inertia_diagonal = [Ixx, Iyy, Izz] in kg m^2",
+                    ));
+                }
             };
             // positive definite: the principal moments obey the triangle inequality too, but positivity of
             // the leading minors is what the integrator needs
             let (a, b) = (inertia.x_axis.x, inertia.x_axis.x * inertia.y_axis.y - inertia.y_axis.x * inertia.x_axis.y);
             if a <= 0.0 || b <= 0.0 || inertia.determinant() <= 0.0 {
-                return Err(Error::invalid("container.inertia", format!("{inertia:?}"), "the inertia tensor is not positive definite", "check the values (kg m^2)"));
+                return Err(Error::invalid(
+                    "container.inertia",
+                    format!("{inertia:?}"),
+                    "the inertia tensor is not positive definite",
+                    "check the values (kg m^2)",
+                ));
             }
             let cg = vec3("container.centre_of_gravity", c.centre_of_gravity.unwrap_or([0.0; 3]))?;
             let mut supports = Vec::new();
@@ -113,7 +156,12 @@ pub fn build(container: Option<&RawContainer>, drive: Option<&RawDrive>, carried
                 }
             }
             if supports.iter().map(|s| s.stiffness * s.direction.z.powi(2)).sum::<f64>() <= 0.0 {
-                return Err(Error::invalid("container.supports", "[]", "nothing holds the container up (no vertical stiffness)", "add [[container.support_rings]] with kind = \"vertical\""));
+                return Err(Error::invalid(
+                    "container.supports",
+                    "[]",
+                    "nothing holds the container up (no vertical stiffness)",
+                    "add [[container.support_rings]] with kind = \"vertical\"",
+                ));
             }
             let drive = match drive {
                 None => None,
@@ -124,8 +172,18 @@ pub fn build(container: Option<&RawContainer>, drive: Option<&RawDrive>, carried
                         omega: positive("drive.omega", d.omega, "a shaft speed in rad/s (Table 1: 146.9)")?,
                         ramp_time: non_negative("drive.ramp_time", d.ramp_time, "a ramp time in s")?,
                         weights: vec![
-                            EccentricWeight { mass: non_negative("drive.top_mass", d.top_mass, "a mass in kg")?, arm_radius: arm, height: finite("drive.top_height", d.top_height)?, angle_offset: 0.0 },
-                            EccentricWeight { mass: non_negative("drive.bottom_mass", d.bottom_mass, "a mass in kg")?, arm_radius: arm, height: finite("drive.bottom_height", d.bottom_height)?, angle_offset: phase },
+                            EccentricWeight {
+                                mass: non_negative("drive.top_mass", d.top_mass, "a mass in kg")?,
+                                arm_radius: arm,
+                                height: finite("drive.top_height", d.top_height)?,
+                                angle_offset: 0.0,
+                            },
+                            EccentricWeight {
+                                mass: non_negative("drive.bottom_mass", d.bottom_mass, "a mass in kg")?,
+                                arm_radius: arm,
+                                height: finite("drive.bottom_height", d.bottom_height)?,
+                                angle_offset: phase,
+                            },
                         ],
                         start_time: 0.0,
                     })

@@ -79,8 +79,7 @@ pub fn beta_from_restitution(e: f64) -> f64 {
 
 impl PairParams {
     pub fn new(a: &Material, b: &Material, over: Option<&PairOverride>) -> Self {
-        let inv_e = (1.0 - a.poisson_ratio.powi(2)) / a.young_modulus
-            + (1.0 - b.poisson_ratio.powi(2)) / b.young_modulus;
+        let inv_e = (1.0 - a.poisson_ratio.powi(2)) / a.young_modulus + (1.0 - b.poisson_ratio.powi(2)) / b.young_modulus;
         let inv_g = 2.0 * (2.0 - a.poisson_ratio) * (1.0 + a.poisson_ratio) / a.young_modulus
             + 2.0 * (2.0 - b.poisson_ratio) * (1.0 + b.poisson_ratio) / b.young_modulus;
         let e_star = 1.0 / inv_e;
@@ -91,9 +90,7 @@ impl PairParams {
         let over = over.cloned().unwrap_or_default();
         let restitution = over.restitution.unwrap_or(mean(a.restitution, b.restitution));
         let friction = over.friction.unwrap_or(mean(a.friction, b.friction));
-        let rolling_friction = over
-            .rolling_friction
-            .unwrap_or(mean(a.rolling_friction, b.rolling_friction));
+        let rolling_friction = over.rolling_friction.unwrap_or(mean(a.rolling_friction, b.rolling_friction));
         let kt_over_kn = 4.0 * g_star / e_star;
         PairParams {
             e_star,
@@ -121,10 +118,7 @@ impl PairTable {
         let mut pairs = Vec::with_capacity(n * n);
         for i in 0..n {
             for j in 0..n {
-                let over = overrides
-                    .iter()
-                    .find(|(a, b, _)| (*a == i && *b == j) || (*a == j && *b == i))
-                    .map(|(_, _, o)| o);
+                let over = overrides.iter().find(|(a, b, _)| (*a == i && *b == j) || (*a == j && *b == i)).map(|(_, _, o)| o);
                 pairs.push(PairParams::new(&materials[i], &materials[j], over));
             }
         }

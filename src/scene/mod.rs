@@ -156,20 +156,14 @@ pub struct Scene {
 impl Scene {
     /// Reads and validates a preset file, applying `--set key.path=value` overrides first.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Scene> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Scene::from_toml(&text, &path.display().to_string(), &dir, overrides)
     }
 
     /// Parses and validates preset text; `base_dir` resolves relative mesh paths.
     pub fn from_toml(text: &str, origin: &str, base_dir: &Path, overrides: &[String]) -> Result<Scene> {
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| Error::Toml {
-            origin: origin.to_string(),
-            message: e.to_string(),
-        })?;
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| Error::Toml { origin: origin.to_string(), message: e.to_string() })?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
@@ -229,7 +223,12 @@ impl Scene {
                 poisson_ratio: {
                     let nu = finite(&key("poisson_ratio"), m.poisson_ratio)?;
                     if !(nu > -1.0 && nu < 0.5) {
-                        return Err(Error::invalid(key("poisson_ratio"), nu, "the Poisson ratio of an elastic solid lies in (-1, 0.5)", "use a value such as 0.25 (ceramics 0.2-0.3, steel 0.3)"));
+                        return Err(Error::invalid(
+                            key("poisson_ratio"),
+                            nu,
+                            "the Poisson ratio of an elastic solid lies in (-1, 0.5)",
+                            "use a value such as 0.25 (ceramics 0.2-0.3, steel 0.3)",
+                        ));
                     }
                     nu
                 },
@@ -243,7 +242,14 @@ impl Scene {
                         non_negative(&key("wear_coefficient"), k, "Archard's dimensionless wear coefficient, e.g. 1e-4")?,
                         positive(&key("hardness"), h, "a hardness in Pa, e.g. 2e9 (HV 200)")?,
                     )),
-                    _ => return Err(Error::invalid(key("wear_coefficient"), format!("{:?} / hardness {:?}", m.wear_coefficient, m.hardness), "Archard wear needs both the wear coefficient and the hardness", "give both wear_coefficient and hardness, or neither")),
+                    _ => {
+                        return Err(Error::invalid(
+                            key("wear_coefficient"),
+                            format!("{:?} / hardness {:?}", m.wear_coefficient, m.hardness),
+                            "Archard wear needs both the wear coefficient and the hardness",
+                            "give both wear_coefficient and hardness, or neither",
+                        ));
+                    }
                 },
             });
         }
@@ -276,21 +282,45 @@ impl Scene {
         let normal = match c.normal.as_deref().unwrap_or("hertz") {
             "hertz" => NormalSpec::Hertz,
             "linear" => {
-                let k = c.linear_stiffness.ok_or_else(|| Error::invalid("contact.linear_stiffness", "(missing)", "normal = \"linear\" needs a spring stiffness", "set contact.linear_stiffness in N/m, e.g. 1e5"))?;
+                let k = c.linear_stiffness.ok_or_else(|| {
+                    Error::invalid(
+                        "contact.linear_stiffness",
+                        "(missing)",
+                        "normal = \"linear\" needs a spring stiffness",
+                        "set contact.linear_stiffness in N/m, e.g. 1e5",
+                    )
+                })?;
                 NormalSpec::Linear { stiffness: positive("contact.linear_stiffness", k, "a stiffness in N/m, e.g. 1e5")? }
             }
             "tabular" => {
-                let t = c.table.clone().ok_or_else(|| Error::invalid("contact.table", "(missing)", "normal = \"tabular\" needs a force-overlap table", "set contact.table = [[overlap_m, force_N], ...], increasing"))?;
+                let t = c.table.clone().ok_or_else(|| {
+                    Error::invalid(
+                        "contact.table",
+                        "(missing)",
+                        "normal = \"tabular\" needs a force-overlap table",
+                        "set contact.table = [[overlap_m, force_N], ...], increasing",
+                    )
+                })?;
                 validate_table(&t)?;
                 NormalSpec::Tabular { points: t }
             }
             other => return Err(Error::invalid("contact.normal", format!("\"{other}\""), "unknown normal model", "use \"hertz\", \"linear\" or \"tabular\"")),
         };
         if let (Some(k), false) = (c.linear_stiffness, matches!(normal, NormalSpec::Linear { .. })) {
-            return Err(Error::invalid("contact.linear_stiffness", k, "set, but the normal model is not \"linear\"", "remove it, or set contact.normal = \"linear\""));
+            return Err(Error::invalid(
+                "contact.linear_stiffness",
+                k,
+                "set, but the normal model is not \"linear\"",
+                "remove it, or set contact.normal = \"linear\"",
+            ));
         }
         if c.table.is_some() && !matches!(normal, NormalSpec::Tabular { .. }) {
-            return Err(Error::invalid("contact.table", "[...]", "set, but the normal model is not \"tabular\"", "remove it, or set contact.normal = \"tabular\""));
+            return Err(Error::invalid(
+                "contact.table",
+                "[...]",
+                "set, but the normal model is not \"tabular\"",
+                "remove it, or set contact.normal = \"tabular\"",
+            ));
         }
         let tangential = match c.tangential.as_deref().unwrap_or("history") {
             "history" => TangentialKind::History,
@@ -304,7 +334,12 @@ impl Scene {
             other => return Err(Error::invalid("contact.rolling", format!("\"{other}\""), "unknown rolling model", "use \"off\", \"cdt\" or \"epsd\"")),
         };
         if rolling != RollingKind::Off && tangential == TangentialKind::Off {
-            return Err(Error::invalid("contact.rolling", format!("{rolling:?}").to_lowercase(), "rolling resistance without sliding friction is not a supported combination (a sphere could not roll)", "set contact.tangential = \"history\", or contact.rolling = \"off\""));
+            return Err(Error::invalid(
+                "contact.rolling",
+                format!("{rolling:?}").to_lowercase(),
+                "rolling resistance without sliding friction is not a supported combination (a sphere could not roll)",
+                "set contact.tangential = \"history\", or contact.rolling = \"off\"",
+            ));
         }
         let rolling_damping = non_negative("contact.rolling_damping", c.rolling_damping.unwrap_or(0.3), "a damping ratio >= 0, e.g. 0.3")?;
         let contact = ContactSpec { normal, tangential, rolling, attractive: c.attractive.unwrap_or(true), rolling_damping };
@@ -316,7 +351,12 @@ impl Scene {
             let material = material_id(&key("material"), &p.material)?;
             // a finite but absurd position would size the neighbour grid to nothing useful (and hang it)
             if p.position.iter().any(|x| x.abs() > MAX_COORDINATE) {
-                return Err(Error::invalid(key("position"), format!("{:?}", p.position), format!("a coordinate is beyond {MAX_COORDINATE:e} m of the origin"), "give positions in metres near the machine (a bowl is well under 10 m across)"));
+                return Err(Error::invalid(
+                    key("position"),
+                    format!("{:?}", p.position),
+                    format!("a coordinate is beyond {MAX_COORDINATE:e} m of the origin"),
+                    "give positions in metres near the machine (a bowl is well under 10 m across)",
+                ));
             }
             particles.push(ParticleInit {
                 pos: vec3(&key("position"), p.position)?,
@@ -347,7 +387,12 @@ impl Scene {
             None => None,
             Some(f) => {
                 if f.count == 0 || f.count > MAX_PARTICLES {
-                    return Err(Error::invalid("fill.count", f.count, format!("the count must be between 1 and {MAX_PARTICLES} (memory)"), "use a count such as 2000"));
+                    return Err(Error::invalid(
+                        "fill.count",
+                        f.count,
+                        format!("the count must be between 1 and {MAX_PARTICLES} (memory)"),
+                        "use a count such as 2000",
+                    ));
                 }
                 let material = material_id("fill.material", &f.material)?;
                 let (rmin, rmax) = match (f.radius, f.radius_min, f.radius_max) {
@@ -363,18 +408,37 @@ impl Scene {
                         }
                         (a, b)
                     }
-                    _ => return Err(Error::invalid("fill.radius", "(radius, radius_min, radius_max)", "give either radius (one size) or both radius_min and radius_max (uniform distribution)", "set fill.radius = 0.005, or fill.radius_min and fill.radius_max")),
+                    _ => {
+                        return Err(Error::invalid(
+                            "fill.radius",
+                            "(radius, radius_min, radius_max)",
+                            "give either radius (one size) or both radius_min and radius_max (uniform distribution)",
+                            "set fill.radius = 0.005, or fill.radius_min and fill.radius_max",
+                        ));
+                    }
                 };
                 let region = match &f.region {
                     RawRegion::Box { min, max } => {
                         let (lo, hi) = (vec3("fill.region.min", *min)?, vec3("fill.region.max", *max)?);
                         if !(hi - lo).cmpgt(DVec3::splat(2.0 * rmax)).all() {
-                            return Err(Error::invalid("fill.region.max", format!("{max:?}"), "the box is not larger than one sphere diameter in every direction", "make fill.region.max exceed fill.region.min by more than 2 x radius on each axis"));
+                            return Err(Error::invalid(
+                                "fill.region.max",
+                                format!("{max:?}"),
+                                "the box is not larger than one sphere diameter in every direction",
+                                "make fill.region.max exceed fill.region.min by more than 2 x radius on each axis",
+                            ));
                         }
                         FillRegion::Box { min: lo, max: hi }
                     }
                     RawRegion::Bowl { z_max } => {
-                        let wall = raw.walls.iter().position(|w| matches!(w, RawWall::Bowl { .. })).ok_or_else(|| Error::invalid("fill.region.type", "\"bowl\"", "the scene has no bowl wall to fill", "add a [[walls]] of type = \"bowl\", or fill a box region"))?;
+                        let wall = raw.walls.iter().position(|w| matches!(w, RawWall::Bowl { .. })).ok_or_else(|| {
+                            Error::invalid(
+                                "fill.region.type",
+                                "\"bowl\"",
+                                "the scene has no bowl wall to fill",
+                                "add a [[walls]] of type = \"bowl\", or fill a box region",
+                            )
+                        })?;
                         FillRegion::Bowl { wall, z_max: finite("fill.region.z_max", *z_max)? }
                     }
                 };
@@ -383,13 +447,24 @@ impl Scene {
                     "lattice" => Arrangement::Lattice,
                     other => return Err(Error::invalid("fill.arrangement", format!("\"{other}\""), "unknown arrangement", "use \"random\" or \"lattice\"")),
                 };
-                let lattice_spacing = positive("fill.lattice_spacing", f.lattice_spacing.unwrap_or(2.2 * rmax), "a spacing in m larger than the sphere diameter")?;
+                let lattice_spacing =
+                    positive("fill.lattice_spacing", f.lattice_spacing.unwrap_or(2.2 * rmax), "a spacing in m larger than the sphere diameter")?;
                 if lattice_spacing < 2.0 * rmax {
-                    return Err(Error::invalid("fill.lattice_spacing", lattice_spacing, "smaller than a sphere diameter: lattice neighbours would overlap", format!("use a spacing >= {:.4e} m", 2.0 * rmax)));
+                    return Err(Error::invalid(
+                        "fill.lattice_spacing",
+                        lattice_spacing,
+                        "smaller than a sphere diameter: lattice neighbours would overlap",
+                        format!("use a spacing >= {:.4e} m", 2.0 * rmax),
+                    ));
                 }
                 let lattice_jitter = non_negative("fill.lattice_jitter", f.lattice_jitter.unwrap_or(0.45 * (lattice_spacing - 2.0 * rmax)), "a distance in m")?;
                 if 2.0 * lattice_jitter > lattice_spacing - 2.0 * rmax {
-                    return Err(Error::invalid("fill.lattice_jitter", lattice_jitter, "large enough for lattice neighbours to overlap", format!("use at most {:.4e} m (half the gap between spheres)", 0.5 * (lattice_spacing - 2.0 * rmax))));
+                    return Err(Error::invalid(
+                        "fill.lattice_jitter",
+                        lattice_jitter,
+                        "large enough for lattice neighbours to overlap",
+                        format!("use at most {:.4e} m (half the gap between spheres)", 0.5 * (lattice_spacing - 2.0 * rmax)),
+                    ));
                 }
                 Some(FillSpec {
                     count: f.count,
@@ -419,7 +494,12 @@ impl Scene {
                 RawWall::Plane { point, normal, material, motion, on_container } => {
                     let n = vec3(&key("normal"), *normal)?;
                     if n.length() < 1e-12 {
-                        return Err(Error::invalid(key("normal"), format!("{normal:?}"), "the normal has zero length", "give the plane's normal, e.g. [0, 0, 1]"));
+                        return Err(Error::invalid(
+                            key("normal"),
+                            format!("{normal:?}"),
+                            "the normal has zero length",
+                            "give the plane's normal, e.g. [0, 0, 1]",
+                        ));
                     }
                     (WallShape::Plane(Plane { point: vec3(&key("point"), *point)?, normal: n.normalize() }), material, motion, on_container)
                 }
@@ -427,17 +507,35 @@ impl Scene {
                     let ri = positive(&key("inner_radius"), *inner_radius, "the central column's radius in m")?;
                     let ro = positive(&key("outer_radius"), *outer_radius, "the outer wall's radius in m")?;
                     if ro - ri <= 2.0 * r_max {
-                        return Err(Error::invalid(key("outer_radius"), ro, format!("the trough ({:.4} m wide) is not wider than the largest sphere's diameter ({:.4} m)", ro - ri, 2.0 * r_max), "make outer_radius - inner_radius larger than a sphere diameter (several diameters for a real bowl)"));
+                        return Err(Error::invalid(
+                            key("outer_radius"),
+                            ro,
+                            format!("the trough ({:.4} m wide) is not wider than the largest sphere's diameter ({:.4} m)", ro - ri, 2.0 * r_max),
+                            "make outer_radius - inner_radius larger than a sphere diameter (several diameters for a real bowl)",
+                        ));
                     }
-                    (WallShape::Bowl(AnnularBowl { inner_radius: ri, outer_radius: ro, floor_z: finite(&key("floor_z"), *floor_z)? }), material, motion, on_container)
+                    (
+                        WallShape::Bowl(AnnularBowl { inner_radius: ri, outer_radius: ro, floor_z: finite(&key("floor_z"), *floor_z)? }),
+                        material,
+                        motion,
+                        on_container,
+                    )
                 }
                 RawWall::Mesh { file, scale, offset, material, motion, on_container } => {
                     let scale = positive(&key("scale"), scale.unwrap_or(1.0), "the file's length unit in m (0.001 for mm)")?;
                     let path = base_dir.join(file);
-                    let mut mesh = TriangleMesh::from_stl(&path, scale, r_max).map_err(|e| Error::invalid(key("file"), format!("\"{}\"", path.display()), e, "give the path (relative to the scene file) of a valid STL file without degenerate triangles"))?;
+                    let mut mesh = TriangleMesh::from_stl(&path, scale, r_max).map_err(|e| {
+                        Error::invalid(
+                            key("file"),
+                            format!("\"{}\"", path.display()),
+                            e,
+                            "give the path (relative to the scene file) of a valid STL file without degenerate triangles",
+                        )
+                    })?;
                     if let Some(o) = offset {
                         let o = vec3(&key("offset"), *o)?;
-                        mesh = TriangleMesh::new(mesh.vertices.iter().map(|v| *v + o).collect(), mesh.triangles.clone(), r_max).map_err(|e| Error::invalid(key("offset"), format!("{o}"), e.to_string(), "check the mesh"))?;
+                        mesh = TriangleMesh::new(mesh.vertices.iter().map(|v| *v + o).collect(), mesh.triangles.clone(), r_max)
+                            .map_err(|e| Error::invalid(key("offset"), format!("{o}"), e.to_string(), "check the mesh"))?;
                     }
                     (WallShape::Mesh(Arc::new(mesh)), material, motion, on_container)
                 }
@@ -446,16 +544,27 @@ impl Scene {
                     let cell = cell.map(|c| positive(&key("cell"), c, "a cell size in m, e.g. 0.03")).transpose()?;
                     if let Some(c) = cell {
                         if ((hi - lo).max_element() / c) > 1e4 {
-                            return Err(Error::invalid(key("cell"), c, "would split the box into more than 1e4 x 1e4 squares a face", "use a cell of a few sphere diameters"));
+                            return Err(Error::invalid(
+                                key("cell"),
+                                c,
+                                "would split the box into more than 1e4 x 1e4 squares a face",
+                                "use a cell of a few sphere diameters",
+                            ));
                         }
                     }
-                    let mesh = TriangleMesh::open_box(lo, hi, cell, r_max).map_err(|e| Error::invalid(key("max"), format!("{max:?}"), e.to_string(), "give max > min on every axis"))?;
+                    let mesh = TriangleMesh::open_box(lo, hi, cell, r_max)
+                        .map_err(|e| Error::invalid(key("max"), format!("{max:?}"), e.to_string(), "give max > min on every axis"))?;
                     (WallShape::Mesh(Arc::new(mesh)), material, motion, on_container)
                 }
             };
             if *on_container {
                 if motion.is_some() {
-                    return Err(Error::invalid(key("motion"), "{...}", "a wall on the container moves with it and cannot have a motion of its own", "remove the motion, or on_container"));
+                    return Err(Error::invalid(
+                        key("motion"),
+                        "{...}",
+                        "a wall on the container moves with it and cannot have a motion of its own",
+                        "remove the motion, or on_container",
+                    ));
                 }
                 carried.push(k);
             }
@@ -503,7 +612,14 @@ impl Scene {
         let integrator = match ts.integrator.as_deref().unwrap_or("velocity_verlet") {
             "velocity_verlet" => Integrator::VelocityVerlet,
             "symplectic_euler" => Integrator::SymplecticEuler,
-            other => return Err(Error::invalid("time_step.integrator", format!("\"{other}\""), "unknown integrator", "use \"velocity_verlet\" or \"symplectic_euler\"")),
+            other => {
+                return Err(Error::invalid(
+                    "time_step.integrator",
+                    format!("\"{other}\""),
+                    "unknown integrator",
+                    "use \"velocity_verlet\" or \"symplectic_euler\"",
+                ));
+            }
         };
         let used: Vec<u16> = particles.iter().map(|p| p.material).chain(fill.iter().map(|f| f.material)).collect();
         let mut rayleigh_time = f64::INFINITY;
@@ -555,18 +671,33 @@ impl Scene {
             Some(toml::Value::String(s)) if s == "auto" => (auto_dt, true),
             Some(toml::Value::Float(x)) => (*x, false),
             Some(toml::Value::Integer(x)) => (*x as f64, false),
-            Some(other) => return Err(Error::invalid("time_step.dt", other, "not a time step", "set time_step.dt = \"auto\" or a number of seconds, e.g. 1e-6")),
+            Some(other) => {
+                return Err(Error::invalid("time_step.dt", other, "not a time step", "set time_step.dt = \"auto\" or a number of seconds, e.g. 1e-6"));
+            }
         };
         let dt = positive("time_step.dt", dt, "a time step in s, or \"auto\"")?;
         if dt > limit && !ts.allow_unstable {
             return Err(Error::invalid(
                 "time_step.dt",
                 dt,
-                format!("above the stability limit {limit:.3e} s = min(0.2 x Rayleigh time {rayleigh_time:.3e} s, 0.1 x contact time {contact_time:.3e} s at impact speed {impact_speed} m/s)"),
+                format!(
+                    "above the stability limit {limit:.3e} s = min(0.2 x Rayleigh time {rayleigh_time:.3e} s, 0.1 x contact time {contact_time:.3e} s at impact speed {impact_speed} m/s)"
+                ),
                 format!("use time_step.dt = \"auto\" ({auto_dt:.3e} s) or a value <= {limit:.3e} s; or set time_step.allow_unstable = true to run anyway"),
             ));
         }
-        let time_step = TimeStep { dt, auto, integrator, rayleigh_time, contact_time, impact_speed, rayleigh_fraction, hertz_fraction, limit, allow_unstable: ts.allow_unstable };
+        let time_step = TimeStep {
+            dt,
+            auto,
+            integrator,
+            rayleigh_time,
+            contact_time,
+            impact_speed,
+            rayleigh_fraction,
+            hertz_fraction,
+            limit,
+            allow_unstable: ts.allow_unstable,
+        };
 
         let skin = match raw.neighbour.skin {
             Some(s) => positive("neighbour.skin", s, "a skin distance in m, e.g. 0.1 x the sphere diameter")?,
@@ -576,10 +707,14 @@ impl Scene {
             particles_every: raw.output.particles_every.map(|x| positive("output.particles_every", x, "an interval in s")).transpose()?,
             // default: 200 rows a run, and at least 20 a shaft period so that period averages and the
             // harmonic fit of the container's motion have samples to work with
-            timeseries_every: positive("output.timeseries_every", raw.output.timeseries_every.unwrap_or_else(|| {
-                let base = duration / 200.0;
-                machine.omega().map(|w| base.min(std::f64::consts::TAU / w.abs() / 20.0)).unwrap_or(base)
-            }), "an interval in s")?,
+            timeseries_every: positive(
+                "output.timeseries_every",
+                raw.output.timeseries_every.unwrap_or_else(|| {
+                    let base = duration / 200.0;
+                    machine.omega().map(|w| base.min(std::f64::consts::TAU / w.abs() / 20.0)).unwrap_or(base)
+                }),
+                "an interval in s",
+            )?,
             surfaces: raw.output.surfaces.unwrap_or(!raw.workpieces.is_empty()),
         };
         let g = &raw.guard;
@@ -594,7 +729,12 @@ impl Scene {
         };
         let steps = duration / dt;
         if steps > 1e12 {
-            return Err(Error::invalid("duration", duration, format!("would take {steps:.2e} steps of {dt:.2e} s"), "shorten duration or enlarge the time step"));
+            return Err(Error::invalid(
+                "duration",
+                duration,
+                format!("would take {steps:.2e} steps of {dt:.2e} s"),
+                "shorten duration or enlarge the time step",
+            ));
         }
         let scene = Scene {
             name: raw.name.unwrap_or_else(|| "unnamed".into()),
@@ -619,7 +759,11 @@ impl Scene {
             return Err(Error::invalid(
                 "fill.count",
                 scene.particle_count(),
-                format!("the run would need about {:.0} GiB of memory (limit {} GiB)", scene.memory_estimate() as f64 / (1u64 << 30) as f64, MEMORY_LIMIT >> 30),
+                format!(
+                    "the run would need about {:.0} GiB of memory (limit {} GiB)",
+                    scene.memory_estimate() as f64 / (1u64 << 30) as f64,
+                    MEMORY_LIMIT >> 30
+                ),
                 "use fewer particles",
             ));
         }
@@ -667,30 +811,67 @@ impl Scene {
         let mut s = String::new();
         let t = &self.time_step;
         let _ = writeln!(s, "scene: {}", self.name);
-        let _ = writeln!(s, "particles: {} ({} explicit{})", self.particle_count(), self.particles.len(),
-            self.fill.map(|f| format!(", {} filled, radius {:.4e}..{:.4e} m", f.count, f.radius_min, f.radius_max)).unwrap_or_default());
+        let _ = writeln!(
+            s,
+            "particles: {} ({} explicit{})",
+            self.particle_count(),
+            self.particles.len(),
+            self.fill.map(|f| format!(", {} filled, radius {:.4e}..{:.4e} m", f.count, f.radius_min, f.radius_max)).unwrap_or_default()
+        );
         let _ = writeln!(s, "walls: {}", self.walls.iter().map(|w| w.shape.kind()).collect::<Vec<_>>().join(", "));
-        let _ = writeln!(s, "contact law: normal {:?}, tangential {:?}, rolling {:?}, attractive normal force {}", self.contact.normal, self.contact.tangential, self.contact.rolling, self.contact.attractive);
+        let _ = writeln!(
+            s,
+            "contact law: normal {:?}, tangential {:?}, rolling {:?}, attractive normal force {}",
+            self.contact.normal, self.contact.tangential, self.contact.rolling, self.contact.attractive
+        );
         let _ = writeln!(s, "material pairs:");
         for a in 0..self.materials.len() {
             for b in a..self.materials.len() {
                 let p = self.pairs.get(a as u16, b as u16);
-                let _ = writeln!(s, "  {} / {}: E* = {:.4e} Pa, G* = {:.4e} Pa, e = {}, beta = {:.5}, mu = {}, mu_r = {}",
-                    self.materials[a].name, self.materials[b].name, p.e_star, p.g_star, p.restitution, p.beta, p.friction, p.rolling_friction);
+                let _ = writeln!(
+                    s,
+                    "  {} / {}: E* = {:.4e} Pa, G* = {:.4e} Pa, e = {}, beta = {:.5}, mu = {}, mu_r = {}",
+                    self.materials[a].name, self.materials[b].name, p.e_star, p.g_star, p.restitution, p.beta, p.friction, p.rolling_friction
+                );
             }
         }
         let _ = writeln!(s, "Rayleigh time: {:.4e} s", t.rayleigh_time);
         let _ = writeln!(s, "contact time at {} m/s: {:.4e} s", t.impact_speed, t.contact_time);
         let _ = writeln!(s, "stability limit: {:.4e} s = min(0.2 t_R, 0.1 t_c, machine period / 20)", t.limit);
-        let _ = writeln!(s, "machine: {}", match &self.machine {
-            Machine::Fixed => "fixed bowl".to_string(),
-            Machine::Prescribed { motion, .. } => format!("prescribed: circle {:.3e} m at {} rad/s, tilt {:.3} deg lagging {:.1} deg", motion.amplitude, motion.omega, motion.tilt.to_degrees(), motion.tilt_lag.to_degrees()),
-            Machine::Dynamic { container, .. } => format!("dynamic container {} kg on {} springs (vertical stiffness {:.4e} N/m){}", container.mass, container.supports.len(), container.vertical_stiffness(),
-                container.drive.as_ref().map(|d| format!(", drive {} rad/s, ramp {} s, phase {:.1} deg", d.omega, d.ramp_time, d.weights[1].angle_offset.to_degrees())).unwrap_or_default()),
-        });
-        let _ = writeln!(s, "dt: {:.4e} s ({}; {:.3} t_R, t_c/{:.1}), integrator {:?}", t.dt,
+        let _ = writeln!(
+            s,
+            "machine: {}",
+            match &self.machine {
+                Machine::Fixed => "fixed bowl".to_string(),
+                Machine::Prescribed { motion, .. } => format!(
+                    "prescribed: circle {:.3e} m at {} rad/s, tilt {:.3} deg lagging {:.1} deg",
+                    motion.amplitude,
+                    motion.omega,
+                    motion.tilt.to_degrees(),
+                    motion.tilt_lag.to_degrees()
+                ),
+                Machine::Dynamic { container, .. } => format!(
+                    "dynamic container {} kg on {} springs (vertical stiffness {:.4e} N/m){}",
+                    container.mass,
+                    container.supports.len(),
+                    container.vertical_stiffness(),
+                    container
+                        .drive
+                        .as_ref()
+                        .map(|d| format!(", drive {} rad/s, ramp {} s, phase {:.1} deg", d.omega, d.ramp_time, d.weights[1].angle_offset.to_degrees()))
+                        .unwrap_or_default()
+                ),
+            }
+        );
+        let _ = writeln!(
+            s,
+            "dt: {:.4e} s ({}; {:.3} t_R, t_c/{:.1}), integrator {:?}",
+            t.dt,
             if t.auto { format!("auto = min({} t_R, {} t_c)", t.rayleigh_fraction, t.hertz_fraction) } else { "explicit".into() },
-            t.dt / t.rayleigh_time, t.contact_time / t.dt, t.integrator);
+            t.dt / t.rayleigh_time,
+            t.contact_time / t.dt,
+            t.integrator
+        );
         let _ = writeln!(s, "duration: {} s = {:.0} steps", self.duration, (self.duration / t.dt).ceil());
         let _ = writeln!(s, "neighbour skin: {:.4e} m", self.skin);
         let _ = writeln!(s, "memory estimate: {:.1} MiB", self.memory_estimate() as f64 / (1024.0 * 1024.0));
@@ -712,7 +893,12 @@ fn validate_table(t: &[[f64; 2]]) -> Result<()> {
             return Err(Error::invalid(key, format!("{p:?}"), "overlaps must increase strictly from 0", "sort the points by overlap; (0, 0) is implied"));
         }
         if p[1] < f0 {
-            return Err(Error::invalid(key, format!("{p:?}"), "forces must not decrease with overlap (the stiffness would be negative)", "give a non-decreasing force curve"));
+            return Err(Error::invalid(
+                key,
+                format!("{p:?}"),
+                "forces must not decrease with overlap (the stiffness would be negative)",
+                "give a non-decreasing force curve",
+            ));
         }
         x0 = p[0];
         f0 = p[1];
@@ -724,29 +910,17 @@ fn validate_table(t: &[[f64; 2]]) -> Result<()> {
 }
 
 pub(crate) fn finite(key: &str, x: f64) -> Result<f64> {
-    if x.is_finite() {
-        Ok(x)
-    } else {
-        Err(Error::invalid(key, x, "not a finite number", "give a finite value (no nan or inf)"))
-    }
+    if x.is_finite() { Ok(x) } else { Err(Error::invalid(key, x, "not a finite number", "give a finite value (no nan or inf)")) }
 }
 
 pub(crate) fn positive(key: &str, x: f64, what: &str) -> Result<f64> {
     let x = finite(key, x)?;
-    if x > 0.0 {
-        Ok(x)
-    } else {
-        Err(Error::invalid(key, x, "must be greater than zero", format!("give {what}")))
-    }
+    if x > 0.0 { Ok(x) } else { Err(Error::invalid(key, x, "must be greater than zero", format!("give {what}"))) }
 }
 
 pub(crate) fn non_negative(key: &str, x: f64, what: &str) -> Result<f64> {
     let x = finite(key, x)?;
-    if x >= 0.0 {
-        Ok(x)
-    } else {
-        Err(Error::invalid(key, x, "must not be negative", format!("give {what}")))
-    }
+    if x >= 0.0 { Ok(x) } else { Err(Error::invalid(key, x, "must not be negative", format!("give {what}"))) }
 }
 
 fn unit_interval(key: &str, x: f64) -> Result<f64> {
@@ -768,14 +942,9 @@ pub(crate) fn vec3(key: &str, v: [f64; 3]) -> Result<DVec3> {
 /// Applies `a.b[2].c=value` to the parsed preset. The value is read as TOML (`0.3`, `"lattice"`,
 /// `[0, 0, 1]`, `true`); a bare word that is not TOML is taken as a string.
 pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
-    let bad = |problem: String, fix: &str| Error::Override {
-        assignment: assignment.to_string(),
-        problem,
-        fix: fix.to_string(),
-    };
-    let (path, value_text) = assignment
-        .split_once('=')
-        .ok_or_else(|| bad("no `=` in the assignment".into(), "write --set key.path=value, e.g. --set materials[0].friction=0.5"))?;
+    let bad = |problem: String, fix: &str| Error::Override { assignment: assignment.to_string(), problem, fix: fix.to_string() };
+    let (path, value_text) =
+        assignment.split_once('=').ok_or_else(|| bad("no `=` in the assignment".into(), "write --set key.path=value, e.g. --set materials[0].friction=0.5"))?;
     let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value_text}")) {
         Ok(mut t) => t.remove("v").unwrap(),
         Err(_) => toml::Value::String(value_text.trim().to_string()),
@@ -812,11 +981,14 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
         for s in init {
             node = match s {
                 Seg::Key(k) => {
-                    let t = node.as_table_mut().ok_or_else(|| bad(format!("`{k}` is under a value that is not a table"), "check the key path against the preset"))?;
+                    let t = node
+                        .as_table_mut()
+                        .ok_or_else(|| bad(format!("`{k}` is under a value that is not a table"), "check the key path against the preset"))?;
                     t.entry(k.clone()).or_insert_with(|| toml::Value::Table(toml::Table::new()))
                 }
                 Seg::Index(i) => {
-                    let a = node.as_array_mut().ok_or_else(|| bad(format!("[{i}] indexes a value that is not a list"), "check the key path against the preset"))?;
+                    let a =
+                        node.as_array_mut().ok_or_else(|| bad(format!("[{i}] indexes a value that is not a list"), "check the key path against the preset"))?;
                     let len = a.len();
                     a.get_mut(*i).ok_or_else(|| bad(format!("index {i} is past the end of a list of {len}"), "use an index that exists in the preset"))?
                 }
@@ -824,7 +996,8 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
         }
         match last {
             Seg::Key(k) => {
-                let t = node.as_table_mut().ok_or_else(|| bad(format!("`{k}` is under a value that is not a table"), "check the key path against the preset"))?;
+                let t =
+                    node.as_table_mut().ok_or_else(|| bad(format!("`{k}` is under a value that is not a table"), "check the key path against the preset"))?;
                 t.insert(k.clone(), value);
             }
             Seg::Index(i) => {

@@ -342,9 +342,14 @@ pub struct RawFill {
 #[derive(Debug, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum RawRegion {
-    Box { min: [f64; 3], max: [f64; 3] },
+    Box {
+        min: [f64; 3],
+        max: [f64; 3],
+    },
     /// Inside the first bowl wall, from its floor up to `z_max` (wall frame).
-    Bowl { z_max: f64 },
+    Bowl {
+        z_max: f64,
+    },
 }
 
 #[derive(Debug, Deserialize, Default)]

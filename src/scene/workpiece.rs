@@ -11,8 +11,8 @@ use super::raw::RawWorkpiece;
 use super::{positive, vec3};
 use crate::error::{Error, Result};
 use crate::geometry::{TriangleMesh, WallShape};
-use crate::world::body::FreeBody;
 use crate::world::Wall;
+use crate::world::body::FreeBody;
 use glam::{DQuat, DVec3};
 use std::path::Path;
 use std::sync::Arc;
@@ -24,30 +24,66 @@ pub(super) struct Part {
 }
 
 /// The parts, checked against the scene's other walls (`walls`, at rest); `density` of each material.
-pub(super) fn build(raw: &[RawWorkpiece], base_dir: &Path, margin: f64, walls: &[Wall], material_id: &dyn Fn(&str, &str) -> Result<u16>, density: &dyn Fn(u16) -> f64) -> Result<Vec<Part>> {
+pub(super) fn build(
+    raw: &[RawWorkpiece],
+    base_dir: &Path,
+    margin: f64,
+    walls: &[Wall],
+    material_id: &dyn Fn(&str, &str) -> Result<u16>,
+    density: &dyn Fn(u16) -> f64,
+) -> Result<Vec<Part>> {
     let mut parts: Vec<Wall> = Vec::new();
     let mut out = Vec::new();
     for (k, w) in raw.iter().enumerate() {
         let key = |f: &str| format!("workpieces[{k}].{f}");
         let name_ok = !w.name.is_empty() && w.name.len() <= 64 && w.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
         if !name_ok {
-            return Err(Error::invalid(key("name"), format!("\"{}\"", w.name), "a part's name names its output files", "use 1 to 64 letters, digits, '_' or '-', e.g. \"ring\""));
+            return Err(Error::invalid(
+                key("name"),
+                format!("\"{}\"", w.name),
+                "a part's name names its output files",
+                "use 1 to 64 letters, digits, '_' or '-', e.g. \"ring\"",
+            ));
         }
         if parts.iter().any(|p| p.name == w.name) || w.name.starts_with("wall_") {
-            return Err(Error::invalid(key("name"), format!("\"{}\"", w.name), "another surface has this name (walls are wall_0, wall_1, ...)", "give each part its own name"));
+            return Err(Error::invalid(
+                key("name"),
+                format!("\"{}\"", w.name),
+                "another surface has this name (walls are wall_0, wall_1, ...)",
+                "give each part its own name",
+            ));
         }
         let free = match w.mode.as_str() {
             "fixtured" => false,
             "free" => true,
-            other => return Err(Error::invalid(key("mode"), format!("\"{other}\""), "unknown mode", "use mode = \"fixtured\" (held by a fixture on the container) or \"free\" (a rigid body in the media)")),
+            other => {
+                return Err(Error::invalid(
+                    key("mode"),
+                    format!("\"{other}\""),
+                    "unknown mode",
+                    "use mode = \"fixtured\" (held by a fixture on the container) or \"free\" (a rigid body in the media)",
+                ));
+            }
         };
         match w.placement.as_deref() {
             None | Some("before_fill") => {}
-            Some("after_settle") => return Err(Error::invalid(key("placement"), "\"after_settle\"", "dropping a part in after the settle is not in this build", "use placement = \"before_fill\" (the fill is placed round the part)")),
+            Some("after_settle") => {
+                return Err(Error::invalid(
+                    key("placement"),
+                    "\"after_settle\"",
+                    "dropping a part in after the settle is not in this build",
+                    "use placement = \"before_fill\" (the fill is placed round the part)",
+                ));
+            }
             Some(other) => return Err(Error::invalid(key("placement"), format!("\"{other}\""), "unknown placement", "use placement = \"before_fill\"")),
         }
         if !free && w.corner_radius.is_some() {
-            return Err(Error::invalid(key("corner_radius"), format!("{:?}", w.corner_radius), "only a free part touches the walls at its corners", "remove corner_radius, or set mode = \"free\""));
+            return Err(Error::invalid(
+                key("corner_radius"),
+                format!("{:?}", w.corner_radius),
+                "only a free part touches the walls at its corners",
+                "remove corner_radius, or set mode = \"free\"",
+            ));
         }
         let scale = positive(&key("scale"), w.scale.unwrap_or(1.0), "the file's length unit in m (0.001 for mm)")?;
         let position = vec3(&key("position"), w.position.unwrap_or([0.0; 3]))?;
@@ -58,16 +94,24 @@ pub(super) fn build(raw: &[RawWorkpiece], base_dir: &Path, margin: f64, walls: &
         let fix = "give the path (relative to the scene file) of a valid STL file without degenerate triangles";
         let read = TriangleMesh::from_stl(&path, scale, margin).map_err(|e| Error::invalid(key("file"), format!("\"{}\"", path.display()), e, fix))?;
         let vertices = read.vertices.iter().map(|v| turn * *v + position).collect();
-        let mesh = TriangleMesh::new(vertices, read.triangles.clone(), margin).map_err(|e| Error::invalid(key("file"), format!("\"{}\"", path.display()), e.to_string(), fix))?;
+        let mesh = TriangleMesh::new(vertices, read.triangles.clone(), margin)
+            .map_err(|e| Error::invalid(key("file"), format!("\"{}\"", path.display()), e.to_string(), fix))?;
         check_clear_of_walls(&mesh, walls).map_err(|wall| {
-            Error::invalid(key("position"), format!("{position}"), format!("the part `{}` overlaps {wall}", w.name), "move or turn the part so that it lies wholly in the media's space")
+            Error::invalid(
+                key("position"),
+                format!("{position}"),
+                format!("the part `{}` overlaps {wall}", w.name),
+                "move or turn the part so that it lies wholly in the media's space",
+            )
         })?;
-        for other in &parts {
-            if let WallShape::Mesh(m) = &other.shape {
-                if overlaps(&mesh, m) {
-                    return Err(Error::invalid(key("position"), format!("{position}"), format!("the parts `{}` and `{}` overlap", w.name, other.name), "move one of them"));
-                }
-            }
+        let touching = parts.iter().find(|other| matches!(&other.shape, WallShape::Mesh(m) if overlaps(&mesh, m)));
+        if let Some(other) = touching {
+            return Err(Error::invalid(
+                key("position"),
+                format!("{position}"),
+                format!("the parts `{}` and `{}` overlap", w.name, other.name),
+                "move one of them",
+            ));
         }
         let material = material_id(&key("material"), &w.material)?;
         let (surface, body) = if free { free_body(&mesh, &key, margin, material, density(material), w.corner_radius)? } else { (mesh.clone(), None) };
@@ -88,16 +132,30 @@ pub(super) fn build(raw: &[RawWorkpiece], base_dir: &Path, margin: f64, walls: &
 
 /// A free part's surface in its body frame (origin at the centre of mass) and its body at the placed pose
 /// (`placed`: the mesh where the scene puts it, bowl frame). The mesh must be closed.
-fn free_body(placed: &TriangleMesh, key: &dyn Fn(&str) -> String, margin: f64, material: u16, density: f64, corner_radius: Option<f64>) -> Result<(TriangleMesh, Option<FreeBody>)> {
+fn free_body(
+    placed: &TriangleMesh,
+    key: &dyn Fn(&str) -> String,
+    margin: f64,
+    material: u16,
+    density: f64,
+    corner_radius: Option<f64>,
+) -> Result<(TriangleMesh, Option<FreeBody>)> {
     let open = placed.open_edges();
     if open > 0 {
-        return Err(Error::invalid(key("file"), format!("{open} open edges"), "a free part's mesh must be closed (its mass and inertia come from the volume it bounds)", "close the surface (every edge shared by two triangles), or fixture the part"));
+        return Err(Error::invalid(
+            key("file"),
+            format!("{open} open edges"),
+            "a free part's mesh must be closed (its mass and inertia come from the volume it bounds)",
+            "close the surface (every edge shared by two triangles), or fixture the part",
+        ));
     }
-    let props = placed.mass_properties(density).ok_or_else(|| Error::invalid(key("file"), "(volume 0)", "the mesh encloses no volume", "give a closed solid part"))?;
+    let props =
+        placed.mass_properties(density).ok_or_else(|| Error::invalid(key("file"), "(volume 0)", "the mesh encloses no volume", "give a closed solid part"))?;
     let corner_radius = positive(&key("corner_radius"), corner_radius.unwrap_or(5e-4), "the rounding of the part's corners in m, e.g. 5e-4")?;
     // body axes = the bowl's axes at placement; the inertia is taken about the centre there
     let vertices = placed.vertices.iter().map(|v| *v - props.centre).collect();
-    let surface = TriangleMesh::new(vertices, placed.triangles.clone(), margin).map_err(|e| Error::invalid(key("file"), "(centred)", e.to_string(), "check the mesh"))?;
+    let surface =
+        TriangleMesh::new(vertices, placed.triangles.clone(), margin).map_err(|e| Error::invalid(key("file"), "(centred)", e.to_string(), "check the mesh"))?;
     let body = FreeBody {
         wall: 0,
         mass: props.mass,

@@ -14,10 +14,10 @@
 //!
 //! Output: convergence.csv, convergence_dt.png, convergence_wall.png, convergence.md.
 
-use super::plot::{loglog, loglog_slope, Series};
 use super::impact::ImpactCase;
+use super::plot::{Series, loglog, loglog_slope};
 use crate::error::{Error, Result};
-use crate::runner::{build_stepper, build_world, run_headless, RunOptions};
+use crate::runner::{RunOptions, build_stepper, build_world, run_headless};
 use crate::scene::Scene;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -119,7 +119,9 @@ fn impacts(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
                     Err(e) => return Err(e),
                 };
                 let wall = started.elapsed().as_secs_f64();
-                let mut push = |quantity: &str, kind: &str, value: f64, reference: f64| rows.push(Row::new(case.name, quantity, name, kind, n, dt, value, reference, wall));
+                let mut push = |quantity: &str, kind: &str, value: f64, reference: f64| {
+                    rows.push(Row::new(case.name, quantity, name, kind, n, dt, value, reference, wall))
+                };
                 if case.restitution < 1.0 {
                     push("restitution", "input e", got.rebound_speed / case.speed, case.restitution);
                     reb.push((n, dt, got.rebound_speed / case.speed, got.duration, wall));
@@ -133,7 +135,9 @@ fn impacts(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
             if let Some(&(n_max, ..)) = reb.last() {
                 let finest = case.run_on(case.contact_time / (4.0 * n_max), &extra, backend)?;
                 for &(n, dt, e, duration, wall) in &reb {
-                    for (quantity, value, reference) in [("restitution", e, finest.rebound_speed / case.speed), ("damped contact duration", duration, finest.duration)] {
+                    for (quantity, value, reference) in
+                        [("restitution", e, finest.rebound_speed / case.speed), ("damped contact duration", duration, finest.duration)]
+                    {
                         rows.push(Row::new(case.name, quantity, name, "finest dt", n, dt, value, reference, wall));
                     }
                 }
@@ -161,10 +165,18 @@ fn machine(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
         let mut results = Vec::new();
         for &n in ladder {
             let probe = Scene::from_toml(&text, "empty machine", &opts.presets, &[])?;
-            let omega = probe.machine.omega().ok_or_else(|| Error::invalid("drive", "(study)", "the paper preset has no drive", "restore presets/paper-table1.toml"))?;
+            let omega = probe
+                .machine
+                .omega()
+                .ok_or_else(|| Error::invalid("drive", "(study)", "the paper preset has no drive", "restore presets/paper-table1.toml"))?;
             let period = std::f64::consts::TAU / omega;
             let dt = period / n;
-            let over = vec![format!("time_step.dt={dt:e}"), format!("time_step.integrator=\"{key}\""), "time_step.allow_unstable=true".into(), "drive.ramp_time=0.0".into()];
+            let over = vec![
+                format!("time_step.dt={dt:e}"),
+                format!("time_step.integrator=\"{key}\""),
+                "time_step.allow_unstable=true".into(),
+                "drive.ramp_time=0.0".into(),
+            ];
             let scene = Scene::from_toml(&text, "empty machine", &opts.presets, &over)?;
             let started = Instant::now();
             let mut s = build_stepper(&scene, build_world(&scene)?, 1);
@@ -218,13 +230,16 @@ fn bowl(opts: &Options, rows: &mut Vec<Row>, spread: &mut Vec<(String, f64, f64,
     for &f in factors.iter().chain([0.25].iter()) {
         for &seed in seeds {
             let dt = auto_dt * f;
-            let over = vec![format!("seed={seed}"), format!("time_step.dt={dt:e}"), "time_step.allow_unstable=true".into(), "output.particles_every=1e9".into()];
+            let over =
+                vec![format!("seed={seed}"), format!("time_step.dt={dt:e}"), "time_step.allow_unstable=true".into(), "output.particles_every=1e9".into()];
             let scene = Scene::load(&path, &over)?;
             let mut ro = RunOptions::new(opts.out.join("runs").join(format!("bowl_dt{f}_seed{seed}")));
             ro.duration = Some(duration);
             ro.threads = opts.threads;
             let summary = run_headless(&scene, &ro)?;
-            let m = summary.machine.ok_or_else(|| Error::invalid("bowl", "(study)", "the small bowl reported no machine summary", "restore presets/bowl-small.toml"))?;
+            let m = summary
+                .machine
+                .ok_or_else(|| Error::invalid("bowl", "(study)", "the small bowl reported no machine summary", "restore presets/bowl-small.toml"))?;
             results.push((f, seed, m.circulation, m.amplitude[0], summary.wall_seconds));
         }
     }
@@ -251,7 +266,8 @@ fn bowl(opts: &Options, rows: &mut Vec<Row>, spread: &mut Vec<(String, f64, f64,
 /// Orders: the slope of log error against log dt, over the finer half of each ladder (the asymptotic
 /// range), leaving out points at the round-off floor (error < 1e-11).
 fn orders(rows: &[Row]) -> Vec<Order> {
-    let mut keys: Vec<(String, String, String, String)> = rows.iter().map(|r| (r.problem.clone(), r.quantity.clone(), r.integrator.clone(), r.reference_kind.clone())).collect();
+    let mut keys: Vec<(String, String, String, String)> =
+        rows.iter().map(|r| (r.problem.clone(), r.quantity.clone(), r.integrator.clone(), r.reference_kind.clone())).collect();
     keys.dedup();
     keys.sort();
     keys.dedup();
@@ -260,7 +276,11 @@ fn orders(rows: &[Row]) -> Vec<Order> {
         if kind == "linear theory" || kind == "dt/4 run" || kind == "input e" || q == "restitution" {
             continue; // a floor (nonlinearity), an irregular error (restitution) or chaos: no order to fit
         }
-        let mut pts: Vec<(f64, f64, f64)> = rows.iter().filter(|r| r.problem == p && r.quantity == q && r.integrator == i && r.reference_kind == kind && r.error > 1e-11).map(|r| (r.ratio, r.dt, r.error)).collect();
+        let mut pts: Vec<(f64, f64, f64)> = rows
+            .iter()
+            .filter(|r| r.problem == p && r.quantity == q && r.integrator == i && r.reference_kind == kind && r.error > 1e-11)
+            .map(|r| (r.ratio, r.dt, r.error))
+            .collect();
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
         if pts.len() < 3 {
             continue;
@@ -290,25 +310,60 @@ fn write(opts: &Options, r: &Report) -> Result<()> {
     let save = |name: &str, text: &str| std::fs::write(out.join(name), text).map_err(|source| Error::Output { path: out.join(name), source });
     let mut csv = String::from("problem,quantity,integrator,reference_kind,ratio,dt,seed,value,reference,error,wall_seconds\n");
     for x in &r.rows {
-        let _ = writeln!(csv, "{},{},{},{},{},{:e},{},{:e},{:e},{:e},{:e}", x.problem, x.quantity, x.integrator, x.reference_kind, x.ratio, x.dt, x.seed.map(|s| s.to_string()).unwrap_or_default(), x.value, x.reference, x.error, x.wall_seconds);
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{:e},{},{:e},{:e},{:e},{:e}",
+            x.problem,
+            x.quantity,
+            x.integrator,
+            x.reference_kind,
+            x.ratio,
+            x.dt,
+            x.seed.map(|s| s.to_string()).unwrap_or_default(),
+            x.value,
+            x.reference,
+            x.error,
+            x.wall_seconds
+        );
     }
     save("convergence.csv", &csv)?;
     let series = |wall: bool| -> Vec<Series> {
-        let mut keys: Vec<(String, String, String, String)> = r.rows.iter().filter(|x| x.reference_kind != "finest dt").map(|x| (x.problem.clone(), x.quantity.clone(), x.integrator.clone(), x.reference_kind.clone())).collect();
+        let mut keys: Vec<(String, String, String, String)> = r
+            .rows
+            .iter()
+            .filter(|x| x.reference_kind != "finest dt")
+            .map(|x| (x.problem.clone(), x.quantity.clone(), x.integrator.clone(), x.reference_kind.clone()))
+            .collect();
         keys.sort();
         keys.dedup();
         keys.into_iter()
             .map(|(p, q, i, k)| {
-                let order = r.orders.iter().find(|o| o.problem == p && o.quantity == q && o.integrator == i).map(|o| format!(", order {:.2}", o.order)).unwrap_or_default();
+                let order = r
+                    .orders
+                    .iter()
+                    .find(|o| o.problem == p && o.quantity == q && o.integrator == i)
+                    .map(|o| format!(", order {:.2}", o.order))
+                    .unwrap_or_default();
                 let short = p.split(" (").next().unwrap_or(&p).to_string();
                 Series {
                     label: format!("{short}: {q}, {i}{}", if wall { String::new() } else { order }),
-                    points: r.rows.iter().filter(|x| x.problem == p && x.quantity == q && x.integrator == i && x.reference_kind == k).map(|x| (if wall { x.wall_seconds } else { 1.0 / x.ratio }, x.error)).collect(),
+                    points: r
+                        .rows
+                        .iter()
+                        .filter(|x| x.problem == p && x.quantity == q && x.integrator == i && x.reference_kind == k)
+                        .map(|x| (if wall { x.wall_seconds } else { 1.0 / x.ratio }, x.error))
+                        .collect(),
                 }
             })
             .collect()
     };
-    loglog(&out.join("convergence_dt.png"), "Relative error against time step", "dt / (contact time, shaft period or default dt)", "relative error", &series(false))?;
+    loglog(
+        &out.join("convergence_dt.png"),
+        "Relative error against time step",
+        "dt / (contact time, shaft period or default dt)",
+        "relative error",
+        &series(false),
+    )?;
     loglog(&out.join("convergence_wall.png"), "Relative error against wall time", "wall seconds per run", "relative error", &series(true))?;
     save("convergence.md", &markdown(opts, r))
 }
@@ -318,12 +373,23 @@ fn markdown(opts: &Options, r: &Report) -> String {
     let _ = writeln!(m, "# Convergence study{}\n", if opts.quick { " (quick)" } else { "" });
     let _ = writeln!(m, "Made by `vibrobowl study convergence{}`; data in convergence.csv.\n", if opts.quick { " --quick" } else { "" });
     let _ = writeln!(m, "![error against dt](convergence_dt.png)\n\n![error against wall time](convergence_wall.png)\n");
-    let _ = writeln!(m, "## Observed order\nSlope of log error against log dt over the finer half of each ladder.\n\n| problem | quantity | integrator | order | ratios fitted |\n|---|---|---|---|---|");
+    let _ = writeln!(
+        m,
+        "## Observed order\nSlope of log error against log dt over the finer half of each ladder.\n\n| problem | quantity | integrator | order | ratios fitted |\n|---|---|---|---|---|"
+    );
     for o in &r.orders {
         let _ = writeln!(m, "| {} | {} | {} | {:.2} | {:?} |", o.problem, o.quantity, o.integrator, o.order, o.fitted_ratios);
     }
-    let _ = writeln!(m, "\n## Recommended time step\nThe largest dt of the ladder whose error stays within each target, as a fraction of the problem's time scale (t_c: Hertz contact duration; T: shaft period). The auto dt of a scene is min(0.1 t_R, t_c/20, T/400).\n\n| problem | quantity | integrator | 1e-2 | 1e-3 | 1e-4 |\n|---|---|---|---|---|---|");
-    let mut keys: Vec<(String, String, String)> = r.rows.iter().filter(|x| x.reference_kind != "dt/4 run" && x.reference_kind != "finest dt").map(|x| (x.problem.clone(), x.quantity.clone(), x.integrator.clone())).collect();
+    let _ = writeln!(
+        m,
+        "\n## Recommended time step\nThe largest dt of the ladder whose error stays within each target, as a fraction of the problem's time scale (t_c: Hertz contact duration; T: shaft period). The auto dt of a scene is min(0.1 t_R, t_c/20, T/400).\n\n| problem | quantity | integrator | 1e-2 | 1e-3 | 1e-4 |\n|---|---|---|---|---|---|"
+    );
+    let mut keys: Vec<(String, String, String)> = r
+        .rows
+        .iter()
+        .filter(|x| x.reference_kind != "dt/4 run" && x.reference_kind != "finest dt")
+        .map(|x| (x.problem.clone(), x.quantity.clone(), x.integrator.clone()))
+        .collect();
     keys.sort();
     keys.dedup();
     for (p, q, i) in keys {
@@ -339,15 +405,28 @@ fn markdown(opts: &Options, r: &Report) -> String {
         };
         let _ = writeln!(m, "| {p} | {q} | {i} | {} | {} | {} |", cell(1e-2), cell(1e-3), cell(1e-4));
     }
-    let _ = writeln!(m, "\n## The small loaded bowl\nPeriod-averaged circulation speed and first-harmonic container amplitude, mean and standard deviation over seeds, at dt = default/ratio. The error against the dt/4 run means something only where it exceeds the spread across seeds.\n\n| quantity | default dt / dt | mean | sd over seeds |\n|---|---|---|---|");
+    let _ = writeln!(
+        m,
+        "\n## The small loaded bowl\nPeriod-averaged circulation speed and first-harmonic container amplitude, mean and standard deviation over seeds, at dt = default/ratio. The error against the dt/4 run means something only where it exceeds the spread across seeds.\n\n| quantity | default dt / dt | mean | sd over seeds |\n|---|---|---|---|"
+    );
     for (q, ratio, mean, sd) in &r.bowl_spread {
         let _ = writeln!(m, "| {q} | {ratio} | {mean:.4e} | {sd:.2e} |");
     }
-    let _ = writeln!(m, "\n## Notes\n- Symplectic Euler (kick, then drift) with the damping taken from the half-step velocity, as here and in LIGGGHTS, moves the spheres exactly as velocity Verlet does from a force-free start: its velocity is the half-step one. The impacts, which start force-free, therefore show the same errors for both; the container, whose springs act from the start, tells them apart.\n- Restitution (Chung & Ooi 3, e = 0.5) converges to the input e, but irregularly: the contact ends anywhere within a step, where the damped force is cut, so its error scatters between 1e-4 and 2e-3 from t_c/80 to t_c/5120 and no order is fitted. The damped contact's duration converges at first order: the damping force is taken from the half-step velocity (as in LIGGGHTS), an O(dt) term that the elastic impacts (second order) do not have.\n- The loaded bowl's statistics are compared with a run at a quarter of the default dt; where the difference is smaller than the spread across seeds, the default dt is as good as the flow statistics can tell.");
+    let _ = writeln!(
+        m,
+        "\n## Notes\n- Symplectic Euler (kick, then drift) with the damping taken from the half-step velocity, as here and in LIGGGHTS, moves the spheres exactly as velocity Verlet does from a force-free start: its velocity is the half-step one. The impacts, which start force-free, therefore show the same errors for both; the container, whose springs act from the start, tells them apart.\n- Restitution (Chung & Ooi 3, e = 0.5) converges to the input e, but irregularly: the contact ends anywhere within a step, where the damped force is cut, so its error scatters between 1e-4 and 2e-3 from t_c/80 to t_c/5120 and no order is fitted. The damped contact's duration converges at first order: the damping force is taken from the half-step velocity (as in LIGGGHTS), an O(dt) term that the elastic impacts (second order) do not have.\n- The loaded bowl's statistics are compared with a run at a quarter of the default dt; where the difference is smaller than the spread across seeds, the default dt is as good as the flow statistics can tell."
+    );
     let _ = writeln!(m, "\n## Precision\nThe engine computes in double precision only; a single-precision comparison belongs to the GPU backend.\n");
-    let _ = writeln!(m, "## All points\n\n| problem | quantity | integrator | reference | ratio | value | reference value | error | wall s |\n|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        m,
+        "## All points\n\n| problem | quantity | integrator | reference | ratio | value | reference value | error | wall s |\n|---|---|---|---|---|---|---|---|---|"
+    );
     for x in &r.rows {
-        let _ = writeln!(m, "| {} | {} | {} | {} | {} | {:.6e} | {:.6e} | {:.2e} | {:.3} |", x.problem, x.quantity, x.integrator, x.reference_kind, x.ratio, x.value, x.reference, x.error, x.wall_seconds);
+        let _ = writeln!(
+            m,
+            "| {} | {} | {} | {} | {} | {:.6e} | {:.6e} | {:.2e} | {:.3} |",
+            x.problem, x.quantity, x.integrator, x.reference_kind, x.ratio, x.value, x.reference, x.error, x.wall_seconds
+        );
     }
     m
 }

@@ -2,7 +2,7 @@
 //! ([`convergence`]) and a matrix of stiff and extreme cases ([`stability`]). Each writes CSV, PNG plots
 //! (feature `plots`) and a Markdown report.
 
-pub mod impact;
 pub mod convergence;
+pub mod impact;
 pub mod plot;
 pub mod stability;

@@ -60,12 +60,28 @@ fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Serie
     builder.caption(title, ("sans-serif", 22)).margin(12).x_label_area_size(45).y_label_area_size(70);
 
     #[allow(clippy::too_many_arguments)]
-    fn draw<'a, X, Y>(mut chart: ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>, x_label: &str, y_label: &str, series: &[Series], ranges: &[Vec<(f64, f64, f64)>], ok: &dyn Fn(&(f64, f64)) -> bool, fmt: &dyn Fn(&f64) -> String) -> std::result::Result<(), String>
+    fn draw<'a, X, Y>(
+        mut chart: ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
+        x_label: &str,
+        y_label: &str,
+        series: &[Series],
+        ranges: &[Vec<(f64, f64, f64)>],
+        ok: &dyn Fn(&(f64, f64)) -> bool,
+        fmt: &dyn Fn(&f64) -> String,
+    ) -> std::result::Result<(), String>
     where
         X: Ranged<ValueType = f64> + ValueFormatter<f64>,
         Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
     {
-        chart.configure_mesh().x_desc(x_label).y_desc(y_label).x_label_formatter(fmt).y_label_formatter(fmt).label_style(("sans-serif", 14)).draw().map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .x_label_formatter(fmt)
+            .y_label_formatter(fmt)
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| e.to_string())?;
         for (k, s) in series.iter().enumerate() {
             let colour = Palette99::pick(k).to_rgba();
             let points: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| ok(p)).collect();
@@ -80,7 +96,14 @@ fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Serie
                 chart.draw_series(bars.map(|&(x, lo, hi)| PathElement::new(vec![(x, lo), (x, hi)], colour.stroke_width(2)))).map_err(|e| e.to_string())?;
             }
         }
-        chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 13)).position(SeriesLabelPosition::LowerRight).draw().map_err(|e| e.to_string())?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(|e| e.to_string())?;
         Ok(())
     }
     if log {
@@ -88,7 +111,9 @@ fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Serie
         draw(c, x_label, y_label, series, ranges, &ok, &|v| format!("{v:.0e}")).map_err(fail)?;
     } else {
         let (dx, dy) = ((x1 - x0).abs().max(1e-12) * 0.05, (y1 - y0).abs().max(1e-12) * 0.1);
-        let c = builder.build_cartesian_2d::<RangedCoordf64, RangedCoordf64>((x0 - dx..x1 + dx).into(), (y0 - dy..y1 + dy).into()).map_err(|e| fail(e.to_string()))?;
+        let c = builder
+            .build_cartesian_2d::<RangedCoordf64, RangedCoordf64>((x0 - dx..x1 + dx).into(), (y0 - dy..y1 + dy).into())
+            .map_err(|e| fail(e.to_string()))?;
         draw(c, x_label, y_label, series, ranges, &ok, &|v| format!("{v:.3}")).map_err(fail)?;
     }
     root.present().map_err(|e| fail(e.to_string()))?;

@@ -125,8 +125,18 @@ fn specs(quick: bool) -> Vec<Spec> {
         let b = format!("materials[1].friction={mu}");
         v.push(spec(format!("friction {mu}"), "friction", Base::Bed, &[&a, &b]));
     }
-    v.push(spec("rolling resistance (EPSD, 0.1)", "rolling", Base::Bed, &["contact.rolling=\"epsd\"", "materials[0].rolling_friction=0.1", "materials[1].rolling_friction=0.1"]));
-    v.push(spec("rolling resistance (CDT, 0.1)", "rolling", Base::Bed, &["contact.rolling=\"cdt\"", "materials[0].rolling_friction=0.1", "materials[1].rolling_friction=0.1"]));
+    v.push(spec(
+        "rolling resistance (EPSD, 0.1)",
+        "rolling",
+        Base::Bed,
+        &["contact.rolling=\"epsd\"", "materials[0].rolling_friction=0.1", "materials[1].rolling_friction=0.1"],
+    ));
+    v.push(spec(
+        "rolling resistance (CDT, 0.1)",
+        "rolling",
+        Base::Bed,
+        &["contact.rolling=\"cdt\"", "materials[0].rolling_friction=0.1", "materials[1].rolling_friction=0.1"],
+    ));
     v.push(spec("size ratio 1:5 (1-5 mm)", "sizes", Base::Bed, &["fill.radius_min=0.001", "fill.radius_max=0.005"]));
     let mut s = spec("media started 10 % overlapped", "start", Base::Bed, &["fill.radius_min=0.005", "fill.radius_max=0.005", "fill.lattice_jitter=0.0"]);
     s.overlap = Some(0.1);
@@ -156,7 +166,9 @@ fn base_text(opts: &Options, base: Base) -> Result<(String, Vec<String>)> {
     let (file, set): (&str, Vec<String>) = match (base, opts.quick) {
         (Base::Bed, true) => ("box-settle.toml", vec!["fill.count=150".into(), "fill.settle_time=0.08".into(), "duration=0.02".into()]),
         (Base::Bed, false) => ("box-settle.toml", vec!["fill.count=400".into(), "fill.settle_time=0.3".into(), "duration=0.1".into()]),
-        (Base::Bowl, true) => ("bowl-small.toml", vec!["fill.count=150".into(), "fill.settle_time=0.1".into(), "duration=0.1".into(), "drive.ramp_time=0.02".into()]),
+        (Base::Bowl, true) => {
+            ("bowl-small.toml", vec!["fill.count=150".into(), "fill.settle_time=0.1".into(), "duration=0.1".into(), "drive.ramp_time=0.02".into()])
+        }
         (Base::Bowl, false) => ("bowl-small.toml", vec!["fill.settle_time=0.3".into(), "duration=0.5".into(), "drive.ramp_time=0.1".into()]),
     };
     let path = opts.presets.join(file);
@@ -272,14 +284,35 @@ pub fn run(opts: &Options) -> Result<Report> {
         let case = match run_case(opts, &s) {
             Ok(c) => c,
             // a scene that does not build is a finding too: recorded, not fatal to the study
-            Err(e) => Case { name: s.name.clone(), group: s.group, expect: s.expect, outcome: Outcome::Corrupt(format!("the case did not build: {e}")), dt: 0.0, dt_limit: 0.0, steps: 0, energy_rise: 0.0, max_overlap_ratio: 0.0, driven: false, wall_seconds: 0.0 },
+            Err(e) => Case {
+                name: s.name.clone(),
+                group: s.group,
+                expect: s.expect,
+                outcome: Outcome::Corrupt(format!("the case did not build: {e}")),
+                dt: 0.0,
+                dt_limit: 0.0,
+                steps: 0,
+                energy_rise: 0.0,
+                max_overlap_ratio: 0.0,
+                driven: false,
+                wall_seconds: 0.0,
+            },
         };
         report.cases.push(case);
     }
-    let mut csv = String::from("case,group,expected,outcome,dt,dt_limit,steps,energy_rise_mgd,max_overlap_ratio,driven,caught_step,caught_time,cause,wall_seconds\n");
+    let mut csv =
+        String::from("case,group,expected,outcome,dt,dt_limit,steps,energy_rise_mgd,max_overlap_ratio,driven,caught_step,caught_time,cause,wall_seconds\n");
     let mut md = String::new();
-    let _ = writeln!(md, "# Stability study{}\n\nMade by `vibrobowl study stability{}`; data in stability.csv. See src/study/stability.rs for the cases and the measures.\n", if opts.quick { " (quick)" } else { "" }, if opts.quick { " --quick" } else { "" });
-    let _ = writeln!(md, "| case | expected | outcome | dt [s] | dt / limit | steps | energy rise [M g d] | max overlap / R | when and why caught |\n|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "# Stability study{}\n\nMade by `vibrobowl study stability{}`; data in stability.csv. See src/study/stability.rs for the cases and the measures.\n",
+        if opts.quick { " (quick)" } else { "" },
+        if opts.quick { " --quick" } else { "" }
+    );
+    let _ = writeln!(
+        md,
+        "| case | expected | outcome | dt [s] | dt / limit | steps | energy rise [M g d] | max overlap / R | when and why caught |\n|---|---|---|---|---|---|---|---|---|"
+    );
     for c in &report.cases {
         let expected = match c.expect {
             Expect::Stable => "stable",
@@ -290,10 +323,40 @@ pub fn run(opts: &Options) -> Result<Report> {
             Outcome::Corrupt(e) => (String::new(), String::new(), e.clone()),
             Outcome::Stable => (String::new(), String::new(), String::new()),
         };
-        let _ = writeln!(csv, "{},{},{},{},{:e},{:e},{},{:e},{:e},{},{},{},\"{}\",{:.3}", c.name, c.group, expected, c.outcome.label(), c.dt, c.dt_limit, c.steps, c.energy_rise, c.max_overlap_ratio, c.driven, step, time, cause.replace('"', "'"), c.wall_seconds);
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{:e},{:e},{},{:e},{:e},{},{},{},\"{}\",{:.3}",
+            c.name,
+            c.group,
+            expected,
+            c.outcome.label(),
+            c.dt,
+            c.dt_limit,
+            c.steps,
+            c.energy_rise,
+            c.max_overlap_ratio,
+            c.driven,
+            step,
+            time,
+            cause.replace('"', "'"),
+            c.wall_seconds
+        );
         let why = if step.is_empty() { cause.clone() } else { format!("step {step}, t = {time} s: {cause}") };
         let rise = if c.driven { format!("{:.3} (driven)", c.energy_rise) } else { format!("{:.2e}", c.energy_rise) };
-        let _ = writeln!(md, "| {} | {} | {}{} | {:.3e} | {:.2} | {} | {} | {:.3} | {} |", c.name, expected, c.outcome.label(), if c.as_expected() { "" } else { " (NOT AS EXPECTED)" }, c.dt, c.dt / c.dt_limit.max(1e-300), c.steps, rise, c.max_overlap_ratio, why);
+        let _ = writeln!(
+            md,
+            "| {} | {} | {}{} | {:.3e} | {:.2} | {} | {} | {:.3} | {} |",
+            c.name,
+            expected,
+            c.outcome.label(),
+            if c.as_expected() { "" } else { " (NOT AS EXPECTED)" },
+            c.dt,
+            c.dt / c.dt_limit.max(1e-300),
+            c.steps,
+            rise,
+            c.max_overlap_ratio,
+            why
+        );
     }
     let save = |name: &str, text: &str| std::fs::write(opts.out.join(name), text).map_err(|source| Error::Output { path: opts.out.join(name), source });
     save("stability.csv", &csv)?;

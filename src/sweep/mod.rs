@@ -156,13 +156,32 @@ impl SweepFile {
                 (Some(values), None) if !values.is_empty() => columns.push((v.key.clone(), Some(values.iter().map(value_text).collect()), None)),
                 (None, Some(r)) if r.from.is_finite() && r.to.is_finite() => {
                     let grid = match (self.sample.mode, r.steps) {
-                        (SampleMode::Grid, Some(n)) if n >= 1 => Some((0..n).map(|i| if n == 1 { r.from } else { r.from + (r.to - r.from) * i as f64 / (n - 1) as f64 }).map(|x| format!("{x}")).collect()),
-                        (SampleMode::Grid, _) => return Err(bad(&format!("{key}.range.steps"), "(missing)", "a grid over a range needs its number of steps", "give range = { from = .., to = .., steps = N }")),
+                        (SampleMode::Grid, Some(n)) if n >= 1 => Some(
+                            (0..n)
+                                .map(|i| if n == 1 { r.from } else { r.from + (r.to - r.from) * i as f64 / (n - 1) as f64 })
+                                .map(|x| format!("{x}"))
+                                .collect(),
+                        ),
+                        (SampleMode::Grid, _) => {
+                            return Err(bad(
+                                &format!("{key}.range.steps"),
+                                "(missing)",
+                                "a grid over a range needs its number of steps",
+                                "give range = { from = .., to = .., steps = N }",
+                            ));
+                        }
                         _ => None,
                     };
                     columns.push((v.key.clone(), grid, Some((r.from, r.to))));
                 }
-                _ => return Err(bad(&key, &v.key, "give either a non-empty values list or a finite range", "write values = [..] or range = { from = .., to = .., steps = N }")),
+                _ => {
+                    return Err(bad(
+                        &key,
+                        &v.key,
+                        "give either a non-empty values list or a finite range",
+                        "write values = [..] or range = { from = .., to = .., steps = N }",
+                    ));
+                }
             }
         }
         let rows: Vec<Vec<String>> = match self.sample.mode {
@@ -175,7 +194,9 @@ impl SweepFile {
                 rows
             }
             mode => {
-                let n = self.sample.points.filter(|&n| n > 0).ok_or_else(|| bad("sample.points", "(missing)", "a random or Latin-hypercube sample needs its number of points", "give sample.points = N"))? as usize;
+                let n = self.sample.points.filter(|&n| n > 0).ok_or_else(|| {
+                    bad("sample.points", "(missing)", "a random or Latin-hypercube sample needs its number of points", "give sample.points = N")
+                })? as usize;
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(self.sample.seed);
                 let mut rows = vec![Vec::new(); n];
                 for (_, values, interval) in &columns {
@@ -209,10 +230,22 @@ impl SweepFile {
                 points.push(Point { id: format!("p{:04}", points.len()), inputs: keys.iter().cloned().zip(row.iter().cloned()).collect(), seed });
             }
         }
-        let plan = Plan { sweep_file: sweep_path.to_path_buf(), base, duration: self.duration, set: self.set.clone(), shared_fill: self.shared_fill, threads: self.threads, keys, points, plot: self.plot.clone() };
+        let plan = Plan {
+            sweep_file: sweep_path.to_path_buf(),
+            base,
+            duration: self.duration,
+            set: self.set.clone(),
+            shared_fill: self.shared_fill,
+            threads: self.threads,
+            keys,
+            points,
+            plot: self.plot.clone(),
+        };
         // every point must make a valid scene before anything runs
         for p in &plan.points {
-            crate::scene::Scene::load(&plan.base, &plan.overrides(p)).map_err(|e| bad(&format!("point {}", p.id), format!("{:?}", p.inputs), format!("its scene is invalid: {e}"), "fix the varied values in the sweep file"))?;
+            crate::scene::Scene::load(&plan.base, &plan.overrides(p)).map_err(|e| {
+                bad(&format!("point {}", p.id), format!("{:?}", p.inputs), format!("its scene is invalid: {e}"), "fix the varied values in the sweep file")
+            })?;
         }
         Ok(plan)
     }
@@ -242,7 +275,16 @@ impl Plan {
     /// The command line that runs point `k` (the same for a local worker and a Slurm task).
     pub fn point_args(&self, dir: &Path, k: usize) -> Vec<String> {
         let p = &self.points[k];
-        let mut a = vec!["run".to_string(), self.base.display().to_string(), "--headless".into(), "--quiet".into(), "--out".into(), dir.join("points").join(&p.id).display().to_string(), "--threads".into(), self.threads.to_string()];
+        let mut a = vec![
+            "run".to_string(),
+            self.base.display().to_string(),
+            "--headless".into(),
+            "--quiet".into(),
+            "--out".into(),
+            dir.join("points").join(&p.id).display().to_string(),
+            "--threads".into(),
+            self.threads.to_string(),
+        ];
         if let Some(d) = self.duration {
             a.extend(["--duration".into(), format!("{d}")]);
         }
@@ -277,7 +319,12 @@ pub fn prepare(sweep_path: &Path, dir: &Path, exe: &Path) -> Result<Plan> {
     let plan = sweep.plan(sweep_path, &sweep_dir)?;
     if let Ok(old) = Plan::read(dir) {
         if old.points != plan.points || old.base != plan.base || old.set != plan.set || old.duration != plan.duration {
-            return Err(bad("--out", dir.display(), "this folder holds another sweep (its plan.json differs)", "use a new --out folder, or the sweep file that wrote this one"));
+            return Err(bad(
+                "--out",
+                dir.display(),
+                "this folder holds another sweep (its plan.json differs)",
+                "use a new --out folder, or the sweep file that wrote this one",
+            ));
         }
     }
     plan.write(dir)?;
@@ -290,7 +337,18 @@ pub fn prepare(sweep_path: &Path, dir: &Path, exe: &Path) -> Result<Plan> {
             continue;
         }
         let status = std::process::Command::new(exe)
-            .args(["run", &plan.base.display().to_string(), "--headless", "--quiet", "--duration", "1e-6", "--out", &fill.display().to_string(), "--threads", &plan.threads.to_string()])
+            .args([
+                "run",
+                &plan.base.display().to_string(),
+                "--headless",
+                "--quiet",
+                "--duration",
+                "1e-6",
+                "--out",
+                &fill.display().to_string(),
+                "--threads",
+                &plan.threads.to_string(),
+            ])
             .args(plan.set.iter().flat_map(|o| ["--set".to_string(), o.clone()]))
             .args(seed.iter().flat_map(|s| ["--set".to_string(), format!("seed={s}")]))
             .status()
@@ -444,7 +502,8 @@ fn collect_rows(dir: &Path) -> Result<Vec<ResultRow>> {
         let pd = dir.join("points").join(&p.id);
         let mut r = ResultRow { id: p.id.clone(), seed: p.seed, inputs: p.inputs.clone(), status: "not run".into(), ..Default::default() };
         if let Ok(t) = std::fs::read_to_string(pd.join("summary.json")) {
-            let v: serde_json::Value = serde_json::from_str(&t).map_err(|e| bad("summary.json", pd.display(), e.to_string(), "rerun the point (delete its folder)"))?;
+            let v: serde_json::Value =
+                serde_json::from_str(&t).map_err(|e| bad("summary.json", pd.display(), e.to_string(), "rerun the point (delete its folder)"))?;
             r.status = v["status"].as_str().unwrap_or("?").into();
             r.error = v["error"].as_str().unwrap_or("").lines().next().unwrap_or("").into();
             r.wall_seconds = v["wall_seconds"].as_f64().unwrap_or(0.0);
@@ -489,7 +548,12 @@ fn write_results(dir: &Path, plan: &Plan, rows: &[ResultRow]) -> Result<()> {
         }
     }
     csv.push_str(",error\n");
-    let mut md = format!("# Sweep results\n\n`{}` over `{}`; {} points. Circulation and roll-over: averages over the whole shaft periods of the run's second half [mm/s] (NaN when it holds none); amplitudes: first harmonic at the shaft speed.\n\n| id | seed |", plan.sweep_file.display(), plan.base.display(), rows.len());
+    let mut md = format!(
+        "# Sweep results\n\n`{}` over `{}`; {} points. Circulation and roll-over: averages over the whole shaft periods of the run's second half [mm/s] (NaN when it holds none); amplitudes: first harmonic at the shaft speed.\n\n| id | seed |",
+        plan.sweep_file.display(),
+        plan.base.display(),
+        rows.len()
+    );
     for k in &plan.keys {
         let _ = write!(md, " {k} |");
     }
@@ -507,14 +571,31 @@ fn write_results(dir: &Path, plan: &Plan, rows: &[ResultRow]) -> Result<()> {
             let _ = write!(md, " {v} |");
         }
         let a = r.amplitude;
-        let _ = write!(csv, ",{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:.3},{:e}", r.status, r.circulation, r.rollover, a[0], a[1], a[2], a[3], a[4], r.wall_impacts, r.impact_speed_mean, r.wall_seconds, r.particle_steps_per_second);
+        let _ = write!(
+            csv,
+            ",{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:.3},{:e}",
+            r.status, r.circulation, r.rollover, a[0], a[1], a[2], a[3], a[4], r.wall_impacts, r.impact_speed_mean, r.wall_seconds, r.particle_steps_per_second
+        );
         for n in &surface_names {
             for m in SURFACE_COLUMNS {
                 let _ = write!(csv, ",{:e}", r.surface_metric(&format!("{n}.{m}")));
             }
         }
         let _ = writeln!(csv, ",\"{}\"", r.error.replace('"', "'"));
-        let _ = writeln!(md, " {} | {:.1} | {:.1} | {:.3}, {:.3}, {:.3} | {:.2}, {:.2} | {:.1} | {} |", r.status, r.circulation * 1e3, r.rollover * 1e3, a[0] * 1e3, a[1] * 1e3, a[2] * 1e3, a[3] * 1e3, a[4] * 1e3, r.wall_seconds, r.error);
+        let _ = writeln!(
+            md,
+            " {} | {:.1} | {:.1} | {:.3}, {:.3}, {:.3} | {:.2}, {:.2} | {:.1} | {} |",
+            r.status,
+            r.circulation * 1e3,
+            r.rollover * 1e3,
+            a[0] * 1e3,
+            a[1] * 1e3,
+            a[2] * 1e3,
+            a[3] * 1e3,
+            a[4] * 1e3,
+            r.wall_seconds,
+            r.error
+        );
     }
     let save = |name: &str, text: &str| std::fs::write(dir.join(name), text).map_err(|source| Error::Output { path: dir.join(name), source });
     save("results.csv", &csv)?;
@@ -587,5 +668,12 @@ fn plot(path: &Path, plan: &Plan, rows: &[ResultRow], x_key: &str, series_key: O
     } else {
         "mm/s"
     };
-    crate::study::plot::lines_with_ranges(path, &format!("{output} against {x_key} ({})", plan.base.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default()), x_key, &format!("{output} [{unit}]"), &groups.into_iter().map(|(label, points)| crate::study::plot::Series { label, points }).collect::<Vec<_>>(), &ranges)
+    crate::study::plot::lines_with_ranges(
+        path,
+        &format!("{output} against {x_key} ({})", plan.base.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default()),
+        x_key,
+        &format!("{output} [{unit}]"),
+        &groups.into_iter().map(|(label, points)| crate::study::plot::Series { label, points }).collect::<Vec<_>>(),
+        &ranges,
+    )
 }

@@ -2,7 +2,7 @@
 //! (`vibrobowl sweep run-point DIR K`), with the resources a point needs. `--dry-run` only writes the
 //! script; otherwise it is submitted with `sbatch --parsable` and the job id returned.
 
-use super::{finished, record_failure, Plan};
+use super::{Plan, finished, record_failure};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -62,10 +62,20 @@ pub fn write_script(plan: &Plan, spec: &SlurmSpec, dir: &Path, exe: &Path) -> Re
 /// Submits the script; returns the job id.
 pub fn submit(script: &Path) -> Result<String> {
     let out = std::process::Command::new("sbatch").arg("--parsable").arg(script).output().map_err(|e| {
-        Error::invalid("--slurm", "sbatch", format!("sbatch did not start: {e}"), "run on a Slurm login node (sbatch on PATH), or use --dry-run to only write the script")
+        Error::invalid(
+            "--slurm",
+            "sbatch",
+            format!("sbatch did not start: {e}"),
+            "run on a Slurm login node (sbatch on PATH), or use --dry-run to only write the script",
+        )
     })?;
     if !out.status.success() {
-        return Err(Error::invalid("--slurm", script.display(), format!("sbatch refused the job: {}", String::from_utf8_lossy(&out.stderr).trim()), "check the [slurm] table (partition, time, mem) against `sinfo`"));
+        return Err(Error::invalid(
+            "--slurm",
+            script.display(),
+            format!("sbatch refused the job: {}", String::from_utf8_lossy(&out.stderr).trim()),
+            "check the [slurm] table (partition, time, mem) against `sinfo`",
+        ));
     }
     Ok(String::from_utf8_lossy(&out.stdout).trim().split(';').next().unwrap_or("").to_string())
 }

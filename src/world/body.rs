@@ -45,22 +45,17 @@ pub struct FreeBody {
 
 impl FreeBody {
     fn inertia_world(&self) -> DMat3 {
-        let r = DMat3::from_quat(self.rotation);
-        r * self.inertia * r.transpose()
+        crate::integrate::rigid::inertia_world(self.inertia, self.rotation)
     }
 
-    /// Half kick: `v += F/m h`, `w += I_w^-1 (T - w x I_w w) h` (as the container).
+    /// Half kick (the container's, [`crate::integrate::rigid::kick`]).
     pub fn kick(&mut self, h: f64) {
-        self.velocity += self.force * (h / self.mass);
-        let iw = self.inertia_world();
-        let gyro = self.angular_velocity.cross(iw * self.angular_velocity);
-        self.angular_velocity += iw.inverse() * (self.torque - gyro) * h;
+        crate::integrate::rigid::kick(&mut self.velocity, &mut self.angular_velocity, self.force, self.torque, self.mass, self.inertia, self.rotation, h);
     }
 
-    /// `x += dt v`, `q = exp(w dt) q`.
+    /// Drift ([`crate::integrate::rigid::drift`]).
     pub fn drift(&mut self, dt: f64) {
-        self.position += self.velocity * dt;
-        self.rotation = (DQuat::from_scaled_axis(self.angular_velocity * dt) * self.rotation).normalize();
+        crate::integrate::rigid::drift(&mut self.position, &mut self.rotation, self.velocity, self.angular_velocity, dt);
     }
 
     /// Puts its wall at the body's pose.

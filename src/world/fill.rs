@@ -15,13 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
 
 /// Places the fill's spheres; `existing` (explicit particles) and `walls` (at rest) are avoided.
-pub fn place(
-    spec: &FillSpec,
-    density: f64,
-    walls: &[Wall],
-    existing: &[ParticleInit],
-    seed: u64,
-) -> Result<Vec<ParticleInit>> {
+pub fn place(spec: &FillSpec, density: f64, walls: &[Wall], existing: &[ParticleInit], seed: u64) -> Result<Vec<ParticleInit>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let cell = 2.0 * spec.radius_max;
     let key = |p: DVec3| {
@@ -94,16 +88,10 @@ pub fn place(
         ));
     }
     let radius = |rng: &mut ChaCha8Rng| {
-        if spec.radius_max > spec.radius_min {
-            rng.random_range(spec.radius_min..spec.radius_max)
-        } else {
-            spec.radius_min
-        }
+        if spec.radius_max > spec.radius_min { rng.random_range(spec.radius_min..spec.radius_max) } else { spec.radius_min }
     };
     let in_region = |p: DVec3, r: f64| match spec.region {
-        FillRegion::Box { min, max } => {
-            (p - DVec3::splat(r)).cmpge(min).all() && (p + DVec3::splat(r)).cmple(max).all()
-        }
+        FillRegion::Box { min, max } => (p - DVec3::splat(r)).cmpge(min).all() && (p + DVec3::splat(r)).cmple(max).all(),
         FillRegion::Bowl { wall, z_max } => {
             let w = &walls[wall];
             let local = w.state.rotation.inverse() * (p - w.state.translation);
@@ -154,7 +142,12 @@ pub fn place(
             // a region far larger than the fill (most sites outside the bowl, say) would be walked site by
             // site: refuse before that takes for ever
             if n.x * n.y * n.z > 1e3 * spec.count as f64 + 1e7 {
-                return Err(Error::invalid("fill.region", format!("{nx} x {ny} x {nz} lattice sites"), format!("far more sites than the {} spheres to place", spec.count), "make the fill region fit the fill (a few times its volume)"));
+                return Err(Error::invalid(
+                    "fill.region",
+                    format!("{nx} x {ny} x {nz} lattice sites"),
+                    format!("far more sites than the {} spheres to place", spec.count),
+                    "make the fill region fit the fill (a few times its volume)",
+                ));
             }
             'outer: for k in 0..nz {
                 for j in 0..ny {
@@ -164,12 +157,7 @@ pub fn place(
                         }
                         let r = radius(&mut rng);
                         let site = lower + (DVec3::new(i as f64, j as f64, k as f64) + DVec3::splat(0.5)) * a;
-                        let p = site
-                            + DVec3::new(
-                                rng.random_range(-jitter..=jitter),
-                                rng.random_range(-jitter..=jitter),
-                                rng.random_range(-jitter..=jitter),
-                            );
+                        let p = site + DVec3::new(rng.random_range(-jitter..=jitter), rng.random_range(-jitter..=jitter), rng.random_range(-jitter..=jitter));
                         if in_region(p, r) && fits(&placed, &grid, p, r, &mut buf) {
                             grid.entry(key(p)).or_default().push(placed.len());
                             placed.push(init(p, r, density, spec.material));
@@ -186,14 +174,7 @@ pub fn place(
 }
 
 fn init(pos: DVec3, radius: f64, density: f64, material: u16) -> ParticleInit {
-    ParticleInit {
-        pos,
-        vel: DVec3::ZERO,
-        omega: DVec3::ZERO,
-        radius,
-        density,
-        material,
-    }
+    ParticleInit { pos, vel: DVec3::ZERO, omega: DVec3::ZERO, radius, density, material }
 }
 
 /// World-frame box in which centres are drawn (for a lattice, its first site is the lower corner).
@@ -203,9 +184,7 @@ fn region_bounds(spec: &FillSpec, walls: &[Wall]) -> (DVec3, DVec3) {
         FillRegion::Box { min, max } => (min + DVec3::splat(r), max - DVec3::splat(r)),
         FillRegion::Bowl { wall, z_max } => {
             let w = &walls[wall];
-            let WallShape::Bowl(b) = &w.shape else {
-                unreachable!("validated: fill region wall is a bowl")
-            };
+            let WallShape::Bowl(b) = &w.shape else { unreachable!("validated: fill region wall is a bowl") };
             let ro = b.outer_radius - r;
             let lo = DVec3::new(-ro, -ro, b.floor_z + r);
             let hi = DVec3::new(ro, ro, z_max - r);

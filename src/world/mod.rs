@@ -107,9 +107,7 @@ impl Particles {
 
     /// Gravitational potential energy relative to the origin, -m g.x [J].
     pub fn potential_energy(&self, gravity: DVec3) -> f64 {
-        (0..self.len())
-            .map(|k| -self.mass(k) * gravity.dot(self.pos[k]))
-            .sum()
+        (0..self.len()).map(|k| -self.mass(k) * gravity.dot(self.pos[k])).sum()
     }
 
     pub fn total_mass(&self) -> f64 {
@@ -123,11 +121,7 @@ impl Particles {
 
     /// Angular momentum about the origin, orbital plus spin [kg m^2/s].
     pub fn angular_momentum(&self) -> DVec3 {
-        (0..self.len())
-            .map(|k| {
-                self.pos[k].cross(self.vel[k]) * self.mass(k) + self.omega[k] / self.inv_inertia[k]
-            })
-            .sum()
+        (0..self.len()).map(|k| self.pos[k].cross(self.vel[k]) * self.mass(k) + self.omega[k] / self.inv_inertia[k]).sum()
     }
 
     /// Indices ordered by id, for outputs.
@@ -151,8 +145,14 @@ pub struct PermuteScratch {
 
 /// `v` reordered by `order` (new index k takes old index `order[k] * group .. + group`, `group` items per
 /// index), through `tmp` (whose memory is kept); in parallel chunks on `team`.
-pub fn gather_groups<T: Copy + Default + Send + Sync>(v: &mut Vec<T>, order: &[u32], group: usize, tmp: &mut Vec<T>, team: Option<&crate::integrate::team::Team>) {
-    use crate::integrate::team::{for_each_task, DisjointMut};
+pub fn gather_groups<T: Copy + Default + Send + Sync>(
+    v: &mut Vec<T>,
+    order: &[u32],
+    group: usize,
+    tmp: &mut Vec<T>,
+    team: Option<&crate::integrate::team::Team>,
+) {
+    use crate::integrate::team::{DisjointMut, for_each_task};
     // one block per thread, cut as the team cuts a loop's tasks: each thread gathers about the part of the
     // sorted arrays that its pair-loop domains own in the steps after (a pure copy: the cut changes no
     // result). Timed per rebuild (temporary clock, box bed on two threads, one run each): 2x10^3 4.8-6.2

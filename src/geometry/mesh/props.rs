@@ -111,7 +111,7 @@ impl TriangleMesh {
         }
         let (lo, hi) = self.bounds();
         let scale = (hi - lo).max_element();
-        if !(s[0].abs() > 1e-12 * scale * scale * scale) {
+        if s[0].is_nan() || s[0].abs() <= 1e-12 * scale * scale * scale {
             return None;
         }
         let sign = s[0].signum();
