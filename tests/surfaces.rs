@@ -370,3 +370,65 @@ fn an_open_free_part_is_refused_with_its_open_edges() {
     assert!(e.contains("8 open edges") && e.contains("closed"), "{e}");
     assert!(Scene::from_toml(&scene("fixtured"), "t", dir.path(), &[]).is_ok());
 }
+
+/// A free part dropped in after the settle (`placement = "after_settle"`): while the media settle it is
+/// out of reach (the settled bed is the one the scene without the part gives, sphere for sphere); then it
+/// drops in at its pose, the media it overlaps are taken out (and counted), and the spin runs.
+#[test]
+fn a_part_dropped_in_after_the_settle_takes_out_the_media_it_overlaps() {
+    let dir = tempfile::tempdir().unwrap();
+    parts::write_stl(&dir.path().join("cube.stl"), &parts::closed_box(DVec3::splat(-0.015), DVec3::splat(0.015))).unwrap();
+    let base = r#"
+format_version = 1
+name = "drop"
+duration = 0.1
+[[materials]]
+name = "media"
+young_modulus = 5e7
+poisson_ratio = 0.25
+density = 2500.0
+restitution = 0.5
+friction = 0.4
+[[materials]]
+name = "steel"
+young_modulus = 5e7
+poisson_ratio = 0.3
+density = 7800.0
+restitution = 0.5
+friction = 0.3
+[[walls]]
+type = "box_mesh"
+min = [-0.1, -0.1, 0.0]
+max = [0.1, 0.1, 0.3]
+material = "steel"
+[fill]
+count = 600
+material = "media"
+radius = 0.004
+region = { type = "box", min = [-0.1, -0.1, 0.0], max = [0.1, 0.1, 0.06] }
+settle_time = 0.1
+"#;
+    let part = "[[workpieces]]\nname = \"cube\"\nfile = \"cube.stl\"\nposition = [0.0, 0.0, 0.03]\nmaterial = \"steel\"\nmode = \"free\"\nplacement = \"after_settle\"\n";
+    let run = |text: &str, out: &str| {
+        let scene = Scene::from_toml(text, "test", dir.path(), &[]).unwrap_or_else(|e| panic!("{e}"));
+        let summary = vibrobowl::runner::run_headless(&scene, &vibrobowl::runner::RunOptions::new(dir.path().join(out))).unwrap();
+        let settled: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join(out).join("settled.json")).unwrap()).unwrap();
+        (summary, settled["particles"].clone())
+    };
+    let (plain, bed) = run(base, "plain");
+    let (dropped, bed_with_part) = run(&format!("{base}{part}"), "dropped");
+    assert_eq!(bed, bed_with_part, "the waiting part changed the settle");
+    assert_eq!(plain.media_removed_for_parts, 0);
+    let removed = dropped.media_removed_for_parts;
+    assert!(removed > 5 && removed < 100, "{removed} media taken out for a 30 mm cube in a bed of 8 mm media");
+    assert_eq!(dropped.particles, 600 - removed);
+    assert_eq!(dropped.status, "completed");
+    // it falls into the hole it left and onto the bed below
+    let ts = std::fs::read_to_string(dir.path().join("dropped/timeseries.csv")).unwrap();
+    let header: Vec<&str> = ts.lines().next().unwrap().split(',').collect();
+    let z = header.iter().position(|h| *h == "cube_z").unwrap();
+    let last: f64 = ts.lines().last().unwrap().split(',').nth(z).unwrap().parse().unwrap();
+    assert!(last < 0.03 - 1e-3, "the part did not fall: z = {last}");
+    let cube = dropped.surfaces.iter().find(|s| s.name == "cube").unwrap();
+    assert!(cube.impacts > 0, "the media did not touch the dropped part: {cube:?}");
+}

@@ -571,6 +571,14 @@ impl LiveSim {
     }
 
     fn start_spin(&mut self) {
+        if let (Some(s), Some(scene)) = (self.stepper.as_mut(), self.scene.as_ref()) {
+            // free parts placed after the settle drop in now
+            match super::drop_parts(scene, s, self.options.threads, self.options.backend) {
+                Ok(n) if n > 0 => self.notice = Some(format!("the parts dropped in; {n} media they overlapped taken out")),
+                Ok(_) => {}
+                Err(e) => self.error = Some(e.to_string()),
+            }
+        }
         if let Some(s) = self.stepper.as_mut() {
             let t = s.world().time;
             s.machine_mut().start_spin(t);

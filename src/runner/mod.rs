@@ -152,6 +152,8 @@ pub struct Summary {
     pub sink_seconds: f64,
     /// What the media did to each wall and workpiece during the spin (empty without `output.surfaces`).
     pub surfaces: Vec<crate::surface::SurfaceSummary>,
+    /// Media taken out where free parts were dropped in after the settle (`placement = "after_settle"`).
+    pub media_removed_for_parts: usize,
 }
 
 /// Container motion and media flow over the last shaft periods of the run.
@@ -427,6 +429,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         machine: None,
         sink_seconds: 0.0,
         surfaces: Vec::new(),
+        media_removed_for_parts: 0,
     };
     let mut samples: Vec<MachineSample> = match &resume {
         Some(ck) => ck
@@ -488,6 +491,11 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                     if scene.fill.is_some() {
                         state::SettledState::of(stepper.world()).write(&out.join("settled.json"))?;
                     }
+                }
+                let removed = drop_parts(scene, &mut stepper, opts.threads, opts.backend)?;
+                if removed > 0 {
+                    summary.media_removed_for_parts = removed;
+                    summary.particles = stepper.world().particles.len();
                 }
                 let t_spin = stepper.world().time;
                 stepper.machine_mut().start_spin(t_spin);
@@ -578,7 +586,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     summary.sim_time = w.time;
     summary.wall_seconds = wall;
     // the steps of this invocation (a resumed run counts from its checkpoint)
-    summary.particle_steps_per_second = n as f64 * (w.step - first_step) as f64 / wall.max(1e-9);
+    summary.particle_steps_per_second = w.particles.len() as f64 * (w.step - first_step) as f64 / wall.max(1e-9);
     summary.kinetic_energy = ke;
     summary.rotational_energy = re;
     summary.contacts = stepper.stats().contacts;
@@ -646,6 +654,54 @@ fn write_vtk_frame(out: &std::path::Path, s: &dyn Stepper, wear: &[Option<(f64, 
         Some(acc) => io::vtk::write_surfaces(out, s.world(), acc, wear, Some(frames.len() - 1)),
         None => Ok(()),
     }
+}
+
+/// Drops the free parts that wait for the end of the settle (`placement = "after_settle"`) in at their
+/// pose: the media they would overlap (touching or inside the part) are taken out, the others keep their
+/// state and are numbered again in id order, and the engine is built afresh from that state (contact
+/// histories start anew). Returns how many media were taken out (0, and nothing done, without such parts).
+pub fn drop_parts(scene: &Scene, stepper: &mut Box<dyn Stepper>, threads: usize, backend: Backend) -> Result<usize> {
+    if !stepper.world().bodies.iter().any(|b| b.parked) {
+        return Ok(0);
+    }
+    let mut world = stepper.world().clone();
+    for b in &mut world.bodies {
+        b.parked = false;
+    }
+    for b in &world.bodies {
+        b.place(&mut world.walls[b.wall]);
+    }
+    let parts: Vec<usize> = world.bodies.iter().map(|b| b.wall).collect();
+    let p = &world.particles;
+    let mut order = Vec::new();
+    p.by_id(&mut order);
+    let mut kept = Particles::default();
+    let mut buf = crate::geometry::ContactBuf::default();
+    for &k in &order {
+        let k = k as usize;
+        let hit = parts.iter().any(|&w| {
+            let wall = &world.walls[w];
+            let local = wall.state.rotation.inverse() * (p.pos[k] - wall.state.translation);
+            buf.clear();
+            wall.shape.contacts(local, p.radius[k], &mut buf);
+            !buf.is_empty() || matches!(&wall.shape, crate::geometry::WallShape::Mesh(m) if m.contains(local))
+        });
+        if !hit {
+            kept.push(&p.init_of(k));
+        }
+    }
+    let removed = p.len() - kept.len();
+    if kept.is_empty() {
+        return Err(Error::invalid(
+            "workpieces",
+            "placement = \"after_settle\"",
+            "the dropped parts overlap every medium",
+            "drop the parts where the bed is, not over all of it",
+        ));
+    }
+    world.particles = kept;
+    *stepper = build_stepper_on(scene, world, threads, backend).0;
+    Ok(removed)
 }
 
 /// Builds a snapshot and hands it to the sink; adds the time it took to `seconds`.

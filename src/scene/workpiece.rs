@@ -65,18 +65,18 @@ pub(super) fn build(
                 ));
             }
         };
-        match w.placement.as_deref() {
-            None | Some("before_fill") => {}
+        let after_settle = match w.placement.as_deref() {
+            None | Some("before_fill") => false,
+            Some("after_settle") if free => true,
             Some("after_settle") => {
-                return Err(Error::invalid(
-                    key("placement"),
-                    "\"after_settle\"",
-                    "dropping a part in after the settle is not in this build",
-                    "use placement = \"before_fill\" (the fill is placed round the part)",
-                ));
+                let fix = "use placement = \"before_fill\", or mode = \"free\" to drop the part in";
+                return Err(Error::invalid(key("placement"), "\"after_settle\"", "a fixtured part is in its fixture from the start", fix));
             }
-            Some(other) => return Err(Error::invalid(key("placement"), format!("\"{other}\""), "unknown placement", "use placement = \"before_fill\"")),
-        }
+            Some(other) => {
+                let fix = "use \"before_fill\" (the media are filled round the part) or \"after_settle\" (a free part dropped in at its pose after the settle)";
+                return Err(Error::invalid(key("placement"), format!("\"{other}\""), "unknown placement", fix));
+            }
+        };
         if !free && w.corner_radius.is_some() {
             return Err(Error::invalid(
                 key("corner_radius"),
@@ -118,6 +118,7 @@ pub(super) fn build(
         let mut wall = Wall::new(WallShape::Mesh(Arc::new(surface)), material);
         wall.name = w.name.clone();
         wall.kind = "workpiece";
+        let body = body.map(|b| FreeBody { parked: after_settle, ..b });
         if let Some(b) = &body {
             b.place(&mut wall);
         }
@@ -169,6 +170,7 @@ fn free_body(
         wall_contact_force: DVec3::ZERO,
         corner_radius,
         material,
+        parked: false,
     };
     Ok((surface, Some(body)))
 }

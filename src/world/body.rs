@@ -19,6 +19,10 @@ use glam::{DMat3, DQuat, DVec3};
 /// Slip speed below which the part's wall friction is viscous rather than Coulomb [m/s].
 pub const SLIP_REGULARISATION: f64 = 1e-3;
 
+/// Where a part waits to be dropped in (`placement = "after_settle"`): its wall this far above the bowl
+/// frame's origin [m], out of every sphere's reach, still (see [`crate::runner::drop_parts`]).
+pub const PARKED_HEIGHT: f64 = 1e4;
+
 /// A free part's rigid-body state.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FreeBody {
@@ -41,6 +45,9 @@ pub struct FreeBody {
     /// Rounding of the part's corners where they touch a wall [m].
     pub corner_radius: f64,
     pub material: u16,
+    /// Waiting out of reach until the settle ends (then dropped in at its pose).
+    #[serde(default)]
+    pub parked: bool,
 }
 
 impl FreeBody {
@@ -50,11 +57,17 @@ impl FreeBody {
 
     /// Half kick (the container's, [`crate::integrate::rigid::kick`]).
     pub fn kick(&mut self, h: f64) {
+        if self.parked {
+            return;
+        }
         crate::integrate::rigid::kick(&mut self.velocity, &mut self.angular_velocity, self.force, self.torque, self.mass, self.inertia, self.rotation, h);
     }
 
     /// Drift ([`crate::integrate::rigid::drift`]).
     pub fn drift(&mut self, dt: f64) {
+        if self.parked {
+            return;
+        }
         crate::integrate::rigid::drift(&mut self.position, &mut self.rotation, self.velocity, self.angular_velocity, dt);
     }
 
@@ -62,7 +75,7 @@ impl FreeBody {
     pub fn place(&self, wall: &mut Wall) {
         let s = &mut wall.state;
         s.rotation = self.rotation;
-        s.translation = self.position;
+        s.translation = if self.parked { DVec3::new(0.0, 0.0, PARKED_HEIGHT) } else { self.position };
         s.velocity = self.velocity;
         s.angular_velocity = self.angular_velocity;
     }
@@ -83,7 +96,7 @@ impl FreeBody {
 pub fn evaluate(bodies: &mut [FreeBody], walls: &mut [Wall], gravity: DVec3, pairs: &PairTable) {
     let mut buf = ContactBuf::default();
     let free: Vec<usize> = bodies.iter().map(|b| b.wall).collect();
-    for body in bodies.iter_mut() {
+    for body in bodies.iter_mut().filter(|b| !b.parked) {
         let own = &walls[body.wall];
         let mut force = gravity * body.mass + own.state.reaction_force;
         let mut torque = own.state.reaction_torque;
