@@ -1341,6 +1341,7 @@ fn surface_event(
         normal_force: resp.normal_force,
         dissipated: -(resp.normal_force - resp.normal_elastic) * v_n * dt,
         sliding: if resp.sliding { resp.tangential.dot(slip).abs() * dt } else { 0.0 },
+        tangential: -resp.tangential.dot(slip) * dt,
         load_slide: resp.normal_force.max(0.0) * slip.length() * dt,
     }
 }

@@ -33,6 +33,10 @@ pub struct CellTotals {
     pub dissipated_normal_work: f64,
     /// [J]
     pub sliding_work: f64,
+    /// The tangential force's whole work against the slip, sticking or sliding, `sum -F_t . v_slip dt` [J]
+    /// (while sticking it is mostly the tangential spring's stored energy, given back later).
+    #[serde(default)]
+    pub tangential_work: f64,
     /// [N]
     pub max_normal_force: f64,
     /// Archard's load times sliding distance, `sum F_n |v_slip| dt` [N m].
@@ -53,6 +57,8 @@ pub struct SurfaceEvent {
     pub dissipated: f64,
     /// This step's sliding work [J] (0 while sticking).
     pub sliding: f64,
+    /// This step's tangential work, sticking or sliding [J].
+    pub tangential: f64,
     /// This step's `F_n |v_slip| dt` [N m].
     pub load_slide: f64,
 }
@@ -67,6 +73,7 @@ impl CellTotals {
         self.normal_impulse += e.normal_force * dt;
         self.dissipated_normal_work += e.dissipated;
         self.sliding_work += e.sliding;
+        self.tangential_work += e.tangential;
         self.max_normal_force = self.max_normal_force.max(e.normal_force);
         self.load_sliding_distance += e.load_slide;
     }
@@ -78,6 +85,7 @@ impl CellTotals {
         self.impact_energy += o.impact_energy;
         self.dissipated_normal_work += o.dissipated_normal_work;
         self.sliding_work += o.sliding_work;
+        self.tangential_work += o.tangential_work;
         self.max_normal_force = self.max_normal_force.max(o.max_normal_force);
         self.load_sliding_distance += o.load_sliding_distance;
     }
@@ -156,6 +164,8 @@ pub struct SurfaceSummary {
     pub sliding_work_j: f64,
     /// The normal damping's work (the tangential part is `sliding_work_j`).
     pub dissipated_work_j: f64,
+    /// The tangential force's whole work against the slip, sticking or sliding.
+    pub tangential_work_j: f64,
     pub max_normal_force_n: f64,
     /// Archard wear; null without the material's `wear_coefficient` and `hardness`.
     pub wear_volume_m3: Option<f64>,
@@ -196,6 +206,7 @@ impl SurfaceSummary {
             impact_energy_j: t.impact_energy,
             sliding_work_j: t.sliding_work,
             dissipated_work_j: t.dissipated_normal_work,
+            tangential_work_j: t.tangential_work,
             max_normal_force_n: t.max_normal_force,
             wear_volume_m3: info.wear.map(|(k, h)| k / h * t.load_sliding_distance),
             mean_pressure_pa: if seconds > 0.0 { per(t.normal_impulse / seconds) } else { None },

@@ -432,3 +432,28 @@ settle_time = 0.1
     let cube = dropped.surfaces.iter().find(|s| s.name == "cube").unwrap();
     assert!(cube.impacts > 0, "the media did not touch the dropped part: {cube:?}");
 }
+
+/// The accounts close a sphere's energy balance: a sphere thrown spinning at the plate under gravity
+/// bounces, slides and rolls; what its mechanical energy (kinetic, rotational, potential, and the contact's
+/// elastic energy at the end) lost is what the plate's accounts took, normal damping plus the tangential
+/// force's work. 1 %: the discrete work (forces against the half-step velocity, t_c / 1800 a step) and the
+/// tangential spring's energy left at the end are far below it.
+#[test]
+fn the_accounts_close_a_bouncing_spheres_energy_balance() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = plate_scene(dir.path(), 4, "position = [0.0, -0.03, 0.02]\nvelocity = [0.3, 0.1, -0.5]\nangular_velocity = [0.0, 20.0, 0.0]", "");
+    let energy = |s: &dyn Stepper| {
+        let p = &s.world().particles;
+        let (t, r) = p.kinetic_energy();
+        t + r + p.potential_energy(s.world().gravity) + s.contact_elastic_energy()
+    };
+    let mut s = build_stepper(&scene, build_world(&scene).unwrap(), 1);
+    s.record_surfaces(true);
+    let e0 = energy(s.as_ref());
+    s.step_n(600_000).unwrap();
+    let lost = e0 - energy(s.as_ref());
+    let t = s.surfaces().unwrap().wall_total(0);
+    assert!(t.impacts >= 2 && t.sliding_work > 0.0, "it should bounce and slide: {t:?}");
+    let taken = t.dissipated_normal_work + t.tangential_work;
+    assert!(lost > 0.0 && rel(taken, lost) < 0.01, "lost {lost} J, accounted {taken} J ({t:?})");
+}
