@@ -327,6 +327,8 @@ struct ChunkStats {
     max_overlap_ratio: f64,
     /// Time the chunk took [s] (for the stage shares of the interleaved passes).
     seconds: f64,
+    /// With surface accounting: the pair contacts' damping and tangential work this step [J].
+    contact_work: f64,
 }
 
 impl ChunkStats {
@@ -337,6 +339,7 @@ impl ChunkStats {
             dropped: self.dropped + o.dropped,
             max_overlap_ratio: self.max_overlap_ratio.max(o.max_overlap_ratio),
             seconds: self.seconds + o.seconds,
+            contact_work: self.contact_work + o.contact_work,
         }
     }
 }
@@ -584,6 +587,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                     s.add_whole(&c.whole);
                 }
                 s.seconds += self.dt;
+                s.media_contact_work += pair_stats.contact_work;
             }
             self.onsets_unknown = false;
         }
@@ -622,6 +626,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         self.forces_current = true;
     }
     #[inline(always)]
+    /// One pair's contact; with `account`, its damping and tangential work against the relative motion is
+    /// added to `stats.contact_work` (the media-media share of the surface accounts' energy balance).
+    #[allow(clippy::too_many_arguments)]
     fn pair_kernel(
         law: &ContactLaw<N, T, R>,
         table: &PairTable,
@@ -630,6 +637,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         j: usize,
         history: &mut History<T, R>,
         dt: f64,
+        account: bool,
         stats: &mut ChunkStats,
     ) -> Option<PairOut> {
         let d = p.pos[i] - p.pos[j];
@@ -674,6 +682,10 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             },
         };
         let resp = law.respond(history, table.get(p.material[i], p.material[j]), &k, dt);
+        if account {
+            let v_n = k.v_rel.dot(n);
+            stats.contact_work -= ((resp.normal_force - resp.normal_elastic) * v_n + resp.tangential.dot(k.v_rel - n * v_n)) * dt;
+        }
         let mut out = PairOut { force: resp.force, ..Default::default() };
         if T::ENABLED {
             let c = n.cross(resp.tangential);
@@ -825,7 +837,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 let (mut fi, mut ti) = (f[li], t[li]);
                 for p in a..b {
                     let lj = nl.pair_j[p] as usize - w0;
-                    if let Some(o) = Self::pair_kernel(law, table, view, li, lj, &mut hist[p - p0], dt, &mut s) {
+                    if let Some(o) = Self::pair_kernel(law, table, view, li, lj, &mut hist[p - p0], dt, account, &mut s) {
                         fi += o.force;
                         f[lj] -= o.force;
                         if T::ENABLED || R::ENABLED {
@@ -837,7 +849,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                 if let Some(buf) = buf.as_deref_mut() {
                     for p in b..end {
                         let j = nl.pair_j[p];
-                        if let Some(o) = Self::pair_kernel(law, table, view, li, j as usize - w0, &mut hist[p - p0], dt, &mut s) {
+                        if let Some(o) = Self::pair_kernel(law, table, view, li, j as usize - w0, &mut hist[p - p0], dt, account, &mut s) {
                             fi += o.force;
                             if T::ENABLED || R::ENABLED {
                                 ti += o.torque_i;

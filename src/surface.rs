@@ -98,12 +98,16 @@ pub struct SurfaceAccounts {
     pub walls: Vec<Vec<CellTotals>>,
     /// Simulated time accounted [s].
     pub seconds: f64,
+    /// The media-media contacts' damping and tangential work against their relative motion over that time
+    /// [J]: with the walls' dissipated and tangential work, every contact's share of an energy balance.
+    #[serde(default)]
+    pub media_contact_work: f64,
 }
 
 impl SurfaceAccounts {
     /// Zeroed totals, `cells[w]` cells for wall w.
     pub fn new(cells: impl IntoIterator<Item = usize>) -> Self {
-        SurfaceAccounts { walls: cells.into_iter().map(|c| vec![CellTotals::default(); c]).collect(), seconds: 0.0 }
+        SurfaceAccounts { walls: cells.into_iter().map(|c| vec![CellTotals::default(); c]).collect(), seconds: 0.0, media_contact_work: 0.0 }
     }
 
     /// Adds events (in the order given) of a step of `dt`.
@@ -126,6 +130,7 @@ impl SurfaceAccounts {
             w.fill(CellTotals::default());
         }
         self.seconds = 0.0;
+        self.media_contact_work = 0.0;
     }
 
     /// Wall w's totals over all its cells.

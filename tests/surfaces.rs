@@ -457,3 +457,48 @@ fn the_accounts_close_a_bouncing_spheres_energy_balance() {
     let taken = t.dissipated_normal_work + t.tangential_work;
     assert!(lost > 0.0 && rel(taken, lost) < 0.01, "lost {lost} J, accounted {taken} J ({t:?})");
 }
+
+/// The energy balance of the small bowl with a fixtured part through the start of the spin: the drive's
+/// work and the support dampers' equal the change of the media's and the container's kinetic and
+/// potential energy, the springs' and the contacts' elastic energy, and what every contact takes (the
+/// walls' and the part's dissipated and tangential work, the media-media contacts' damping and tangential
+/// work): within 1 % of the drive's work and 10 % of the contacts' share (the discrete contact work,
+/// forces against half-step velocities, and the drive's trapezoidal sum are well inside both).
+#[test]
+fn the_small_bowl_with_a_part_balances_its_energy() {
+    let presets = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
+    let text = std::fs::read_to_string(presets.join("bowl-small.toml")).unwrap()
+        + "\n[[workpieces]]\nname = \"ring\"\nfile = \"../assets/ring.stl\"\nposition = [0.2, 0.004, 0.024]\norientation_deg = [90.0, 0.0, 0.0]\nmaterial = \"bowl\"\nmode = \"fixtured\"\n";
+    let scene = Scene::from_toml(&text, "test", &presets, &[]).unwrap_or_else(|e| panic!("{e}"));
+    let mut s = build_stepper(&scene, build_world(&scene).unwrap(), 2);
+    s.step_n(20_000).unwrap();
+    let t = s.world().time;
+    s.machine_mut().start_spin(t);
+    s.record_surfaces(true);
+    let state = |s: &dyn Stepper| {
+        let w = s.world();
+        let (kt, kr) = w.particles.kinetic_energy();
+        let c = w.machine.container().unwrap();
+        let energy = kt + kr + w.particles.potential_energy(w.gravity) + c.kinetic_energy() - c.mass * w.gravity.dot(c.position)
+            + c.spring_energy()
+            + s.contact_elastic_energy();
+        (energy, c.drive_work, c.damper_work)
+    };
+    let (e0, drive0, damper0) = state(s.as_ref());
+    s.step_n(20_000).unwrap();
+    let (e1, drive1, damper1) = state(s.as_ref());
+    let acc = s.surfaces().unwrap();
+    let walls: f64 = (0..s.world().walls.len()).map(|w| acc.wall_total(w)).map(|c| c.dissipated_normal_work + c.tangential_work).sum();
+    let (drive, damper) = (drive1 - drive0, damper1 - damper0);
+    let taken = e1 - e0 + walls + acc.media_contact_work;
+    assert!(drive > 1.0 && acc.wall_total(1).impacts > 0, "drive {drive} J, ring {:?}", acc.wall_total(1));
+    // the contacts take under 1 % of the drive's work here, so the residual is held to a tenth of theirs
+    // too: a term left out (the walls' 0.024 J, the media's 0.010 J) fails (measured residual ~5e-4 J)
+    let residual = ((drive + damper) - taken).abs();
+    assert!(
+        residual < 0.01 * drive && residual < 0.1 * (walls + acc.media_contact_work),
+        "drive {drive} + dampers {damper} against the energy change {} + walls {walls} + media {}",
+        e1 - e0,
+        acc.media_contact_work
+    );
+}

@@ -154,6 +154,9 @@ pub struct Summary {
     pub surfaces: Vec<crate::surface::SurfaceSummary>,
     /// Media taken out where free parts were dropped in after the settle (`placement = "after_settle"`).
     pub media_removed_for_parts: usize,
+    /// With surface accounting: the media-media contacts' damping and tangential work over the accounted
+    /// time [J] (the walls' share is in `surfaces`).
+    pub media_contact_work_j: Option<f64>,
 }
 
 /// Container motion and media flow over the last shaft periods of the run.
@@ -430,6 +433,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         sink_seconds: 0.0,
         surfaces: Vec::new(),
         media_removed_for_parts: 0,
+        media_contact_work_j: None,
     };
     let mut samples: Vec<MachineSample> = match &resume {
         Some(ck) => ck
@@ -599,6 +603,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     let mut surfaces_written = Ok(());
     if let Some(acc) = stepper.surfaces() {
         summary.surfaces = infos.iter().zip(&acc.walls).map(|(i, c)| crate::surface::SurfaceSummary::of(i, c, acc.seconds)).collect();
+        summary.media_contact_work_j = Some(acc.media_contact_work);
         surfaces_written = io::vtk::write_surfaces(out, stepper.world(), acc, &wear, None);
     }
     // the sink is closed however the run ended, so a recording is readable up to its last frame
