@@ -209,12 +209,20 @@ struct ChunkWallMemory<H> {
 }
 
 /// One particle chunk's surface accounting in a wall pass: the events on mesh triangles (added to the
-/// totals in order after the pass), and per wall the sum on an analytic wall (one cell).
+/// totals in order after the pass), and per wall the sum on an analytic wall (one cell). A cache line of
+/// its own, and each wall's sum too: tasks of neighbouring chunks write them at once (sharing lines, the
+/// accounting cost 8 % of a two-thread step instead of 3).
 #[derive(Debug, Clone, Default)]
+#[repr(align(64))]
 struct ChunkSurfaces {
     events: Vec<SurfaceEvent>,
-    whole: Vec<crate::surface::CellTotals>,
+    whole: Vec<WholeWall>,
 }
+
+/// An analytic wall's sum in one chunk, on a cache line of its own.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(align(64))]
+struct WholeWall(crate::surface::CellTotals);
 
 /// The key of an empty slot in a checkpoint's dense table of wall-contact histories.
 const EMPTY: u32 = u32::MAX;
@@ -584,7 +592,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             if let Some(s) = self.surfaces.as_mut() {
                 for c in &self.surface_events {
                     s.add_events(&c.events, self.dt);
-                    s.add_whole(&c.whole);
+                    for (w, t) in c.whole.iter().enumerate() {
+                        s.walls[w][0].merge(&t.0);
+                    }
                 }
                 s.seconds += self.dt;
                 s.media_contact_work += pair_stats.contact_work;
@@ -981,7 +991,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
                             // an analytic wall is one cell: summed here, in the chunk's order
                             match wall.shape {
                                 crate::geometry::WallShape::Mesh(_) => ev.events.push(e),
-                                _ => ev.whole[w].add(&e, dt),
+                                _ => ev.whole[w].0.add(&e, dt),
                             }
                         }
                         if let Some(impacts) = impacts.as_deref_mut() {
@@ -1621,11 +1631,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             + self.wall_partials.capacity() * size_of::<WallPartial>()
             + (self.pair_stats.capacity() + self.particle_stats.capacity()) * size_of::<ChunkStats>()
             + self.impact_partials.capacity() * size_of::<ImpactHistogram>()
-            + self
-                .surface_events
-                .iter()
-                .map(|c| c.events.capacity() * size_of::<SurfaceEvent>() + c.whole.capacity() * size_of::<crate::surface::CellTotals>())
-                .sum::<usize>()
+            + self.surface_events.iter().map(|c| c.events.capacity() * size_of::<SurfaceEvent>() + c.whole.capacity() * size_of::<WholeWall>()).sum::<usize>()
             + self.surfaces.as_ref().map_or(0, |s| s.walls.iter().map(Vec::capacity).sum::<usize>() * size_of::<crate::surface::CellTotals>())
             + (self.crossings.start.capacity() + self.crossings.made.capacity()) * size_of::<usize>()
             + self.crossings.sphere.capacity() * 4;

@@ -117,13 +117,6 @@ impl SurfaceAccounts {
         }
     }
 
-    /// Adds per wall a sum made elsewhere to its first cell (an analytic wall's only one).
-    pub fn add_whole(&mut self, whole: &[CellTotals]) {
-        for (w, t) in whole.iter().enumerate() {
-            self.walls[w][0].merge(t);
-        }
-    }
-
     /// Back to zero (the app's "reset accumulators").
     pub fn reset(&mut self) {
         for w in &mut self.walls {
