@@ -4,7 +4,7 @@
 //! bit-identical totals for 1 and 2 threads, and accounting that never changes the trajectories.
 
 mod common;
-use common::rel;
+use common::{material, rel};
 use glam::DVec3;
 use std::path::Path;
 use vibrobowl::geometry::parts;
@@ -23,6 +23,7 @@ fn sphere_mass() -> f64 {
 /// `cells` x `cells` squares, in `dir`.
 fn plate_scene(dir: &Path, cells: usize, sphere: &str, extra: &str) -> Scene {
     parts::write_stl(&dir.join("plate.stl"), &parts::plate(0.1, 0.1, cells, cells)).unwrap();
+    let materials = material("media", 1e8, 0.25, RHO, 0.5, 0.3) + &material("steel", 2e11, 0.3, 7800.0, 0.5, 0.3);
     let text = format!(
         r#"
 format_version = 1
@@ -31,21 +32,7 @@ duration = 0.01
 {extra}
 [time_step]
 dt = 2e-7
-[[materials]]
-name = "media"
-young_modulus = 1e8
-poisson_ratio = 0.25
-density = {RHO}
-restitution = 0.5
-friction = 0.3
-[[materials]]
-name = "steel"
-young_modulus = 2e11
-poisson_ratio = 0.3
-density = 7800.0
-restitution = 0.5
-friction = 0.3
-[[particles]]
+{materials}[[particles]]
 {sphere}
 radius = {R}
 material = "media"
@@ -263,6 +250,7 @@ material = "m"
 /// A closed cube as a free part in `dir`, with a plane floor and one far sphere (a scene needs media).
 fn cube_scene(dir: &Path, side: f64, centre: [f64; 3], gravity: &str, sphere: &str) -> Scene {
     parts::write_stl(&dir.join("cube.stl"), &parts::closed_box(DVec3::splat(-side / 2.0), DVec3::splat(side / 2.0))).unwrap();
+    let materials = material("media", 1e8, 0.25, RHO, 0.5, 0.3) + &material("steel", 1e8, 0.3, 7800.0, 0.3, 0.3);
     let text = format!(
         r#"
 format_version = 1
@@ -270,21 +258,7 @@ duration = 1.0
 {gravity}
 [time_step]
 dt = 2e-6
-[[materials]]
-name = "media"
-young_modulus = 1e8
-poisson_ratio = 0.25
-density = {RHO}
-restitution = 0.5
-friction = 0.3
-[[materials]]
-name = "steel"
-young_modulus = 1e8
-poisson_ratio = 0.3
-density = 7800.0
-restitution = 0.3
-friction = 0.3
-[[walls]]
+{materials}[[walls]]
 type = "plane"
 point = [0.0, 0.0, 0.0]
 normal = [0.0, 0.0, 1.0]
