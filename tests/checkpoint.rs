@@ -103,6 +103,29 @@ fn a_damaged_checkpoint_is_refused_by_its_checksum() {
     assert!(!ok && e.contains("checksum"), "cut file: {e}");
 }
 
+/// Resuming into an `--out` whose CSV is shorter than the checkpoint's offset is refused, naming the file,
+/// and leaves it as it was (it is not padded with zero bytes).
+#[test]
+fn a_resume_into_cut_outputs_is_refused_and_pads_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = preset("bowl-small.toml");
+    run(&[small.as_str(), "--duration", "0.02", "--checkpoint-every", "0.01", "--set", "fill.count=40"], dir.path());
+    let ts = dir.path().join("timeseries.csv");
+    let cut = std::fs::read(&ts).unwrap()[..40].to_vec();
+    std::fs::write(&ts, &cut).unwrap();
+    let ck = dir.path().join("checkpoint.vbck");
+    let o = vibrobowl()
+        .args(["run", "--headless", "--quiet", &small, "--set", "fill.count=40", "--duration", "0.03", "--resume"])
+        .arg(&ck)
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("timeseries.csv") && e.contains("fewer than"), "{e}");
+    assert_eq!(std::fs::read(&ts).unwrap(), cut, "the cut file was changed");
+}
+
 /// Parses a .vtp file fully (well-formed XML) and returns NumberOfPoints and the names and value counts of
 /// its DataArrays.
 fn parse_vtp(path: &Path) -> (usize, Vec<(String, usize)>) {

@@ -154,3 +154,21 @@ fn the_phase_sweep_preset_plans_the_phase_study() {
     assert!(plan.shared_fill && plan.base.ends_with("presets/paper-table1.toml"));
     assert_eq!(plan.duration, Some(3.0));
 }
+
+/// A sweep of absurd size (a range of 4e9 steps, or values x repeats past the bound) is refused by name
+/// before anything is allocated or run.
+#[test]
+fn an_absurdly_large_sweep_is_refused_before_it_is_planned() {
+    for vary in [
+        "[[vary]]\nkey = \"drive.omega\"\nrange = { from = 100.0, to = 200.0, steps = 4000000000 }\n",
+        "repeats = 100\n[[vary]]\nkey = \"drive.omega\"\nrange = { from = 100.0, to = 200.0, steps = 2000 }\n",
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let file = sweep_file(dir.path(), vary, "");
+        let t = Instant::now();
+        let o = vibrobowl().args(["sweep"]).arg(&file).arg("--out").arg(dir.path().join("out")).output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && e.contains("too many points") && e.contains("fix"), "{e}");
+        assert!(t.elapsed() < Duration::from_secs(10) && !dir.path().join("out/points").exists());
+    }
+}

@@ -33,6 +33,17 @@ impl CsvSink {
     pub fn append(path: &Path, len: u64) -> Result<Self> {
         let err = |source| Error::Output { path: path.to_path_buf(), source };
         let file = std::fs::OpenOptions::new().write(true).open(path).map_err(err)?;
+        // shorter than the checkpoint's offset: not (or no longer) the file the run wrote; cutting it
+        // "back" would pad it with zero bytes
+        let have = file.metadata().map_err(err)?.len();
+        if have < len {
+            return Err(Error::invalid(
+                "--resume",
+                path.display(),
+                format!("it holds {have} bytes, fewer than the {len} the checkpoint was taken after"),
+                "resume into the --out folder of the run that wrote the checkpoint, with its CSV files whole",
+            ));
+        }
         file.set_len(len).map_err(err)?;
         drop(file);
         let file = std::fs::OpenOptions::new().append(true).open(path).map_err(err)?;

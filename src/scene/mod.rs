@@ -25,6 +25,9 @@ pub const FORMAT_VERSION: u32 = 1;
 /// The farthest a particle may start from the origin [m].
 pub const MAX_COORDINATE: f64 = 1e3;
 
+/// The most triangles a `box_mesh` wall may be cut into (about 200 MB of mesh, grid and accounts).
+pub const MAX_BOX_TRIANGLES: f64 = 2e6;
+
 /// Normal contact law as chosen by the scene.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub enum NormalSpec {
@@ -543,11 +546,15 @@ impl Scene {
                     let (lo, hi) = (vec3(&key("min"), *min)?, vec3(&key("max"), *max)?);
                     let cell = cell.map(|c| positive(&key("cell"), c, "a cell size in m, e.g. 0.03")).transpose()?;
                     if let Some(c) = cell {
-                        if ((hi - lo).max_element() / c) > 1e4 {
+                        // the triangles it would make (floor and four sides, two a square), counted
+                        // before any is: its grid and its per-triangle accounts grow with them
+                        let n = ((hi - lo) / c).ceil().max(DVec3::ONE);
+                        let triangles = 2.0 * (n.x * n.y + 2.0 * n.z * (n.x + n.y));
+                        if !(triangles <= MAX_BOX_TRIANGLES) {
                             return Err(Error::invalid(
                                 key("cell"),
                                 c,
-                                "would split the box into more than 1e4 x 1e4 squares a face",
+                                format!("would split the box into {triangles:.3e} triangles (at most {MAX_BOX_TRIANGLES:e})"),
                                 "use a cell of a few sphere diameters",
                             ));
                         }

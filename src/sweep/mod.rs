@@ -156,6 +156,10 @@ impl SweepFile {
                 (Some(values), None) if !values.is_empty() => columns.push((v.key.clone(), Some(values.iter().map(value_text).collect()), None)),
                 (None, Some(r)) if r.from.is_finite() && r.to.is_finite() => {
                     let grid = match (self.sample.mode, r.steps) {
+                        (SampleMode::Grid, Some(n)) if n as usize > MAX_POINTS => {
+                            let fix = format!("give at most {MAX_POINTS} steps (a sweep holds at most {MAX_POINTS} points)");
+                            return Err(bad(&format!("{key}.range.steps"), n, "too many points for one sweep", &fix));
+                        }
                         (SampleMode::Grid, Some(n)) if n >= 1 => Some(
                             (0..n)
                                 .map(|i| if n == 1 { r.from } else { r.from + (r.to - r.from) * i as f64 / (n - 1) as f64 })
@@ -183,6 +187,16 @@ impl SweepFile {
                     ));
                 }
             }
+        }
+        // every point is planned in memory and run as its own process: bounded before anything is made
+        let per_row = self.repeats as usize;
+        let rows_wanted = match self.sample.mode {
+            SampleMode::Grid => columns.iter().try_fold(1usize, |n, c| n.checked_mul(c.1.as_ref().map_or(1, Vec::len))),
+            _ => Some(self.sample.points.unwrap_or(0) as usize),
+        };
+        if rows_wanted.and_then(|n| n.checked_mul(per_row)).is_none_or(|n| n > MAX_POINTS) {
+            let fix = format!("sweep at most {MAX_POINTS} points (values x repeats); split a larger study into several sweeps");
+            return Err(bad("vary", format!("{rows_wanted:?} x {per_row} repeats"), "too many points for one sweep", &fix));
         }
         let rows: Vec<Vec<String>> = match self.sample.mode {
             SampleMode::Grid => {
@@ -297,6 +311,9 @@ impl Plan {
         a
     }
 }
+
+/// The most points one sweep may hold.
+pub const MAX_POINTS: usize = 100_000;
 
 /// Where the shared fill of a seed lives: one fill per seed, so that repeats over seeds start from other
 /// beds (one fill for all would make every repeat the same run).
