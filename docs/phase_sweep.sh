@@ -13,9 +13,9 @@ cargo build --release --quiet
 B=./target/release/vibrobowl
 mkdir -p "$OUT"
 if [[ ! -f "$OUT/fill/settled.json" ]]; then
-  $B run presets/paper-table1.toml --headless --quiet --duration 1e-4 --out "$OUT/fill"
+  $B run presets/paper-table1.toml --headless --quiet --overwrite --duration 1e-4 --out "$OUT/fill"
 fi
-for p in $PHASES; do echo "$p"; done | xargs -P 2 -I{} $B run presets/paper-table1.toml --headless --quiet \
+for p in $PHASES; do echo "$p"; done | xargs -P 2 -I{} $B run presets/paper-table1.toml --headless --quiet --overwrite \
   --start-from "$OUT/fill/settled.json" --set drive.phase_deg={} --duration "$DURATION" --out "$OUT/phase-{}"
 python3 - "$OUT" "$DURATION" $PHASES <<'PY' > docs/phase-sweep.md
 import json, sys

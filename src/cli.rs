@@ -38,6 +38,9 @@ pub enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        /// Replace the outputs of another run in --out (else such a folder is refused).
+        #[arg(long)]
+        overwrite: bool,
         /// Start from the settled.json of an earlier run (skips the fill and settle).
         #[arg(long, value_name = "FILE")]
         start_from: Option<PathBuf>,

@@ -209,6 +209,7 @@ fn main() -> ExitCode {
             backend,
             set,
             quiet,
+            overwrite,
             start_from,
             checkpoint_every,
             resume,
@@ -235,6 +236,7 @@ fn main() -> ExitCode {
                 }
                 let opts = RunOptions {
                     out_dir: out.clone(),
+                    overwrite,
                     duration,
                     threads: threads.max(1),
                     progress: !quiet,

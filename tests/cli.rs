@@ -310,3 +310,38 @@ fn a_negative_interval_is_refused_by_name() {
         assert!(!o.status.success() && err.contains(opt) && err.contains("positive") && !err.contains("-- -1"), "{opt}: {err}");
     }
 }
+
+/// An output folder is one run's: a second run into a folder holding another run's outputs is refused
+/// (nothing of the first is lost), `--overwrite` replaces them (no old file is left beside the new ones),
+/// and a second run while the first still writes there is refused, naming the first's process.
+#[test]
+fn an_output_folder_belongs_to_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = |extra: &[&str]| {
+        vibrobowl().args(["run", "--headless", "--quiet", &preset("box-settle.toml"), "--duration", "0.001", "--out"]).arg(&out).args(extra).output().unwrap()
+    };
+    assert!(run(&["--vtk-every", "0.0005"]).status.success());
+    assert!(out.join("vtk").exists());
+    let first = std::fs::read(out.join("summary.json")).unwrap();
+    let o = run(&[]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("another run's outputs") && e.contains("--overwrite"), "{e}");
+    assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), first, "the refused run touched the first's outputs");
+    // replaced: the first run's ParaView frames (this one writes none) are gone
+    assert!(run(&["--overwrite"]).status.success());
+    assert!(!out.join("vtk").exists() && !out.join("particles.pvd").exists(), "an old output was left beside the new ones");
+    assert!(!out.join(".vibrobowl.lock").exists(), "the lock outlived its run");
+    // a live run holds the folder
+    let busy = dir.path().join("busy");
+    let mut child = vibrobowl().args(["run", "--headless", "--quiet", &preset("bowl-small.toml"), "--duration", "30", "--out"]).arg(&busy).spawn().unwrap();
+    let t0 = std::time::Instant::now();
+    while !busy.join(".vibrobowl.lock").exists() && t0.elapsed().as_secs() < 30 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let o = vibrobowl().args(["run", "--headless", "--quiet", &preset("box-settle.toml"), "--overwrite", "--out"]).arg(&busy).output().unwrap();
+    let _ = child.kill();
+    let _ = child.wait();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains(&format!("process {}", child.id())), "{e}");
+}

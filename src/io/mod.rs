@@ -4,6 +4,7 @@
 //! summary is written at the end, whatever the end was.
 
 pub mod checkpoint;
+pub mod claim;
 #[cfg(feature = "rerun")]
 pub mod rerun_sink;
 pub mod vtk;

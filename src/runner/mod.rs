@@ -246,6 +246,8 @@ pub struct SettleReport {
 #[derive(Debug, Clone)]
 pub struct RunOptions {
     pub out_dir: PathBuf,
+    /// Replace another run's outputs in `out_dir` (else such a folder is refused).
+    pub overwrite: bool,
     /// Overrides the scene's duration [s].
     pub duration: Option<f64>,
     pub threads: usize,
@@ -268,6 +270,7 @@ impl RunOptions {
     /// Headless, quiet, one thread, nothing optional.
     pub fn new(out_dir: impl Into<PathBuf>) -> Self {
         RunOptions {
+            overwrite: false,
             out_dir: out_dir.into(),
             duration: None,
             threads: 1,
@@ -344,7 +347,8 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
 /// the run; the sink is finished however the run ends.
 pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut dyn FrameSink>) -> Result<Summary> {
     let out = &opts.out_dir;
-    std::fs::create_dir_all(out).map_err(|source| Error::Output { path: out.clone(), source })?;
+    // the folder is this run's while it writes (released however the run ends)
+    let _claim = io::claim::claim(out, opts.overwrite, opts.resume.is_some())?;
     std::fs::write(out.join("scene.txt"), scene.report()).map_err(|source| Error::Output { path: out.join("scene.txt"), source })?;
     let report = scene.report();
     let resume = match &opts.resume {

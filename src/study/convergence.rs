@@ -236,6 +236,8 @@ fn bowl(opts: &Options, rows: &mut Vec<Row>, spread: &mut Vec<(String, f64, f64,
             let mut ro = RunOptions::new(opts.out.join("runs").join(format!("bowl_dt{f}_seed{seed}")));
             ro.duration = Some(duration);
             ro.threads = opts.threads;
+            // the study's own folders: a study run again replaces them
+            ro.overwrite = true;
             let summary = run_headless(&scene, &ro)?;
             let m = summary
                 .machine

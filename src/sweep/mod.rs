@@ -294,6 +294,8 @@ impl Plan {
             self.base.display().to_string(),
             "--headless".into(),
             "--quiet".into(),
+            // a point's folder is the sweep's: an unfinished point runs again from the start
+            "--overwrite".into(),
             "--out".into(),
             dir.join("points").join(&p.id).display().to_string(),
             "--threads".into(),
@@ -359,6 +361,7 @@ pub fn prepare(sweep_path: &Path, dir: &Path, exe: &Path) -> Result<Plan> {
                 &plan.base.display().to_string(),
                 "--headless",
                 "--quiet",
+                "--overwrite",
                 "--duration",
                 "1e-6",
                 "--out",
