@@ -595,6 +595,15 @@ impl Scene {
         let density = |m: u16| materials[m as usize].density;
         for part in workpiece::build(&raw.workpieces, base_dir, r_max, &walls, &material_id, &density)? {
             match part.body {
+                Some(_) if bodies.len() == crate::world::body::MAX_FREE_PARTS => {
+                    let most = crate::world::body::MAX_FREE_PARTS;
+                    return Err(Error::invalid(
+                        "workpieces",
+                        raw.workpieces.len(),
+                        format!("more than {most} free parts"),
+                        format!("use at most {most} free parts (fixture the others)"),
+                    ));
+                }
                 Some(mut b) => {
                     b.wall = walls.len();
                     bodies.push(b);

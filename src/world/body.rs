@@ -19,6 +19,9 @@ use glam::{DMat3, DQuat, DVec3};
 /// Slip speed below which the part's wall friction is viscous rather than Coulomb [m/s].
 pub const SLIP_REGULARISATION: f64 = 1e-3;
 
+/// The most free parts a scene may have (they are stepped one by one, each against every wall).
+pub const MAX_FREE_PARTS: usize = 16;
+
 /// Where a part waits to be dropped in (`placement = "after_settle"`): its wall this far above the bowl
 /// frame's origin [m], out of every sphere's reach, still (see [`crate::runner::drop_parts`]).
 pub const PARKED_HEIGHT: f64 = 1e4;
@@ -95,7 +98,8 @@ impl FreeBody {
 /// state), and its corners' contacts with the other walls, whose reactions are added to those walls'.
 pub fn evaluate(bodies: &mut [FreeBody], walls: &mut [Wall], gravity: DVec3, pairs: &PairTable) {
     let mut buf = ContactBuf::default();
-    let free: Vec<usize> = bodies.iter().map(|b| b.wall).collect();
+    // the walls that are free parts' (a part's corners touch only the others); few, so looked up in place
+    let part_walls: [usize; MAX_FREE_PARTS] = std::array::from_fn(|k| bodies.get(k).map_or(usize::MAX, |b| b.wall));
     for body in bodies.iter_mut().filter(|b| !b.parked) {
         let own = &walls[body.wall];
         let mut force = gravity * body.mass + own.state.reaction_force;
@@ -103,7 +107,7 @@ pub fn evaluate(bodies: &mut [FreeBody], walls: &mut [Wall], gravity: DVec3, pai
         let WallShape::Mesh(mesh) = &own.shape else { continue };
         let (mesh, material) = (mesh.clone(), own.material);
         let mut contact_force = DVec3::ZERO;
-        for w in (0..walls.len()).filter(|w| !free.contains(w)) {
+        for w in (0..walls.len()).filter(|w| !part_walls.contains(w)) {
             let wall = &walls[w];
             let pair = pairs.get(material, wall.material);
             let to_local = wall.state.rotation.inverse();
