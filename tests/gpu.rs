@@ -174,7 +174,8 @@ fn the_small_bowl_on_the_gpu_moves_as_on_the_cpu() {
     let root = std::env::temp_dir().join(format!("vibrobowl-gpu-bowl-{}", std::process::id()));
     let spin = 0.45;
     let run = |seed: u64, backend: Backend, start: Option<std::path::PathBuf>| {
-        let out = root.join(format!("{backend:?}-{seed}"));
+        // a run from a settled state gets a folder of its own (the fill's holds that run's outputs)
+        let out = root.join(format!("{backend:?}-{seed}{}", if start.is_some() { "-from-settled" } else { "" }));
         let sc = vibrobowl::scene::Scene::load(std::path::Path::new("presets/bowl-small.toml"), &[format!("seed={seed}")]).unwrap();
         let mut o = RunOptions::new(&out);
         o.duration = Some(spin);

@@ -347,7 +347,17 @@ pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
 /// the run; the sink is finished however the run ends.
 pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut dyn FrameSink>) -> Result<Summary> {
     let out = &opts.out_dir;
-    // the folder is this run's while it writes (released however the run ends)
+    // the folder is this run's while it writes (released however the run ends); what the run starts from
+    // must not be among what --overwrite clears
+    let inside = |p: &Option<PathBuf>| p.as_ref().is_some_and(|p| p.parent().is_some_and(|d| d.canonicalize().ok() == out.canonicalize().ok()));
+    if opts.overwrite && inside(&opts.start_from) {
+        return Err(Error::invalid(
+            "--start-from",
+            opts.start_from.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
+            "it lies in the --out folder that --overwrite clears",
+            "copy it elsewhere first, or give another --out folder",
+        ));
+    }
     let _claim = io::claim::claim(out, opts.overwrite, opts.resume.is_some())?;
     std::fs::write(out.join("scene.txt"), scene.report()).map_err(|source| Error::Output { path: out.join("scene.txt"), source })?;
     let report = scene.report();
