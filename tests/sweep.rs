@@ -172,3 +172,51 @@ fn an_absurdly_large_sweep_is_refused_before_it_is_planned() {
         assert!(t.elapsed() < Duration::from_secs(10) && !dir.path().join("out/points").exists());
     }
 }
+
+/// A point stopped by a signal (status `interrupted`) is not finished: the sweep run again runs it.
+#[test]
+fn an_interrupted_point_is_run_again() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = sweep_file(tmp.path(), "[[vary]]\nkey = \"drive.phase_deg\"\nvalues = [0, 90]\n", "");
+    let out = tmp.path().join("out");
+    assert!(vibrobowl().arg("sweep").arg(&file).arg("--out").arg(&out).output().unwrap().status.success());
+    // mark the first point as a run that was interrupted
+    let summary = out.join("points/p0000/summary.json");
+    let text = std::fs::read_to_string(&summary).unwrap().replace("\"status\": \"completed\"", "\"status\": \"interrupted\"");
+    std::fs::write(&summary, text).unwrap();
+    let o = vibrobowl().arg("sweep").arg(&file).arg("--out").arg(&out).output().unwrap();
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && log.contains("skipped 1 finished before"), "{log}");
+    assert!(std::fs::read_to_string(&summary).unwrap().contains("\"status\": \"completed\""));
+}
+
+/// A sweep killed alone (SIGKILL to the parent only) leaves its running point's process without its
+/// parent: that process stops at its next step boundary (status `interrupted`), and the sweep started
+/// again runs the point once more, after it, to completion.
+#[test]
+fn a_killed_sweeps_orphan_stops_and_its_point_runs_again() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = sweep_file(tmp.path(), "workers = 1\n[[vary]]\nkey = \"drive.phase_deg\"\nvalues = [0, 90]\n", "");
+    let text = std::fs::read_to_string(&file).unwrap().replace("workers = 2\n", "").replace("duration = 0.15", "duration = 20.0");
+    std::fs::write(&file, text).unwrap();
+    let out = tmp.path().join("out");
+    let mut sweep = vibrobowl().arg("sweep").arg(&file).arg("--out").arg(&out).stderr(std::process::Stdio::null()).spawn().unwrap();
+    let rows = out.join("points/p0000/timeseries.csv");
+    let start = Instant::now();
+    while std::fs::read_to_string(&rows).map_or(true, |t| t.lines().count() < 5) {
+        assert!(start.elapsed() < Duration::from_secs(120), "the first point never started");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let orphan: u32 = std::fs::read_to_string(out.join("points/p0000/.vibrobowl.lock")).unwrap().trim().parse().unwrap();
+    sweep.kill().unwrap();
+    let _ = sweep.wait();
+    // the orphan sees its parent gone and stops at its next batch (20 s of spin take it ~6 s here)
+    let start = Instant::now();
+    while Path::new(&format!("/proc/{orphan}")).exists() && !std::fs::read_to_string(format!("/proc/{orphan}/stat")).unwrap_or_default().contains(") Z") {
+        assert!(start.elapsed() < Duration::from_secs(2), "the orphaned point process goes on");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = vibrobowl().arg("sweep").arg(&file).arg("--out").arg(&out).arg("--workers").arg("2").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(results(&out).iter().all(|r| r[3] == "completed"), "{:?}", results(&out));
+}

@@ -25,9 +25,12 @@ impl Drop for OutputClaim {
     }
 }
 
-/// Whether a process with this id runs now (Linux: /proc).
+/// Whether a process with this id runs now (Linux: /proc; a zombie, dead but not yet reaped, does not).
 fn alive(pid: u32) -> bool {
-    Path::new("/proc").join(pid.to_string()).exists()
+    let Ok(stat) = std::fs::read_to_string(Path::new("/proc").join(pid.to_string()).join("stat")) else { return false };
+    // "pid (name) S ...": the state follows the last ')'
+    let state = stat.rsplit_once(')').and_then(|(_, rest)| rest.trim_start().chars().next());
+    !matches!(state, Some('Z' | 'X') | None)
 }
 
 /// Takes `dir` for a run: creates it, locks it, and (unless the run resumes there) refuses or, with
@@ -40,6 +43,10 @@ pub fn claim(dir: &Path, overwrite: bool, resume: bool) -> Result<OutputClaim> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let lock = dir.join(LOCK);
     let me = std::process::id();
+    // a run a sweep starts waits a while for a run that still holds its point's folder: the orphan of a
+    // killed sweep, which stops at its next step boundary when it sees its parent gone
+    let patience = if std::env::var_os(crate::runner::PARENT_ENV).is_some() { 30.0 } else { 0.0 };
+    let started = std::time::Instant::now();
     loop {
         match std::fs::OpenOptions::new().write(true).create_new(true).open(&lock) {
             Ok(mut f) => {
@@ -50,6 +57,9 @@ pub fn claim(dir: &Path, overwrite: bool, resume: bool) -> Result<OutputClaim> {
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
                 let holder = std::fs::read_to_string(&lock).ok().and_then(|t| t.trim().parse::<u32>().ok());
                 match holder {
+                    Some(pid) if pid != me && alive(pid) && started.elapsed().as_secs_f64() < patience => {
+                        std::thread::sleep(std::time::Duration::from_millis(50));
+                    }
                     Some(pid) if pid != me && alive(pid) => {
                         return Err(Error::invalid(
                             "--out",

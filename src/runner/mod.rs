@@ -301,10 +301,21 @@ pub trait FrameSink {
 pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 fn interrupted() -> Result<()> {
-    if INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
+    if INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) || orphaned() {
         return Err(Error::Interrupted);
     }
     Ok(())
+}
+
+/// Set by a sweep on the runs it starts: the sweep's process id.
+pub const PARENT_ENV: &str = "VIBROBOWL_PARENT_PID";
+
+/// Whether this run was started by a sweep that has since died (killed): it then stops between steps as
+/// if interrupted, so that no orphan goes on writing beside the sweep's restart.
+fn orphaned() -> bool {
+    static PARENT: std::sync::OnceLock<Option<u32>> = std::sync::OnceLock::new();
+    let parent = PARENT.get_or_init(|| std::env::var(PARENT_ENV).ok().and_then(|v| v.parse().ok()));
+    parent.is_some_and(|p| std::os::unix::process::parent_id() != p)
 }
 
 /// The kinetic energy below which a fill counts as settled: 1/2 M v_s^2 (v_s = fill.settle_rms_speed).

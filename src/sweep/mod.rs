@@ -329,7 +329,12 @@ fn fill_dir(dir: &Path, seed: Option<u64>) -> PathBuf {
 /// Whether a point has finished (completed, blew up or failed): its summary.json or failed.json exists.
 pub fn finished(dir: &Path, p: &Point) -> bool {
     let d = dir.join("points").join(&p.id);
-    d.join("summary.json").exists() || d.join("failed.json").exists()
+    // an interrupted point (Ctrl-C, a signal, its sweep killed) is not finished: it runs again
+    let interrupted = || {
+        let text = std::fs::read_to_string(d.join("summary.json")).unwrap_or_default();
+        serde_json::from_str::<serde_json::Value>(&text).is_ok_and(|v| v["status"] == "interrupted")
+    };
+    (d.join("summary.json").exists() && !interrupted()) || d.join("failed.json").exists()
 }
 
 /// Writes the plan and, when asked, the shared fill. Returns the plan.
@@ -397,6 +402,7 @@ pub fn run_local(plan: &Plan, dir: &Path, exe: &Path, workers: usize, mut progre
             let log = std::fs::File::create(pd.join("log.txt")).map_err(|source| Error::Output { path: pd.join("log.txt"), source })?;
             let child = std::process::Command::new(exe)
                 .args(plan.point_args(dir, k))
+                .env(crate::runner::PARENT_ENV, std::process::id().to_string())
                 .stdout(log.try_clone().map_err(|source| Error::Output { path: pd.join("log.txt"), source })?)
                 .stderr(log)
                 .spawn()
