@@ -407,7 +407,7 @@ settle_time = 0.1
     assert!(cube.impacts > 0, "the media did not touch the dropped part: {cube:?}");
 }
 
-/// The accounts close a sphere's energy balance: a sphere thrown spinning at the plate under gravity
+/// The accounts close a sphere's energy balance: a sphere thrown with backspin at the plate under gravity
 /// bounces, slides and rolls; what its mechanical energy (kinetic, rotational, potential, and the contact's
 /// elastic energy at the end) lost is what the plate's accounts took, normal damping plus the tangential
 /// force's work. 1 %: the discrete work (forces against the half-step velocity, t_c / 1800 a step) and the
@@ -415,7 +415,7 @@ settle_time = 0.1
 #[test]
 fn the_accounts_close_a_bouncing_spheres_energy_balance() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = plate_scene(dir.path(), 4, "position = [0.0, -0.03, 0.02]\nvelocity = [0.3, 0.1, -0.5]\nangular_velocity = [0.0, 20.0, 0.0]", "");
+    let scene = plate_scene(dir.path(), 4, "position = [-0.03, -0.03, 0.01]\nvelocity = [0.6, 0.1, -0.3]\nangular_velocity = [0.0, -80.0, 0.0]", "");
     let energy = |s: &dyn Stepper| {
         let p = &s.world().particles;
         let (t, r) = p.kinetic_energy();
@@ -427,7 +427,9 @@ fn the_accounts_close_a_bouncing_spheres_energy_balance() {
     s.step_n(600_000).unwrap();
     let lost = e0 - energy(s.as_ref());
     let t = s.surfaces().unwrap().wall_total(0);
-    assert!(t.impacts >= 2 && t.sliding_work > 0.0, "it should bounce and slide: {t:?}");
+    // thrown with backspin it bounces several times and slides far: each part of the balance is a good share
+    // of it (measured: normal 39 %, tangential 61 %, of it sliding 51 %), so leaving one out fails
+    assert!(t.impacts >= 3 && t.sliding_work > 0.2 * lost && t.dissipated_normal_work > 0.2 * lost, "it should bounce and slide: {t:?}");
     let taken = t.dissipated_normal_work + t.tangential_work;
     assert!(lost > 0.0 && rel(taken, lost) < 0.01, "lost {lost} J, accounted {taken} J ({t:?})");
 }
