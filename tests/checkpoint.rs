@@ -70,6 +70,58 @@ fn a_checkpoint_of_another_format_version_or_scene_is_refused() {
     assert!(!o.status.success() && e.contains("format version 99") && e.contains("fix:"), "{e}");
 }
 
+/// The fingerprint covers the whole resolved scene: gravity, the guard and a drive value (none of which the
+/// `check` report, the former fingerprint, showed) each refuse the resume, naming the key that differs and
+/// both values.
+#[test]
+fn a_resume_with_any_other_scene_value_names_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = preset("bowl-small.toml");
+    run(&[small.as_str(), "--duration", "0.02", "--checkpoint-every", "0.01", "--set", "fill.count=40"], dir.path());
+    let ck = dir.path().join("checkpoint.vbck");
+    for (set, key) in [
+        ("gravity=[0.0, 0.0, -9.0]", "`gravity[2]` was -9.81"),
+        ("guard.max_speed=50.0", "`guard.max_speed` was 100.0"),
+        ("drive.ramp_time=0.2", "ramp_time` was 0.3"),
+    ] {
+        let o = vibrobowl()
+            .args(["run", "--headless", "--quiet", &small, "--set", "fill.count=40", "--set", set, "--resume"])
+            .arg(&ck)
+            .arg("--out")
+            .arg(dir.path())
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && e.contains(key) && e.contains("fix:"), "--set {set}: {e}");
+    }
+}
+
+/// A resumed run's summary reports the whole run: the settle (which happened before the checkpoint) as
+/// the straight run's, and the neighbour-list builds of both parts (within the few rebuilds a resume
+/// adds: the engine builds its list afresh from the loaded state, and the skin's trigger restarts there).
+/// It also names the program and carries the resolved scene.
+#[test]
+fn a_resumed_summary_keeps_the_settle_and_counts_every_build() {
+    let dir = tempfile::tempdir().unwrap();
+    let (straight, split) = (dir.path().join("straight"), dir.path().join("split"));
+    let small = preset("bowl-small.toml");
+    let common = ["--set", "fill.count=80"];
+    run(&[&[small.as_str(), "--duration", "0.1"], &common[..]].concat(), &straight);
+    run(&[&[small.as_str(), "--duration", "0.05", "--checkpoint-every", "0.04"], &common[..]].concat(), &split);
+    let ck = split.join("checkpoint.vbck");
+    run(&[&[small.as_str(), "--duration", "0.1", "--resume", ck.to_str().unwrap()], &common[..]].concat(), &split);
+    let read = |d: &Path| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap() };
+    let (a, b) = (read(&straight), read(&split));
+    assert!(a["settle"].is_object() && a["settle"] == b["settle"], "settle: {} vs {}", a["settle"], b["settle"]);
+    let (na, nb) = (a["neighbour_builds"].as_u64().unwrap(), b["neighbour_builds"].as_u64().unwrap());
+    assert!(na > 20 && nb.abs_diff(na) <= 3, "neighbour builds: straight {na}, resumed {nb}");
+    assert_eq!(b["program"]["version"], env!("CARGO_PKG_VERSION"));
+    assert!(b["program"]["commit"].as_str().is_some_and(|c| !c.is_empty()));
+    assert_eq!(b["scene_resolved"]["gravity"], serde_json::json!([0.0, 0.0, -9.81]));
+    assert_eq!(b["scene_resolved"]["fill"]["count"], 80);
+    assert_eq!(b["source"]["set"], serde_json::json!(["fill.count=80"]));
+}
+
 /// Single-bit flips anywhere in a checkpoint's body or checksum (40 spread over the file) are refused by
 /// name (the checksum), never resumed with other values; a file cut short is refused the same way.
 #[test]

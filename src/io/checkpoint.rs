@@ -8,13 +8,14 @@ use std::path::Path;
 
 pub const MAGIC: &[u8; 15] = b"VIBROBOWL-CKPT\n";
 /// Bump when the body's layout changes; older files are then refused with a clear message.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// What a headless run needs to continue: the engine's state and where the run and its outputs stood.
 #[derive(Debug, serde::Serialize, serde::Deserialize)]
 pub struct Checkpoint {
-    /// FNV-1a of the scene's `check` report: a resume with another scene (or other --set values) is refused.
-    pub scene_fingerprint: u64,
+    /// The resolved scene as key paths ([`crate::scene::Scene::resolved_keys`]): a resume with another
+    /// scene or other --set values is refused, naming the keys that differ.
+    pub scene_keys: Vec<(String, String)>,
     pub scene_name: String,
     /// Step at which the run stage began, its length in steps, and how many are done.
     pub run_first_step: u64,
@@ -31,11 +32,11 @@ pub struct Checkpoint {
     /// The surface totals at the last timeseries row: its time and per wall (impact energy, sliding work)
     /// [s], [J] (the next row's powers are the rates since).
     pub surface_rows: (f64, Vec<(f64, f64)>),
-}
-
-/// FNV-1a, 64 bit: a fingerprint, not a security hash.
-pub fn fingerprint(text: &str) -> u64 {
-    fnv1a(text.as_bytes())
+    /// What the summary reports of the stages before the checkpoint: the settle, the neighbour-list
+    /// builds so far and the media taken out for parts.
+    pub settle: Option<crate::runner::SettleReport>,
+    pub neighbour_builds: u64,
+    pub media_removed_for_parts: usize,
 }
 
 /// FNV-1a, 64 bit, of bytes (it catches every single-bit flip: each byte step is a bijection of the state).

@@ -121,12 +121,31 @@ pub fn build_stepper_on_device(scene: &Scene, world: World, threads: usize, back
     }
 }
 
+/// The build that wrote a summary.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Program {
+    pub name: &'static str,
+    pub version: &'static str,
+    /// `git rev-parse HEAD` of the source at build time (`-dirty` with uncommitted changes to tracked
+    /// files; `unknown` outside a git checkout).
+    pub commit: &'static str,
+}
+
+impl Program {
+    pub const THIS: Program = Program { name: env!("CARGO_PKG_NAME"), version: env!("CARGO_PKG_VERSION"), commit: env!("VIBROBOWL_GIT_COMMIT") };
+}
+
 /// How a run ended.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Summary {
     pub scene: String,
     pub status: String,
     pub error: Option<String>,
+    /// The program that ran and the scene it ran: preset, `--set` assignments and every value after them
+    /// and the defaults (SI units), so a result can be traced and rerun.
+    pub program: Program,
+    pub source: crate::scene::SceneSource,
+    pub scene_resolved: serde_json::Value,
     pub particles: usize,
     pub steps: u64,
     pub dt: f64,
@@ -234,7 +253,7 @@ fn harmonic_fit(samples: &[MachineSample]) -> ([f64; 6], [f64; 6]) {
     (amp, phase)
 }
 
-#[derive(Debug, Clone, Copy, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SettleReport {
     pub time: f64,
     pub steps: u64,
@@ -371,16 +390,17 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     }
     let _claim = io::claim::claim(out, opts.overwrite, opts.resume.is_some())?;
     std::fs::write(out.join("scene.txt"), scene.report()).map_err(|source| Error::Output { path: out.join("scene.txt"), source })?;
-    let report = scene.report();
+    let scene_keys = scene.resolved_keys();
     let resume = match &opts.resume {
         Some(path) => {
             let ck = io::checkpoint::read(path)?;
-            if ck.scene_fingerprint != io::checkpoint::fingerprint(&report) {
+            let differ = crate::scene::differences(&ck.scene_keys, &scene_keys, 4);
+            if !differ.is_empty() {
                 return Err(Error::invalid(
                     "--resume",
                     path.display(),
-                    format!("the checkpoint was written by a run of another scene (or other --set values) than `{}`", scene.name),
-                    format!("resume with the scene and --set values of scene `{}`", ck.scene_name),
+                    format!("the checkpoint was written by a run of another scene (or other --set values) than `{}`: {}", scene.name, differ.join("; ")),
+                    format!("resume with the scene and --set values of the run that wrote it (scene `{}`)", ck.scene_name),
                 ));
             }
             Some(ck)
@@ -437,6 +457,9 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         scene: scene.name.clone(),
         status: "running".into(),
         error: None,
+        program: Program::THIS,
+        source: scene.source.clone(),
+        scene_resolved: scene.resolved(),
         particles: n,
         steps: 0,
         dt,
@@ -469,6 +492,14 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         None => Vec::new(),
     };
     let mut vtk_frames: Vec<(f64, String)> = resume.as_ref().map(|ck| ck.vtk_frames.clone()).unwrap_or_default();
+    // neighbour-list builds of earlier engines (before a resume, or before free parts were dropped in and
+    // the engine built afresh) and the count of the present engine when it took over
+    let mut builds_before = resume.as_ref().map_or(0, |ck| ck.neighbour_builds);
+    let mut builds_at_start = stepper.neighbour_builds();
+    if let Some(ck) = &resume {
+        summary.settle = ck.settle;
+        summary.media_removed_for_parts = ck.media_removed_for_parts;
+    }
     let write_row = |ts: &mut CsvSink, s: &dyn Stepper, stage: &str| -> Result<Option<MachineSample>> {
         let row = Sample::of(s.world(), s.stats());
         let mut powers = if scene.output.surfaces { surface_powers(s, &mut surface_rows.borrow_mut()) } else { String::new() };
@@ -521,7 +552,14 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                         state::SettledState::of(stepper.world()).write(&out.join("settled.json"))?;
                     }
                 }
+                // dropping parts in builds the engine afresh (its build count starts again)
+                let dropping = stepper.world().bodies.iter().any(|b| b.parked);
+                let builds_so_far = stepper.neighbour_builds() - builds_at_start;
                 let removed = drop_parts(scene, &mut stepper, opts.threads, opts.backend)?;
+                if dropping {
+                    builds_before += builds_so_far;
+                    builds_at_start = stepper.neighbour_builds();
+                }
                 if removed > 0 {
                     summary.media_removed_for_parts = removed;
                     summary.particles = stepper.world().particles.len();
@@ -589,7 +627,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
             }
             if every_ck.is_some_and(|e| done % e == 0) && done < run_steps {
                 let ck = io::checkpoint::Checkpoint {
-                    scene_fingerprint: io::checkpoint::fingerprint(&report),
+                    scene_keys: scene_keys.clone(),
                     scene_name: scene.name.clone(),
                     run_first_step: first,
                     run_steps,
@@ -600,6 +638,9 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                     engine: stepper.save_state(),
                     samples: samples.iter().map(|m| (m.t, m.shaft, m.coords, m.flow.circulation, m.flow.rollover)).collect(),
                     surface_rows: surface_rows.borrow().clone(),
+                    settle: summary.settle,
+                    neighbour_builds: builds_before + stepper.neighbour_builds() - builds_at_start,
+                    media_removed_for_parts: summary.media_removed_for_parts,
                 };
                 io::checkpoint::write(&out.join("checkpoint.vbck"), &ck)?;
             }
@@ -619,7 +660,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     summary.kinetic_energy = ke;
     summary.rotational_energy = re;
     summary.contacts = stepper.stats().contacts;
-    summary.neighbour_builds = stepper.neighbour_builds();
+    summary.neighbour_builds = builds_before + stepper.neighbour_builds() - builds_at_start;
     summary.stage_seconds = stepper.stage_times();
     summary.sink_seconds = sink_seconds;
     if moving {

@@ -6,7 +6,9 @@
 mod machine_spec;
 pub mod material;
 pub mod raw;
+mod resolved;
 mod workpiece;
+pub use resolved::differences;
 
 use crate::diagnostics;
 use crate::error::{Error, Result};
@@ -133,6 +135,13 @@ pub struct GuardSpec {
     pub check_every: u64,
 }
 
+/// Where a scene was read from: the preset and the `--set` assignments applied to it, in order.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct SceneSource {
+    pub preset: String,
+    pub set: Vec<String>,
+}
+
 /// A validated scene.
 #[derive(Debug, Clone)]
 pub struct Scene {
@@ -154,6 +163,7 @@ pub struct Scene {
     pub machine: Machine,
     /// Free parts at their placed pose, at rest.
     pub bodies: Vec<crate::world::body::FreeBody>,
+    pub source: SceneSource,
 }
 
 impl Scene {
@@ -183,7 +193,9 @@ impl Scene {
                 "use the keys and value types of the preset schema (src/scene/raw.rs; presets/ has examples)",
             )
         })?;
-        Scene::from_raw(raw, base_dir)
+        let mut scene = Scene::from_raw(raw, base_dir)?;
+        scene.source = SceneSource { preset: origin.to_string(), set: overrides.to_vec() };
+        Ok(scene)
     }
 
     /// Validates the raw schema.
@@ -769,6 +781,7 @@ impl Scene {
             guard,
             machine,
             bodies,
+            source: SceneSource::default(),
         };
         const MEMORY_LIMIT: usize = 16 << 30;
         if scene.memory_estimate() > MEMORY_LIMIT {
