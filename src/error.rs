@@ -13,6 +13,10 @@ pub enum Error {
         source: std::io::Error,
     },
 
+    /// A file that is there but cannot be taken as what it should be (not text, far too large).
+    #[error("cannot read {path}: {problem}\n  fix: {fix}")]
+    Unreadable { path: PathBuf, problem: String, fix: String },
+
     #[error("{origin}: not valid TOML: {message}\n  fix: correct the syntax at the place shown")]
     Toml { origin: String, message: String },
 
@@ -34,7 +38,7 @@ pub enum Error {
     )]
     Interrupted,
 
-    #[error("writing output {path}: {source}")]
+    #[error("writing output {path}: {source}{}", full_disk_fix(source))]
     Output {
         path: PathBuf,
         #[source]
@@ -46,5 +50,15 @@ impl Error {
     /// An invalid scene value, with the key path, the offending value, why, and the fix.
     pub fn invalid(key: impl Into<String>, value: impl std::fmt::Display, problem: impl Into<String>, fix: impl Into<String>) -> Self {
         Error::Invalid { key: key.into(), value: value.to_string(), problem: problem.into(), fix: fix.into() }
+    }
+}
+
+/// The fix line for a write that failed for want of space.
+fn full_disk_fix(e: &std::io::Error) -> &'static str {
+    match e.kind() {
+        std::io::ErrorKind::StorageFull | std::io::ErrorKind::QuotaExceeded | std::io::ErrorKind::FileTooLarge => {
+            "\n  fix: free space on that disk (or raise the file-size limit), or give --out on another; the outputs hold whole rows up to the failure"
+        }
+        _ => "",
     }
 }

@@ -1522,10 +1522,18 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         }
         let (pair_history, slots): (Vec<History<T, R>>, Vec<(u32, History<T, R>)>) =
             postcard::from_bytes(&st.histories).map_err(|e| bad(format!("the contact histories do not decode: {e}")))?;
+        st.particles.check(self.pairs.material_count()).map_err(&bad)?;
         let n = st.particles.len();
+        if st.build_positions.iter().any(|p| !(p.abs().max_element() <= crate::scene::MAX_COORDINATE)) {
+            return Err(bad("its neighbour list was built at absurd positions".into()));
+        }
         self.world.particles = st.particles;
         for (w, s) in self.world.walls.iter_mut().zip(&st.walls) {
             w.state = *s;
+        }
+        st.machine.check_like(&self.world.machine).map_err(&bad)?;
+        if st.walls.iter().any(|w| !(w.rotation.is_finite() && w.translation.is_finite() && w.velocity.is_finite() && w.angular_velocity.is_finite())) {
+            return Err(bad("its wall poses are not finite".into()));
         }
         self.world.machine = st.machine;
         self.world.time = st.time;

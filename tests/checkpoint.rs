@@ -119,7 +119,7 @@ fn a_resumed_summary_keeps_the_settle_and_counts_every_build() {
     assert!(b["program"]["commit"].as_str().is_some_and(|c| !c.is_empty()));
     assert_eq!(b["scene_resolved"]["gravity"], serde_json::json!([0.0, 0.0, -9.81]));
     assert_eq!(b["scene_resolved"]["fill"]["count"], 80);
-    assert_eq!(b["source"]["set"], serde_json::json!(["fill.count=80"]));
+    assert_eq!(b["origin"]["set"], serde_json::json!(["fill.count=80"]));
 }
 
 /// Single-bit flips anywhere in a checkpoint's body or checksum (40 spread over the file) are refused by

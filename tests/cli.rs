@@ -345,3 +345,48 @@ fn an_output_folder_belongs_to_one_run() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains(&format!("process {}", child.id())), "{e}");
 }
+
+/// A full disk, made here by a file-size limit (`ulimit -f`, with SIGXFSZ ignored so a write past the
+/// limit fails with EFBIG as it fails with ENOSPC on a full disk): the run fails naming the CSV file that
+/// failed first (not summary.json), that file ends in whole rows (a particle file in whole frames), and
+/// no temporary file is left. Both files are made to fail in turn.
+#[test]
+fn a_full_disk_names_the_failing_file_and_leaves_whole_rows_and_no_temporary_files() {
+    let small = preset("bowl-small.toml");
+    // KiB limits: timeseries.csv is the first to pass 64 KiB; with frames every 2 ms of 40 spheres
+    // (~7 KiB each) particles.csv passes 48 KiB first
+    for (limit, every, failing) in [("64", "1.0", "timeseries.csv"), ("48", "0.002", "particles.csv")] {
+        let dir = tempfile::tempdir().unwrap();
+        let script = format!(
+            "trap '' XFSZ; ulimit -f {limit}; exec \"$0\" run --headless --quiet {small} --set fill.count=40 --set output.particles_every={every} --duration 0.5 --out \"$1\""
+        );
+        let o = Command::new("bash").args(["-c", &script, env!("CARGO_BIN_EXE_vibrobowl")]).arg(dir.path()).output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{failing}: the run reported success");
+        let first = e.lines().find(|l| l.contains("writing output")).unwrap_or_default();
+        assert!(first.contains(failing) && e.contains("fix:"), "{failing}: {e}");
+        check_csv(&dir.path().join("timeseries.csv"));
+        let (_, rows) = check_csv(&dir.path().join("particles.csv"));
+        assert_eq!(rows.len() % 40, 0, "{failing}: particles.csv holds a part of a frame ({} rows)", rows.len());
+        let names: Vec<String> = std::fs::read_dir(dir.path()).unwrap().map(|d| d.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        assert!(!names.iter().any(|n| n.ends_with(".tmp")), "{failing}: temporary files left: {names:?}");
+    }
+}
+
+/// A preset saved as UTF-16 (with or without a byte-order mark) or a binary file is refused saying what
+/// the file is and how to save it as UTF-8 (it was "stream did not contain valid UTF-8", no fix).
+#[test]
+fn a_utf16_or_binary_scene_file_is_refused_with_the_fix() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(preset("box-settle.toml")).unwrap();
+    let utf16 = |bom: bool| -> Vec<u8> { bom.then_some([0xFF, 0xFE]).into_iter().flatten().chain(text.encode_utf16().flat_map(u16::to_le_bytes)).collect() };
+    let binary: Vec<u8> = (0..4096u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8).collect();
+    for (name, bytes, says) in [("bom.toml", utf16(true), "UTF-16"), ("nobom.toml", utf16(false), "NUL bytes"), ("binary.toml", binary, "not text")] {
+        let path = dir.path().join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let o = vibrobowl().arg("check").arg(&path).output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{name}: {e}");
+        assert!(e.contains(says) && e.contains("fix: save it as UTF-8"), "{name}: {e}");
+    }
+}

@@ -1035,9 +1035,14 @@ impl Stepper for GpuEngine {
         if pairs.len() as u64 != self.buffers.history[0].size() || walls.len() as u64 != self.buffers.wall_history.size() {
             return Err(bad("its contact histories do not match this scene's GPU buffers".into()));
         }
+        st.particles.check(self.pairs.material_count()).map_err(&bad)?;
         self.world.particles = st.particles;
         for (w, s) in self.world.walls.iter_mut().zip(&st.walls) {
             w.state = *s;
+        }
+        st.machine.check_like(&self.world.machine).map_err(&bad)?;
+        if st.walls.iter().any(|w| !(w.rotation.is_finite() && w.translation.is_finite() && w.velocity.is_finite() && w.angular_velocity.is_finite())) {
+            return Err(bad("its wall poses are not finite".into()));
         }
         self.world.machine = st.machine;
         self.world.time = st.time;

@@ -54,20 +54,33 @@ pub fn write(path: &Path, ck: &Checkpoint) -> Result<()> {
     let body = postcard::to_allocvec(ck).expect("checkpoint serialises");
     bytes.extend_from_slice(&body);
     bytes.extend_from_slice(&fnv1a(&body).to_le_bytes());
-    let tmp = path.with_extension("tmp");
-    let io = |source| Error::Output { path: path.to_path_buf(), source };
-    {
+    let tmp = path.with_extension("vbck.tmp");
+    let written = (|| {
         use std::io::Write;
-        let mut f = std::fs::File::create(&tmp).map_err(io)?;
-        f.write_all(&bytes).map_err(io)?;
-        f.sync_all().map_err(io)?;
-    }
-    std::fs::rename(&tmp, path).map_err(io)
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(&bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    written.map_err(|source| {
+        // a failed write (a full disk) leaves the last good checkpoint and no temporary file
+        let _ = std::fs::remove_file(&tmp);
+        Error::Output { path: path.to_path_buf(), source }
+    })
 }
 
-pub fn read(path: &Path) -> Result<Checkpoint> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+/// Reads and checks a checkpoint; a file over `max_bytes` (more than any checkpoint of the scene could
+/// hold) is refused before it is read into memory.
+pub fn read(path: &Path, max_bytes: u64) -> Result<Checkpoint> {
     let bad = |problem: String, fix: &str| Error::invalid("--resume", path.display(), problem, fix);
+    let size = std::fs::metadata(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?.len();
+    if size > max_bytes {
+        return Err(bad(
+            format!("{size} bytes: more than a checkpoint of this scene can hold ({max_bytes})"),
+            "give the checkpoint.vbck of a run of this scene",
+        ));
+    }
+    let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     if bytes.len() < MAGIC.len() + 6 || &bytes[..MAGIC.len()] != MAGIC {
         return Err(bad("not a vibrobowl checkpoint (wrong magic)".into(), "give a checkpoint.vbck written by `vibrobowl run --checkpoint-every`"));
     }

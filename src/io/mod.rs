@@ -12,19 +12,24 @@ pub mod vtk;
 use crate::error::{Error, Result};
 use crate::world::World;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// A CSV file written row by row, flushed after each write.
+/// A CSV file written a record at a time (a row, or a whole frame of rows): each record is built in
+/// memory and written with one call, and a write that fails (a full disk) is cut back to the last whole
+/// record, so the file never ends in half a row.
 pub struct CsvSink {
     path: PathBuf,
-    out: BufWriter<File>,
+    out: File,
+    /// Bytes of whole records in the file.
+    len: u64,
+    record: Vec<u8>,
 }
 
 impl CsvSink {
     pub fn create(path: &Path, header: &str) -> Result<Self> {
         let file = File::create(path).map_err(|source| Error::Output { path: path.to_path_buf(), source })?;
-        let mut s = CsvSink { path: path.to_path_buf(), out: BufWriter::new(file) };
+        let mut s = CsvSink { path: path.to_path_buf(), out: file, len: 0, record: Vec::new() };
         s.write_flushed(|w| writeln!(w, "{header}"))?;
         Ok(s)
     }
@@ -48,17 +53,30 @@ impl CsvSink {
         file.set_len(len).map_err(err)?;
         drop(file);
         let file = std::fs::OpenOptions::new().append(true).open(path).map_err(err)?;
-        Ok(CsvSink { path: path.to_path_buf(), out: BufWriter::new(file) })
+        Ok(CsvSink { path: path.to_path_buf(), out: file, len, record: Vec::new() })
     }
 
-    /// Bytes written so far (everything is flushed after each write).
+    /// Bytes written so far (every record is in the file once its write returns).
     pub fn len(&self) -> Result<u64> {
-        self.out.get_ref().metadata().map(|m| m.len()).map_err(|source| Error::Output { path: self.path.clone(), source })
+        Ok(self.len)
     }
 
-    /// Writes with `f` and flushes, mapping I/O errors to [`Error::Output`].
-    pub fn write_flushed(&mut self, f: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>) -> Result<()> {
-        f(&mut self.out).and_then(|_| self.out.flush()).map_err(|source| Error::Output { path: self.path.clone(), source })
+    /// Builds one record with `f` and writes it whole; on a failed write the file is cut back to the
+    /// records before it and the error names the file.
+    pub fn write_flushed(&mut self, f: impl FnOnce(&mut Vec<u8>) -> std::io::Result<()>) -> Result<()> {
+        self.record.clear();
+        let written = f(&mut self.record).and_then(|_| self.out.write_all(&self.record));
+        match written {
+            Ok(()) => {
+                self.len += self.record.len() as u64;
+                Ok(())
+            }
+            Err(source) => {
+                // best effort: a disk too full to write can still shrink a file
+                let _ = self.out.set_len(self.len);
+                Err(Error::Output { path: self.path.clone(), source })
+            }
+        }
     }
 }
 
@@ -140,12 +158,57 @@ pub fn write_particles(sink: &mut CsvSink, world: &World, order: &mut Vec<u32>) 
     sink.write_flushed(|w| w.write_all(text.as_bytes()))
 }
 
-/// Writes `value` as pretty JSON to `path` through a temporary file and a rename, so a reader never sees
-/// half a file.
+/// The largest text input read whole (a preset or sweep file is a few KiB) [bytes].
+pub const MAX_TEXT_INPUT: u64 = 64 << 20;
+
+/// Reads a UTF-8 text file (a preset, a sweep) whole: a file over [`MAX_TEXT_INPUT`], UTF-16 or binary is
+/// refused saying what it is and how to save it as UTF-8.
+pub fn read_text(path: &Path) -> Result<String> {
+    let io = |source| Error::Io { path: path.to_path_buf(), source };
+    let size = std::fs::metadata(path).map_err(io)?.len();
+    let unreadable = |problem: String, fix: &str| Error::Unreadable { path: path.to_path_buf(), problem, fix: fix.into() };
+    if size > MAX_TEXT_INPUT {
+        return Err(unreadable(
+            format!("{size} bytes: over the {MAX_TEXT_INPUT}-byte limit of a text input"),
+            "give the preset (a TOML text file of a few KiB)",
+        ));
+    }
+    let bytes = std::fs::read(path).map_err(io)?;
+    // UTF-16 without a byte-order mark is valid UTF-8 with a NUL beside each ASCII character
+    let fix = "save it as UTF-8 plain text (an editor's \"UTF-8\" encoding, or `iconv -f UTF-16 -t UTF-8 FILE > NEW.toml`)";
+    if std::str::from_utf8(&bytes).is_ok_and(|t| t.contains('\0')) {
+        return Err(unreadable("not text: it holds NUL bytes (a binary file, or UTF-16 without a byte-order mark)".into(), fix));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let b = e.as_bytes();
+        let what = if b.starts_with(&[0xFF, 0xFE]) || b.starts_with(&[0xFE, 0xFF]) {
+            "UTF-16 text (it begins with a UTF-16 byte-order mark); presets are UTF-8".to_string()
+        } else if b.contains(&0) {
+            "not text: it holds NUL bytes (a binary file, or UTF-16 without a byte-order mark)".to_string()
+        } else {
+            format!("not UTF-8 text (an invalid byte at offset {})", e.utf8_error().valid_up_to())
+        };
+        unreadable(what, fix)
+    })
+}
+
+/// Writes `value` as pretty JSON to `path` through [`write_atomic`].
 pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
-    let tmp = path.with_extension("json.tmp");
     let text = serde_json::to_string_pretty(value).expect("summary serialises");
-    std::fs::write(&tmp, text + "\n").and_then(|_| std::fs::rename(&tmp, path)).map_err(|source| Error::Output { path: path.to_path_buf(), source })
+    write_atomic(path, (text + "\n").as_bytes())
+}
+
+/// Writes `bytes` to `path` through a temporary file beside it (`NAME.tmp`) and a rename, so a reader
+/// never sees half a file and a failed write (a full disk) leaves the old file and no temporary one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    let written = std::fs::write(&tmp, bytes).and_then(|_| std::fs::rename(&tmp, path));
+    written.map_err(|source| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::Output { path: path.to_path_buf(), source }
+    })
 }
 
 /// A perceptually ordered colour map (viridis control points, linearly interpolated), t in [0, 1] ->

@@ -11,8 +11,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 fn write_atomic(path: &Path, text: &str) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).and_then(|_| std::fs::rename(&tmp, path)).map_err(|source| Error::Output { path: path.to_path_buf(), source })
+    super::write_atomic(path, text.as_bytes())
 }
 
 fn data_array(out: &mut String, name: &str, kind: &str, comps: usize, values: impl Iterator<Item = String>) {

@@ -256,6 +256,30 @@ impl Machine {
         }
     }
 
+    /// Whether a machine read from a file (a checkpoint) is built as this one: the same mode, carried
+    /// walls, supports and drive weights, and a finite state. Returns what differs.
+    pub fn check_like(&self, scene: &Machine) -> std::result::Result<(), String> {
+        let same = match (self, scene) {
+            (Machine::Fixed, Machine::Fixed) => true,
+            (Machine::Prescribed { carried: a, rest: ra, .. }, Machine::Prescribed { carried: b, rest: rb, .. }) => a == b && ra.len() == rb.len(),
+            (Machine::Dynamic { container: a, carried: ca }, Machine::Dynamic { container: b, carried: cb }) => {
+                let weights = |c: &Container| c.drive.as_ref().map(|d| d.weights.len());
+                ca == cb && a.supports.len() == b.supports.len() && weights(a) == weights(b)
+            }
+            _ => false,
+        };
+        if !same {
+            return Err("its machine (mode, carried walls, supports or drive) is not this scene's".into());
+        }
+        if let Some(c) = self.container() {
+            let state = [c.position, c.velocity, c.angular_velocity, c.force, c.torque];
+            if !(state.iter().all(|v| v.is_finite()) && c.rotation.is_finite() && c.mass > 0.0 && c.mass.is_finite()) {
+                return Err("its container state is not finite".into());
+            }
+        }
+        Ok(())
+    }
+
     pub fn container(&self) -> Option<&Container> {
         match self {
             Machine::Dynamic { container, .. } => Some(container),

@@ -37,6 +37,10 @@ pub struct CellGrid {
     order: Vec<u32>,
 }
 
+/// Farthest from the origin a sphere counts for the grid's extent [m] (ten times the farthest start a
+/// scene may give, [`crate::scene::MAX_COORDINATE`]).
+const FAR: f64 = 10.0 * crate::scene::MAX_COORDINATE;
+
 /// The grid never has more than this many cells per particle (a particle far away then only makes the
 /// cells bigger, never the memory larger).
 const MAX_CELLS_PER_PARTICLE: f64 = 4.0;
@@ -45,6 +49,10 @@ const MAX_CELLS_PER_PARTICLE: f64 = 4.0;
 /// (cells grow by 2^(1/3) at a time), and the grid's dimensions.
 pub fn fit_grid(extent: DVec3, min_cell: f64, budget: f64) -> (f64, [usize; 3]) {
     let mut cell = min_cell.max(1e-12);
+    // a NaN or infinite size would never fit: one cell (and the caller's checks stop the run)
+    if !(extent.is_finite() && cell.is_finite()) {
+        return (f64::MAX, [1, 1, 1]);
+    }
     loop {
         let d = (extent / cell).floor() + DVec3::ONE;
         if d.x * d.y * d.z <= budget {
@@ -59,11 +67,14 @@ impl CellGrid {
     pub fn build(&mut self, pos: &[DVec3], min_cell: f64) {
         let n = pos.len();
         let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-        for p in pos {
+        // the grid spans the spheres within FAR of the origin: one flung farther (or to NaN) between two
+        // checks of the guard would make every cell huge and the pair search quadratic; it is binned in
+        // an edge cell instead (the binning clamps, which keeps near spheres in the same or adjacent cells)
+        for p in pos.iter().filter(|p| p.abs().max_element() <= FAR) {
             lo = lo.min(*p);
             hi = hi.max(*p);
         }
-        if n == 0 {
+        if n == 0 || lo.x > hi.x {
             lo = DVec3::ZERO;
             hi = DVec3::ZERO;
         }

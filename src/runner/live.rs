@@ -32,7 +32,7 @@ pub struct SceneSource {
 
 impl SceneSource {
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        let text = crate::io::read_text(path)?;
         Ok(SceneSource { text, origin: path.display().to_string(), base_dir: path.parent().map(PathBuf::from).unwrap_or_default() })
     }
 

@@ -144,7 +144,7 @@ pub struct Summary {
     /// The program that ran and the scene it ran: preset, `--set` assignments and every value after them
     /// and the defaults (SI units), so a result can be traced and rerun.
     pub program: Program,
-    pub source: crate::scene::SceneSource,
+    pub origin: crate::scene::SceneOrigin,
     pub scene_resolved: serde_json::Value,
     pub particles: usize,
     pub steps: u64,
@@ -367,6 +367,14 @@ pub fn settle(scene: &Scene, stepper: &mut dyn Stepper, on_sample: &mut dyn FnMu
     Ok(Some(SettleReport { time: w.time, steps: w.step - start, settled, kinetic_energy: w.particles.kinetic_energy().0 }))
 }
 
+/// The most bytes a checkpoint of `scene` can hold: its engine state (several times the memory estimate's
+/// per-particle and per-pair bytes), its surface accounts (under 200 bytes a triangle), and room for the
+/// run's machine samples (~1e6 rows of 80 bytes).
+fn checkpoint_bound(scene: &Scene) -> u64 {
+    let triangles: usize = scene.walls.iter().map(|w| if let crate::geometry::WallShape::Mesh(m) = &w.shape { m.triangles.len() } else { 1 }).sum();
+    4 * scene.memory_estimate() as u64 + 200 * triangles as u64 + (256 << 20)
+}
+
 /// Runs a scene headless, writing `timeseries.csv`, `particles.csv` (when asked) and `summary.json` to
 /// `opts.out_dir`. On a blow-up the outputs so far stay complete and the summary names the cause.
 pub fn run_headless(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
@@ -393,7 +401,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     let scene_keys = scene.resolved_keys();
     let resume = match &opts.resume {
         Some(path) => {
-            let ck = io::checkpoint::read(path)?;
+            let ck = io::checkpoint::read(path, checkpoint_bound(scene))?;
             let differ = crate::scene::differences(&ck.scene_keys, &scene_keys, 4);
             if !differ.is_empty() {
                 return Err(Error::invalid(
@@ -458,7 +466,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         status: "running".into(),
         error: None,
         program: Program::THIS,
-        source: scene.source.clone(),
+        origin: scene.origin.clone(),
         scene_resolved: scene.resolved(),
         particles: n,
         steps: 0,
@@ -689,8 +697,17 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
             summary.error = Some(e.to_string());
         }
     }
-    io::write_json(&out.join("summary.json"), &summary)?;
-    result.map(|_| summary)
+    // the first failure is the one to report (a full disk fails the CSV row before the summary)
+    match (result, io::write_json(&out.join("summary.json"), &summary)) {
+        (Ok(()), Ok(())) => Ok(summary),
+        (Ok(()), Err(e)) => Err(e),
+        (Err(e), written) => {
+            if let Err(w) = written {
+                eprintln!("{w}");
+            }
+            Err(e)
+        }
+    }
 }
 
 /// The surfaces' impact and sliding power since the last row [W], as CSV columns (`,P_imp,P_slide` a

@@ -137,7 +137,7 @@ pub struct GuardSpec {
 
 /// Where a scene was read from: the preset and the `--set` assignments applied to it, in order.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
-pub struct SceneSource {
+pub struct SceneOrigin {
     pub preset: String,
     pub set: Vec<String>,
 }
@@ -163,13 +163,13 @@ pub struct Scene {
     pub machine: Machine,
     /// Free parts at their placed pose, at rest.
     pub bodies: Vec<crate::world::body::FreeBody>,
-    pub source: SceneSource,
+    pub origin: SceneOrigin,
 }
 
 impl Scene {
     /// Reads and validates a preset file, applying `--set key.path=value` overrides first.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Scene> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        let text = crate::io::read_text(path)?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Scene::from_toml(&text, &path.display().to_string(), &dir, overrides)
     }
@@ -194,7 +194,7 @@ impl Scene {
             )
         })?;
         let mut scene = Scene::from_raw(raw, base_dir)?;
-        scene.source = SceneSource { preset: origin.to_string(), set: overrides.to_vec() };
+        scene.origin = SceneOrigin { preset: origin.to_string(), set: overrides.to_vec() };
         Ok(scene)
     }
 
@@ -627,6 +627,7 @@ impl Scene {
         }
 
         let machine = machine_spec::build(raw.container.as_ref(), raw.drive.as_ref(), carried, gravity)?;
+        check_fit(&particles, fill.as_ref(), &walls)?;
         let empty_machine_ok = matches!(machine, Machine::Dynamic { .. });
         if particles.is_empty() && fill.is_none() && !empty_machine_ok {
             return Err(Error::invalid("particles", "[]", "the scene has no particles", "add [[particles]] entries or a [fill] table"));
@@ -653,9 +654,15 @@ impl Scene {
         let mut rayleigh_time = f64::INFINITY;
         let mut contact_time = f64::INFINITY;
         let partners: Vec<u16> = used.iter().copied().chain(walls.iter().map(|w| w.material)).collect();
+        // the material (pair) that sets each time, for a message when the time step comes out absurd
+        let (mut rayleigh_of, mut contact_of) = (0u16, (0u16, 0u16));
         for &a in &used {
             let ma = &materials[a as usize];
-            rayleigh_time = rayleigh_time.min(diagnostics::rayleigh_time(r_min, ma.density, ma.shear_modulus(), ma.poisson_ratio));
+            let t_r = diagnostics::rayleigh_time(r_min, ma.density, ma.shear_modulus(), ma.poisson_ratio);
+            // (a NaN time is kept: the time step then comes out NaN and is refused naming this material)
+            if !(t_r >= rayleigh_time) {
+                (rayleigh_time, rayleigh_of) = (t_r, a);
+            }
             let m_a = ma.density * 4.0 / 3.0 * std::f64::consts::PI * r_min.powi(3);
             for &b in &partners {
                 let is_wall = !used.contains(&b) || walls.iter().any(|w| w.material == b);
@@ -675,7 +682,9 @@ impl Scene {
                             diagnostics::linear_contact_time(m_eff, crate::contact::NormalModel::linear_stiffness_bound(&k).unwrap_or(f64::INFINITY))
                         }
                     };
-                    contact_time = contact_time.min(t);
+                    if !(t >= contact_time) {
+                        (contact_time, contact_of) = (t, (a, b));
+                    }
                 }
             }
         }
@@ -703,6 +712,10 @@ impl Scene {
                 return Err(Error::invalid("time_step.dt", other, "not a time step", "set time_step.dt = \"auto\" or a number of seconds, e.g. 1e-6"));
             }
         };
+        if auto && !(auto_dt >= MIN_AUTO_DT) {
+            let by_rayleigh = !(hertz_fraction * contact_time < rayleigh_fraction * rayleigh_time);
+            return Err(absurd_time_step(auto_dt, (rayleigh_time, rayleigh_of), (contact_time, contact_of), by_rayleigh, &materials, r_min));
+        }
         let dt = positive("time_step.dt", dt, "a time step in s, or \"auto\"")?;
         if dt > limit && !ts.allow_unstable {
             return Err(Error::invalid(
@@ -781,7 +794,7 @@ impl Scene {
             guard,
             machine,
             bodies,
-            source: SceneSource::default(),
+            origin: SceneOrigin::default(),
         };
         const MEMORY_LIMIT: usize = 16 << 30;
         if scene.memory_estimate() > MEMORY_LIMIT {
@@ -906,6 +919,69 @@ impl Scene {
         let _ = writeln!(s, "memory estimate: {:.1} MiB", self.memory_estimate() as f64 / (1024.0 * 1024.0));
         s
     }
+}
+
+/// Every sphere fits the walls that hold the media: an explicit particle's centre is inside each of
+/// them ([`Wall::container_depth`]) and no sphere is wider than one of them.
+fn check_fit(particles: &[ParticleInit], fill: Option<&FillSpec>, walls: &[Wall]) -> Result<()> {
+    let name = |j: usize, w: &Wall| format!("walls[{j}] ({})", w.kind);
+    for (j, w) in walls.iter().enumerate() {
+        if let Some(h) = w.container_half_width() {
+            if let Some(f) = fill.filter(|f| f.radius_max >= h) {
+                return Err(Error::invalid(
+                    "fill.radius_max",
+                    f.radius_max,
+                    format!("a sphere {:.4e} m across does not fit {} ({:.4e} m wide)", 2.0 * f.radius_max, name(j, w), 2.0 * h),
+                    "use spheres smaller than the container, or a larger container",
+                ));
+            }
+        }
+        for (k, p) in particles.iter().enumerate() {
+            let too_wide = w.container_half_width().is_some_and(|h| p.radius >= h);
+            let depth = w.container_depth(p.pos);
+            if too_wide || depth.is_some_and(|d| d < 0.0) {
+                return Err(Error::invalid(
+                    format!("particles[{k}]"),
+                    format!("position {:?}, radius {:e}", p.pos.to_array(), p.radius),
+                    match too_wide {
+                        true => format!("the sphere is wider than {}", name(j, w)),
+                        false => format!("its centre lies {:.4e} m outside {}", -depth.unwrap_or(0.0), name(j, w)),
+                    },
+                    "place the particle inside the container, and smaller than it",
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The shortest derived time step accepted [s]: far below any media's (a 1 mm steel sphere's Rayleigh
+/// time is ~1e-7 s), so a smaller one comes from a material value out of any solid's range.
+const MIN_AUTO_DT: f64 = 1e-12;
+
+/// Names the material behind a derived time step too short to run (or zero, or not a number): its
+/// Young's modulus and density, and the times they give.
+fn absurd_time_step(
+    dt: f64,
+    (t_r, rayleigh_of): (f64, u16),
+    (t_c, contact_of): (f64, (u16, u16)),
+    by_rayleigh: bool,
+    materials: &[Material],
+    r_min: f64,
+) -> Error {
+    let (k, why) = if by_rayleigh {
+        (rayleigh_of, format!("its Rayleigh time at radius {r_min:.3e} m is {t_r:.3e} s"))
+    } else {
+        let (a, b) = contact_of;
+        (a, format!("the contact time of `{}` on `{}` is {t_c:.3e} s", materials[a as usize].name, materials[b as usize].name))
+    };
+    let m = &materials[k as usize];
+    Error::invalid(
+        format!("materials[{k}]"),
+        format!("`{}` (young_modulus = {:e} Pa, density = {:e} kg/m^3)", m.name, m.young_modulus, m.density),
+        format!("{why}, which makes the derived time step {dt:.3e} s (at least {MIN_AUTO_DT:e} s is needed to run)"),
+        "give the material a real solid's values: Young's modulus 1e6-1e12 Pa (rubber to diamond), density 100-20000 kg/m^3",
+    )
 }
 
 fn validate_table(t: &[[f64; 2]]) -> Result<()> {

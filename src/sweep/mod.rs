@@ -131,7 +131,7 @@ fn value_text(v: &toml::Value) -> String {
 
 impl SweepFile {
     pub fn load(path: &Path) -> Result<(SweepFile, PathBuf)> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        let text = crate::io::read_text(path)?;
         let table: toml::Table = toml::from_str(&text).map_err(|e| Error::Toml { origin: path.display().to_string(), message: e.to_string() })?;
         let sweep: SweepFile = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
             let key = e.path().to_string();

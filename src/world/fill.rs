@@ -90,24 +90,44 @@ pub fn place(spec: &FillSpec, density: f64, walls: &[Wall], existing: &[Particle
     let radius = |rng: &mut ChaCha8Rng| {
         if spec.radius_max > spec.radius_min { rng.random_range(spec.radius_min..spec.radius_max) } else { spec.radius_min }
     };
-    let in_region = |p: DVec3, r: f64| match spec.region {
-        FillRegion::Box { min, max } => (p - DVec3::splat(r)).cmpge(min).all() && (p + DVec3::splat(r)).cmple(max).all(),
-        FillRegion::Bowl { wall, z_max } => {
-            let w = &walls[wall];
-            let local = w.state.rotation.inverse() * (p - w.state.translation);
-            match &w.shape {
-                WallShape::Bowl(b) => local.z + r <= z_max && b.signed_distance(local).0 >= r,
-                _ => false,
+    // inside every wall that holds the media (a region reaching past a container would put spheres
+    // outside it, where no wall touches them)
+    let in_containers = |p: DVec3, r: f64| walls.iter().all(|w| w.container_depth(p).is_none_or(|d| d >= r));
+    let in_region = |p: DVec3, r: f64| {
+        in_containers(p, r)
+            && match spec.region {
+                FillRegion::Box { min, max } => (p - DVec3::splat(r)).cmpge(min).all() && (p + DVec3::splat(r)).cmple(max).all(),
+                FillRegion::Bowl { wall, z_max } => {
+                    let w = &walls[wall];
+                    let local = w.state.rotation.inverse() * (p - w.state.translation);
+                    match &w.shape {
+                        WallShape::Bowl(b) => local.z + r <= z_max && b.signed_distance(local).0 >= r,
+                        _ => false,
+                    }
+                }
             }
-        }
     };
-    let cannot_fit = |placed: usize| {
-        Error::invalid(
+    // a box region with a corner outside a container: most draws land where no sphere may go
+    let reaches_out = walls.iter().enumerate().find(|(_, w)| {
+        let (lo, hi) = bounds;
+        (0..8).any(|c| {
+            let corner = DVec3::new([lo.x, hi.x][c & 1], [lo.y, hi.y][(c >> 1) & 1], [lo.z, hi.z][c >> 2]);
+            w.container_depth(corner).is_some_and(|d| d < 0.0)
+        })
+    });
+    let cannot_fit = |placed: usize| match (spec.region, reaches_out) {
+        (FillRegion::Box { .. }, Some((j, w))) => Error::invalid(
+            "fill.region",
+            format!("{:?} to {:?}", bounds.0.to_array(), bounds.1.to_array()),
+            format!("only {placed} of {} spheres fit: the region reaches outside walls[{j}] ({}), where no sphere is placed", spec.count, w.kind),
+            "make the fill region lie inside the container",
+        ),
+        _ => Error::invalid(
             "fill.count",
             spec.count,
             format!("only {placed} spheres fit in the fill region"),
             "enlarge fill.region, lower fill.count, or use fill.arrangement = \"lattice\" (denser)",
-        )
+        ),
     };
     match spec.arrangement {
         Arrangement::Random => {

@@ -124,6 +124,36 @@ impl Particles {
         (0..self.len()).map(|k| self.pos[k].cross(self.vel[k]) * self.mass(k) + self.omega[k] / self.inv_inertia[k]).sum()
     }
 
+    /// Whether arrays read from a file (a checkpoint) make a world the engine can step: every array as
+    /// long as the ids, the ids 0..n each once, positions within [`crate::scene::MAX_COORDINATE`] (a
+    /// finite but absurd one would size the neighbour grid for ever), every other value finite, radii,
+    /// inverse masses and inertias positive, materials of the scene. Returns what is wrong.
+    pub fn check(&self, material_count: usize) -> std::result::Result<(), String> {
+        let n = self.id.len();
+        let lens = [self.pos.len(), self.vel.len(), self.omega.len(), self.force.len(), self.torque.len()];
+        let more = [self.radius.len(), self.inv_mass.len(), self.inv_inertia.len(), self.material.len()];
+        if lens.iter().chain(&more).any(|&l| l != n) {
+            return Err(format!("its particle arrays differ in length ({n} ids; {lens:?}, {more:?})"));
+        }
+        let mut seen = vec![false; n];
+        for &i in &self.id {
+            match seen.get_mut(i as usize) {
+                Some(s) if !*s => *s = true,
+                _ => return Err(format!("particle id {i} is out of range or repeated ({n} particles)")),
+            }
+        }
+        let positive = |x: f64| x > 0.0 && x.is_finite();
+        for k in 0..n {
+            let finite = self.vel[k].is_finite() && self.omega[k].is_finite() && self.force[k].is_finite() && self.torque[k].is_finite();
+            let placed = self.pos[k].abs().max_element() <= crate::scene::MAX_COORDINATE;
+            let solid = positive(self.radius[k]) && positive(self.inv_mass[k]) && positive(self.inv_inertia[k]);
+            if !(finite && placed && solid && (self.material[k] as usize) < material_count) {
+                return Err(format!("particle {} has an absurd position, velocity, force, size, mass or material", self.id[k]));
+            }
+        }
+        Ok(())
+    }
+
     /// Indices ordered by id, for outputs.
     pub fn by_id(&self, out: &mut Vec<u32>) {
         out.clear();
@@ -253,6 +283,36 @@ impl Wall {
                 reaction_force: DVec3::ZERO,
                 reaction_torque: DVec3::ZERO,
             },
+        }
+    }
+
+    /// How far a point [m] (world frame) lies inside the space this wall holds the media in: positive
+    /// inside, negative outside. `None` for a wall that bounds no such space on its own (a mesh from an
+    /// STL, a workpiece). The space of a plane is its front half-space, of a bowl the trough (open
+    /// upward), of a `box_mesh` its box (open at the top).
+    pub fn container_depth(&self, p: DVec3) -> Option<f64> {
+        let local = self.state.rotation.inverse() * (p - self.state.translation);
+        match &self.shape {
+            WallShape::Plane(w) => Some((local - w.point).dot(w.normal)),
+            WallShape::Bowl(b) => Some(b.signed_distance(local).0),
+            WallShape::Mesh(m) if self.kind == "box_mesh" => {
+                let (lo, hi) = m.bounds();
+                Some((local.x - lo.x).min(hi.x - local.x).min(local.y - lo.y).min(hi.y - local.y).min(local.z - lo.z))
+            }
+            WallShape::Mesh(_) => None,
+        }
+    }
+
+    /// Half the narrowest width of the space this wall holds the media in [m] (a sphere must be smaller):
+    /// a bowl's trough, a `box_mesh`'s box across; `None` for a wall without a bounded width.
+    pub fn container_half_width(&self) -> Option<f64> {
+        match &self.shape {
+            WallShape::Bowl(b) => Some(b.half_width()),
+            WallShape::Mesh(m) if self.kind == "box_mesh" => {
+                let (lo, hi) = m.bounds();
+                Some(0.5 * (hi.x - lo.x).min(hi.y - lo.y))
+            }
+            _ => None,
         }
     }
 
