@@ -27,8 +27,8 @@ pub struct Checkpoint {
     pub particles_bytes: Option<u64>,
     pub vtk_frames: Vec<(f64, String)>,
     pub engine: Vec<u8>,
-    /// Run-stage machine samples so far (for the summary's period averages).
-    pub samples: Vec<(f64, f64, [f64; 6], f64, f64)>,
+    /// Run-stage machine samples so far, as sums per shaft period (for the summary's period averages).
+    pub periods: crate::runner::PeriodLog,
     /// The surface totals at the last timeseries row: its time and per wall (impact energy, sliding work)
     /// [s], [J] (the next row's powers are the rates since).
     pub surface_rows: (f64, Vec<(f64, f64)>),

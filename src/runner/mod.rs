@@ -3,6 +3,8 @@
 
 pub mod bench;
 pub mod live;
+mod periods;
+pub use periods::PeriodLog;
 pub mod state;
 
 use crate::contact::{
@@ -229,30 +231,6 @@ fn machine_sample(s: &dyn Stepper, bowl: Option<usize>) -> MachineSample {
     MachineSample { t: w.time, shaft, coords, flow }
 }
 
-/// Fits c + a cos(shaft) + b sin(shaft) to each coordinate; returns amplitudes and phase lags.
-fn harmonic_fit(samples: &[MachineSample]) -> ([f64; 6], [f64; 6]) {
-    let mut amp = [0.0; 6];
-    let mut phase = [0.0; 6];
-    if samples.len() < 4 {
-        return (amp, phase);
-    }
-    for k in 0..6 {
-        let mut ata = nalgebra::Matrix3::<f64>::zeros();
-        let mut atb = nalgebra::Vector3::<f64>::zeros();
-        for s in samples {
-            let row = nalgebra::Vector3::new(1.0, s.shaft.cos(), s.shaft.sin());
-            ata += row * row.transpose();
-            atb += row * s.coords[k];
-        }
-        if let Some(x) = ata.lu().solve(&atb) {
-            amp[k] = (x[1] * x[1] + x[2] * x[2]).sqrt();
-            // y = A cos(shaft - lag): a = A cos lag, b = A sin lag
-            phase[k] = x[2].atan2(x[1]);
-        }
-    }
-    (amp, phase)
-}
-
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SettleReport {
     pub time: f64,
@@ -369,7 +347,7 @@ pub fn settle(scene: &Scene, stepper: &mut dyn Stepper, on_sample: &mut dyn FnMu
 
 /// The most bytes a checkpoint of `scene` can hold: its engine state (several times the memory estimate's
 /// per-particle and per-pair bytes), its surface accounts (under 200 bytes a triangle), and room for the
-/// run's machine samples (~1e6 rows of 80 bytes).
+/// run's per-period machine sums (~1e6 periods of 250 bytes).
 fn checkpoint_bound(scene: &Scene) -> u64 {
     let triangles: usize = scene.walls.iter().map(|w| if let crate::geometry::WallShape::Mesh(m) = &w.shape { m.triangles.len() } else { 1 }).sum();
     4 * scene.memory_estimate() as u64 + 200 * triangles as u64 + (256 << 20)
@@ -491,13 +469,9 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         media_removed_for_parts: 0,
         media_contact_work_j: None,
     };
-    let mut samples: Vec<MachineSample> = match &resume {
-        Some(ck) => ck
-            .samples
-            .iter()
-            .map(|&(t, shaft, coords, circulation, rollover)| MachineSample { t, shaft, coords, flow: crate::diagnostics::BowlFlow { circulation, rollover } })
-            .collect(),
-        None => Vec::new(),
+    let mut periods = match &resume {
+        Some(ck) => ck.periods.clone(),
+        None => periods::PeriodLog::new(stepper.world().machine.omega()),
     };
     let mut vtk_frames: Vec<(f64, String)> = resume.as_ref().map(|ck| ck.vtk_frames.clone()).unwrap_or_default();
     // neighbour-list builds of earlier engines (before a resume, or before free parts were dropped in and
@@ -622,7 +596,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
             }
             if done % every_ts == 0 || done == run_steps {
                 if let Some(m) = write_row(&mut ts, stepper.as_ref(), "run")? {
-                    samples.push(m);
+                    periods.push(m.t, m.shaft, &m.coords, m.flow.circulation, m.flow.rollover);
                 }
             }
             if let (Some(f), Some(e)) = (frames.as_mut(), every_frame) {
@@ -644,7 +618,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                     particles_bytes: frames.as_ref().map(|f| f.len()).transpose()?,
                     vtk_frames: vtk_frames.clone(),
                     engine: stepper.save_state(),
-                    samples: samples.iter().map(|m| (m.t, m.shaft, m.coords, m.flow.circulation, m.flow.rollover)).collect(),
+                    periods: periods.clone(),
                     surface_rows: surface_rows.borrow().clone(),
                     settle: summary.settle,
                     neighbour_builds: builds_before + stepper.neighbour_builds() - builds_at_start,
@@ -672,7 +646,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     summary.stage_seconds = stepper.stage_times();
     summary.sink_seconds = sink_seconds;
     if moving {
-        summary.machine = Some(machine_summary(stepper.as_mut(), &samples));
+        summary.machine = Some(machine_summary(stepper.as_mut(), &periods));
     }
     let mut surfaces_written = Ok(());
     if let Some(acc) = stepper.surfaces() {
@@ -805,7 +779,7 @@ fn send_frame(sink: &mut dyn FrameSink, s: &dyn Stepper, scene: &Scene, forces: 
 /// Extra timeseries columns of a moving bowl: CG displacement [m], rotation vector [rad], flow [m/s].
 pub const MACHINE_COLUMNS: &str = "cg_dx,cg_dy,cg_dz,rot_x,rot_y,rot_z,circulation,rollover";
 
-fn machine_summary(s: &mut dyn Stepper, samples: &[MachineSample]) -> MachineSummary {
+fn machine_summary(s: &mut dyn Stepper, periods: &periods::PeriodLog) -> MachineSummary {
     let omega = s.world().machine.omega().unwrap_or(0.0);
     let mut m = MachineSummary { omega, ..Default::default() };
     if let Some(c) = s.world().machine.container() {
@@ -814,33 +788,17 @@ fn machine_summary(s: &mut dyn Stepper, samples: &[MachineSample]) -> MachineSum
     }
     let impacts = s.record_impacts(false);
     m.wall_impacts = (impacts.speed_count > 0 || impacts.force_count > 0).then(|| impacts.summary());
-    if omega <= 0.0 || samples.is_empty() {
-        return m;
-    }
     // whole periods counted back from the end, at most the second half of the run (past the ramp)
-    let period = std::f64::consts::TAU / omega;
-    let (t0, t1) = (samples[0].t, samples[samples.len() - 1].t);
-    let periods = (((t1 - t0) / 2.0) / period).floor() as usize;
-    if periods == 0 {
-        return m;
+    if let Some((n, amplitude, phase, circulation, rollover)) = periods.fit() {
+        let mean = |v: &[f64]| if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 };
+        m.periods_averaged = n;
+        m.amplitude = amplitude;
+        m.phase = phase;
+        m.circulation = mean(&circulation);
+        m.rollover = mean(&rollover);
+        m.circulation_per_period = circulation;
+        m.rollover_per_period = rollover;
     }
-    let start = t1 - periods as f64 * period;
-    let window: Vec<MachineSample> = samples.iter().filter(|x| x.t > start - 1e-12).copied().collect();
-    let (amp, phase) = harmonic_fit(&window);
-    m.amplitude = amp;
-    m.phase = phase;
-    m.periods_averaged = periods;
-    for k in 0..periods {
-        let (a, b) = (start + k as f64 * period, start + (k + 1) as f64 * period);
-        let inside: Vec<&MachineSample> = window.iter().filter(|x| x.t > a && x.t <= b + 1e-12).collect();
-        if !inside.is_empty() {
-            m.circulation_per_period.push(inside.iter().map(|x| x.flow.circulation).sum::<f64>() / inside.len() as f64);
-            m.rollover_per_period.push(inside.iter().map(|x| x.flow.rollover).sum::<f64>() / inside.len() as f64);
-        }
-    }
-    let mean = |v: &[f64]| if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 };
-    m.circulation = mean(&m.circulation_per_period);
-    m.rollover = mean(&m.rollover_per_period);
     m
 }
 
