@@ -248,7 +248,7 @@ fn the_small_bowl_circulates_in_a_steady_direction() {
 #[test]
 fn prescribed_motion_follows_its_definition() {
     use vibrobowl::machine::PrescribedMotion;
-    let p = PrescribedMotion { amplitude: 1.3e-3, omega: 146.9, tilt: 0.004, tilt_lag: 0.5, pivot_z: -0.1, start_time: 0.0 };
+    let p = PrescribedMotion { amplitude: 1.3e-3, omega: 146.9, tilt: 0.004, tilt_lag: 0.5, pivot_z: -0.1, start_time: 0.0, ramp_time: 0.0 };
     for t in [0.001, 0.003, 0.0171, 0.05] {
         let (r, tr, v, w) = p.pose(t);
         let centre = tr + r * DVec3::new(0.0, 0.0, -0.1) - DVec3::new(0.0, 0.0, -0.1);
@@ -266,4 +266,67 @@ fn prescribed_motion_follows_its_definition() {
         let wfd = (r1 * r0.inverse()).to_scaled_axis() / (2.0 * h);
         assert!((wfd - w).length() < 0.01 * w.length() + 1e-9, "angular velocity {w} vs {wfd} (first order in the tilt)");
     }
+}
+
+/// The prescribed start ramps: at the spin's start the bowl is at its rest pose and at rest, half way
+/// through the ramp the radius is half the full one (the envelope u - sin(2 pi u)/(2 pi) at u = 1/2),
+/// after it the motion is the unramped one, and throughout the velocities are the poses' time
+/// derivatives (central differences, as above).
+#[test]
+fn a_prescribed_start_ramps_from_rest_without_a_jump() {
+    use vibrobowl::machine::PrescribedMotion;
+    let ramp = 3.0 * std::f64::consts::TAU / 146.9;
+    let p = PrescribedMotion { amplitude: 2e-3, omega: 146.9, tilt: 0.008, tilt_lag: 0.5, pivot_z: -0.1, start_time: 0.2, ramp_time: ramp };
+    let full = PrescribedMotion { ramp_time: 0.0, ..p };
+    let (r, tr, v, w) = p.pose(0.2);
+    assert!(r.angle_between(glam::DQuat::IDENTITY) < 1e-15 && tr.length() < 1e-15 && v.length() < 1e-15 && w.length() < 1e-15);
+    let pivot = DVec3::new(0.0, 0.0, -0.1);
+    let centre = |t: f64| {
+        let (r, tr, _, _) = p.pose(t);
+        tr + r * pivot - pivot
+    };
+    assert!((centre(0.2 + ramp / 2.0).length() - 1e-3).abs() < 1e-12, "half way: {}", centre(0.2 + ramp / 2.0).length());
+    let (a, b) = (p.pose(0.2 + ramp + 0.01), full.pose(0.2 + ramp + 0.01));
+    assert!(a.1 == b.1 && a.2 == b.2 && a.3 == b.3, "after the ramp the motion is the full one");
+    for t in [0.2 + ramp * 0.05, 0.2 + ramp / 3.0, 0.2 + ramp * 0.9] {
+        let h = 1e-7;
+        let (r1, t1, _, _) = p.pose(t + h);
+        let (r0, t0, _, _) = p.pose(t - h);
+        let (_, _, v, w) = p.pose(t);
+        let allowance = 0.008f64.powi(2) * 146.9 * 0.1 + 1e-9;
+        assert!(((t1 - t0) / (2.0 * h) - v).length() < allowance, "velocity at {t}");
+        // the vector part (2 sin(angle/2) along the axis): angles of 1e-10 rad resolve, acos would not
+        let q = r1 * r0.inverse();
+        let wfd = 2.0 * q.w.signum() * DVec3::new(q.x, q.y, q.z) / (2.0 * h);
+        assert!((wfd - w).length() < 0.01 * w.length() + 1e-9, "angular velocity {w} vs {wfd} at {t}");
+    }
+}
+
+/// A bed met by the prescribed gyration: with the default ramp its kinetic energy through the start
+/// (the first 0.2 s, the ramp and two periods after it) stays within its steady range (at most 1.25 x the
+/// steady maximum over 0.4-0.6 s: the bed's own swing between periods is ~15 %); started at once
+/// (`ramp_time = 0`) the walls jump by the whole radius and tilt in one step and the bed is hit out of it
+/// (the guard stops the run, or the energy leaves the steady range).
+#[test]
+fn a_settled_bed_meets_the_prescribed_start_within_its_steady_energy() {
+    let run = |ramp: Option<&str>| {
+        let out = tempfile::tempdir().unwrap();
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_vibrobowl"));
+        cmd.args(["run", "--headless", "--quiet", &format!("{}/presets/bowl-small-prescribed.toml", env!("CARGO_MANIFEST_DIR")), "--duration", "0.6"]);
+        if let Some(r) = ramp {
+            cmd.args(["--set", r]);
+        }
+        let st = cmd.arg("--out").arg(out.path()).output().unwrap();
+        let text = std::fs::read_to_string(out.path().join("timeseries.csv")).unwrap();
+        let mut rows = text.lines().skip(1).map(|l| l.split(',').map(String::from).collect::<Vec<_>>()).filter(|r| r[1] == "run");
+        let first = rows.next().map(|r| r[0].parse::<f64>().unwrap());
+        let ke: Vec<(f64, f64)> = rows.map(|r| (r[0].parse::<f64>().unwrap() - first.unwrap(), r[3].parse().unwrap())).collect();
+        let max = |a: f64, b: f64| ke.iter().filter(|(t, _)| *t >= a && *t < b).map(|k| k.1).fold(0.0, f64::max);
+        (st.status.success(), max(0.0, 0.2), max(0.4, 0.61))
+    };
+    let (ok, start, steady) = run(None);
+    assert!(ok && steady > 0.0, "the ramped run failed");
+    assert!(start <= 1.25 * steady, "kinetic energy through the start {start} J, steady maximum {steady} J");
+    let (ok, start, _) = run(Some("container.prescribed.ramp_time=0.0"));
+    assert!(!ok || start > 1.25 * steady, "the jump went unnoticed: start {start} J, steady {steady} J");
 }

@@ -43,6 +43,21 @@ pub struct PrescribedMotion {
     pub pivot_z: f64,
     /// Time from which the motion runs (the spin stage) [s].
     pub start_time: f64,
+    /// Time over which the circle's radius and the tilt grow from 0 to full [s] (0: at once). A bed
+    /// settled at rest would otherwise meet walls displaced by the whole radius and tilt in one step.
+    pub ramp_time: f64,
+}
+
+/// The ramp's envelope `e(u) = u - sin(2 pi u) / (2 pi)` on `u = tau / T` in [0, 1] (1 after), and its
+/// rate `de/dtau = (1 - cos(2 pi u)) / T`: zero at both ends, so the walls start and reach full motion
+/// without a jump in position or velocity.
+fn ramp(tau: f64, ramp_time: f64) -> (f64, f64) {
+    if ramp_time <= 0.0 || tau >= ramp_time {
+        return (1.0, 0.0);
+    }
+    let u = tau / ramp_time;
+    let a = std::f64::consts::TAU * u;
+    (u - a.sin() / std::f64::consts::TAU, (1.0 - a.cos()) / ramp_time)
 }
 
 impl PrescribedMotion {
@@ -50,18 +65,22 @@ impl PrescribedMotion {
     /// The rim dips in the horizontal direction psi = omega t - lag (rotation by `tilt` about
     /// h = z x e_psi, which lowers e_psi); the angular velocity is that of the turning axis to first order
     /// in the tilt (the O(tilt^2) spin about z is left out).
+    /// During the ramp the radius and the tilt are scaled by its envelope e, and the velocities take the
+    /// envelope's rate e' too (A e' along the radius; tilt e' about the tilt axis).
     pub fn pose(&self, t: f64) -> (DQuat, DVec3, DVec3, DVec3) {
         let t = (t - self.start_time).max(0.0);
         let w = self.omega;
+        let (e, de) = ramp(t, self.ramp_time);
+        let (amplitude, tilt) = (self.amplitude * e, self.tilt * e);
         let (s, c) = (w * t).sin_cos();
-        let centre = DVec3::new(self.amplitude * c, self.amplitude * s, 0.0);
-        let v_centre = DVec3::new(-self.amplitude * w * s, self.amplitude * w * c, 0.0);
+        let centre = DVec3::new(amplitude * c, amplitude * s, 0.0);
+        let v_centre = DVec3::new(-amplitude * w * s, amplitude * w * c, 0.0) + DVec3::new(c, s, 0.0) * (self.amplitude * de);
         let psi = w * t - self.tilt_lag;
         let (sp, cp) = psi.sin_cos();
         let h = DVec3::new(-sp, cp, 0.0);
         // a rotation by +tilt about h lowers e_psi (Rodrigues: h x e_psi = -z)
-        let rot = DQuat::from_axis_angle(h, self.tilt);
-        let omega = DVec3::new(-cp, -sp, 0.0) * (self.tilt * w);
+        let rot = DQuat::from_axis_angle(h, tilt);
+        let omega = DVec3::new(-cp, -sp, 0.0) * (tilt * w) + h * (self.tilt * de);
         let pivot = DVec3::new(0.0, 0.0, self.pivot_z);
         // x_world = centre + pivot + R (x_body - pivot)
         let translation = centre + pivot - rot * pivot;
@@ -348,7 +367,10 @@ impl Machine {
 
     /// How long the drive takes to reach its speed after the spin starts [s] (0 without a ramp).
     pub fn ramp_time(&self) -> f64 {
-        self.container().and_then(|c| c.drive.as_ref()).map_or(0.0, |d| d.ramp_time)
+        match self {
+            Machine::Prescribed { motion, .. } => motion.ramp_time,
+            _ => self.container().and_then(|c| c.drive.as_ref()).map_or(0.0, |d| d.ramp_time),
+        }
     }
 
     /// Shaft speed [rad/s] when spinning, for period averages.

@@ -48,6 +48,13 @@ pub fn build(container: Option<&RawContainer>, drive: Option<&RawDrive>, carried
                 tilt_lag: finite("container.prescribed.tilt_lag_deg", p.tilt_lag_deg)?.to_radians(),
                 pivot_z: finite("container.prescribed.pivot_z", p.pivot_z)?,
                 start_time: 0.0,
+                ramp_time: 0.0,
+            };
+            // a few shaft periods: slow against the media's response time (a fraction of a period)
+            let default_ramp = if motion.omega != 0.0 { 3.0 * std::f64::consts::TAU / motion.omega.abs() } else { 0.0 };
+            let motion = PrescribedMotion {
+                ramp_time: non_negative("container.prescribed.ramp_time", p.ramp_time.unwrap_or(default_ramp), "a time in s, or 0 for no ramp")?,
+                ..motion
             };
             if motion.tilt.abs() > 0.2 {
                 return Err(Error::invalid(

@@ -140,6 +140,8 @@ pub struct RawPrescribed {
     pub tilt_lag_deg: f64,
     #[serde(default)]
     pub pivot_z: f64,
+    /// Seconds over which the circle and the tilt grow from 0 (default: 3 shaft periods; 0: at once).
+    pub ramp_time: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
