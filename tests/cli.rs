@@ -390,3 +390,42 @@ fn a_utf16_or_binary_scene_file_is_refused_with_the_fix() {
         assert!(e.contains(says) && e.contains("fix: save it as UTF-8"), "{name}: {e}");
     }
 }
+
+/// A fill placed at rest is not settled before it has moved: with timeseries rows every 0.5 ms (the
+/// settle looks at the energy at each), the small bowl's media, dropped from up to 0.12 m, settle after
+/// their fall (free fall over the fill's height takes 0.16 s), not at the first look (it was 1 ms).
+#[test]
+fn a_fill_is_not_called_settled_before_it_has_fallen() {
+    let out = tempfile::tempdir().unwrap();
+    let st = vibrobowl()
+        .args(["run", "--headless", "--quiet", &preset("bowl-small.toml"), "--duration", "0.01", "--set", "output.timeseries_every=0.0005"])
+        .arg("--out")
+        .arg(out.path())
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.path().join("summary.json")).unwrap()).unwrap();
+    let t = s["settle"]["time"].as_f64().unwrap();
+    assert!(t > 0.15, "called settled at {t} s");
+}
+
+/// `--start-from` a settled state with no particles is refused by name (it ran, with nothing to run).
+#[test]
+fn a_start_from_an_empty_settled_state_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = preset("bowl-small.toml");
+    let st = vibrobowl()
+        .args(["run", "--headless", "--quiet", &small, "--set", "fill.count=20", "--set", "fill.settle_time=0.01", "--duration", "0.001"])
+        .arg("--out")
+        .arg(dir.path().join("fill"))
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let mut state: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("fill/settled.json")).unwrap()).unwrap();
+    state["particles"] = serde_json::json!([]);
+    let empty = dir.path().join("empty.json");
+    std::fs::write(&empty, state.to_string()).unwrap();
+    let o = vibrobowl().args(["run", "--headless", "--quiet", &small, "--start-from"]).arg(&empty).arg("--out").arg(dir.path().join("run")).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("holds no particles") && e.contains("fix:"), "{e}");
+}

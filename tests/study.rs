@@ -103,6 +103,31 @@ fn stability_quick_classifies_every_case_as_expected() {
     }
     // the matrix covers both outcomes: dt far above the limit must be caught
     assert!(stable >= 20 && caught >= 1, "stable {stable}, caught {caught}");
+    // columns: 8 max overlap, 14 energy balance error, 15 drive work [J], 16 energy change [M g d]
+    let col = |name: &str, k: usize| -> f64 { rows.iter().find(|r| r[0] == name).unwrap_or_else(|| panic!("no case {name}"))[k].parse().unwrap() };
+    // a driven case is measured over its spin: the operating points differ in what the drive did and
+    // in the bed's largest overlap (they were identical, measured over the fill they share)
+    let phases = ["phase angle 0 deg", "phase angle 90 deg", "phase angle 180 deg"];
+    for (i, a) in phases.iter().enumerate() {
+        for b in &phases[i + 1..] {
+            assert!(col(a, 15) != col(b, 15) && col(a, 8) != col(b, 8), "{a} and {b} measure the same");
+        }
+    }
+    assert!(col("shaft speed 3x", 15) > 2.0 * col("shaft speed 2x", 15), "the drive's work grows with its speed");
+    // a stable driven case's energy balance closes: within 1 % of the drive's work (the remainder is the
+    // tangential springs' stored energy, counted as dissipated, and the trapezoidal work sums' O(dt^2))
+    for r in rows.iter().filter(|r| r[9] == "true" && r[3] == "stable") {
+        let e: f64 = r[14].parse().unwrap();
+        assert!(e.abs() < 1e-2, "{}: energy balance error {e}", r[0]);
+    }
+    // the settling bed loses what friction and rolling resistance take: the cases differ
+    let frictions = ["friction 0", "friction 0.35", "friction 1", "friction 10"];
+    for (i, a) in frictions.iter().enumerate() {
+        for b in &frictions[i + 1..] {
+            assert!(col(a, 16) != col(b, 16), "{a} and {b} measure the same");
+        }
+    }
+    assert!(col("rolling resistance (EPSD, 0.1)", 16) != col("rolling resistance (CDT, 0.1)", 16));
     for needle in [
         "Young's modulus 1e5",
         "Young's modulus 2e11",
@@ -112,6 +137,10 @@ fn stability_quick_classifies_every_case_as_expected() {
         "10 % overlapped",
         "phase angle 180",
         "shaft speed 2x",
+        "shaft speed 3x",
+        "restitution 0, driven",
+        "friction 10, driven",
+        "dt 1.1 x the limit",
         "dt 5 x the limit",
     ] {
         assert!(std::fs::read_to_string(out.path().join("stability.csv")).unwrap().contains(needle), "no case {needle}");

@@ -483,6 +483,8 @@ struct LiveSim {
     stage: Stage,
     /// Fill time at which the settle criterion is next looked at [s].
     next_settle_look: f64,
+    /// The settle criterion of this fill (made at its first look).
+    settle_watch: Option<super::SettleWatch>,
     running: bool,
     steps_left: Option<u64>,
     error: Option<String>,
@@ -514,6 +516,7 @@ impl LiveSim {
             count,
             stage: Stage::Filling,
             next_settle_look: 0.0,
+            settle_watch: None,
             running,
             steps_left: None,
             error: None,
@@ -555,6 +558,7 @@ impl LiveSim {
                 }
                 self.stage = if scene.fill.is_some_and(|f| f.settle_time > 0.0) { Stage::Filling } else { Stage::Spinning };
                 self.next_settle_look = 0.0;
+                self.settle_watch = None;
                 self.scene = Some(scene);
                 self.stepper = Some(stepper);
                 if self.stage == Stage::Spinning {
@@ -716,7 +720,7 @@ impl LiveSim {
         if self.stage == Stage::Filling {
             if let Some(f) = scene.fill {
                 let w = stepper.world();
-                let threshold = super::settle_energy(w, &f);
+                let watch = self.settle_watch.get_or_insert_with(|| super::SettleWatch::new(scene, w, &f));
                 // a fill starts at t = 0 (every rebuild makes a new world)
                 let elapsed = w.time;
                 // as the headless settle: the energy is looked at once per output interval (the media
@@ -731,7 +735,7 @@ impl LiveSim {
                     }
                 }
                 let w = stepper.world();
-                if elapsed >= f.settle_time || (looked && elapsed >= interval && w.particles.kinetic_energy().0 < threshold) {
+                if elapsed >= f.settle_time || (looked && elapsed >= interval && watch.settled(w.particles.kinetic_energy().0, elapsed)) {
                     self.start_spin();
                     self.notice = Some(format!("filled in {elapsed:.3} s; the shaft spins"));
                 }

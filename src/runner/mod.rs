@@ -320,6 +320,41 @@ pub(crate) fn settle_energy(w: &World, f: &crate::scene::FillSpec) -> f64 {
     0.5 * w.particles.total_mass() * f.settle_rms_speed.powi(2)
 }
 
+/// Whether a fill has settled, looked at now and then: its kinetic energy is below 1/2 M v_s^2 after
+/// it has moved. Media placed at rest are below that threshold until they have fallen a while, so a look
+/// that early (a short output interval) would call the fill settled before it moved: the energy must first
+/// have risen above the threshold, or the media have had the time to fall the fill's height.
+pub(crate) struct SettleWatch {
+    threshold: f64,
+    fall_time: f64,
+    moved: bool,
+}
+
+impl SettleWatch {
+    pub(crate) fn new(scene: &Scene, w: &World, f: &crate::scene::FillSpec) -> Self {
+        // NaN without gravity: the media then count as moved only by their energy
+        let fall_time = (2.0 * fill_height(scene, f) / w.gravity.length()).sqrt();
+        SettleWatch { threshold: settle_energy(w, f), fall_time, moved: false }
+    }
+
+    /// A look at kinetic energy `ke` [J], `elapsed` seconds into the fill.
+    pub(crate) fn settled(&mut self, ke: f64, elapsed: f64) -> bool {
+        self.moved |= ke >= self.threshold || elapsed >= self.fall_time;
+        self.moved && ke < self.threshold
+    }
+}
+
+/// Height of the fill's region along gravity [m] (a bowl region: from the trough's floor to `z_max`).
+fn fill_height(scene: &Scene, f: &crate::scene::FillSpec) -> f64 {
+    match f.region {
+        crate::scene::FillRegion::Box { min, max } => (max - min).dot(scene.gravity.normalize_or_zero()).abs(),
+        crate::scene::FillRegion::Bowl { wall, z_max } => match &scene.walls[wall].shape {
+            crate::geometry::WallShape::Bowl(b) => (z_max - b.floor_z).max(0.0),
+            _ => 0.0,
+        },
+    }
+}
+
 /// Lets the fill settle under gravity until its kinetic energy is below 1/2 M v_s^2 or the time limit.
 pub fn settle(scene: &Scene, stepper: &mut dyn Stepper, on_sample: &mut dyn FnMut(&dyn Stepper) -> Result<()>) -> Result<Option<SettleReport>> {
     let Some(f) = scene.fill.filter(|f| f.settle_time > 0.0) else {
@@ -327,7 +362,7 @@ pub fn settle(scene: &Scene, stepper: &mut dyn Stepper, on_sample: &mut dyn FnMu
     };
     let dt = stepper.dt();
     let total = (f.settle_time / dt).ceil() as u64;
-    let threshold = settle_energy(stepper.world(), &f);
+    let mut watch = SettleWatch::new(scene, stepper.world(), &f);
     let check = ((scene.output.timeseries_every / dt).round() as u64).clamp(1, 1000);
     let start = stepper.world().step;
     let mut settled = false;
@@ -336,7 +371,7 @@ pub fn settle(scene: &Scene, stepper: &mut dyn Stepper, on_sample: &mut dyn FnMu
         stepper.step_n(n)?;
         on_sample(stepper)?;
         let (ke, _) = stepper.world().particles.kinetic_energy();
-        if ke < threshold && stepper.world().step - start > 10 {
+        if watch.settled(ke, (stepper.world().step - start) as f64 * dt) && stepper.world().step - start > 10 {
             settled = true;
             break;
         }

@@ -11,6 +11,10 @@
 //! otherwise): never acceptable. Every physically valid case with auto dt, and dt up to the limit, is
 //! expected stable; beyond the limit, stable or caught.
 //!
+//! Driven cases are measured over the spin (from its start, the drive on): energy rise, largest overlap,
+//! and the energy balance of media and container against the drive's and dampers' work and the contacts'
+//! dissipation (a stable driven case is one whose balance closes).
+//!
 //! Reported per case: energy rise (the largest increase of kinetic + gravitational + elastic contact
 //! energy above its start, in units of the media's weight times their mean diameter, M g d: a settling
 //! bed must not gain energy; the driven bowl does, from its drive), the largest overlap over radius, and
@@ -65,8 +69,17 @@ pub struct Case {
     /// Largest rise of the total energy above its start, over M g d (see the module header).
     pub energy_rise: f64,
     pub max_overlap_ratio: f64,
+    /// Change of the media's energy (as in `energy_rise`) from the start of the measure to the end, over
+    /// M g d: what the bed lost settling (friction and damping at work), or the driven bed's gain.
+    pub energy_change: f64,
     /// Whether the scene is driven (the energy rise then comes from the drive).
     pub driven: bool,
+    /// A driven case's energy balance over the spin: the change of the media's and the container's
+    /// mechanical energy minus the drive's and dampers' work plus what the contacts dissipated, over the
+    /// drive's work (0: the balance closes). `None` for an undriven case or one stopped early.
+    pub balance_error: Option<f64>,
+    /// Work the drive did over the spin [J] (0 undriven).
+    pub drive_work: f64,
     pub wall_seconds: f64,
 }
 
@@ -146,11 +159,27 @@ fn specs(quick: bool) -> Vec<Spec> {
         let a = format!("drive.phase_deg={p}");
         v.push(spec(format!("phase angle {p} deg"), "phase", Base::Bowl, &[&a]));
     }
-    for k in [1.5, 2.0] {
+    let speeds: &[f64] = if quick { &[2.0, 3.0] } else { &[1.5, 2.0, 3.0] };
+    for &k in speeds {
         let a = format!("drive.omega={}", 146.9 * k);
         v.push(spec(format!("shaft speed {k}x"), "speed", Base::Bowl, &[&a]));
     }
-    for k in [0.5, 1.0, 2.0, 5.0, 20.0, 50.0] {
+    // the extremes again with the drive on: what the operating point does to them
+    for e in [0.0, 1.0] {
+        let a = format!("materials[0].restitution={e}");
+        let b = format!("materials[1].restitution={e}");
+        v.push(spec(format!("restitution {e}, driven"), "driven extremes", Base::Bowl, &[&a, &b]));
+    }
+    v.push(spec(
+        "friction 10, driven",
+        "driven extremes",
+        Base::Bowl,
+        &["materials[0].friction=10.0", "materials[1].friction=10.0", "material_pairs[0].friction=10.0"],
+    ));
+    if !quick {
+        v.push(spec("Young's modulus 2e11 Pa, driven", "driven extremes", Base::Bowl, &["materials[0].young_modulus=2e11", "materials[1].young_modulus=2e11"]));
+    }
+    for k in [0.5, 0.9, 1.0, 1.1, 2.0, 5.0, 20.0, 50.0] {
         let mut s = spec(format!("dt {k} x the limit"), "dt", Base::Bed, &[]);
         s.dt_multiple = Some(k);
         if k > 1.0 {
@@ -208,6 +237,7 @@ fn run_case(opts: &Options, s: &Spec) -> Result<Case> {
     }
     let driven = !matches!(scene.machine, crate::machine::Machine::Fixed);
     let mut st = build_stepper(&scene, world, 1);
+    let mut balance = Balance::default();
     let dt = st.dt();
     let settle = scene.fill.map(|f| f.settle_time).unwrap_or(0.0);
     let total = ((settle + scene.duration) / dt).round() as u64;
@@ -230,8 +260,12 @@ fn run_case(opts: &Options, s: &Spec) -> Result<Case> {
     let (mut rise, mut overlap) = (0.0f64, 0.0f64);
     let mut done = if outcome == Outcome::Stable { 1 } else { total };
     let mut spun = spin_at == 0;
+    // a driven case is about its operating point: measured over the spin, from its start
+    let (mut e_from, mut measured) = (e0, !driven);
     if spun {
         st.machine_mut().start_spin(0.0);
+        (e_from, measured) = (energy(st.as_ref()), true);
+        balance.start(st.as_mut());
     }
     while done < total {
         let n = chunk.min(total - done).min(if spun { u64::MAX } else { spin_at - done }).max(1);
@@ -253,14 +287,22 @@ fn run_case(opts: &Options, s: &Spec) -> Result<Case> {
             outcome = Outcome::Corrupt(format!("a non-finite state at step {} got past the guards", w.step));
             break;
         }
-        overlap = overlap.max(st.stats().max_overlap_ratio);
-        rise = rise.max((energy(st.as_ref()) - e0) / scale);
+        if measured {
+            overlap = overlap.max(st.stats().max_overlap_ratio);
+            rise = rise.max((energy(st.as_ref()) - e_from) / scale);
+        }
         if !spun && done >= spin_at {
             let t = st.world().time;
             st.machine_mut().start_spin(t);
             spun = true;
+            if driven {
+                (e_from, measured) = (energy(st.as_ref()), true);
+                balance.start(st.as_mut());
+            }
         }
     }
+    let balance_error = (driven && outcome == Outcome::Stable).then(|| balance.error(st.as_ref())).flatten();
+    let energy_change = (energy(st.as_ref()) - e_from) / scale;
     Ok(Case {
         name: s.name.clone(),
         group: s.group,
@@ -271,9 +313,58 @@ fn run_case(opts: &Options, s: &Spec) -> Result<Case> {
         steps: st.world().step,
         energy_rise: rise,
         max_overlap_ratio: overlap,
+        energy_change,
         driven,
+        balance_error,
+        drive_work: balance.drive_work(st.as_ref()),
         wall_seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+/// The energy balance of a driven run over its spin: media and container mechanical energy, drive and
+/// damper work (the container's own sums), and the contacts' dissipation (the surface accounts: the
+/// walls' damping and tangential work, and the media-media contacts').
+#[derive(Default)]
+struct Balance {
+    /// Mechanical energy, drive work and damper work at the spin's start [J].
+    at_start: Option<(f64, f64, f64)>,
+}
+
+impl Balance {
+    /// Everything's mechanical energy: the media's kinetic, gravitational and elastic contact energy, and
+    /// the container's kinetic, spring and gravitational energy [J].
+    fn mechanical(st: &dyn crate::step::Stepper) -> f64 {
+        let w = st.world();
+        let (t, r) = w.particles.kinetic_energy();
+        let media = t + r + w.particles.potential_energy(w.gravity) + st.contact_elastic_energy();
+        let container = w.machine.container().map_or(0.0, |c| c.kinetic_energy() + c.spring_energy() - c.mass * w.gravity.dot(c.position));
+        media + container
+    }
+
+    fn works(st: &dyn crate::step::Stepper) -> (f64, f64) {
+        st.world().machine.container().map_or((0.0, 0.0), |c| (c.drive_work, c.damper_work))
+    }
+
+    fn start(&mut self, st: &mut dyn crate::step::Stepper) {
+        st.record_surfaces(true);
+        let (drive, damper) = Self::works(st);
+        self.at_start = Some((Self::mechanical(st), drive, damper));
+    }
+
+    fn drive_work(&self, st: &dyn crate::step::Stepper) -> f64 {
+        self.at_start.map_or(0.0, |(_, d0, _)| Self::works(st).0 - d0)
+    }
+
+    /// (change of mechanical energy - drive work - damper work + dissipation) / |drive work|.
+    fn error(&self, st: &dyn crate::step::Stepper) -> Option<f64> {
+        let (e0, d0, p0) = self.at_start?;
+        let acc = st.surfaces()?;
+        let walls: f64 = (0..acc.walls.len()).map(|w| acc.wall_total(w)).map(|c| c.dissipated_normal_work + c.tangential_work).sum();
+        let dissipated = walls + acc.media_contact_work;
+        let (drive, damper) = Self::works(st);
+        let (drive, damper) = (drive - d0, damper - p0);
+        (drive.abs() > 0.0).then(|| (Self::mechanical(st) - e0 - drive - damper + dissipated) / drive.abs())
+    }
 }
 
 /// Runs every case and writes stability.csv and stability.md to `opts.out`.
@@ -294,14 +385,18 @@ pub fn run(opts: &Options) -> Result<Report> {
                 steps: 0,
                 energy_rise: 0.0,
                 max_overlap_ratio: 0.0,
+                energy_change: 0.0,
                 driven: false,
+                balance_error: None,
+                drive_work: 0.0,
                 wall_seconds: 0.0,
             },
         };
         report.cases.push(case);
     }
-    let mut csv =
-        String::from("case,group,expected,outcome,dt,dt_limit,steps,energy_rise_mgd,max_overlap_ratio,driven,caught_step,caught_time,cause,wall_seconds\n");
+    let mut csv = String::from(
+        "case,group,expected,outcome,dt,dt_limit,steps,energy_rise_mgd,max_overlap_ratio,driven,caught_step,caught_time,cause,wall_seconds,balance_error,drive_work_j,energy_change_mgd\n",
+    );
     let mut md = String::new();
     let _ = writeln!(
         md,
@@ -311,7 +406,9 @@ pub fn run(opts: &Options) -> Result<Report> {
     );
     let _ = writeln!(
         md,
-        "| case | expected | outcome | dt [s] | dt / limit | steps | energy rise [M g d] | max overlap / R | when and why caught |\n|---|---|---|---|---|---|---|---|---|"
+        "Driven cases (the small bowl under its drive) are measured over the spin, from its start; their energy balance is the change of\n\
+         the media's and the container's mechanical energy, minus the drive's and the dampers' work, plus the contacts' dissipation, over the drive's work.\n\n\
+         | case | expected | outcome | dt [s] | dt / limit | steps | energy rise [M g d] | energy change [M g d] | max overlap / R | energy balance error | when and why caught |\n|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for c in &report.cases {
         let expected = match c.expect {
@@ -325,8 +422,8 @@ pub fn run(opts: &Options) -> Result<Report> {
         };
         let _ = writeln!(
             csv,
-            "{},{},{},{},{:e},{:e},{},{:e},{:e},{},{},{},\"{}\",{:.3}",
-            c.name,
+            "\"{}\",{},{},{},{:e},{:e},{},{:e},{:e},{},{},{},\"{}\",{:.3},{},{:e},{:e}",
+            c.name.replace('"', "'"),
             c.group,
             expected,
             c.outcome.label(),
@@ -339,13 +436,16 @@ pub fn run(opts: &Options) -> Result<Report> {
             step,
             time,
             cause.replace('"', "'"),
-            c.wall_seconds
+            c.wall_seconds,
+            c.balance_error.map(|b| format!("{b:e}")).unwrap_or_default(),
+            c.drive_work,
+            c.energy_change
         );
         let why = if step.is_empty() { cause.clone() } else { format!("step {step}, t = {time} s: {cause}") };
         let rise = if c.driven { format!("{:.3} (driven)", c.energy_rise) } else { format!("{:.2e}", c.energy_rise) };
         let _ = writeln!(
             md,
-            "| {} | {} | {}{} | {:.3e} | {:.2} | {} | {} | {:.3} | {} |",
+            "| {} | {} | {}{} | {:.3e} | {:.2} | {} | {} | {:.3e} | {:.3} | {} | {} |",
             c.name,
             expected,
             c.outcome.label(),
@@ -354,7 +454,9 @@ pub fn run(opts: &Options) -> Result<Report> {
             c.dt / c.dt_limit.max(1e-300),
             c.steps,
             rise,
+            c.energy_change,
             c.max_overlap_ratio,
+            c.balance_error.map(|b| format!("{:.2} %", 100.0 * b)).unwrap_or_else(|| "-".into()),
             why
         );
     }
