@@ -345,8 +345,8 @@ fn an_open_free_part_is_refused_with_its_open_edges() {
     assert!(Scene::from_toml(&scene("fixtured"), "t", dir.path(), &[]).is_ok());
 }
 
-/// A free part dropped in after the settle (`placement = "after_settle"`): while the media settle it is
-/// out of reach (the settled bed is the one the scene without the part gives, sphere for sphere); then it
+/// A free part dropped in after the settle (`placement = "after_settle"`), its lower half in the settled
+/// layer of media (600 spheres of 8 mm on a 0.2 m square floor): while the media settle it is out of reach (the settled bed is the one the scene without the part gives, sphere for sphere); then it
 /// drops in at its pose, the media it overlaps are taken out (and counted), and the spin runs.
 #[test]
 fn a_part_dropped_in_after_the_settle_takes_out_the_media_it_overlaps() {
@@ -380,9 +380,9 @@ count = 600
 material = "media"
 radius = 0.004
 region = { type = "box", min = [-0.1, -0.1, 0.0], max = [0.1, 0.1, 0.06] }
-settle_time = 0.1
+settle_time = 0.3
 "#;
-    let part = "[[workpieces]]\nname = \"cube\"\nfile = \"cube.stl\"\nposition = [0.0, 0.0, 0.03]\nmaterial = \"steel\"\nmode = \"free\"\nplacement = \"after_settle\"\n";
+    let part = "[[workpieces]]\nname = \"cube\"\nfile = \"cube.stl\"\nposition = [0.0, 0.0, 0.02]\nmaterial = \"steel\"\nmode = \"free\"\nplacement = \"after_settle\"\n";
     let run = |text: &str, out: &str| {
         let scene = Scene::from_toml(text, "test", dir.path(), &[]).unwrap_or_else(|e| panic!("{e}"));
         let summary = vibrobowl::runner::run_headless(&scene, &vibrobowl::runner::RunOptions::new(dir.path().join(out))).unwrap();
@@ -394,7 +394,7 @@ settle_time = 0.1
     assert_eq!(bed, bed_with_part, "the waiting part changed the settle");
     assert_eq!(plain.media_removed_for_parts, 0);
     let removed = dropped.media_removed_for_parts;
-    assert!(removed > 5 && removed < 100, "{removed} media taken out for a 30 mm cube in a bed of 8 mm media");
+    assert!(removed > 5 && removed < 100, "{removed} media taken out for a 30 mm cube reaching into a layer of 8 mm media");
     assert_eq!(dropped.particles, 600 - removed);
     assert_eq!(dropped.status, "completed");
     // it falls into the hole it left and onto the bed below
@@ -402,7 +402,7 @@ settle_time = 0.1
     let header: Vec<&str> = ts.lines().next().unwrap().split(',').collect();
     let z = header.iter().position(|h| *h == "cube_z").unwrap();
     let last: f64 = ts.lines().last().unwrap().split(',').nth(z).unwrap().parse().unwrap();
-    assert!(last < 0.03 - 1e-3, "the part did not fall: z = {last}");
+    assert!(last < 0.02 - 1e-3, "the part did not fall: z = {last}");
     let cube = dropped.surfaces.iter().find(|s| s.name == "cube").unwrap();
     assert!(cube.impacts > 0, "the media did not touch the dropped part: {cube:?}");
 }
