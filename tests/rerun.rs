@@ -87,10 +87,13 @@ fn a_recording_reads_back_with_every_frame_and_particle() {
     let t_spin = summary["settle"]["time"].as_f64().unwrap();
     let every = (0.01 / dt).round() as u64;
     let expect = (0.1 / dt).round() as u64 / every;
+    let run_steps = (0.1 / dt).round() as u64;
     let run_frames: Vec<i64> = media.keys().copied().filter(|&t| t as f64 * 1e-9 > t_spin + 0.5 * dt).collect();
-    assert_eq!(run_frames.len() as u64, expect, "run-stage frames at {run_frames:?}");
-    // spaced by the interval (to within a step)
-    for w in run_frames.windows(2) {
+    // and the last state, where the run does not end on a frame
+    let last = u64::from(run_steps % every != 0);
+    assert_eq!(run_frames.len() as u64, expect + last, "run-stage frames at {run_frames:?}");
+    // spaced by the interval (to within a step), but for that last one
+    for w in run_frames[..run_frames.len() - last as usize].windows(2) {
         let gap = (w[1] - w[0]) as f64 * 1e-9;
         assert!((gap - every as f64 * dt).abs() < 1e-9 + 1e-6 * gap, "gap {gap}");
     }
@@ -128,11 +131,68 @@ fn decimation_by_steps_logs_every_kth_step() {
     let (_, media) = read(&rrd);
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/summary.json")).unwrap()).unwrap();
     let steps = summary["steps"].as_u64().unwrap();
-    // the start frame, then one every 50 steps
-    assert_eq!(media.len() as u64, 1 + steps / 50, "{media:?}");
+    // the start frame, then one every 50 steps, and the last state where the run does not end on one
+    let last = u64::from(steps % 50 != 0);
+    assert_eq!(media.len() as u64, 1 + steps / 50 + last, "{media:?}");
     let dt = summary["dt"].as_f64().unwrap();
     let times: Vec<i64> = media.keys().copied().collect();
-    for w in times.windows(2) {
+    for w in times[..times.len() - last as usize].windows(2) {
         assert!(((w[1] - w[0]) as f64 * 1e-9 - 50.0 * dt).abs() < 1e-9, "{times:?}");
+    }
+}
+
+/// Instance i of `world/media` is sphere i in every frame: each instance keeps its radius through the
+/// settle of a polydisperse bed (radii 4-5 mm, drawn at random; the engine re-sorts its spheres by cell
+/// at every neighbour rebuild, which reshuffled the instances), and moves between frames no farther than
+/// the fastest sphere can (max_speed from the timeseries times the frame interval, doubled). The recording
+/// names the program and its scene.
+#[test]
+fn a_recordings_instances_are_the_same_spheres_in_every_frame() {
+    use rerun::external::arrow::array::{Array, AsArray};
+    use rerun::external::arrow::datatypes::Float32Type;
+    let dir = tempfile::tempdir().unwrap();
+    let (o, rrd) = record(dir.path(), "presets/box-settle.toml", "ids.rrd", &["--duration", "0.02", "--rerun-every", "0.01", "--set", "fill.count=120"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let file = std::io::BufReader::new(std::fs::File::open(&rrd).unwrap());
+    let (mut frames, mut paths): (BTreeMap<i64, (Vec<f32>, Vec<[f32; 3]>)>, BTreeSet<String>) = Default::default();
+    for msg in Decoder::<LogMsg>::decode_lazy(file) {
+        let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else { continue };
+        if store.kind() != StoreKind::Recording {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+        paths.insert(chunk.entity_path().to_string());
+        if chunk.entity_path().to_string() != "/world/media" {
+            continue;
+        }
+        let list = |name: &str| {
+            let d = chunk.components().component_descriptors().find(|d| d.component.as_str().ends_with(name)).unwrap();
+            chunk.components().get_array(d.component).unwrap().clone()
+        };
+        let (radii, positions) = (list("radii"), list("positions"));
+        let times = chunk.timelines().get(&"sim_time".into()).unwrap().times_raw().to_vec();
+        for (row, t) in times.iter().enumerate() {
+            let r = radii.value(row).as_primitive::<Float32Type>().values().to_vec();
+            let p = positions.value(row);
+            let xyz = p.as_fixed_size_list().values().as_primitive::<Float32Type>().values().to_vec();
+            frames.insert(*t, (r, xyz.chunks(3).map(|c| [c[0], c[1], c[2]]).collect()));
+        }
+    }
+    assert!(paths.iter().any(|p| p.contains("properties") && p.ends_with("program")), "no program property in {paths:?}");
+    assert!(paths.contains("/scene"), "no scene document in {paths:?}");
+    let ts = std::fs::read_to_string(dir.path().join("out/timeseries.csv")).unwrap();
+    let vmax = ts.lines().skip(1).map(|l| l.rsplit(',').next().unwrap().parse::<f64>().unwrap()).fold(0.0, f64::max);
+    let frames: Vec<_> = frames.into_iter().collect();
+    assert!(frames.len() > 10, "{} frames", frames.len());
+    let radii = &frames[0].1.0;
+    assert!(radii.iter().any(|&r| (r - radii[0]).abs() > 1e-4), "the bed is not polydisperse");
+    for w in frames.windows(2) {
+        let ((t0, (r0, p0)), (t1, (r1, p1))) = (&w[0], &w[1]);
+        assert_eq!(r0, r1, "instances changed spheres between {t0} and {t1} ns");
+        let reach = 2.0 * vmax * (t1 - t0) as f64 * 1e-9 + 1e-6;
+        for (a, b) in p0.iter().zip(p1) {
+            let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt() as f64;
+            assert!(d <= reach, "an instance moved {d} m between frames {t0} and {t1} ns (reach {reach} m)");
+        }
     }
 }

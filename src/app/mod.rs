@@ -265,7 +265,9 @@ impl AppState {
             ui.add(egui::Slider::new(omega, 10.0..=400.0).text("shaft speed").suffix(" rad/s"));
             ui.label(format!("      = {:.0} rpm", *omega * 60.0 / std::f64::consts::TAU));
         }
-        ui.add(egui::Slider::new(&mut c.op.young_modulus, 1e5..=2e11).logarithmic(true).text("Young's modulus").suffix(" Pa"));
+        // engineering notation: 1.00e8 Pa, not 100000000 Pa
+        let modulus = egui::Slider::new(&mut c.op.young_modulus, 1e5..=2e11).logarithmic(true).text("Young's modulus").suffix(" Pa");
+        ui.add(modulus.custom_formatter(|v, _| format!("{v:.2e}")));
         ui.add(egui::Slider::new(&mut c.op.friction_media, 0.0..=1.0).text("friction media-media"));
         ui.add(egui::Slider::new(&mut c.op.friction_wall, 0.0..=1.0).text("friction media-wall"));
         ui.add(egui::Slider::new(&mut c.op.restitution, 0.01..=1.0).text("restitution"));
@@ -351,6 +353,7 @@ impl AppState {
             Stage::Spinning => "shaft spinning",
         };
         egui::Grid::new("readouts").num_columns(2).show(ui, |ui| {
+            let frame = ui.ctx().input(|i| i.stable_dt);
             let mut row = |k: &str, v: String| {
                 ui.label(k);
                 ui.label(v);
@@ -358,10 +361,13 @@ impl AppState {
             };
             row("stage", format!("{stage}{}", if s.running { "" } else { " (paused)" }));
             row("simulated time", format!("{:.4} s", s.time));
-            row("real-time factor", format!("{:.3}", s.real_time_factor));
+            // rates are of the stepping: while paused there is none to show
+            let rate = |v: String| if s.running { v } else { "paused".to_string() };
+            row("real-time factor", rate(format!("{:.3}", s.real_time_factor)));
             row("dt", format!("{:.3e} s (limit {:.3e} s)", s.dt, s.dt_limit));
-            row("steps/s", format!("{:.0}", s.steps_per_second));
-            row("particle-steps/s", format!("{:.3e}", s.particle_steps_per_second));
+            row("steps/s", rate(format!("{:.0}", s.steps_per_second)));
+            row("particle-steps/s", rate(format!("{:.3e}", s.particle_steps_per_second)));
+            row("frame rate", format!("{:.0} frames/s", 1.0 / frame.max(1e-3)));
             row("media", format!("{}", s.positions.len()));
             row("contacts", format!("{} ({} drawn)", s.contact_count, s.contacts.len()));
             if let Some(op) = s.operating_point {

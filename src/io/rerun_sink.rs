@@ -3,7 +3,8 @@
 //! channel; the simulation only builds the snapshot.
 //!
 //! What is logged, on the timelines `sim_time` (simulated seconds) and `step`:
-//! - `world/media`: Points3D with radii, coloured by speed (viridis, 0 to `speed_scale` m/s);
+//! - `world/media`: Points3D with radii, coloured by speed (viridis, 0 to `speed_scale` m/s), in id
+//!   order (instance i is sphere i in every frame);
 //! - `world/contacts`: LineStrips3D of the contacts above the threshold, width and colour by force;
 //! - `world/walls/K/intensity` (with surface accounting): each mesh surface coloured by impact energy
 //!   per area, every few frames; `plots/surfaces/NAME/{impact_power,sliding_power}` [W].
@@ -12,7 +13,10 @@
 //! - `world/springs`: the support springs from their attachment on the container to their seat;
 //! - `plots/...`: container displacement [mm] and tilt [mrad], circulation and roll-over speed [mm/s],
 //!   kinetic energy [J], contacts, dt [s].
-//! A default blueprint (the 3D view beside the plots) is sent first, so a recording opens readable.
+//! - properties `program` (version, git commit) and `scene` (preset and `--set`s), and `scene`: the
+//!   resolved scene as a document; the last state is logged at the end of a run.
+//! A default blueprint (the 3D view beside the plots, on `sim_time`) is sent first, so a recording opens
+//! readable.
 //!
 //! A recording is written as it goes (Rerun's file sink), and [`RerunSink::finish`] flushes it, so a run
 //! stopped by an error or by Ctrl-C leaves a readable file up to its last frame.
@@ -20,7 +24,7 @@
 use crate::error::{Error, Result};
 use crate::runner::FrameSink;
 use crate::runner::live::Snapshot;
-use rerun::blueprint::{Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TimeSeriesView, Vertical};
+use rerun::blueprint::{Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TimePanel, TimeSeriesView, Vertical};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{SyncSender, sync_channel};
@@ -68,6 +72,8 @@ impl Default for RerunOptions {
 }
 
 pub struct RerunSink {
+    /// The stream, for what the run thread logs itself (the provenance; a stream is a shared handle).
+    rec: rerun::RecordingStream,
     options: RerunOptions,
     tx: Option<SyncSender<Arc<Snapshot>>>,
     thread: Option<JoinHandle<std::result::Result<usize, String>>>,
@@ -102,6 +108,7 @@ impl RerunSink {
         // recording holds every frame it was asked for
         let (tx, rx) = sync_channel::<Arc<Snapshot>>(8);
         let speed_scale = options.speed_scale;
+        let stream = rec.clone();
         let thread = std::thread::Builder::new()
             .name("vibrobowl-rerun".into())
             .spawn(move || {
@@ -114,7 +121,7 @@ impl RerunSink {
                 Ok(n)
             })
             .map_err(|e| rerun_error(&target, e))?;
-        Ok(RerunSink { options, tx: Some(tx), thread: Some(thread), frames: 0 })
+        Ok(RerunSink { rec: stream, options, tx: Some(tx), thread: Some(thread), frames: 0 })
     }
 
     /// Frames handed to the logger so far.
@@ -138,6 +145,20 @@ impl FrameSink for RerunSink {
     fn interval(&self) -> f64 {
         self.options.interval
     }
+    /// The recording's properties: the program (version, git commit) and where the scene came from
+    /// (preset and `--set`s); and the resolved scene (every value, SI units) as a text document `scene`.
+    fn begin(&mut self, scene: &crate::scene::Scene) -> Result<()> {
+        let p = crate::runner::Program::THIS;
+        let program = format!("{} {} (git commit {})", p.name, p.version, p.commit);
+        let origin = std::iter::once(scene.origin.preset.clone()).chain(scene.origin.set.iter().map(|s| format!("--set {s}"))).collect::<Vec<_>>().join(" ");
+        let resolved = serde_json::to_string_pretty(&scene.resolved()).unwrap_or_default();
+        let logged = self
+            .rec
+            .send_property("program", &rerun::TextDocument::new(program))
+            .and_then(|_| self.rec.send_property("scene", &rerun::TextDocument::new(origin)))
+            .and_then(|_| self.rec.log_static("scene", &rerun::TextDocument::from_markdown(format!("```json\n{resolved}\n```"))));
+        logged.map_err(|e| Error::invalid("--rerun", "properties", e.to_string(), "check the target (file, viewer) and run again"))
+    }
     fn contact_threshold(&self) -> f64 {
         self.options.contact_threshold
     }
@@ -160,7 +181,8 @@ impl Drop for RerunSink {
     }
 }
 
-/// The 3D view of `world` beside time series of the container and the flow.
+/// The 3D view of `world` beside time series of the container, the flow, the contacts and dt, on the
+/// `sim_time` timeline (simulated seconds: the plots read in seconds, not steps).
 pub fn default_blueprint() -> Blueprint {
     Blueprint::new(Horizontal::new([
         Spatial3DView::new("bowl").with_origin("world").into(),
@@ -170,9 +192,15 @@ pub fn default_blueprint() -> Blueprint {
             TimeSeriesView::new("flow [mm/s]").with_origin("plots/flow").into(),
             TimeSeriesView::new("kinetic energy [J]").with_origin("plots/kinetic_energy").into(),
             TimeSeriesView::new("surface powers [W]").with_origin("plots/surfaces").into(),
+            Horizontal::new([
+                TimeSeriesView::new("contacts").with_origin("plots/contacts").into(),
+                TimeSeriesView::new("dt [s]").with_origin("plots/dt").into(),
+            ])
+            .into(),
         ])
         .into(),
     ]))
+    .with_time_panel(TimePanel::new().with_timeline("sim_time"))
 }
 
 fn rgb(c: [f32; 3]) -> rerun::Color {
@@ -221,8 +249,14 @@ fn log_frame(rec: &rerun::RecordingStream, s: &Snapshot, n: usize, speed_scale: 
     for (k, w) in s.walls.iter().enumerate() {
         rec.log(format!("world/walls/{k}"), &rerun::Transform3D::from_translation_rotation(w.translation.as_vec3(), w.rotation.as_quat()))?;
     }
-    let colours: Vec<rerun::Color> = s.speeds.iter().map(|&v| rgb(crate::io::viridis(v / speed_scale))).collect();
-    rec.log("world/media", &rerun::Points3D::new(s.positions.iter().copied()).with_radii(s.radii.iter().copied()).with_colors(colours))?;
+    // in id order: instance i is sphere i in every frame (the engine's order changes at each rebuild)
+    let mut order: Vec<usize> = (0..s.positions.len()).collect();
+    if s.ids.len() == order.len() {
+        order.sort_unstable_by_key(|&k| s.ids[k]);
+    }
+    let colours: Vec<rerun::Color> = order.iter().map(|&k| rgb(crate::io::viridis(s.speeds[k] / speed_scale))).collect();
+    let points = rerun::Points3D::new(order.iter().map(|&k| s.positions[k])).with_radii(order.iter().map(|&k| s.radii[k])).with_colors(colours);
+    rec.log("world/media", &points)?;
     let f_max = s.contacts.iter().map(|c| c.force).fold(0.0f32, f32::max).max(1e-12);
     rec.log(
         "world/contacts",

@@ -263,6 +263,8 @@ pub struct Snapshot {
     pub positions: Vec<[f32; 3]>,
     pub radii: Vec<f32>,
     pub speeds: Vec<f32>,
+    /// Each sphere's id, in the same order (a viewer that follows spheres shows them in id order).
+    pub ids: Vec<u32>,
     /// Sum of the normal contact forces on each sphere [N] (colour by contact force).
     pub contact_load: Vec<f32>,
     /// Contacts above the threshold.
@@ -323,6 +325,7 @@ impl Snapshot {
             positions: Vec::new(),
             radii: Vec::new(),
             speeds: Vec::new(),
+            ids: Vec::new(),
             contact_load: Vec::new(),
             contacts: Vec::new(),
             contact_count: 0,
@@ -799,6 +802,7 @@ pub fn fill_snapshot(s: &mut Snapshot, stepper: &dyn Stepper, scene: &Scene, con
     s.positions = p.pos.iter().map(|x| x.as_vec3().to_array()).collect();
     s.radii = p.radius.iter().map(|&r| r as f32).collect();
     s.speeds = p.vel.iter().map(|v| v.length() as f32).collect();
+    s.ids.clone_from(&p.id);
     forces.clear();
     stepper.contact_forces(0.0, forces);
     s.contact_count = forces.len();

@@ -288,6 +288,10 @@ pub trait FrameSink {
     fn interval(&self) -> f64;
     /// Smallest contact force a frame carries [N].
     fn contact_threshold(&self) -> f64;
+    /// What the run is, before its first frame: the scene (a recording carries its provenance).
+    fn begin(&mut self, _scene: &Scene) -> Result<()> {
+        Ok(())
+    }
     fn frame(&mut self, snapshot: live::Snapshot) -> Result<()>;
     /// Flushes and closes (also on an error: what was written stays readable).
     fn finish(&mut self) -> Result<()>;
@@ -551,6 +555,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
             None => {
                 write_row(&mut ts, stepper.as_ref(), "start")?;
                 if let Some(k) = sink.as_deref_mut() {
+                    k.begin(scene)?;
                     send_frame(k, stepper.as_ref(), scene, &mut sink_forces, &mut sink_seconds)?;
                     next_frame_time = stepper.world().time + k.interval();
                 }
@@ -662,6 +667,12 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                 io::checkpoint::write(&out.join("checkpoint.vbck"), &ck)?;
             }
             progress.update(done, stepper.world().time);
+        }
+        // the last state, where the run did not end on a frame
+        if let (Some(k), Some(e)) = (sink.as_deref_mut(), every_sink) {
+            if done % e != 0 {
+                send_frame(k, stepper.as_ref(), scene, &mut sink_forces, &mut sink_seconds)?;
+            }
         }
         progress.finish();
         Ok(())
