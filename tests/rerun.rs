@@ -148,7 +148,7 @@ fn decimation_by_steps_logs_every_kth_step() {
 /// names the program and its scene.
 #[test]
 fn a_recordings_instances_are_the_same_spheres_in_every_frame() {
-    use rerun::external::arrow::array::{Array, AsArray};
+    use rerun::external::arrow::array::AsArray;
     use rerun::external::arrow::datatypes::Float32Type;
     let dir = tempfile::tempdir().unwrap();
     let (o, rrd) = record(dir.path(), "presets/box-settle.toml", "ids.rrd", &["--duration", "0.02", "--rerun-every", "0.01", "--set", "fill.count=120"]);
