@@ -1524,7 +1524,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             postcard::from_bytes(&st.histories).map_err(|e| bad(format!("the contact histories do not decode: {e}")))?;
         st.particles.check(self.pairs.material_count()).map_err(&bad)?;
         let n = st.particles.len();
-        if st.build_positions.iter().any(|p| !(p.abs().max_element() <= crate::scene::MAX_COORDINATE)) {
+        if st.build_positions.iter().any(|p| p.is_nan() || p.abs().max_element() > crate::scene::MAX_COORDINATE) {
             return Err(bad("its neighbour list was built at absurd positions".into()));
         }
         self.world.particles = st.particles;

@@ -57,8 +57,8 @@ impl CsvSink {
     }
 
     /// Bytes written so far (every record is in the file once its write returns).
-    pub fn len(&self) -> Result<u64> {
-        Ok(self.len)
+    pub fn written(&self) -> u64 {
+        self.len
     }
 
     /// Builds one record with `f` and writes it whole; on a failed write the file is cut back to the

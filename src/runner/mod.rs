@@ -654,8 +654,8 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                     run_first_step: first,
                     run_steps,
                     done,
-                    timeseries_bytes: ts.len()?,
-                    particles_bytes: frames.as_ref().map(|f| f.len()).transpose()?,
+                    timeseries_bytes: ts.written(),
+                    particles_bytes: frames.as_ref().map(|f| f.written()),
                     vtk_frames: vtk_frames.clone(),
                     engine: stepper.save_state(),
                     periods: periods.clone(),
@@ -669,10 +669,10 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
             progress.update(done, stepper.world().time);
         }
         // the last state, where the run did not end on a frame
-        if let (Some(k), Some(e)) = (sink.as_deref_mut(), every_sink) {
-            if done % e != 0 {
-                send_frame(k, stepper.as_ref(), scene, &mut sink_forces, &mut sink_seconds)?;
-            }
+        if let (Some(k), Some(e)) = (sink.as_deref_mut(), every_sink)
+            && done % e != 0
+        {
+            send_frame(k, stepper.as_ref(), scene, &mut sink_forces, &mut sink_seconds)?;
         }
         progress.finish();
         Ok(())
@@ -835,7 +835,7 @@ fn machine_summary(s: &mut dyn Stepper, periods: &periods::PeriodLog) -> Machine
     let impacts = s.record_impacts(false);
     m.wall_impacts = (impacts.speed_count > 0 || impacts.force_count > 0).then(|| impacts.summary());
     // whole periods counted back from the end, at most the second half of the run (past the ramp)
-    if let Some((n, amplitude, phase, circulation, rollover)) = periods.fit() {
+    if let Some(periods::PeriodFit { periods: n, amplitude, phase, circulation, rollover }) = periods.fit() {
         let mean = |v: &[f64]| if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 };
         m.periods_averaged = n;
         m.amplitude = amplitude;

@@ -50,6 +50,19 @@ impl PeriodSums {
     }
 }
 
+/// What [`PeriodLog::fit`] finds over the last whole periods.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PeriodFit {
+    /// Whole periods fitted over.
+    pub periods: usize,
+    /// First-harmonic amplitude and phase lag of each coordinate (`y = A cos(psi - lag)`).
+    pub amplitude: [f64; 6],
+    pub phase: [f64; 6],
+    /// Each period's mean circulation and roll-over speed [m/s].
+    pub circulation: Vec<f64>,
+    pub rollover: Vec<f64>,
+}
+
 /// The periods so far: those ended, and the one under way. A sample at `t` belongs to the period
 /// `(t0 + k T, t0 + (k + 1) T]` (the first sample, at `t0`, to period 0).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -88,10 +101,10 @@ impl PeriodLog {
     /// The whole periods so far, the one under way included when the last sample ends it.
     fn whole(&self) -> Vec<PeriodSums> {
         let mut all = self.ended.clone();
-        if let Some(t0) = self.t0 {
-            if (self.last - t0) / self.period >= (self.ended.len() + 1) as f64 - EDGE {
-                all.push(self.open);
-            }
+        if let Some(t0) = self.t0
+            && (self.last - t0) / self.period >= (self.ended.len() + 1) as f64 - EDGE
+        {
+            all.push(self.open);
         }
         all
     }
@@ -99,7 +112,7 @@ impl PeriodLog {
     /// Over the last whole periods, at most the second half of the run: how many, the first-harmonic
     /// amplitude and phase lag of each coordinate (`y = A cos(psi - lag)`), and each period's mean
     /// circulation and roll-over speed [m/s].
-    pub fn fit(&self) -> Option<(usize, [f64; 6], [f64; 6], Vec<f64>, Vec<f64>)> {
+    pub fn fit(&self) -> Option<PeriodFit> {
         let whole = self.whole();
         let n = whole.len() / 2;
         if self.period <= 0.0 || n == 0 {
@@ -126,7 +139,7 @@ impl PeriodLog {
         let mean = |p: &PeriodSums, x: f64| x / p.samples.max(1) as f64;
         let circulation = window.iter().filter(|p| p.samples > 0).map(|p| mean(p, p.circulation)).collect();
         let rollover = window.iter().filter(|p| p.samples > 0).map(|p| mean(p, p.rollover)).collect();
-        Some((n, amp, phase, circulation, rollover))
+        Some(PeriodFit { periods: n, amplitude: amp, phase, circulation, rollover })
     }
 }
 
@@ -148,7 +161,7 @@ mod tests {
             let y = 2e-3 * (psi - 0.7).cos() + 1e-4;
             log.push(t, psi, &[y, 0.0, 0.0, 0.0, 0.0, y * 0.5], k as f64, 1.0);
         }
-        let (n, amp, phase, circ, roll) = log.fit().unwrap();
+        let PeriodFit { periods: n, amplitude: amp, phase, circulation: circ, rollover: roll } = log.fit().unwrap();
         assert_eq!(n, 5, "10 whole periods: the last 5");
         assert!((amp[0] - 2e-3).abs() < 1e-12 && (phase[0] - 0.7).abs() < 1e-9, "{amp:?} {phase:?}");
         assert!((amp[5] - 1e-3).abs() < 1e-12);

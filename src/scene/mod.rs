@@ -660,7 +660,7 @@ impl Scene {
             let ma = &materials[a as usize];
             let t_r = diagnostics::rayleigh_time(r_min, ma.density, ma.shear_modulus(), ma.poisson_ratio);
             // (a NaN time is kept: the time step then comes out NaN and is refused naming this material)
-            if !(t_r >= rayleigh_time) {
+            if t_r.is_nan() || t_r < rayleigh_time {
                 (rayleigh_time, rayleigh_of) = (t_r, a);
             }
             let m_a = ma.density * 4.0 / 3.0 * std::f64::consts::PI * r_min.powi(3);
@@ -682,7 +682,7 @@ impl Scene {
                             diagnostics::linear_contact_time(m_eff, crate::contact::NormalModel::linear_stiffness_bound(&k).unwrap_or(f64::INFINITY))
                         }
                     };
-                    if !(t >= contact_time) {
+                    if t.is_nan() || t < contact_time {
                         (contact_time, contact_of) = (t, (a, b));
                     }
                 }
@@ -712,8 +712,9 @@ impl Scene {
                 return Err(Error::invalid("time_step.dt", other, "not a time step", "set time_step.dt = \"auto\" or a number of seconds, e.g. 1e-6"));
             }
         };
-        if auto && !(auto_dt >= MIN_AUTO_DT) {
-            let by_rayleigh = !(hertz_fraction * contact_time < rayleigh_fraction * rayleigh_time);
+        if auto && (auto_dt.is_nan() || auto_dt < MIN_AUTO_DT) {
+            let (by_contact, by_rayleigh) = (hertz_fraction * contact_time, rayleigh_fraction * rayleigh_time);
+            let by_rayleigh = by_contact.is_nan() || by_rayleigh.is_nan() || by_contact >= by_rayleigh;
             return Err(absurd_time_step(auto_dt, (rayleigh_time, rayleigh_of), (contact_time, contact_of), by_rayleigh, &materials, r_min));
         }
         let dt = positive("time_step.dt", dt, "a time step in s, or \"auto\"")?;
