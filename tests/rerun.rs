@@ -196,3 +196,31 @@ fn a_recordings_instances_are_the_same_spheres_in_every_frame() {
         }
     }
 }
+
+/// The container's plots are sampled from the step (every timeseries row: 20 or more a shaft period by
+/// default), not at the 30 Hz frame rate, which at 23.4 Hz of shaft drew an aliased wave.
+#[test]
+fn the_container_plots_have_twenty_samples_a_shaft_period() {
+    let dir = tempfile::tempdir().unwrap();
+    let (o, rrd) =
+        record(dir.path(), "presets/bowl-small.toml", "plots.rrd", &["--duration", "0.2", "--set", "fill.count=60", "--set", "fill.settle_time=0.05"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let file = std::io::BufReader::new(std::fs::File::open(&rrd).unwrap());
+    let mut times = BTreeSet::new();
+    for msg in Decoder::<LogMsg>::decode_lazy(file) {
+        let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else { continue };
+        if store.kind() != StoreKind::Recording {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+        if chunk.entity_path().to_string() == "/plots/displacement/x" {
+            times.extend(chunk.timelines().get(&"sim_time".into()).unwrap().times_raw().iter().copied());
+        }
+    }
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/summary.json")).unwrap()).unwrap();
+    let t_spin = summary["settle"]["time"].as_f64().unwrap();
+    let period = std::f64::consts::TAU / 146.9;
+    let spin: Vec<f64> = times.iter().map(|&t| t as f64 * 1e-9).filter(|&t| t > t_spin).collect();
+    let per_period = spin.len() as f64 / (0.2 / period);
+    assert!(per_period >= 19.5, "{per_period:.1} samples a shaft period ({} in the spin)", spin.len());
+}

@@ -11,8 +11,9 @@
 //! - `world/walls/K`: Transform3D of each wall's pose every frame, with its Mesh3D logged once, static,
 //!   in the wall frame (the bowl wall moves with the container this way);
 //! - `world/springs`: the support springs from their attachment on the container to their seat;
-//! - `plots/...`: container displacement [mm] and tilt [mrad], circulation and roll-over speed [mm/s],
-//!   kinetic energy [J], contacts, dt [s].
+//! - `plots/...`: container displacement [mm] and tilt [mrad] (in a headless run at every timeseries row,
+//!   20 or more a shaft period by default, not at the frame rate, which would alias the shaft's
+//!   frequency), circulation and roll-over speed [mm/s], kinetic energy [J], contacts, dt [s].
 //! - properties `program` (version, git commit) and `scene` (preset and `--set`s), and `scene`: the
 //!   resolved scene as a document; the last state is logged at the end of a run.
 //! A default blueprint (the 3D view beside the plots, on `sim_time`) is sent first, so a recording opens
@@ -72,8 +73,11 @@ impl Default for RerunOptions {
 }
 
 pub struct RerunSink {
-    /// The stream, for what the run thread logs itself (the provenance; a stream is a shared handle).
+    /// The stream, for what the run thread logs itself (the provenance, the machine samples; a stream is
+    /// a shared handle, its times are per thread).
     rec: rerun::RecordingStream,
+    /// Set once the run feeds machine samples: the frames then leave the container plots to them.
+    sampled: Arc<std::sync::atomic::AtomicBool>,
     options: RerunOptions,
     tx: Option<SyncSender<Arc<Snapshot>>>,
     thread: Option<JoinHandle<std::result::Result<usize, String>>>,
@@ -109,19 +113,22 @@ impl RerunSink {
         let (tx, rx) = sync_channel::<Arc<Snapshot>>(8);
         let speed_scale = options.speed_scale;
         let stream = rec.clone();
+        let sampled = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let samples_come = sampled.clone();
         let thread = std::thread::Builder::new()
             .name("vibrobowl-rerun".into())
             .spawn(move || {
                 let mut n = 0;
                 for s in rx {
-                    log_frame(&rec, &s, n, speed_scale).map_err(|e| e.to_string())?;
+                    let container_plots = !samples_come.load(std::sync::atomic::Ordering::Relaxed);
+                    log_frame(&rec, &s, n, speed_scale, container_plots).map_err(|e| e.to_string())?;
                     n += 1;
                 }
                 rec.flush_blocking().map_err(|e| e.to_string())?;
                 Ok(n)
             })
             .map_err(|e| rerun_error(&target, e))?;
-        Ok(RerunSink { rec: stream, options, tx: Some(tx), thread: Some(thread), frames: 0 })
+        Ok(RerunSink { rec: stream, sampled, options, tx: Some(tx), thread: Some(thread), frames: 0 })
     }
 
     /// Frames handed to the logger so far.
@@ -164,6 +171,18 @@ impl FrameSink for RerunSink {
     }
     fn frame(&mut self, s: Snapshot) -> Result<()> {
         self.send(Arc::new(s))
+    }
+    /// `plots/displacement/{x,y,z}` [mm] and `plots/tilt/{x,y}` [mrad] at the sample's time.
+    fn machine_sample(&mut self, t: f64, c: &[f64; 6]) -> Result<()> {
+        self.sampled.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.rec.set_duration_secs("sim_time", t);
+        let scalar = |path: &str, v: f64| self.rec.log(path, &rerun::Scalars::single(v));
+        let logged = scalar("plots/displacement/x", c[0] * 1e3)
+            .and_then(|_| scalar("plots/displacement/y", c[1] * 1e3))
+            .and_then(|_| scalar("plots/displacement/z", c[2] * 1e3))
+            .and_then(|_| scalar("plots/tilt/x", c[3] * 1e3))
+            .and_then(|_| scalar("plots/tilt/y", c[4] * 1e3));
+        logged.map_err(|e| Error::invalid("--rerun", "machine sample", e.to_string(), "check the target (file, viewer) and run again"))
     }
     fn finish(&mut self) -> Result<()> {
         self.tx = None;
@@ -231,7 +250,7 @@ fn log_surfaces(rec: &rerun::RecordingStream, s: &Snapshot, maps: bool) -> rerun
     Ok(())
 }
 
-fn log_frame(rec: &rerun::RecordingStream, s: &Snapshot, n: usize, speed_scale: f32) -> rerun::RecordingStreamResult<()> {
+fn log_frame(rec: &rerun::RecordingStream, s: &Snapshot, n: usize, speed_scale: f32, container_plots: bool) -> rerun::RecordingStreamResult<()> {
     let first = n == 0;
     rec.set_duration_secs("sim_time", s.time);
     rec.set_time_sequence("step", s.step as i64);
@@ -268,7 +287,7 @@ fn log_frame(rec: &rerun::RecordingStream, s: &Snapshot, n: usize, speed_scale: 
         rec.log("world/springs", &rerun::LineStrips3D::new(s.springs.iter().copied()).with_colors([rerun::Color::from_rgb(230, 200, 80)]))?;
     }
     let scalar = |path: &str, v: f64| rec.log(path, &rerun::Scalars::single(v));
-    if let Some(c) = s.container {
+    if let Some(c) = s.container.filter(|_| container_plots) {
         scalar("plots/displacement/x", c.displacement.x * 1e3)?;
         scalar("plots/displacement/y", c.displacement.y * 1e3)?;
         scalar("plots/displacement/z", c.displacement.z * 1e3)?;

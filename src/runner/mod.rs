@@ -292,6 +292,12 @@ pub trait FrameSink {
     fn begin(&mut self, _scene: &Scene) -> Result<()> {
         Ok(())
     }
+    /// A sample of the machine at every timeseries row (by default at least 20 a shaft period), between
+    /// frames: time [s], CG displacement [m] and rotation vector [rad], so that a plot of the container's
+    /// motion is sampled from the step, not at the frame rate (which would alias the shaft's frequency).
+    fn machine_sample(&mut self, _t: f64, _coords: &[f64; 6]) -> Result<()> {
+        Ok(())
+    }
     fn frame(&mut self, snapshot: live::Snapshot) -> Result<()>;
     /// Flushes and closes (also on an error: what was written stays readable).
     fn finish(&mut self) -> Result<()>;
@@ -568,7 +574,10 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                                 next_frame_time = s.world().time + k.interval();
                             }
                         }
-                        write_row(&mut ts, s, "settle").map(|_| ())
+                        match (write_row(&mut ts, s, "settle")?, sink.as_deref_mut()) {
+                            (Some(m), Some(k)) => k.machine_sample(m.t, &m.coords),
+                            _ => Ok(()),
+                        }
                     })?;
                     if scene.fill.is_some() {
                         state::SettledState::of(stepper.world()).write(&out.join("settled.json"))?;
@@ -637,6 +646,9 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
             if done % every_ts == 0 || done == run_steps {
                 if let Some(m) = write_row(&mut ts, stepper.as_ref(), "run")? {
                     periods.push(m.t, m.shaft, &m.coords, m.flow.circulation, m.flow.rollover);
+                    if let Some(k) = sink.as_deref_mut() {
+                        k.machine_sample(m.t, &m.coords)?;
+                    }
                 }
             }
             if let (Some(f), Some(e)) = (frames.as_mut(), every_frame) {
