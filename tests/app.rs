@@ -81,7 +81,7 @@ fn a_blow_up_shows_its_cause_and_a_reset_goes_on() {
     // dt 30x the limit (allowed on purpose): the guards stop the run with a named cause
     let text = std::fs::read_to_string("presets/box-settle.toml").unwrap().replace("dt = \"auto\"", "dt = 1e-3\nallow_unstable = true");
     assert!(text.contains("dt = 1e-3"), "box-settle.toml has no auto dt to replace");
-    let source = SceneSource { text, origin: "unstable box".into(), base_dir: ".".into() };
+    let source = SceneSource { base_dir: ".".into(), ..SceneSource::from_text(text, "unstable box") };
     let sim = LiveHandle::spawn(source, LiveOptions::default());
     let s = sim.wait_for(Duration::from_secs(60), |s| s.error.is_some()).expect("the blow-up was not reported");
     let e = s.error.clone().unwrap();
@@ -226,4 +226,21 @@ fn the_live_thread_on_the_apps_device_hands_out_the_sphere_buffer() {
     // the deferred mirror is brought back for the CPU figures: the media have left their fill positions
     let later = sim.wait_for(Duration::from_secs(120), |x| x.time > s.time + 0.01).expect("the run goes on");
     assert!(later.positions.iter().zip(&s.positions).any(|(a, b)| a != b), "the CPU positions are refreshed");
+}
+
+/// The app started away from the repository (no `presets/` beside it): the default preset comes from the
+/// program itself, the picker lists the built-in presets, and a scene file that is not there opens a
+/// window that says "not found" (it said "missing field `format_version`").
+#[test]
+fn the_presets_are_built_in_and_a_missing_file_says_not_found() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("presets/bowl-small.toml");
+    let scene = vibrobowl::app::scene_source(&missing).scene(None, None).unwrap();
+    assert_eq!(scene.name, "small bowl (paper machine, 300 media)");
+    let list = vibrobowl::app::list_presets(&missing);
+    for name in ["bowl-small.toml", "box-settle.toml", "paper-table1.toml", "bowl-small-prescribed.toml"] {
+        assert!(list.iter().any(|p| p.file_name().is_some_and(|f| f == name)), "{name} not in {list:?}");
+    }
+    let e = vibrobowl::app::scene_source(&dir.path().join("mine.toml")).scene(None, None).unwrap_err().to_string();
+    assert!(e.contains("not found") && e.contains("fix:"), "{e}");
 }

@@ -438,18 +438,41 @@ impl AppState {
     }
 }
 
-fn spawn(path: &Path, threads: usize, backend: crate::runner::Backend, device: Option<crate::gpu::SharedDevice>) -> LiveHandle {
-    let source = SceneSource::from_file(path).unwrap_or_else(|e| SceneSource {
-        // an unreadable file still opens the app: the error shows in the window
-        text: format!("# {e}"),
-        origin: path.display().to_string(),
-        base_dir: PathBuf::new(),
-    });
-    LiveHandle::spawn(source, LiveOptions { threads, backend, device, ..Default::default() })
+/// The presets built into the program, so that the app and its preset menu work from any folder (those
+/// that need files beside them, a part's STL, are read from `presets/` only).
+pub const BUILT_IN_PRESETS: &[(&str, &str)] = &[
+    ("bowl-small.toml", include_str!("../../presets/bowl-small.toml")),
+    ("bowl-small-prescribed.toml", include_str!("../../presets/bowl-small-prescribed.toml")),
+    ("bowl-fill.toml", include_str!("../../presets/bowl-fill.toml")),
+    ("paper-table1.toml", include_str!("../../presets/paper-table1.toml")),
+    ("box-settle.toml", include_str!("../../presets/box-settle.toml")),
+    ("single-impact.toml", include_str!("../../presets/single-impact.toml")),
+];
+
+/// The scene at `path`: the file; where there is none, the built-in preset of that file name; else a
+/// scene that is the error (the app still opens and says it).
+pub fn scene_source(path: &Path) -> SceneSource {
+    let origin = path.display().to_string();
+    match SceneSource::from_file(path) {
+        Ok(s) => s,
+        Err(_) if !path.exists() => {
+            let name = path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+            match BUILT_IN_PRESETS.iter().find(|(n, _)| *n == name) {
+                Some((n, text)) => SceneSource::from_text(*text, format!("{n} (built in)")),
+                None => SceneSource::failed(origin, "not found"),
+            }
+        }
+        Err(e) => SceneSource::failed(origin, e.to_string()),
+    }
 }
 
-/// The presets next to the scene (and in presets/), for the picker.
-fn list_presets(scene: &Path) -> Vec<PathBuf> {
+fn spawn(path: &Path, threads: usize, backend: crate::runner::Backend, device: Option<crate::gpu::SharedDevice>) -> LiveHandle {
+    LiveHandle::spawn(scene_source(path), LiveOptions { threads, backend, device, ..Default::default() })
+}
+
+/// The presets next to the scene (and in presets/), and the built-in ones where no file of their name is
+/// there, for the picker.
+pub fn list_presets(scene: &Path) -> Vec<PathBuf> {
     let mut out = vec![scene.to_path_buf()];
     for dir in [scene.parent().map(Path::to_path_buf).unwrap_or_default(), PathBuf::from("presets")] {
         if let Ok(entries) = std::fs::read_dir(&dir) {
@@ -459,6 +482,11 @@ fn list_presets(scene: &Path) -> Vec<PathBuf> {
                     out.push(p);
                 }
             }
+        }
+    }
+    for (name, _) in BUILT_IN_PRESETS {
+        if !out.iter().any(|p| p.file_name().is_some_and(|f| f == *name)) {
+            out.push(PathBuf::from("presets").join(name));
         }
     }
     out.sort();

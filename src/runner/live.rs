@@ -28,12 +28,24 @@ pub struct SceneSource {
     pub origin: String,
     /// Resolves relative mesh paths.
     pub base_dir: PathBuf,
+    /// Why there is no preset text (a file not found or unreadable): the scene is then this error.
+    pub unreadable: Option<String>,
 }
 
 impl SceneSource {
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
         let text = crate::io::read_text(path)?;
-        Ok(SceneSource { text, origin: path.display().to_string(), base_dir: path.parent().map(PathBuf::from).unwrap_or_default() })
+        Ok(SceneSource { text, origin: path.display().to_string(), base_dir: path.parent().map(PathBuf::from).unwrap_or_default(), unreadable: None })
+    }
+
+    /// Preset text that did not come from a file (a built-in preset, a test's scene).
+    pub fn from_text(text: impl Into<String>, origin: impl Into<String>) -> Self {
+        SceneSource { text: text.into(), origin: origin.into(), base_dir: PathBuf::new(), unreadable: None }
+    }
+
+    /// A source whose scene is the error `why` (the app opens and says it).
+    pub fn failed(origin: impl Into<String>, why: impl Into<String>) -> Self {
+        SceneSource { text: String::new(), origin: origin.into(), base_dir: PathBuf::new(), unreadable: Some(why.into()) }
     }
 
     fn table(&self) -> Result<toml::Table> {
@@ -42,6 +54,13 @@ impl SceneSource {
 
     /// The scene with the operating point and media count applied (`None`: as the preset has them).
     pub fn scene(&self, op: Option<&OperatingPoint>, count: Option<usize>) -> Result<Scene> {
+        if let Some(why) = &self.unreadable {
+            return Err(Error::Unreadable {
+                path: PathBuf::from(&self.origin),
+                problem: why.clone(),
+                fix: "give a preset file that exists, or pick a built-in preset from the menu".into(),
+            });
+        }
         let mut table = self.table()?;
         if let Some(op) = op {
             op.apply(&mut table)?;
