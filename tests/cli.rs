@@ -429,3 +429,18 @@ fn a_start_from_an_empty_settled_state_is_refused() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains("holds no particles") && e.contains("fix:"), "{e}");
 }
+
+/// A mesh file larger than any bowl or part needs (a sparse 2 GiB file here, no disk used) is refused
+/// by name and size before it is read into memory.
+#[test]
+fn an_oversized_stl_is_refused_before_it_is_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let stl = std::fs::File::create(dir.path().join("huge.stl")).unwrap();
+    stl.set_len(2 << 30).unwrap();
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_scenes/missing_stl.toml")).unwrap();
+    std::fs::write(dir.path().join("scene.toml"), text.replace("no-such-file.stl", "huge.stl")).unwrap();
+    let o = vibrobowl().arg("check").arg(dir.path().join("scene.toml")).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("walls[0].file") && e.contains("byte limit of a mesh file"), "{e}");
+}

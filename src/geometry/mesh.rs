@@ -40,6 +40,10 @@ enum Feature {
     Vertex(u8),
 }
 
+/// The largest STL file read [bytes]: 2e7 triangles in binary STL (84 + 50 bytes a triangle), far more
+/// than a bowl or a part needs at the media's scale.
+pub const MAX_STL_BYTES: u64 = 84 + 50 * 20_000_000;
+
 #[derive(Debug, Clone)]
 pub struct TriangleMesh {
     pub vertices: Vec<DVec3>,
@@ -488,6 +492,11 @@ impl TriangleMesh {
     /// Reads an STL file (ASCII or binary); `scale` converts its length unit to m (0.001 for mm).
     pub fn from_stl(path: &std::path::Path, scale: f64, margin: f64) -> Result<Self, String> {
         let mut file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+        // the mesh, its grid and its accounts grow with the file: refused above the bound before reading
+        let size = file.metadata().map_err(|e| format!("cannot open: {e}"))?.len();
+        if size > MAX_STL_BYTES {
+            return Err(format!("{size} bytes: over the {MAX_STL_BYTES}-byte limit of a mesh file (about 2e7 triangles); decimate the mesh"));
+        }
         let mesh = stl_io::read_stl(&mut file).map_err(|e| format!("not a readable STL file: {e}"))?;
         let vertices = mesh.vertices.iter().map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64) * scale).collect();
         let triangles = mesh.faces.iter().map(|f| f.vertices.map(|k| k as u32)).collect();
