@@ -444,3 +444,31 @@ fn an_oversized_stl_is_refused_before_it_is_read() {
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(e.contains("walls[0].file") && e.contains("byte limit of a mesh file"), "{e}");
 }
+
+/// Explicit particles are checked for overlaps through a grid, not pair by pair: a lattice of 8000
+/// touching-free spheres passes `check`, and one more placed into it is named with the sphere it overlaps
+/// (the lowest-numbered one), as the pairwise check named them.
+#[test]
+fn overlapping_explicit_particles_are_found_in_a_large_list() {
+    let dir = tempfile::tempdir().unwrap();
+    let head = "format_version = 1\nduration = 0.001\n[[materials]]\nname = \"m\"\nyoung_modulus = 5e7\npoisson_ratio = 0.3\ndensity = 2500.0\nrestitution = 0.5\nfriction = 0.3\n";
+    let mut text = head.to_string();
+    for k in 0..8000 {
+        let (i, j, l) = (k % 20, k / 20 % 20, k / 400);
+        text.push_str(&format!(
+            "[[particles]]\nposition = [{}, {}, {}]\nradius = 0.005\nmaterial = \"m\"\n",
+            i as f64 * 0.0101,
+            j as f64 * 0.0101,
+            l as f64 * 0.0101
+        ));
+    }
+    std::fs::write(dir.path().join("lattice.toml"), &text).unwrap();
+    let o = vibrobowl().arg("check").arg(dir.path().join("lattice.toml")).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // a sphere between particles 0 and 1 (x = 0 and 0.0101): it overlaps both, and 0 is named
+    text.push_str("[[particles]]\nposition = [0.005, 0.0, 0.0]\nradius = 0.005\nmaterial = \"m\"\n");
+    std::fs::write(dir.path().join("overlap.toml"), &text).unwrap();
+    let o = vibrobowl().arg("check").arg(dir.path().join("overlap.toml")).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("particles[8000].position") && e.contains("overlaps particles[0] "), "{e}");
+}

@@ -382,18 +382,14 @@ impl Scene {
                 material,
             });
         }
-        for a in 0..particles.len() {
-            for b in a + 1..particles.len() {
-                let (p, q) = (&particles[a], &particles[b]);
-                if (p.pos - q.pos).length() < p.radius + q.radius {
-                    return Err(Error::invalid(
-                        format!("particles[{b}].position"),
-                        format!("{:?}", q.pos.to_array()),
-                        format!("overlaps particles[{a}] (centres {:.4e} m apart, radii sum {:.4e} m)", (p.pos - q.pos).length(), p.radius + q.radius),
-                        "move the particles apart so that no two overlap at the start",
-                    ));
-                }
-            }
+        if let Some((a, b)) = first_overlap(&particles) {
+            let (p, q) = (&particles[a], &particles[b]);
+            return Err(Error::invalid(
+                format!("particles[{b}].position"),
+                format!("{:?}", q.pos.to_array()),
+                format!("overlaps particles[{a}] (centres {:.4e} m apart, radii sum {:.4e} m)", (p.pos - q.pos).length(), p.radius + q.radius),
+                "move the particles apart so that no two overlap at the start",
+            ));
         }
 
         // fill
@@ -920,6 +916,39 @@ impl Scene {
         let _ = writeln!(s, "memory estimate: {:.1} MiB", self.memory_estimate() as f64 / (1024.0 * 1024.0));
         s
     }
+}
+
+/// The first overlapping pair of explicit particles (`b` the lowest index overlapping an earlier one, `a`
+/// the lowest such earlier one), found through a hash grid of cells two largest radii wide: each sphere is
+/// compared with those in the 27 cells round it, not with all (a list of 10^5 spheres compared pair by pair
+/// took minutes).
+fn first_overlap(particles: &[ParticleInit]) -> Option<(usize, usize)> {
+    let cell = 2.0 * particles.iter().map(|p| p.radius).fold(0.0, f64::max);
+    if cell.is_nan() || cell <= 0.0 {
+        return None;
+    }
+    let key = |x: DVec3| {
+        let q = (x / cell).floor();
+        (q.x as i64, q.y as i64, q.z as i64)
+    };
+    let mut grid: std::collections::HashMap<(i64, i64, i64), Vec<usize>> = std::collections::HashMap::new();
+    for (b, q) in particles.iter().enumerate() {
+        let (cx, cy, cz) = key(q.pos);
+        let mut first = None;
+        for (dx, dy, dz) in (-1..=1).flat_map(|x| (-1..=1).flat_map(move |y| (-1..=1).map(move |z| (x, y, z)))) {
+            for &a in grid.get(&(cx + dx, cy + dy, cz + dz)).into_iter().flatten() {
+                let p = &particles[a];
+                if (p.pos - q.pos).length() < p.radius + q.radius && first.is_none_or(|f| a < f) {
+                    first = Some(a);
+                }
+            }
+        }
+        if let Some(a) = first {
+            return Some((a, b));
+        }
+        grid.entry((cx, cy, cz)).or_default().push(b);
+    }
+    None
 }
 
 /// Every sphere fits the walls that hold the media: an explicit particle's centre is inside each of
