@@ -956,15 +956,15 @@ fn first_overlap(particles: &[ParticleInit]) -> Option<(usize, usize)> {
 fn check_fit(particles: &[ParticleInit], fill: Option<&FillSpec>, walls: &[Wall]) -> Result<()> {
     let name = |j: usize, w: &Wall| format!("walls[{j}] ({})", w.kind);
     for (j, w) in walls.iter().enumerate() {
-        if let Some(h) = w.container_half_width() {
-            if let Some(f) = fill.filter(|f| f.radius_max >= h) {
-                return Err(Error::invalid(
-                    "fill.radius_max",
-                    f.radius_max,
-                    format!("a sphere {:.4e} m across does not fit {} ({:.4e} m wide)", 2.0 * f.radius_max, name(j, w), 2.0 * h),
-                    "use spheres smaller than the container, or a larger container",
-                ));
-            }
+        if let Some(h) = w.container_half_width()
+            && let Some(f) = fill.filter(|f| f.radius_max >= h)
+        {
+            return Err(Error::invalid(
+                "fill.radius_max",
+                f.radius_max,
+                format!("a sphere {:.4e} m across does not fit {} ({:.4e} m wide)", 2.0 * f.radius_max, name(j, w), 2.0 * h),
+                "use spheres smaller than the container, or a larger container",
+            ));
         }
         for (k, p) in particles.iter().enumerate() {
             let too_wide = w.container_half_width().is_some_and(|h| p.radius >= h);
