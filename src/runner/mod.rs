@@ -555,13 +555,16 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     let mut sink_seconds = 0.0;
     let mut next_frame_time = 0.0;
     let result = (|| -> Result<()> {
+        // a recording's provenance, for a resumed run too
+        if let Some(k) = sink.as_deref_mut() {
+            k.begin(scene)?;
+        }
         let mut order = Vec::new();
         let (first, run_steps, mut done) = match &resume {
             Some(ck) => (ck.run_first_step, opts.duration.map(&steps_of).unwrap_or(ck.run_steps), ck.done),
             None => {
                 write_row(&mut ts, stepper.as_ref(), "start")?;
                 if let Some(k) = sink.as_deref_mut() {
-                    k.begin(scene)?;
                     send_frame(k, stepper.as_ref(), scene, &mut sink_forces, &mut sink_seconds)?;
                     next_frame_time = stepper.world().time + k.interval();
                 }

@@ -45,9 +45,11 @@ impl Scene {
                 })
             })
             .collect();
-        // every field's exact value: the serialised form prints each float in round-trip precision
-        let particle_text = to_value(&self.particles).to_string();
-        let particle_bits = particle_text.bytes().map(u64::from);
+        // every field's exact bits
+        let particle_bits = self.particles.iter().flat_map(|p| {
+            let v = [p.pos, p.vel, p.omega].map(|v| v.to_array().map(f64::to_bits));
+            v.into_iter().flatten().chain([p.radius.to_bits(), p.density.to_bits(), u64::from(p.material)])
+        });
         json!({
             "name": self.name,
             "seed": self.seed,
