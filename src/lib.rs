@@ -20,7 +20,7 @@
 //! ## Composed contact laws
 //! Like LIGGGHTS' `pair_style gran model hertz tangential history`, a contact law is built from a normal,
 //! a tangential and a rolling part ([`contact::ContactLaw`]); every combination is monomorphised and the
-//! scene's combination is picked once per run ([`runner::build_stepper`]). An `Off` part is a zero-sized
+//! scene's combination is picked once per run ([`step::build_stepper`]). An `Off` part is a zero-sized
 //! type with `()` history: no code and no memory in the loop.
 
 #[cfg(feature = "gui")]
@@ -35,6 +35,8 @@ pub mod integrate;
 pub mod io;
 pub mod machine;
 pub mod neighbour;
+#[cfg(feature = "rerun")]
+pub mod rerun_sink;
 pub mod runner;
 pub mod scene;
 pub mod step;

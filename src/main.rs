@@ -31,7 +31,7 @@ fn open_app(_scene: Option<std::path::PathBuf>, _threads: usize, _backend: runne
 
 #[cfg(feature = "rerun")]
 fn rerun_sink(target: &str, name: &str, interval: f64, contacts: f64) -> vibrobowl::Result<Box<dyn runner::FrameSink>> {
-    use vibrobowl::io::rerun_sink::{RerunOptions, RerunSink, RerunTarget};
+    use vibrobowl::rerun_sink::{RerunOptions, RerunSink, RerunTarget};
     let target: RerunTarget = target.parse()?;
     Ok(Box::new(RerunSink::new(target, name, RerunOptions { interval, contact_threshold: contacts, ..Default::default() })?))
 }

@@ -179,7 +179,7 @@ fn spheres_drawn_from_the_gpu_buffer_match_the_cpu_instances() {
     let mut engine = vibrobowl::gpu::GpuEngine::with_device(&scene, world, device.clone(), queue.clone(), info).unwrap();
     use vibrobowl::step::Stepper;
     engine.step_n(2000).unwrap();
-    let handle = engine.device_particles().unwrap();
+    let handle = vibrobowl::step::OnDevice::device_particles(&engine);
     let particles = handle.downcast_ref::<vibrobowl::gpu::DeviceParticles>().unwrap();
     let mut s = vibrobowl::runner::live::Snapshot::empty("bowl".into());
     let mut forces = Vec::new();

@@ -38,7 +38,7 @@ enum Outcome {
 }
 
 fn resume(scene: &Scene, path: &Path) -> Outcome {
-    let Ok(ck) = vibrobowl::io::checkpoint::read(path, 1 << 30) else { return Outcome::File };
+    let Ok(ck) = vibrobowl::runner::checkpoint::read(path, 1 << 30) else { return Outcome::File };
     let world = vibrobowl::runner::build_world(scene).expect("the scene builds");
     let mut stepper = vibrobowl::runner::build_stepper(scene, world, 1);
     if stepper.load_state(&ck.engine).is_err() {

@@ -40,7 +40,7 @@ fn linear_spring_rebounds_with_e_and_lasts_half_a_damped_period() {
     let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * 1e-6;
     let m_eff = m / 2.0;
     for e in [0.3, 0.7, 1.0] {
-        let beta = vibrobowl::scene::material::beta_from_restitution(e);
+        let beta = vibrobowl::contact::material::beta_from_restitution(e);
         let gamma = -2.0 * beta * (k * m_eff).sqrt();
         let w_d = (k / m_eff - (gamma / (2.0 * m_eff)).powi(2)).sqrt();
         let t_c = std::f64::consts::PI / w_d;

@@ -101,7 +101,7 @@ pub struct AppState {
     pub device: Option<crate::gpu::SharedDevice>,
     /// The record toggle (feature `rerun`): an .rrd of the snapshots, decimated to 30 per simulated second.
     #[cfg(feature = "rerun")]
-    pub recording: Option<(crate::io::rerun_sink::RerunSink, PathBuf, f64)>,
+    pub recording: Option<(crate::rerun_sink::RerunSink, PathBuf, f64)>,
     #[cfg(feature = "rerun")]
     pub recording_error: Option<String>,
 }
@@ -174,7 +174,7 @@ impl AppState {
     /// Starts or stops recording to out/vibrobowl-<unix seconds>.rrd.
     #[cfg(feature = "rerun")]
     fn record_ui(&mut self, ui: &mut egui::Ui) {
-        use crate::io::rerun_sink::{RerunOptions, RerunSink, RerunTarget};
+        use crate::rerun_sink::{RerunOptions, RerunSink, RerunTarget};
         let mut on = self.recording.is_some();
         if ui.checkbox(&mut on, "record to Rerun (.rrd)").changed() {
             if on {

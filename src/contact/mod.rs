@@ -8,6 +8,7 @@
 //! Sign conventions: the normal `n` points from body j to body i (a wall is always j); `overlap` > 0 in
 //! contact; `v_rel` is the velocity of i's contact point relative to j's; forces returned act on i.
 
+pub mod material;
 mod normal_hertz;
 mod normal_linear;
 mod normal_tabular;
@@ -22,8 +23,8 @@ pub use rolling_cdt::ConstantDirectionalTorque;
 pub use rolling_epsd::Epsd;
 pub use tangential_history::MindlinHistory;
 
-use crate::scene::material::PairParams;
 use glam::DVec3;
+use material::PairParams;
 
 /// Normal elastic law plus the restitution-derived damping that goes with it.
 pub trait NormalModel: Send + Sync + Clone + 'static {

@@ -4,7 +4,7 @@
 //! the input restitution exactly when the force may turn attractive.
 
 use super::NormalModel;
-use crate::scene::material::PairParams;
+use crate::contact::material::PairParams;
 
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Hertz;

@@ -3,7 +3,7 @@
 //! for a linear oscillator (e = exp(-zeta pi / sqrt(1 - zeta^2)), zeta = -beta).
 
 use super::NormalModel;
-use crate::scene::material::PairParams;
+use crate::contact::material::PairParams;
 
 #[derive(Debug, Clone, Copy)]
 pub struct LinearSpring {

@@ -4,7 +4,7 @@
 //! Damping as for Hertz, `gamma_n = -2 sqrt(5/6) beta sqrt(S_n m*)`.
 
 use super::NormalModel;
-use crate::scene::material::PairParams;
+use crate::contact::material::PairParams;
 use std::sync::Arc;
 
 #[derive(Debug, Clone)]

@@ -4,7 +4,7 @@
 //! known chatter, which EPSD avoids).
 
 use super::RollingModel;
-use crate::scene::material::PairParams;
+use crate::contact::material::PairParams;
 use glam::DVec3;
 
 #[derive(Debug, Clone, Copy, Default)]

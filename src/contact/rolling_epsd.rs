@@ -6,7 +6,7 @@
 //! damping with f = 0 at full mobilisation); eta_r = 0.3 by default, the value Ai et al. recommend.
 
 use super::{RollingModel, turn_into_tangent_plane};
-use crate::scene::material::PairParams;
+use crate::contact::material::PairParams;
 use glam::DVec3;
 
 #[derive(Debug, Clone, Copy)]

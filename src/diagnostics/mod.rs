@@ -175,7 +175,7 @@ pub struct BowlFlow {
     pub rollover: f64,
 }
 
-pub fn bowl_flow(p: &crate::world::Particles, wall: &crate::world::Wall) -> BowlFlow {
+pub fn bowl_flow(p: &crate::world::Particles, wall: &crate::geometry::Wall) -> BowlFlow {
     let n = p.len();
     if n == 0 {
         return BowlFlow::default();

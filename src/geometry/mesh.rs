@@ -232,7 +232,7 @@ impl TriangleMesh {
         hi += DVec3::splat(margin);
         let extent = hi - lo;
         // Cells of about a sphere diameter and a quarter, but no more than ~2^21 in all.
-        let (cell, dims) = crate::neighbour::fit_grid(extent, (2.5 * margin).max(extent.max_element() / 256.0).max(1e-9), (1u64 << 21) as f64);
+        let (cell, dims) = super::fit_grid(extent, (2.5 * margin).max(extent.max_element() / 256.0).max(1e-9), (1u64 << 21) as f64);
         self.grid_dims = dims;
         self.grid_origin = lo;
         self.grid_cell = cell;

@@ -9,10 +9,12 @@ mod bowl;
 mod mesh;
 pub mod parts;
 mod plane;
+mod wall;
 
 pub use bowl::AnnularBowl;
 pub use mesh::{MassProperties, MeshError, TriangleMesh};
 pub use plane::Plane;
+pub use wall::{Wall, WallMotion, WallState};
 
 use glam::DVec3;
 
@@ -31,6 +33,26 @@ pub struct WallContact {
 
 /// The most contacts one sphere may have with one wall (a sphere in a mesh's concave corner touches three
 /// faces; more are dropped and counted in the step statistics).
+/// The farthest a particle may be from the origin [m] (a scene's start, a checkpoint's state).
+pub const MAX_COORDINATE: f64 = 1e3;
+
+/// The smallest cell of at least `min_cell` for which a grid over `extent` has at most `budget` cells
+/// (cells grow by 2^(1/3) at a time), and the grid's dimensions.
+pub fn fit_grid(extent: DVec3, min_cell: f64, budget: f64) -> (f64, [usize; 3]) {
+    let mut cell = min_cell.max(1e-12);
+    // a NaN or infinite size would never fit: one cell (and the caller's checks stop the run)
+    if !(extent.is_finite() && cell.is_finite()) {
+        return (f64::MAX, [1, 1, 1]);
+    }
+    loop {
+        let d = (extent / cell).floor() + DVec3::ONE;
+        if d.x * d.y * d.z <= budget {
+            return (cell, [d.x as usize, d.y as usize, d.z as usize]);
+        }
+        cell *= 1.26;
+    }
+}
+
 pub const MAX_CONTACTS_PER_WALL: usize = 4;
 
 /// A small fixed-capacity list, so that contact detection allocates nothing.

@@ -22,14 +22,14 @@ mod shader;
 
 pub use shader::{KernelSpec, NormalPart, assemble, every_spec};
 
+use crate::contact::material::{PairParams, PairTable};
 use crate::contact::{Hertz, LinearSpring, NormalModel};
 use crate::diagnostics::{ImpactHistogram, StepStats};
 use crate::error::{Error, Result};
 use crate::geometry::WallShape;
 use crate::machine::Machine;
-use crate::scene::material::{PairParams, PairTable};
 use crate::scene::{GuardSpec, Integrator, NormalSpec, RollingKind, Scene, TangentialKind};
-use crate::step::{ContactForce, EngineState, MemoryUse, StageTimes, Stepper};
+use crate::step::{ContactForce, EngineState, MemoryUse, OnDevice, StageTimes, Stepper};
 use crate::world::World;
 use glam::{DMat3, DVec3};
 use std::time::Instant;
@@ -1073,15 +1073,8 @@ impl Stepper for GpuEngine {
     fn backend(&self) -> String {
         format!("gpu ({}, {:?})", self.adapter.name, self.adapter.backend)
     }
-    fn device_particles(&self) -> Option<std::sync::Arc<dyn std::any::Any + Send + Sync>> {
-        Some(std::sync::Arc::new(DeviceParticles { buffer: self.buffers.particles.clone(), count: self.n as u32 }))
-    }
-    fn defer_world(&mut self, on: bool) {
-        self.deferred = on;
-    }
-    fn sync_world(&mut self) {
-        // step_n always ends with the closing half kick made
-        self.download();
+    fn on_device(&mut self) -> Option<&mut dyn OnDevice> {
+        Some(self)
     }
     fn contact_forces(&self, min_force: f64, out: &mut Vec<ContactForce>) {
         let pos = &self.world.particles.pos;
@@ -1091,5 +1084,18 @@ impl Stepper for GpuEngine {
                 out.push(ContactForce { a: pos[i], b, i: i as u32, j: j.map(|j| j as u32), force: f });
             }
         });
+    }
+}
+
+impl OnDevice for GpuEngine {
+    fn device_particles(&self) -> std::sync::Arc<dyn std::any::Any + Send + Sync> {
+        std::sync::Arc::new(DeviceParticles { buffer: self.buffers.particles.clone(), count: self.n as u32 })
+    }
+    fn defer_world(&mut self, on: bool) {
+        self.deferred = on;
+    }
+    fn sync_world(&mut self) {
+        // step_n always ends with the closing half kick made
+        self.download();
     }
 }

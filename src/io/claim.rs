@@ -6,6 +6,9 @@
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
+/// Set by a sweep on the runs it starts: the sweep's process id.
+pub const PARENT_ENV: &str = "VIBROBOWL_PARENT_PID";
+
 /// The lock's name in the output folder (holds the writing process's id).
 pub const LOCK: &str = ".vibrobowl.lock";
 
@@ -45,7 +48,7 @@ pub fn claim(dir: &Path, overwrite: bool, resume: bool) -> Result<OutputClaim> {
     let me = std::process::id();
     // a run a sweep starts waits a while for a run that still holds its point's folder: the orphan of a
     // killed sweep, which stops at its next step boundary when it sees its parent gone
-    let patience = if std::env::var_os(crate::runner::PARENT_ENV).is_some() { 30.0 } else { 0.0 };
+    let patience = if std::env::var_os(PARENT_ENV).is_some() { 30.0 } else { 0.0 };
     let started = std::time::Instant::now();
     loop {
         match std::fs::OpenOptions::new().write(true).create_new(true).open(&lock) {

@@ -1,12 +1,10 @@
-//! Output sinks of a headless run: `timeseries.csv`, `particles.csv` and `summary.json`.
+//! Files: bounded text reads, atomic writes, an output folder's claim, and the sinks of a headless run
+//! (`timeseries.csv`, `particles.csv`, VTK).
 //!
 //! Every row is flushed when written, so a run that is interrupted or blows up leaves complete rows; the
 //! summary is written at the end, whatever the end was.
 
-pub mod checkpoint;
 pub mod claim;
-#[cfg(feature = "rerun")]
-pub mod rerun_sink;
 pub mod vtk;
 
 use crate::error::{Error, Result};

@@ -25,7 +25,7 @@ pub use drive::{EccentricDrive, EccentricWeight};
 pub mod linear;
 pub use support::Support;
 
-use crate::world::Wall;
+use crate::geometry::Wall;
 use glam::{DMat3, DQuat, DVec3};
 
 /// Prescribed bowl motion (a wall-moving code's view of the machine).

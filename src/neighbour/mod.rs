@@ -38,29 +38,12 @@ pub struct CellGrid {
 }
 
 /// Farthest from the origin a sphere counts for the grid's extent [m] (ten times the farthest start a
-/// scene may give, [`crate::scene::MAX_COORDINATE`]).
-const FAR: f64 = 10.0 * crate::scene::MAX_COORDINATE;
+/// scene may give, [`crate::geometry::MAX_COORDINATE`]).
+const FAR: f64 = 10.0 * crate::geometry::MAX_COORDINATE;
 
 /// The grid never has more than this many cells per particle (a particle far away then only makes the
 /// cells bigger, never the memory larger).
 const MAX_CELLS_PER_PARTICLE: f64 = 4.0;
-
-/// The smallest cell of at least `min_cell` for which a grid over `extent` has at most `budget` cells
-/// (cells grow by 2^(1/3) at a time), and the grid's dimensions.
-pub fn fit_grid(extent: DVec3, min_cell: f64, budget: f64) -> (f64, [usize; 3]) {
-    let mut cell = min_cell.max(1e-12);
-    // a NaN or infinite size would never fit: one cell (and the caller's checks stop the run)
-    if !(extent.is_finite() && cell.is_finite()) {
-        return (f64::MAX, [1, 1, 1]);
-    }
-    loop {
-        let d = (extent / cell).floor() + DVec3::ONE;
-        if d.x * d.y * d.z <= budget {
-            return (cell, [d.x as usize, d.y as usize, d.z as usize]);
-        }
-        cell *= 1.26;
-    }
-}
 
 impl CellGrid {
     /// Bins `pos` into cells of at least `min_cell`; afterwards `order()` lists particle indices by cell.
@@ -85,7 +68,7 @@ impl CellGrid {
         self.axes = axes;
         let extent = DVec3::new(extent[axes[0]], extent[axes[1]], extent[axes[2]]);
         let budget = (MAX_CELLS_PER_PARTICLE * n as f64).max(64.0);
-        let (cell, dims) = fit_grid(extent, min_cell, budget);
+        let (cell, dims) = crate::geometry::fit_grid(extent, min_cell, budget);
         self.dims = dims;
         self.origin = lo;
         self.cell = cell;

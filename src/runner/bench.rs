@@ -12,8 +12,8 @@
 
 use super::{build_stepper, build_world};
 use crate::error::Result;
+use crate::geometry::WallMotion;
 use crate::scene::{Scene, TangentialKind};
-use crate::world::WallMotion;
 use glam::DVec3;
 use std::time::Instant;
 

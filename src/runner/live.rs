@@ -573,8 +573,13 @@ impl LiveSim {
                 }
                 // an engine on the viewer's device: the viewer draws its spheres there, so they need not
                 // come back every batch
-                self.deferred = (shared && stepper.device_particles().is_some()).then(Instant::now);
-                stepper.defer_world(self.deferred.is_some());
+                self.deferred = match stepper.on_device() {
+                    Some(d) if shared => {
+                        d.defer_world(true);
+                        Some(Instant::now())
+                    }
+                    _ => None,
+                };
                 if self.op.is_none() {
                     self.op = Some(OperatingPoint::of(&scene));
                 }
@@ -751,8 +756,8 @@ impl LiveSim {
                 let looked = elapsed >= self.next_settle_look;
                 if looked {
                     self.next_settle_look = elapsed + interval;
-                    if self.deferred.is_some() {
-                        stepper.sync_world();
+                    if let (Some(d), true) = (stepper.on_device(), self.deferred.is_some()) {
+                        d.sync_world();
                         self.deferred = Some(Instant::now());
                     }
                 }
@@ -783,12 +788,12 @@ impl LiveSim {
         s.stage = self.stage;
         s.error = self.error.clone();
         s.notice = self.notice.clone();
-        if let (Some(stepper), Some(synced)) = (self.stepper.as_mut(), self.deferred.as_mut()) {
+        if let (Some(device), Some(synced)) = (self.stepper.as_mut().and_then(|s| s.on_device()), self.deferred.as_mut()) {
             if synced.elapsed() >= DEFERRED_SYNC || !self.running {
-                stepper.sync_world();
+                device.sync_world();
                 *synced = Instant::now();
             }
-            s.device_particles = stepper.device_particles().map(DeviceParticles);
+            s.device_particles = Some(DeviceParticles(device.device_particles()));
         }
         if let (Some(stepper), Some(scene)) = (self.stepper.as_ref(), self.scene.as_ref()) {
             fill_snapshot(&mut s, stepper.as_ref(), scene, self.contact_threshold, &mut self.forces);

@@ -1,80 +1,23 @@
-//! Running a scene: the one place where the contact-law combination is picked ([`build_stepper`]), the
-//! fill-and-settle stage, and the headless loop with its outputs and progress.
+//! Running a scene: the engine on its backend, the fill-and-settle stage, and the headless loop with its
+//! outputs and progress.
 
 pub mod bench;
+pub mod checkpoint;
 pub mod live;
 mod periods;
 pub use periods::PeriodLog;
 pub mod state;
 
-use crate::contact::{
-    ConstantDirectionalTorque, ContactLaw, Epsd, Hertz, LinearSpring, MindlinHistory, NormalModel, RollingModel, RollingOff, TabularCurve, TangentialModel,
-    TangentialOff,
-};
 use crate::error::{Error, Result};
 use crate::io::{self, CsvSink, Sample};
-use crate::scene::{NormalSpec, RollingKind, Scene, TangentialKind};
-use crate::step::{Engine, StageTimes, Stepper};
-use crate::world::{Particles, World, fill};
+use crate::scene::Scene;
+pub use crate::scene::build_world;
+pub use crate::step::build_stepper;
+use crate::step::{StageTimes, Stepper};
+use crate::world::{Particles, World};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
-
-/// The world at the start of a scene: walls at rest, explicit particles, and the fill placed (not settled).
-pub fn build_world(scene: &Scene) -> Result<World> {
-    let mut particles = Particles::default();
-    for p in &scene.particles {
-        particles.push(p);
-    }
-    let mut walls = scene.walls.clone();
-    for w in &mut walls {
-        w.state.rest_translation = w.state.translation;
-    }
-    let mut machine = scene.machine.clone();
-    if let crate::machine::Machine::Prescribed { carried, rest, .. } = &mut machine {
-        *rest = carried.iter().map(|&i| (walls[i].state.rotation, walls[i].state.translation)).collect();
-    }
-    machine.place_walls(&mut walls, 0.0);
-    if let Some(f) = &scene.fill {
-        let density = scene.materials[f.material as usize].density;
-        for p in fill::place(f, density, &walls, &scene.particles, scene.seed)? {
-            particles.push(&p);
-        }
-    }
-    Ok(World { particles, walls, gravity: scene.gravity, time: 0.0, step: 0, machine, bodies: scene.bodies.clone() })
-}
-
-fn engine<N: NormalModel, T: TangentialModel, R: RollingModel>(
-    scene: &Scene,
-    world: World,
-    threads: usize,
-    normal: N,
-    tangential: T,
-    rolling: R,
-) -> Box<dyn Stepper> {
-    let law = ContactLaw { normal, tangential, rolling, attractive: scene.contact.attractive };
-    Box::new(Engine::new(law, world, scene.pairs.clone(), scene.time_step.dt, scene.time_step.integrator, scene.skin, scene.guard, threads))
-}
-
-/// Picks the monomorphised engine for the scene's contact law (the supported combinations).
-pub fn build_stepper(scene: &Scene, world: World, threads: usize) -> Box<dyn Stepper> {
-    fn with_normal<N: NormalModel>(scene: &Scene, world: World, threads: usize, n: N) -> Box<dyn Stepper> {
-        match (scene.contact.tangential, scene.contact.rolling) {
-            (TangentialKind::Off, _) => engine(scene, world, threads, n, TangentialOff, RollingOff),
-            (TangentialKind::History, RollingKind::Off) => engine(scene, world, threads, n, MindlinHistory, RollingOff),
-            (TangentialKind::History, RollingKind::Cdt) => engine(scene, world, threads, n, MindlinHistory, ConstantDirectionalTorque),
-            (TangentialKind::History, RollingKind::Epsd) => {
-                let epsd = Epsd { damping_ratio: scene.contact.rolling_damping };
-                engine(scene, world, threads, n, MindlinHistory, epsd)
-            }
-        }
-    }
-    match &scene.contact.normal {
-        NormalSpec::Hertz => with_normal(scene, world, threads, Hertz),
-        NormalSpec::Linear { stiffness } => with_normal(scene, world, threads, LinearSpring { stiffness: *stiffness }),
-        NormalSpec::Tabular { points } => with_normal(scene, world, threads, TabularCurve::new(points)),
-    }
-}
 
 /// Which engine runs the step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, clap::ValueEnum)]
@@ -314,8 +257,7 @@ fn interrupted() -> Result<()> {
     Ok(())
 }
 
-/// Set by a sweep on the runs it starts: the sweep's process id.
-pub const PARENT_ENV: &str = "VIBROBOWL_PARENT_PID";
+pub use crate::io::claim::PARENT_ENV;
 
 /// Whether this run was started by a sweep that has since died (killed): it then stops between steps as
 /// if interrupted, so that no orphan goes on writing beside the sweep's restart.
@@ -424,7 +366,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
     let scene_keys = scene.resolved_keys();
     let resume = match &opts.resume {
         Some(path) => {
-            let ck = io::checkpoint::read(path, checkpoint_bound(scene))?;
+            let ck = checkpoint::read(path, checkpoint_bound(scene))?;
             let differ = crate::scene::differences(&ck.scene_keys, &scene_keys, 4);
             if !differ.is_empty() {
                 return Err(Error::invalid(
@@ -663,7 +605,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                 write_vtk_frame(out, stepper.as_ref(), &wear, &mut vtk_frames)?;
             }
             if every_ck.is_some_and(|e| done % e == 0) && done < run_steps {
-                let ck = io::checkpoint::Checkpoint {
+                let ck = checkpoint::Checkpoint {
                     scene_keys: scene_keys.clone(),
                     scene_name: scene.name.clone(),
                     run_first_step: first,
@@ -679,7 +621,7 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                     neighbour_builds: builds_before + stepper.neighbour_builds() - builds_at_start,
                     media_removed_for_parts: summary.media_removed_for_parts,
                 };
-                io::checkpoint::write(&out.join("checkpoint.vbck"), &ck)?;
+                checkpoint::write(&out.join("checkpoint.vbck"), &ck)?;
             }
             progress.update(done, stepper.world().time);
         }

@@ -74,7 +74,7 @@ impl SettledState {
         for (k, p) in self.particles.iter().enumerate() {
             if p.material as usize >= material_count
                 || !(p.radius > 0.0 && p.density > 0.0)
-                || !(p.pos.abs().max_element() <= crate::scene::MAX_COORDINATE && p.vel.is_finite() && p.omega.is_finite())
+                || !(p.pos.abs().max_element() <= crate::geometry::MAX_COORDINATE && p.vel.is_finite() && p.omega.is_finite())
             {
                 return Err(Error::invalid(
                     "--start-from",

@@ -3,29 +3,28 @@
 //!
 //! Every error names the key path (`materials[0].poisson_ratio`), the value, the problem and the fix.
 
+mod build;
+mod fill;
 mod machine_spec;
-pub mod material;
 pub mod raw;
 mod resolved;
 mod workpiece;
+pub use build::build_world;
 pub use resolved::differences;
 
+use crate::contact::material::{Material, PairOverride, PairTable};
 use crate::diagnostics;
 use crate::error::{Error, Result};
-use crate::geometry::{AnnularBowl, Plane, TriangleMesh, WallShape};
+use crate::geometry::{AnnularBowl, MAX_COORDINATE, Plane, TriangleMesh, Wall, WallMotion, WallShape};
 use crate::machine::Machine;
-use crate::world::{ParticleInit, Wall, WallMotion};
+use crate::world::ParticleInit;
 use glam::DVec3;
-use material::{Material, PairOverride, PairTable};
 use raw::*;
 use std::path::Path;
 use std::sync::Arc;
 
 /// The preset format this build reads.
 pub const FORMAT_VERSION: u32 = 1;
-
-/// The farthest a particle may start from the origin [m].
-pub const MAX_COORDINATE: f64 = 1e3;
 
 /// The most triangles a `box_mesh` wall may be cut into (about 200 MB of mesh, grid and accounts).
 pub const MAX_BOX_TRIANGLES: f64 = 2e6;

@@ -10,8 +10,8 @@
 use super::raw::RawWorkpiece;
 use super::{positive, vec3};
 use crate::error::{Error, Result};
+use crate::geometry::Wall;
 use crate::geometry::{TriangleMesh, WallShape};
-use crate::world::Wall;
 use crate::world::body::FreeBody;
 use glam::{DQuat, DVec3};
 use std::path::Path;

@@ -402,7 +402,7 @@ pub fn run_local(plan: &Plan, dir: &Path, exe: &Path, workers: usize, mut progre
             let log = std::fs::File::create(pd.join("log.txt")).map_err(|source| Error::Output { path: pd.join("log.txt"), source })?;
             let child = std::process::Command::new(exe)
                 .args(plan.point_args(dir, k))
-                .env(crate::runner::PARENT_ENV, std::process::id().to_string())
+                .env(crate::io::claim::PARENT_ENV, std::process::id().to_string())
                 .stdout(log.try_clone().map_err(|source| Error::Output { path: pd.join("log.txt"), source })?)
                 .stderr(log)
                 .spawn()

@@ -90,7 +90,7 @@ pub fn run_point(dir: &Path, k: usize, exe: &Path) -> Result<bool> {
     let started = std::time::Instant::now();
     let status = std::process::Command::new(exe)
         .args(plan.point_args(dir, k))
-        .env(crate::runner::PARENT_ENV, std::process::id().to_string())
+        .env(crate::io::claim::PARENT_ENV, std::process::id().to_string())
         .stdout(log.try_clone().map_err(|source| Error::Output { path: pd.join("log.txt"), source })?)
         .stderr(log)
         .status()

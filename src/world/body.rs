@@ -11,8 +11,8 @@
 //! the container). Integrated with the media and the container, by the same velocity-Verlet half kicks
 //! and drift; Euler's equations with the full inertia tensor turned into the world, unit quaternion.
 
+use crate::contact::material::PairTable;
 use crate::geometry::{ContactBuf, WallShape};
-use crate::scene::material::PairTable;
 use crate::world::Wall;
 use glam::{DMat3, DQuat, DVec3};
 
@@ -23,7 +23,7 @@ pub const SLIP_REGULARISATION: f64 = 1e-3;
 pub const MAX_FREE_PARTS: usize = 16;
 
 /// Where a part waits to be dropped in (`placement = "after_settle"`): its wall this far above the bowl
-/// frame's origin [m], out of every sphere's reach, still (see [`crate::runner::drop_parts`]).
+/// frame's origin [m], out of every sphere's reach, still (the runner drops them in after the settle).
 pub const PARKED_HEIGHT: f64 = 1e4;
 
 /// A free part's rigid-body state.
@@ -142,7 +142,7 @@ pub fn evaluate(bodies: &mut [FreeBody], walls: &mut [Wall], gravity: DVec3, pai
 
 /// The force on a corner of radius `r` (mass `m` behind it) pressed `overlap` into a wall along `n`, moving
 /// at `v_rel` against it: Hertz with restitution damping, clamped at 0, and regularised Coulomb friction.
-fn corner_force(pair: &crate::scene::material::PairParams, overlap: f64, r: f64, m: f64, n: DVec3, v_rel: DVec3) -> DVec3 {
+fn corner_force(pair: &crate::contact::material::PairParams, overlap: f64, r: f64, m: f64, n: DVec3, v_rel: DVec3) -> DVec3 {
     let root = (r * overlap).sqrt();
     let elastic = 4.0 / 3.0 * pair.e_star * root * overlap;
     let stiffness = 2.0 * pair.e_star * root;

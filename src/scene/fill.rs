@@ -5,10 +5,10 @@
 //! simple-cubic lattice (spacing 2.2 r_max unless set), layer by layer from the bottom (as the LIGGGHTS bench's
 //! `make_lattice_data.py`), dense enough for a settled bed ten layers deep.
 
+use super::{Arrangement, FillRegion, FillSpec};
 use super::{ParticleInit, Wall};
 use crate::error::{Error, Result};
 use crate::geometry::{ContactBuf, WallShape};
-use crate::scene::{Arrangement, FillRegion, FillSpec};
 use glam::DVec3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
