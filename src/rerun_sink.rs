@@ -16,6 +16,7 @@
 //!   frequency), circulation and roll-over speed [mm/s], kinetic energy [J], contacts, dt [s].
 //! - properties `program` (version, git commit) and `scene` (preset and `--set`s), and `scene`: the
 //!   resolved scene as a document; the last state is logged at the end of a run.
+//!
 //! A default blueprint (the 3D view beside the plots, on `sim_time`) is sent first, so a recording opens
 //! readable.
 //!
@@ -96,10 +97,10 @@ fn rerun_error(target: &RerunTarget, e: impl std::fmt::Display) -> Error {
 impl RerunSink {
     pub fn new(target: RerunTarget, recording_name: &str, options: RerunOptions) -> Result<Self> {
         let builder = rerun::RecordingStreamBuilder::new("vibrobowl").recording_name(recording_name);
-        if let RerunTarget::Save(path) = &target {
-            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(dir).map_err(|e| rerun_error(&target, e))?;
-            }
+        if let RerunTarget::Save(path) = &target
+            && let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty())
+        {
+            std::fs::create_dir_all(dir).map_err(|e| rerun_error(&target, e))?;
         }
         let rec = match &target {
             RerunTarget::Save(path) => builder.save(path.clone()),

@@ -2,6 +2,7 @@
 //! thread and the engine reports the value back), and the viewport rendered offscreen through wgpu on
 //! whatever adapter there is (Mesa's lavapipe on CI), checked for spheres where the camera looks.
 #![cfg(feature = "gui")]
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use eframe::wgpu;
 use egui_kittest::Harness;

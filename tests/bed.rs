@@ -1,5 +1,6 @@
 //! Many-particle checks: a dense bed settles and stays at rest; the grid finds exactly the brute-force
 //! pairs; results do not depend on the thread count.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 mod common;
 use common::*;

@@ -1,4 +1,5 @@
 //! Checkpoints resume exactly; a killed run leaves readable outputs; ParaView files parse back.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use quick_xml::events::Event;
 use std::path::{Path, PathBuf};

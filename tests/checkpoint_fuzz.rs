@@ -3,6 +3,7 @@
 //! reach the body's decoder and the engine's own checks. Every case must end, within seconds, in a resumed
 //! engine that steps or in a named error: never a panic or a hang. The cases come from a fixed seed, so a
 //! failure names a case that repeats.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use rand::{RngExt, SeedableRng};
 use std::path::Path;

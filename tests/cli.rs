@@ -1,5 +1,6 @@
 //! The command line end to end: a headless run and its outputs, `check`, refusal of a too-large dt, a
 //! caught blow-up that leaves readable outputs, and a corpus of bad scenes that each get a named error.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::path::Path;
 use std::process::Command;

@@ -1,5 +1,6 @@
 //! Friction and rolling: analytic results for a sphere on a plane, energy and momentum of frictional
 //! impacts, and the Off parts doing nothing.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 mod common;
 use common::*;

@@ -1,4 +1,5 @@
 //! The scene loader never panics: mutated presets and arbitrary text all get Ok or a named error.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use proptest::prelude::*;
 use std::path::Path;
@@ -35,10 +36,10 @@ fn value() -> impl Strategy<Value = String> {
 
 fn load(text: &str) {
     // Ok or Err, never a panic; an Ok scene's fill must also place or refuse cleanly
-    if let Ok(scene) = Scene::from_toml(text, "fuzz", Path::new("presets"), &[]) {
-        if scene.particle_count() < 20_000 {
-            let _ = vibrobowl::runner::build_world(&scene);
-        }
+    if let Ok(scene) = Scene::from_toml(text, "fuzz", Path::new("presets"), &[])
+        && scene.particle_count() < 20_000
+    {
+        let _ = vibrobowl::runner::build_world(&scene);
     }
 }
 

@@ -2,6 +2,7 @@
 //! adapter: on CI, Mesa's software Vulkan (lavapipe). Without an adapter the tests skip, unless
 //! VIBROBOWL_REQUIRE_GPU_TESTS is set (CI sets it), when they fail.
 #![cfg(feature = "gpu")]
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 mod common;
 use common::*;

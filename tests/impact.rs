@@ -1,5 +1,6 @@
 //! Single impacts against Hertz theory and the published values of Chung & Ooi (2011), Granular Matter
 //! 13:643 (tests 1, 2, 3 and 7), as collected in shared/DESIGN.md.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 mod common;
 use common::*;

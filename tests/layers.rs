@@ -4,6 +4,7 @@
 //!
 //! Read from the source: every `crate::MODULE` path outside comments, per top-level module. A new module
 //! must be placed in the list, or this test names it.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::collections::BTreeMap;
 use std::path::Path;

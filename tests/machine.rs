@@ -2,6 +2,7 @@
 //! natural frequencies from (K - w^2 M + i w C) q = f and the eigenvalues of M^-1 K, solved here with
 //! nalgebra; the energy balance of the coupled machine; the static load of resting media; the flow of the
 //! small preset; the prescribed-motion mode.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 mod common;
 use common::*;
@@ -50,7 +51,7 @@ fn empty_container_steady_state_matches_the_linear_solution() {
     let total = (10.0 / dt) as u64;
     let fit_from = total - (2.0 / dt) as u64;
     let mut ata = nalgebra::Matrix3::<f64>::zeros();
-    let mut atb = vec![nalgebra::Vector3::<f64>::zeros(); 6];
+    let mut atb = [nalgebra::Vector3::<f64>::zeros(); 6];
     for n in 0..total {
         s.step_n(1).unwrap();
         if n >= fit_from {

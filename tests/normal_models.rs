@@ -1,5 +1,6 @@
 //! The linear and tabular normal laws against their analytic impacts, and walls (mesh, bowl) carrying a
 //! resting sphere with the static Hertz overlap.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 mod common;
 use common::*;

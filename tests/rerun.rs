@@ -3,6 +3,7 @@
 //! the simulated-time timeline and the particle count of each frame; and a run that blows up leaves a
 //! recording that decodes up to its last frame.
 #![cfg(feature = "rerun")]
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use rerun::external::re_log_encoding::Decoder;
 use rerun::external::re_log_types::StoreKind;
@@ -90,7 +91,7 @@ fn a_recording_reads_back_with_every_frame_and_particle() {
     let run_steps = (0.1 / dt).round() as u64;
     let run_frames: Vec<i64> = media.keys().copied().filter(|&t| t as f64 * 1e-9 > t_spin + 0.5 * dt).collect();
     // and the last state, where the run does not end on a frame
-    let last = u64::from(run_steps % every != 0);
+    let last = u64::from(!run_steps.is_multiple_of(every));
     assert_eq!(run_frames.len() as u64, expect + last, "run-stage frames at {run_frames:?}");
     // spaced by the interval (to within a step), but for that last one
     for w in run_frames[..run_frames.len() - last as usize].windows(2) {
@@ -132,7 +133,7 @@ fn decimation_by_steps_logs_every_kth_step() {
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/summary.json")).unwrap()).unwrap();
     let steps = summary["steps"].as_u64().unwrap();
     // the start frame, then one every 50 steps, and the last state where the run does not end on one
-    let last = u64::from(steps % 50 != 0);
+    let last = u64::from(!steps.is_multiple_of(50));
     assert_eq!(media.len() as u64, 1 + steps / 50 + last, "{media:?}");
     let dt = summary["dt"].as_f64().unwrap();
     let times: Vec<i64> = media.keys().copied().collect();

@@ -1,5 +1,6 @@
 //! Every WGSL file in shaders/ parses and validates with naga (the shader compiler wgpu uses), each with
 //! the shared camera block prepended as the app does. Needs no GPU.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::path::Path;
 

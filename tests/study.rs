@@ -1,6 +1,7 @@
 //! The studies' quick forms, run through the command line as CI runs them, and their results asserted:
 //! velocity Verlet's observed order near 2 on the smooth problems, and every stability case classified
 //! as expected (a caught case within a bounded number of steps, with a named cause, never a NaN).
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::path::Path;
 use std::process::Command;

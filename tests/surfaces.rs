@@ -2,6 +2,7 @@
 //! a normal impact on a fixtured plate (impact energy, dissipated work, impulse), a sphere sliding into
 //! rolling (the sliding work the rigid-body solution dissipates), the same plate as 2 and 200 triangles,
 //! bit-identical totals for 1 and 2 threads, and accounting that never changes the trajectories.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 mod common;
 use common::{material, rel};

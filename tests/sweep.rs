@@ -1,6 +1,7 @@
 //! Sweeps end to end: a small local grid, a killed sweep that resumes without redoing finished points, a
 //! failing point that is reported while the others complete, and a job array on a real Slurm (the
 //! one-node cluster `.ci/run` starts with scripts/slurm-local.sh).
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};

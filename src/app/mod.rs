@@ -147,10 +147,10 @@ impl AppState {
         let s = self.sim.latest();
         if s.seq != self.latest.seq {
             self.history.push(&s);
-            if self.controls.is_none() {
-                if let Some(op) = s.operating_point {
-                    self.controls = Some(Controls { op, media_count: s.positions.len().max(1), contact_threshold: s.contact_threshold });
-                }
+            if self.controls.is_none()
+                && let Some(op) = s.operating_point
+            {
+                self.controls = Some(Controls { op, media_count: s.positions.len().max(1), contact_threshold: s.contact_threshold });
             }
             if !self.camera_framed && !s.positions.is_empty() {
                 let (lo, hi) = view::media_bounds(&s);
@@ -158,13 +158,14 @@ impl AppState {
                 self.camera_framed = true;
             }
             #[cfg(feature = "rerun")]
-            if let Some((sink, _, next)) = self.recording.as_mut() {
-                if s.time >= *next && !s.positions.is_empty() {
-                    *next = s.time + 1.0 / 30.0;
-                    if let Err(e) = sink.send(s.clone()) {
-                        self.recording_error = Some(e.to_string());
-                        self.recording = None;
-                    }
+            if let Some((sink, _, next)) = self.recording.as_mut()
+                && s.time >= *next
+                && !s.positions.is_empty()
+            {
+                *next = s.time + 1.0 / 30.0;
+                if let Err(e) = sink.send(s.clone()) {
+                    self.recording_error = Some(e.to_string());
+                    self.recording = None;
                 }
             }
             self.latest = s;
@@ -275,10 +276,10 @@ impl AppState {
             self.pending_op = Some(c.op);
         }
         // sent until the bounded queue takes it, so the last value of a drag is never lost
-        if let Some(op) = self.pending_op {
-            if self.sim.send(Command::SetOperatingPoint(op)) {
-                self.pending_op = None;
-            }
+        if let Some(op) = self.pending_op
+            && self.sim.send(Command::SetOperatingPoint(op))
+        {
+            self.pending_op = None;
         }
         let threshold_before = c.contact_threshold;
         ui.add(egui::Slider::new(&mut c.contact_threshold, 1e-3..=100.0).logarithmic(true).text("force network from").suffix(" N"));
@@ -590,22 +591,22 @@ impl eframe::App for VibrobowlApp {
         });
         egui::Panel::bottom("plots").default_size(220.0).min_size(160.0).resizable(true).show(ui, |ui| self.state.plots_ui(ui));
         egui::CentralPanel::no_frame().show(ui, |ui| self.viewport_ui(ui, frame));
-        if let Some((secs, meter, baseline)) = self.measure.as_mut() {
-            if meter.feed(&self.state.latest, *secs) {
-                let with = meter.mean();
-                println!(
-                    "viewer cost, {} ({} media, {} thread(s)): without a window {:.4e} particle-steps/s, with the window {:.4e} ({} windows of 1 s); with/without = {:.3}",
-                    self.state.latest.scene_name,
-                    self.state.latest.positions.len(),
-                    self.state.threads,
-                    baseline,
-                    with,
-                    meter.windows.len(),
-                    with / *baseline
-                );
-                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
-                self.measure = None;
-            }
+        if let Some((secs, meter, baseline)) = self.measure.as_mut()
+            && meter.feed(&self.state.latest, *secs)
+        {
+            let with = meter.mean();
+            println!(
+                "viewer cost, {} ({} media, {} thread(s)): without a window {:.4e} particle-steps/s, with the window {:.4e} ({} windows of 1 s); with/without = {:.3}",
+                self.state.latest.scene_name,
+                self.state.latest.positions.len(),
+                self.state.threads,
+                baseline,
+                with,
+                meter.windows.len(),
+                with / *baseline
+            );
+            ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+            self.measure = None;
         }
         // the simulation publishes about 30 times a second; draw as they come (less often in software)
         ui.ctx().request_repaint_after(self.repaint);

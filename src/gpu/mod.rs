@@ -930,13 +930,11 @@ fn read_back(device: &wgpu::Device, bufs: &[&wgpu::Buffer], mut f: impl FnMut(us
 impl Stepper for GpuEngine {
     fn step_n(&mut self, n: u64) -> Result<()> {
         for k in 0..n {
-            let check = (self.world.step + 1) % self.guard.check_every == 0;
+            let check = (self.world.step + 1).is_multiple_of(self.guard.check_every);
             self.one_step(check || k + 1 == n);
-            if check {
-                if let Err(e) = self.check_guards() {
-                    self.download();
-                    return Err(e);
-                }
+            if check && let Err(e) = self.check_guards() {
+                self.download();
+                return Err(e);
             }
         }
         if n > 0 && !self.deferred {

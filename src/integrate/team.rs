@@ -102,9 +102,12 @@ pub struct DisjointMut<T> {
     len: usize,
 }
 
-// SAFETY: only handed to tasks that touch disjoint ranges (`range`'s contract).
+// SAFETY: only handed to tasks that touch disjoint ranges (`range`'s contract): moving the handle to
+// another thread moves access to its elements, as for a `&mut [T]`.
 unsafe impl<T: Send> Send for DisjointMut<T> {}
-unsafe impl<T: Send> Sync for DisjointMut<T> {}
+// SAFETY: tasks on several threads write disjoint ranges (each element moves to one thread: `T: Send`) and
+// read shared ones at once (`read`, several threads seeing one element: `T: Sync`).
+unsafe impl<T: Send + Sync> Sync for DisjointMut<T> {}
 
 impl<T> DisjointMut<T> {
     pub fn new(v: &mut [T]) -> Self {

@@ -85,9 +85,9 @@ pub fn read(path: &Path, max_bytes: u64) -> Result<Checkpoint> {
         return Err(bad("not a vibrobowl checkpoint (wrong magic)".into(), "give a checkpoint.vbck written by `vibrobowl run --checkpoint-every`"));
     }
     let mut at = MAGIC.len();
-    let version = u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap());
+    let version = u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
     at += 4;
-    let len = u16::from_le_bytes(bytes[at..at + 2].try_into().unwrap()) as usize;
+    let len = u16::from_le_bytes([bytes[at], bytes[at + 1]]) as usize;
     at += 2;
     let crate_version = String::from_utf8_lossy(bytes.get(at..at + len).unwrap_or_default()).to_string();
     at += len;

@@ -744,33 +744,33 @@ impl LiveSim {
             self.running = false;
             return;
         }
-        if self.stage == Stage::Filling {
-            if let Some(f) = scene.fill {
-                let w = stepper.world();
-                let watch = self.settle_watch.get_or_insert_with(|| super::SettleWatch::new(scene, w, &f));
-                // a fill starts at t = 0 (every rebuild makes a new world)
-                let elapsed = w.time;
-                // as the headless settle: the energy is looked at once per output interval (the media
-                // start at rest, so a look in the first steps would call them settled)
-                let interval = scene.output.timeseries_every.max(10.0 * stepper.dt());
-                let looked = elapsed >= self.next_settle_look;
-                if looked {
-                    self.next_settle_look = elapsed + interval;
-                    if let (Some(d), true) = (stepper.on_device(), self.deferred.is_some()) {
-                        d.sync_world();
-                        self.deferred = Some(Instant::now());
-                    }
+        if self.stage == Stage::Filling
+            && let Some(f) = scene.fill
+        {
+            let w = stepper.world();
+            let watch = self.settle_watch.get_or_insert_with(|| super::SettleWatch::new(scene, w, &f));
+            // a fill starts at t = 0 (every rebuild makes a new world)
+            let elapsed = w.time;
+            // as the headless settle: the energy is looked at once per output interval (the media
+            // start at rest, so a look in the first steps would call them settled)
+            let interval = scene.output.timeseries_every.max(10.0 * stepper.dt());
+            let looked = elapsed >= self.next_settle_look;
+            if looked {
+                self.next_settle_look = elapsed + interval;
+                if let (Some(d), true) = (stepper.on_device(), self.deferred.is_some()) {
+                    d.sync_world();
+                    self.deferred = Some(Instant::now());
                 }
-                let w = stepper.world();
-                if elapsed >= f.settle_time || (looked && elapsed >= interval && watch.settled(w.particles.kinetic_energy().0, elapsed)) {
-                    self.start_spin();
-                    self.notice = Some(format!("filled in {elapsed:.3} s; the shaft spins"));
-                }
+            }
+            let w = stepper.world();
+            if elapsed >= f.settle_time || (looked && elapsed >= interval && watch.settled(w.particles.kinetic_energy().0, elapsed)) {
+                self.start_spin();
+                self.notice = Some(format!("filled in {elapsed:.3} s; the shaft spins"));
             }
         }
         // throughput over windows of about a second
         let (t0, sim0, step0) = self.rate_mark;
-        let w = self.stepper.as_ref().unwrap().world();
+        let Some(w) = self.stepper.as_ref().map(|s| s.world()) else { return };
         let wall = t0.elapsed().as_secs_f64();
         if wall >= 1.0 || step0 == 0 {
             if step0 != 0 && wall > 0.0 {

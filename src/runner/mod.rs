@@ -513,11 +513,11 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                 if opts.start_from.is_none() {
                     summary.settle = settle(scene, stepper.as_mut(), &mut |s| {
                         interrupted()?;
-                        if let Some(k) = sink.as_deref_mut() {
-                            if s.world().time >= next_frame_time - 1e-12 {
-                                send_frame(k, s, scene, &mut sink_forces, &mut sink_seconds)?;
-                                next_frame_time = s.world().time + k.interval();
-                            }
+                        if let Some(k) = sink.as_deref_mut()
+                            && s.world().time >= next_frame_time - 1e-12
+                        {
+                            send_frame(k, s, scene, &mut sink_forces, &mut sink_seconds)?;
+                            next_frame_time = s.world().time + k.interval();
                         }
                         match (write_row(&mut ts, s, "settle")?, sink.as_deref_mut()) {
                             (Some(m), Some(k)) => k.machine_sample(m.t, &m.coords),
@@ -583,23 +583,23 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
             stepper.step_n(batch)?;
             done = stepper.world().step - first;
             start_accounts(stepper.as_mut(), done);
-            if let (Some(k), Some(e)) = (sink.as_deref_mut(), every_sink) {
-                if done % e == 0 {
-                    send_frame(k, stepper.as_ref(), scene, &mut sink_forces, &mut sink_seconds)?;
+            if let (Some(k), Some(e)) = (sink.as_deref_mut(), every_sink)
+                && done % e == 0
+            {
+                send_frame(k, stepper.as_ref(), scene, &mut sink_forces, &mut sink_seconds)?;
+            }
+            if (done % every_ts == 0 || done == run_steps)
+                && let Some(m) = write_row(&mut ts, stepper.as_ref(), "run")?
+            {
+                periods.push(m.t, m.shaft, &m.coords, m.flow.circulation, m.flow.rollover);
+                if let Some(k) = sink.as_deref_mut() {
+                    k.machine_sample(m.t, &m.coords)?;
                 }
             }
-            if done % every_ts == 0 || done == run_steps {
-                if let Some(m) = write_row(&mut ts, stepper.as_ref(), "run")? {
-                    periods.push(m.t, m.shaft, &m.coords, m.flow.circulation, m.flow.rollover);
-                    if let Some(k) = sink.as_deref_mut() {
-                        k.machine_sample(m.t, &m.coords)?;
-                    }
-                }
-            }
-            if let (Some(f), Some(e)) = (frames.as_mut(), every_frame) {
-                if done % e == 0 {
-                    io::write_particles(f, stepper.world(), &mut order)?;
-                }
+            if let (Some(f), Some(e)) = (frames.as_mut(), every_frame)
+                && done % e == 0
+            {
+                io::write_particles(f, stepper.world(), &mut order)?;
             }
             if every_vtk.is_some_and(|e| done % e == 0) {
                 write_vtk_frame(out, stepper.as_ref(), &wear, &mut vtk_frames)?;

@@ -557,7 +557,7 @@ impl Scene {
                         // before any is: its grid and its per-triangle accounts grow with them
                         let n = ((hi - lo) / c).ceil().max(DVec3::ONE);
                         let triangles = 2.0 * (n.x * n.y + 2.0 * n.z * (n.x + n.y));
-                        if !(triangles <= MAX_BOX_TRIANGLES) {
+                        if triangles.is_nan() || triangles > MAX_BOX_TRIANGLES {
                             return Err(Error::invalid(
                                 key("cell"),
                                 c,
@@ -1080,7 +1080,7 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
     let (path, value_text) =
         assignment.split_once('=').ok_or_else(|| bad("no `=` in the assignment".into(), "write --set key.path=value, e.g. --set materials[0].friction=0.5"))?;
     let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value_text}")) {
-        Ok(mut t) => t.remove("v").unwrap(),
+        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(value_text.trim().to_string())),
         Err(_) => toml::Value::String(value_text.trim().to_string()),
     };
     // split "a.b[2].c" into segments

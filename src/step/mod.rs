@@ -196,6 +196,9 @@ impl ChunkStats {
     }
 }
 
+/// A pair in contact carried over a neighbour rebuild: its new indices (i < j) and its history.
+type CarriedPair<T, R> = (u32, u32, History<T, R>);
+
 /// The DEM engine for one contact law.
 pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     pub law: ContactLaw<N, T, R>,
@@ -219,7 +222,7 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     order: Vec<u32>,
     inverse: Vec<u32>,
     /// Per block of [`CARRY_BLOCK`] rows of the old list: its pairs in contact, as (new i, new j, history).
-    carry: Vec<Vec<(u32, u32, History<T, R>)>>,
+    carry: Vec<Vec<CarriedPair<T, R>>>,
     /// The wall-contact histories on their way to their spheres' new places at a rebuild.
     wall_carry: Vec<WallMemory<History<T, R>>>,
     permute_scratch: PermuteScratch,

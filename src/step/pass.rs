@@ -339,9 +339,10 @@ fn run_domains<N: NormalModel, T: TangentialModel, R: RollingModel>(
         let head = bound(d)..bound(d) + k - 1;
         if d > 0 {
             let (lo, hi) = (nl.chunk_start[head.start] as usize, nl.chunk_start[head.end] as usize);
+            // SAFETY: the previous domain's count, written in the first loop
+            let (a, m) = (start[d - 1], unsafe { made.read(d - 1, d)[0] });
             // SAFETY: the previous domain's room, written in the first loop; the head's spheres are this
             // task's alone
-            let (a, m) = (start[d - 1], unsafe { made.read(d - 1, d)[0] });
             let (sphere, share, f, t) = unsafe { (spheres.read(a, a + m), shares.read(2 * a, 2 * (a + m)), pass.fs.range(lo, hi), pass.ts.range(lo, hi)) };
             for (&j, s) in sphere.iter().zip(share.chunks_exact(2)) {
                 let l = j as usize - lo;

@@ -126,7 +126,8 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         if st.dt != self.dt {
             return Err(bad(format!("written with dt = {:e} s, this scene's dt is {:e} s", st.dt, self.dt)));
         }
-        let (pair_history, slots): (Vec<History<T, R>>, Vec<(u32, History<T, R>)>) =
+        type Slots<T, R> = Vec<(u32, History<T, R>)>;
+        let (pair_history, slots): (Vec<History<T, R>>, Slots<T, R>) =
             postcard::from_bytes(&st.histories).map_err(|e| bad(format!("the contact histories do not decode: {e}")))?;
         st.particles.check(self.pairs.material_count()).map_err(&bad)?;
         let n = st.particles.len();
@@ -253,7 +254,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
             + (self.wall_memory.iter().map(|c| c.last.capacity() + c.next.capacity()).sum::<usize>() + self.wall_carry.capacity())
                 * size_of::<WallMemory<History<T, R>>>()
             + self.wall_memory.capacity() * size_of::<ChunkWallMemory<History<T, R>>>()
-            + self.carry.iter().map(Vec::capacity).sum::<usize>() * size_of::<(u32, u32, History<T, R>)>();
+            + self.carry.iter().map(Vec::capacity).sum::<usize>() * size_of::<CarriedPair<T, R>>();
         MemoryUse { particle_state, neighbour_list, scratch, contact_history }
     }
 }

@@ -211,7 +211,7 @@ fn machine(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
                 ..Row::new("empty container under the drive", "sway amplitude x", name, kind, n, dt, sim.norm(), reference.norm(), wall)
             };
             rows.push(row("linear theory", lin));
-            if n != results.last().unwrap().0 {
+            if n != results.last().map_or(0.0, |r| r.0) {
                 rows.push(row("finest dt", finest));
             }
         }

@@ -142,6 +142,7 @@ pub struct ImpactCase {
 }
 
 impl ImpactCase {
+    #[allow(clippy::too_many_arguments)] // the case's eight physical inputs, named at each call
     fn new(name: &'static str, pair: bool, r: f64, v: f64, e: f64, nu: f64, rho: f64, rest: f64) -> Self {
         let m = rho * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
         let (m_eff, r_eff, e_star, v_rel) = if pair { (m / 2.0, r / 2.0, e / (2.0 * (1.0 - nu * nu)), 2.0 * v) } else { (m, r, e / (1.0 - nu * nu), v) };

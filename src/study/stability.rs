@@ -85,11 +85,7 @@ pub struct Case {
 
 impl Case {
     pub fn as_expected(&self) -> bool {
-        match (&self.outcome, self.expect) {
-            (Outcome::Stable, _) => true,
-            (Outcome::Caught { .. }, Expect::StableOrCaught) => true,
-            _ => false,
-        }
+        matches!((&self.outcome, self.expect), (Outcome::Stable, _) | (Outcome::Caught { .. }, Expect::StableOrCaught))
     }
 }
 
@@ -203,10 +199,10 @@ fn base_text(opts: &Options, base: Base) -> Result<(String, Vec<String>)> {
     let path = opts.presets.join(file);
     let text = std::fs::read_to_string(&path).map_err(|source| Error::Io { path: path.clone(), source })?;
     let mut table: toml::Table = toml::from_str(&text).map_err(|e| Error::Toml { origin: path.display().to_string(), message: e.to_string() })?;
-    if let Base::Bed = base {
-        if let Some(w) = table.get_mut("walls").and_then(|w| w.as_array_mut()).and_then(|w| w.get_mut(0)).and_then(|w| w.as_table_mut()) {
-            w.remove("motion");
-        }
+    if let Base::Bed = base
+        && let Some(w) = table.get_mut("walls").and_then(|w| w.as_array_mut()).and_then(|w| w.get_mut(0)).and_then(|w| w.as_table_mut())
+    {
+        w.remove("motion");
     }
     let text = toml::to_string(&table).map_err(|e| Error::Toml { origin: path.display().to_string(), message: e.to_string() })?;
     Ok((text, set))

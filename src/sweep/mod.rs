@@ -149,7 +149,8 @@ impl SweepFile {
             return Err(bad("repeats/workers/threads", 0, "must be at least 1", "remove the key or give 1 or more"));
         }
         // each varied key's values as TOML text (grid) or its interval (sampling)
-        let mut columns: Vec<(String, Option<Vec<String>>, Option<(f64, f64)>)> = Vec::new();
+        type Column = (String, Option<Vec<String>>, Option<(f64, f64)>);
+        let mut columns: Vec<Column> = Vec::new();
         for (k, v) in self.vary.iter().enumerate() {
             let key = format!("vary[{k}]");
             match (&v.values, &v.range) {
@@ -341,15 +342,15 @@ pub fn finished(dir: &Path, p: &Point) -> bool {
 pub fn prepare(sweep_path: &Path, dir: &Path, exe: &Path) -> Result<Plan> {
     let (sweep, sweep_dir) = SweepFile::load(sweep_path)?;
     let plan = sweep.plan(sweep_path, &sweep_dir)?;
-    if let Ok(old) = Plan::read(dir) {
-        if old.points != plan.points || old.base != plan.base || old.set != plan.set || old.duration != plan.duration {
-            return Err(bad(
-                "--out",
-                dir.display(),
-                "this folder holds another sweep (its plan.json differs)",
-                "use a new --out folder, or the sweep file that wrote this one",
-            ));
-        }
+    if let Ok(old) = Plan::read(dir)
+        && (old.points != plan.points || old.base != plan.base || old.set != plan.set || old.duration != plan.duration)
+    {
+        return Err(bad(
+            "--out",
+            dir.display(),
+            "this folder holds another sweep (its plan.json differs)",
+            "use a new --out folder, or the sweep file that wrote this one",
+        ));
     }
     plan.write(dir)?;
     let mut seeds: Vec<Option<u64>> = plan.points.iter().map(|p| p.seed).collect();
@@ -449,12 +450,12 @@ fn record_failure(dir: &Path, p: &Point, code: Option<i32>, secs: f64) -> Result
 fn status_of(dir: &Path, p: &Point) -> String {
     let pd = dir.join("points").join(&p.id);
     for f in ["summary.json", "failed.json"] {
-        if let Ok(t) = std::fs::read_to_string(pd.join(f)) {
-            if let Ok(v) = serde_json::from_str::<serde_json::Value>(&t) {
-                let status = v["status"].as_str().unwrap_or("?").to_string();
-                let err = v["error"].as_str().map(|e| format!(": {}", e.lines().next().unwrap_or(""))).unwrap_or_default();
-                return format!("{status}{err}");
-            }
+        if let Ok(t) = std::fs::read_to_string(pd.join(f))
+            && let Ok(v) = serde_json::from_str::<serde_json::Value>(&t)
+        {
+            let status = v["status"].as_str().unwrap_or("?").to_string();
+            let err = v["error"].as_str().map(|e| format!(": {}", e.lines().next().unwrap_or(""))).unwrap_or_default();
+            return format!("{status}{err}");
         }
     }
     "not run".into()
@@ -653,7 +654,7 @@ fn plot(path: &Path, plan: &Plan, rows: &[ResultRow], x_key: &str, series_key: O
     let mut ranges: Vec<Vec<(f64, f64, f64)>> = Vec::new();
     for r in rows.iter().filter(|r| r.status == "completed") {
         let (Some(x), Some(y)) = (input(r, x_key).and_then(|v| v.parse::<f64>().ok()), value(r)) else { continue };
-        let label = series_key.and_then(|k| input(r, k)).map(|v| format!("{} = {v}", series_key.unwrap())).unwrap_or_else(|| output.to_string());
+        let label = series_key.and_then(|k| input(r, k).map(|v| format!("{k} = {v}"))).unwrap_or_else(|| output.to_string());
         match groups.iter_mut().find(|g| g.0 == label) {
             Some(g) => g.1.push((x, y)),
             None => groups.push((label, vec![(x, y)])),

@@ -1,5 +1,6 @@
 //! Helpers shared by the physics tests.
 #![allow(dead_code)]
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use glam::DVec3;
 use std::path::Path;
