@@ -111,7 +111,7 @@ fn the_gpu_repeats_itself() {
     }
     // the bench's box bed with plane walls (the GPU backend has no meshes), 400 spheres falling as a
     // lattice into the box
-    let sc = vibrobowl::scene::Scene::from_toml(&vibrobowl::runner::bench::box_bed_planes_toml(400), "bench", std::path::Path::new("."), &[]).unwrap();
+    let sc = vibrobowl::runner::bench::box_bed_planes(400).unwrap();
     let run = || {
         let mut s = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
         s.step_n(3000).unwrap();
@@ -131,7 +131,7 @@ fn a_gpu_checkpoint_continues_bit_for_bit() {
     if !have_gpu() {
         return;
     }
-    let sc = vibrobowl::scene::Scene::from_toml(&vibrobowl::runner::bench::box_bed_planes_toml(300), "bench", std::path::Path::new("."), &[]).unwrap();
+    let sc = vibrobowl::runner::bench::box_bed_planes(300).unwrap();
     let mut a = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
     a.step_n(2500).unwrap();
     assert!(a.stats().contacts > 0, "the bed has contacts to carry over");

@@ -13,6 +13,7 @@
 use super::{build_stepper, build_world};
 use crate::error::Result;
 use crate::geometry::WallMotion;
+use crate::scene::raw::RawWall;
 use crate::scene::{Scene, TangentialKind};
 use glam::DVec3;
 use std::time::Instant;
@@ -110,32 +111,35 @@ check_every = 1000
     )
 }
 
+/// The box-bed scene at `n` spheres.
+pub fn box_bed(n: usize) -> Result<Scene> {
+    Scene::from_toml(&box_bed_toml(n), "bench", std::path::Path::new("."), &[])
+}
+
 /// The box bed with five plane walls (floor and four sides, an open top) instead of the meshed box: the
 /// scene of the GPU bench, whose engine has no mesh walls. The spheres cannot tell the two boxes apart
 /// except at the mesh's edges and corners.
-pub fn box_bed_planes_toml(n: usize) -> String {
-    let text = box_bed_toml(n);
+pub fn box_bed_planes(n: usize) -> Result<Scene> {
     let nx = ((n as f64) / 16.0).sqrt().ceil();
     let h = nx * 0.012 / 2.0;
-    let start = text.find("[[walls]]").expect("walls");
-    let end = text.find("[fill]").expect("fill");
-    let mut walls = String::new();
-    for (p, nrm) in [
-        ([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
-        ([-h, 0.0, 0.0], [1.0, 0.0, 0.0]),
-        ([h, 0.0, 0.0], [-1.0, 0.0, 0.0]),
-        ([0.0, -h, 0.0], [0.0, 1.0, 0.0]),
-        ([0.0, h, 0.0], [0.0, -1.0, 0.0]),
-    ] {
-        walls += &format!("[[walls]]\ntype = \"plane\"\npoint = {p:?}\nnormal = {nrm:?}\nmaterial = \"media\"\n");
-    }
-    format!("{}{}{}", &text[..start], walls, &text[end..])
+    box_bed(n)?.edited(|raw| {
+        raw.walls = [
+            ([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+            ([-h, 0.0, 0.0], [1.0, 0.0, 0.0]),
+            ([h, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+            ([0.0, -h, 0.0], [0.0, 1.0, 0.0]),
+            ([0.0, h, 0.0], [0.0, -1.0, 0.0]),
+        ]
+        .map(|(point, normal)| RawWall::Plane { point, normal, material: "media".into(), motion: None, on_container: false })
+        .into();
+        Ok(())
+    })
 }
 
 /// Times the GPU engine on the plane-walled box bed at `n` spheres: settle, shake, warm-up, timed steps
 /// (one result; `threads` is the adapter's business). The adapter is named in the law.
 pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String)> {
-    let scene = Scene::from_toml(&box_bed_planes_toml(n), "bench", std::path::Path::new("."), &[])?;
+    let scene = box_bed_planes(n)?;
     let world = build_world(&scene)?;
     let gpu = |world: crate::world::World| -> Result<Box<dyn crate::step::Stepper>> {
         let bad = |why: String| {
@@ -339,7 +343,9 @@ pub fn measure_scene(path: &std::path::Path, n: usize, opts: &BenchOptions) -> R
     // the settling engine's idle workers would wake beside the timed runs
     drop(s);
     // a scene with accounted surfaces is timed with the accounting off and on (the same trajectories)
-    let mut variants = vec![(Variant::Friction, Scene { output: crate::scene::OutputSpec { surfaces: false, ..scene.output }, ..scene.clone() })];
+    let mut unaccounted = scene.clone();
+    unaccounted.output.surfaces = false;
+    let mut variants = vec![(Variant::Friction, unaccounted)];
     if scene.output.surfaces {
         variants.push((Variant::Surfaces, scene));
     }
@@ -349,7 +355,7 @@ pub fn measure_scene(path: &std::path::Path, n: usize, opts: &BenchOptions) -> R
 /// Settles the bed, then times the shaken bed for every variant and thread count, from the same settled
 /// state.
 pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
-    let scene = Scene::from_toml(&box_bed_toml(n), "bench", std::path::Path::new("."), &[])?;
+    let scene = box_bed(n)?;
     let world = build_world(&scene)?;
     let settle_threads = *opts.threads.iter().max().unwrap_or(&1);
     let mut s = build_stepper(&scene, world, settle_threads);
@@ -364,8 +370,11 @@ pub fn measure(n: usize, opts: &BenchOptions) -> Result<Vec<BenchResult>> {
     }
     let mut variants = vec![(Variant::Friction, scene.clone())];
     if opts.frictionless {
-        let mu0 = ["materials[0].friction=0.0".to_string()];
-        variants.push((Variant::HistoryMuZero, Scene::from_toml(&box_bed_toml(n), "bench", std::path::Path::new("."), &mu0)?));
+        let mu0 = scene.edited(|raw| {
+            raw.materials[0].friction = 0.0;
+            Ok(())
+        })?;
+        variants.push((Variant::HistoryMuZero, mu0));
         let mut off = scene.clone();
         off.contact.tangential = TangentialKind::Off;
         variants.push((Variant::TangentialOff, off));

@@ -48,10 +48,6 @@ impl SceneSource {
         SceneSource { text: String::new(), origin: origin.into(), base_dir: PathBuf::new(), unreadable: Some(why.into()) }
     }
 
-    fn table(&self) -> Result<toml::Table> {
-        toml::from_str(&self.text).map_err(|e| Error::Toml { origin: self.origin.clone(), message: e.to_string() })
-    }
-
     /// The scene with the operating point and media count applied (`None`: as the preset has them).
     pub fn scene(&self, op: Option<&OperatingPoint>, count: Option<usize>) -> Result<Scene> {
         if let Some(why) = &self.unreadable {
@@ -61,133 +57,26 @@ impl SceneSource {
                 fix: "give a preset file that exists, or pick a built-in preset from the menu".into(),
             });
         }
-        let mut table = self.table()?;
-        if let Some(op) = op {
-            op.apply(&mut table)?;
+        let scene = Scene::from_toml(&self.text, &self.origin, &self.base_dir, &[])?;
+        if op.is_none() && count.is_none() {
+            return Ok(scene);
         }
-        if let Some(n) = count {
-            let fill = table
-                .get_mut("fill")
-                .and_then(|f| f.as_table_mut())
-                .ok_or_else(|| Error::invalid("fill.count", n, "this scene has no [fill] to refill", "pick a preset with a [fill] table"))?;
-            fill.insert("count".into(), toml::Value::Integer(n as i64));
-        }
-        let text = toml::to_string(&table).map_err(|e| Error::Toml { origin: self.origin.clone(), message: e.to_string() })?;
-        Scene::from_toml(&text, &self.origin, &self.base_dir, &[])
+        scene.edited(|raw| {
+            if let Some(op) = op {
+                op.apply(raw)?;
+            }
+            if let Some(n) = count {
+                raw.fill
+                    .as_mut()
+                    .ok_or_else(|| Error::invalid("fill.count", n, "this scene has no [fill] to refill", "pick a preset with a [fill] table"))?
+                    .count = n;
+            }
+            Ok(())
+        })
     }
 }
 
-/// The operating conditions the app's sliders set. SI units; the phase angle in degrees as in the preset.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct OperatingPoint {
-    /// Lead of the bottom weight over the top one [deg] (paper Table 1: 67); `None` without a drive.
-    pub phase_deg: Option<f64>,
-    /// Shaft speed [rad/s]; `None` without a drive.
-    pub omega: Option<f64>,
-    /// Young's modulus of every material [Pa] (the presets use one modulus so the wall does not set dt).
-    pub young_modulus: f64,
-    /// Media-media friction coefficient.
-    pub friction_media: f64,
-    /// Media-wall friction coefficient (paper: 0.35).
-    pub friction_wall: f64,
-    /// Coefficient of restitution of every pair.
-    pub restitution: f64,
-}
-
-impl OperatingPoint {
-    /// The operating point a scene runs at.
-    pub fn of(scene: &Scene) -> Self {
-        let media = media_material(scene);
-        let wall = scene.walls.first().map(|w| w.material).unwrap_or(media);
-        let mm = scene.pairs.get(media, media);
-        OperatingPoint {
-            phase_deg: scene.machine.phase().map(f64::to_degrees),
-            omega: scene.machine.omega(),
-            young_modulus: scene.materials[media as usize].young_modulus,
-            friction_media: mm.friction,
-            friction_wall: scene.pairs.get(media, wall).friction,
-            restitution: mm.restitution,
-        }
-    }
-
-    /// Writes the values into a parsed preset: the drive's keys, every material's modulus and
-    /// restitution, the media's friction, and a `[[material_pairs]]` entry for media and each wall
-    /// material (added where the preset has none).
-    pub fn apply(&self, table: &mut toml::Table) -> Result<()> {
-        let float = |x: f64| toml::Value::Float(x);
-        let no_drive = |key: &str| Error::invalid(key, "(live change)", "this scene has no [drive]", "pick a preset with a drive, or leave the slider");
-        if let Some(p) = self.phase_deg {
-            table.get_mut("drive").and_then(|d| d.as_table_mut()).ok_or_else(|| no_drive("drive.phase_deg"))?.insert("phase_deg".into(), float(p));
-        }
-        if let Some(w) = self.omega {
-            if let Some(d) = table.get_mut("drive").and_then(|d| d.as_table_mut()) {
-                d.insert("omega".into(), float(w));
-            } else if let Some(c) = table.get_mut("container").and_then(|d| d.as_table_mut()).filter(|c| c.contains_key("omega")) {
-                c.insert("omega".into(), float(w));
-            } else {
-                return Err(no_drive("drive.omega"));
-            }
-        }
-        let media_name = table
-            .get("fill")
-            .and_then(|f| f.get("material"))
-            .and_then(|m| m.as_str())
-            .map(str::to_string)
-            .or_else(|| table.get("materials").and_then(|m| m.get(0)).and_then(|m| m.get("name")).and_then(|n| n.as_str()).map(str::to_string))
-            .ok_or_else(|| Error::invalid("materials", "(live change)", "no material to change", "give the preset a [[materials]] entry"))?;
-        let wall_names: Vec<String> = match table.get("walls").and_then(|w| w.as_array()) {
-            Some(walls) => walls.iter().filter_map(|w| w.get("material").and_then(|m| m.as_str()).map(str::to_string)).collect(),
-            None => Vec::new(),
-        };
-        if let Some(materials) = table.get_mut("materials").and_then(|m| m.as_array_mut()) {
-            for m in materials.iter_mut().filter_map(|m| m.as_table_mut()) {
-                m.insert("young_modulus".into(), float(self.young_modulus));
-                m.insert("restitution".into(), float(self.restitution));
-                if m.get("name").and_then(|n| n.as_str()) == Some(media_name.as_str()) {
-                    m.insert("friction".into(), float(self.friction_media));
-                }
-            }
-        }
-        let pairs = table.entry("material_pairs").or_insert_with(|| toml::Value::Array(Vec::new()));
-        let pairs =
-            pairs.as_array_mut().ok_or_else(|| Error::invalid("material_pairs", "(as written)", "not a list of tables", "write [[material_pairs]] entries"))?;
-        let names_of = |p: &toml::Value| (p.get("a").and_then(|a| a.as_str()).map(str::to_string), p.get("b").and_then(|b| b.as_str()).map(str::to_string));
-        for p in pairs.iter_mut() {
-            let (a, b) = names_of(p);
-            if let Some(t) = p.as_table_mut() {
-                t.insert("restitution".into(), float(self.restitution));
-                if a.as_deref() == Some(&media_name) && b.as_deref() == Some(&media_name) {
-                    t.insert("friction".into(), float(self.friction_media));
-                }
-            }
-        }
-        for w in wall_names.iter().filter(|w| **w != media_name) {
-            let is_pair = |p: &toml::Value| {
-                let (a, b) = names_of(p);
-                (a.as_deref() == Some(&media_name) && b.as_deref() == Some(w)) || (a.as_deref() == Some(w) && b.as_deref() == Some(&media_name))
-            };
-            match pairs.iter_mut().find(|p| is_pair(p)).and_then(|p| p.as_table_mut()) {
-                Some(t) => {
-                    t.insert("friction".into(), float(self.friction_wall));
-                }
-                None => {
-                    let mut t = toml::Table::new();
-                    t.insert("a".into(), toml::Value::String(media_name.clone()));
-                    t.insert("b".into(), toml::Value::String(w.clone()));
-                    t.insert("friction".into(), float(self.friction_wall));
-                    t.insert("restitution".into(), float(self.restitution));
-                    pairs.push(toml::Value::Table(t));
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
-/// The media's material: the fill's, else the first particle's, else the first.
-fn media_material(scene: &Scene) -> u16 {
-    scene.fill.map(|f| f.material).or_else(|| scene.particles.first().map(|p| p.material)).unwrap_or(0)
-}
+pub use crate::scene::OperatingPoint;
 
 /// What a viewer asks of the simulation; taken between steps.
 #[derive(Debug, Clone)]

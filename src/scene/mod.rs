@@ -6,10 +6,12 @@
 mod build;
 mod fill;
 mod machine_spec;
+mod operating;
 pub mod raw;
 mod resolved;
 mod workpiece;
 pub use build::build_world;
+pub use operating::OperatingPoint;
 pub use resolved::differences;
 
 use crate::contact::material::{Material, PairOverride, PairTable};
@@ -163,6 +165,15 @@ pub struct Scene {
     /// Free parts at their placed pose, at rest.
     pub bodies: Vec<crate::world::body::FreeBody>,
     pub origin: SceneOrigin,
+    /// The schema values it was validated from, for typed edits ([`Scene::edited`]).
+    preset: Arc<Preset>,
+}
+
+/// A scene's schema values (after `--set`) and the folder its relative paths start from.
+#[derive(Debug)]
+struct Preset {
+    raw: RawScene,
+    base_dir: std::path::PathBuf,
 }
 
 impl Scene {
@@ -197,8 +208,25 @@ impl Scene {
         Ok(scene)
     }
 
+    /// The scene with typed edits of its schema values, validated afresh (every check and derived value,
+    /// the time step included, as for a preset); the provenance stays this scene's. The program's way to
+    /// change a scene (sliders, studies, benches); `--set` is the command line's.
+    pub fn edited(&self, edit: impl FnOnce(&mut RawScene) -> Result<()>) -> Result<Scene> {
+        let mut raw = self.preset.raw.clone();
+        edit(&mut raw)?;
+        let mut scene = Scene::from_raw(raw, &self.preset.base_dir)?;
+        scene.origin = self.origin.clone();
+        Ok(scene)
+    }
+
+    /// The scene at another operating point (see [`OperatingPoint::apply`]).
+    pub fn with_operating_point(&self, op: &OperatingPoint) -> Result<Scene> {
+        self.edited(|raw| op.apply(raw))
+    }
+
     /// Validates the raw schema.
     pub fn from_raw(raw: RawScene, base_dir: &Path) -> Result<Scene> {
+        let preset = Arc::new(Preset { raw: raw.clone(), base_dir: base_dir.to_path_buf() });
         if raw.format_version != FORMAT_VERSION {
             return Err(Error::invalid(
                 "format_version",
@@ -791,6 +819,7 @@ impl Scene {
             machine,
             bodies,
             origin: SceneOrigin::default(),
+            preset,
         };
         const MEMORY_LIMIT: usize = 16 << 30;
         if scene.memory_estimate() > MEMORY_LIMIT {

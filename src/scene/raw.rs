@@ -7,7 +7,7 @@ fn default_seed() -> u64 {
     1
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawScene {
     pub format_version: u32,
@@ -49,7 +49,7 @@ pub struct RawScene {
 }
 
 /// A part in the media: an STL surface placed in the bowl frame.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawWorkpiece {
     /// Letters, digits, `_` and `-` (it names the part's outputs, e.g. `surfaces/NAME.vtp`).
@@ -78,7 +78,7 @@ pub struct RawWorkpiece {
 }
 
 /// The machine's container (Table 1 of the paper, in SI; see presets/paper-table1.toml).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawContainer {
     /// "dynamic" (6-DOF on its supports), "prescribed" (moved as a function of time) or "fixed".
@@ -102,7 +102,7 @@ pub struct RawContainer {
     pub prescribed: Option<RawPrescribed>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawSupport {
     /// Attachment point, bowl frame [m].
@@ -115,7 +115,7 @@ pub struct RawSupport {
 /// `count` equi-spaced supports on a circle about the axis. "vertical": one spring along z each;
 /// "horizontal": a mount stiff in every horizontal direction (a radial and a tangential spring, each with
 /// the given stiffness and damping).
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawSupportRing {
     pub kind: String,
@@ -129,7 +129,7 @@ pub struct RawSupportRing {
     pub angle_deg: f64,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawPrescribed {
     pub amplitude: f64,
@@ -144,7 +144,7 @@ pub struct RawPrescribed {
     pub ramp_time: Option<f64>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawDrive {
     /// Shaft speed [rad/s].
@@ -162,7 +162,7 @@ pub struct RawDrive {
     pub bottom_height: f64,
 }
 
-#[derive(Debug, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct RawTimeStep {
     /// "auto" or seconds.
@@ -181,7 +181,15 @@ pub struct RawTimeStep {
     pub integrator: Option<String>,
 }
 
-#[derive(Debug, Deserialize, Default)]
+impl RawTimeStep {
+    /// A fixed time step `dt` [s], taken even above the stability limit (a study's ladder of steps).
+    pub fn fix_dt(&mut self, dt: f64) {
+        self.dt = Some(toml::Value::Float(dt));
+        self.allow_unstable = true;
+    }
+}
+
+#[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct RawContact {
     #[serde(default)]
@@ -203,7 +211,7 @@ pub struct RawContact {
     pub table: Option<Vec<[f64; 2]>>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawMaterial {
     pub name: String,
@@ -222,7 +230,7 @@ pub struct RawMaterial {
     pub hardness: Option<f64>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawPair {
     pub a: String,
@@ -235,7 +243,7 @@ pub struct RawPair {
     pub rolling_friction: Option<f64>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum RawWall {
     Plane {
@@ -290,7 +298,7 @@ pub enum RawWall {
     },
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum RawMotion {
     Sine {
@@ -301,7 +309,7 @@ pub enum RawMotion {
     },
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawParticle {
     pub position: [f64; 3],
@@ -313,7 +321,7 @@ pub struct RawParticle {
     pub material: String,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawFill {
     pub count: usize,
@@ -341,7 +349,7 @@ pub struct RawFill {
     pub settle_rms_speed: Option<f64>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum RawRegion {
     Box {
@@ -354,7 +362,7 @@ pub enum RawRegion {
     },
 }
 
-#[derive(Debug, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct RawNeighbour {
     /// Verlet skin [m]; default 0.1 x the largest diameter.
@@ -362,7 +370,7 @@ pub struct RawNeighbour {
     pub skin: Option<f64>,
 }
 
-#[derive(Debug, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct RawOutput {
     /// Interval of particles.csv frames [s]; none when absent.
@@ -376,7 +384,7 @@ pub struct RawOutput {
     pub surfaces: Option<bool>,
 }
 
-#[derive(Debug, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct RawGuard {
     #[serde(default)]

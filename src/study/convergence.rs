@@ -148,36 +148,35 @@ fn impacts(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
 }
 
 /// The paper machine with no media.
-fn empty_machine_text(presets: &Path) -> Result<String> {
-    let path = presets.join("paper-table1.toml");
-    let text = std::fs::read_to_string(&path).map_err(|source| Error::Io { path: path.clone(), source })?;
-    let mut table: toml::Table = toml::from_str(&text).map_err(|e| Error::Toml { origin: path.display().to_string(), message: e.to_string() })?;
-    table.remove("fill");
-    toml::to_string(&table).map_err(|e| Error::Toml { origin: path.display().to_string(), message: e.to_string() })
+fn empty_machine(presets: &Path) -> Result<Scene> {
+    Scene::load(&presets.join("paper-table1.toml"), &[])?.edited(|raw| {
+        raw.fill = None;
+        Ok(())
+    })
 }
 
 fn machine(opts: &Options, rows: &mut Vec<Row>) -> Result<()> {
     use nalgebra::Complex;
-    let text = empty_machine_text(&opts.presets)?;
+    let probe = empty_machine(&opts.presets)?;
     let ladder: &[f64] = if opts.quick { &[25.0, 50.0, 100.0, 200.0, 400.0] } else { &[25.0, 50.0, 100.0, 200.0, 400.0, 800.0, 1600.0] };
     let (run_secs, fit_secs) = if opts.quick { (1.0, 0.5) } else { (4.0, 1.0) };
     for (name, key) in INTEGRATORS {
         let mut results = Vec::new();
         for &n in ladder {
-            let probe = Scene::from_toml(&text, "empty machine", &opts.presets, &[])?;
             let omega = probe
                 .machine
                 .omega()
                 .ok_or_else(|| Error::invalid("drive", "(study)", "the paper preset has no drive", "restore presets/paper-table1.toml"))?;
             let period = std::f64::consts::TAU / omega;
             let dt = period / n;
-            let over = vec![
-                format!("time_step.dt={dt:e}"),
-                format!("time_step.integrator=\"{key}\""),
-                "time_step.allow_unstable=true".into(),
-                "drive.ramp_time=0.0".into(),
-            ];
-            let scene = Scene::from_toml(&text, "empty machine", &opts.presets, &over)?;
+            let scene = probe.edited(|raw| {
+                raw.time_step.fix_dt(dt);
+                raw.time_step.integrator = Some(key.to_string());
+                if let Some(d) = raw.drive.as_mut() {
+                    d.ramp_time = 0.0;
+                }
+                Ok(())
+            })?;
             let started = Instant::now();
             let mut s = build_stepper(&scene, build_world(&scene)?, 1);
             let c0 = s.world().machine.container().expect("dynamic container").clone();
@@ -224,15 +223,19 @@ fn bowl(opts: &Options, rows: &mut Vec<Row>, spread: &mut Vec<(String, f64, f64,
     let seeds: &[u64] = if opts.quick { &[1, 2] } else { &[1, 2, 3, 4] };
     let factors: &[f64] = if opts.quick { &[1.0] } else { &[2.0, 1.0, 0.5] };
     let duration = if opts.quick { 0.6 } else { 1.2 };
-    let auto_dt = Scene::load(&path, &[])?.time_step.dt;
+    let base = Scene::load(&path, &[])?;
+    let auto_dt = base.time_step.dt;
     // (factor, seed) -> (circulation, amplitude x, wall)
     let mut results: Vec<(f64, u64, f64, f64, f64)> = Vec::new();
     for &f in factors.iter().chain([0.25].iter()) {
         for &seed in seeds {
             let dt = auto_dt * f;
-            let over =
-                vec![format!("seed={seed}"), format!("time_step.dt={dt:e}"), "time_step.allow_unstable=true".into(), "output.particles_every=1e9".into()];
-            let scene = Scene::load(&path, &over)?;
+            let scene = base.edited(|raw| {
+                raw.seed = seed;
+                raw.time_step.fix_dt(dt);
+                raw.output.particles_every = Some(1e9);
+                Ok(())
+            })?;
             let mut ro = RunOptions::new(opts.out.join("runs").join(format!("bowl_dt{f}_seed{seed}")));
             ro.duration = Some(duration);
             ro.threads = opts.threads;

@@ -23,6 +23,7 @@
 use crate::error::{Error, Result};
 use crate::runner::{build_stepper, build_world};
 use crate::scene::Scene;
+use crate::scene::raw::RawWall;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -186,9 +187,10 @@ fn specs(quick: bool) -> Vec<Spec> {
     v
 }
 
-/// The base scenes' text: the bed without its shaking (energy can only leave it), shorter when quick.
-fn base_text(opts: &Options, base: Base) -> Result<(String, Vec<String>)> {
-    let (file, set): (&str, Vec<String>) = match (base, opts.quick) {
+/// A case's scene: its base preset shorter when quick and the case's own `--set` values (so a case can be
+/// rerun from the command line), the bed without its shaking (energy can only leave it), and the case's dt.
+fn case_scene(opts: &Options, s: &Spec) -> Result<Scene> {
+    let (file, mut set): (&str, Vec<String>) = match (s.base, opts.quick) {
         (Base::Bed, true) => ("box-settle.toml", vec!["fill.count=150".into(), "fill.settle_time=0.08".into(), "duration=0.02".into()]),
         (Base::Bed, false) => ("box-settle.toml", vec!["fill.count=400".into(), "fill.settle_time=0.3".into(), "duration=0.1".into()]),
         (Base::Bowl, true) => {
@@ -196,28 +198,28 @@ fn base_text(opts: &Options, base: Base) -> Result<(String, Vec<String>)> {
         }
         (Base::Bowl, false) => ("bowl-small.toml", vec!["fill.settle_time=0.3".into(), "duration=0.5".into(), "drive.ramp_time=0.1".into()]),
     };
-    let path = opts.presets.join(file);
-    let text = std::fs::read_to_string(&path).map_err(|source| Error::Io { path: path.clone(), source })?;
-    let mut table: toml::Table = toml::from_str(&text).map_err(|e| Error::Toml { origin: path.display().to_string(), message: e.to_string() })?;
-    if let Base::Bed = base
-        && let Some(w) = table.get_mut("walls").and_then(|w| w.as_array_mut()).and_then(|w| w.get_mut(0)).and_then(|w| w.as_table_mut())
-    {
-        w.remove("motion");
+    set.extend(s.set.iter().cloned());
+    let bed = matches!(s.base, Base::Bed);
+    let scene = Scene::load(&opts.presets.join(file), &set)?.edited(|raw| {
+        if let (true, Some(RawWall::BoxMesh { motion, .. } | RawWall::Plane { motion, .. } | RawWall::Bowl { motion, .. } | RawWall::Mesh { motion, .. })) =
+            (bed, raw.walls.first_mut())
+        {
+            *motion = None;
+        }
+        Ok(())
+    })?;
+    match s.dt_multiple {
+        Some(k) => scene.edited(|raw| {
+            raw.time_step.fix_dt(k * scene.time_step.limit);
+            Ok(())
+        }),
+        None => Ok(scene),
     }
-    let text = toml::to_string(&table).map_err(|e| Error::Toml { origin: path.display().to_string(), message: e.to_string() })?;
-    Ok((text, set))
 }
 
 fn run_case(opts: &Options, s: &Spec) -> Result<Case> {
     let started = Instant::now();
-    let (text, mut set) = base_text(opts, s.base)?;
-    set.extend(s.set.iter().cloned());
-    let mut scene = Scene::from_toml(&text, &s.name, &opts.presets, &set)?;
-    if let Some(k) = s.dt_multiple {
-        set.push(format!("time_step.dt={:e}", k * scene.time_step.limit));
-        set.push("time_step.allow_unstable=true".into());
-        scene = Scene::from_toml(&text, &s.name, &opts.presets, &set)?;
-    }
+    let scene = case_scene(opts, s)?;
     let mut world = build_world(&scene)?;
     if let Some(f) = s.overlap {
         // squeeze the lattice about its lowest layer until neighbours overlap by f of the radius
