@@ -72,6 +72,8 @@ pub enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Print every scene key with its type, unit and default (docs/scene-reference.md, from the schema).
+    SceneReference,
     /// Write a workpiece's surface as binary STL, in metres: `ring INNER OUTER HEIGHT`, `bar LENGTH WIDTH
     /// HEIGHT` (a closed box from the origin), `cylinder RADIUS HEIGHT` or `plate SIDE_X SIDE_Y` (an open
     /// square at z = 0).

@@ -195,6 +195,13 @@ fn main() -> ExitCode {
                 _ => Ok(()),
             }
         }),
+        Some(Command::SceneReference) => {
+            use std::io::Write;
+            match std::io::stdout().lock().write_all(vibrobowl::scene::reference::markdown().as_bytes()) {
+                Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(vibrobowl::Error::Output { path: "(standard output)".into(), source: e }),
+                _ => Ok(()),
+            }
+        }
         Some(Command::Part { kind, size, segments, out }) => write_part(kind, &size, segments, &out),
         Some(Command::Run { threads, .. }) if threads > 256 => {
             eprintln!("error: --threads {threads}: at most 256 worker threads\n  fix: use the number of cores, e.g. --threads 2");

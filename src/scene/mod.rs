@@ -8,6 +8,7 @@ mod fill;
 mod machine_spec;
 mod operating;
 pub mod raw;
+pub mod reference;
 mod resolved;
 mod workpiece;
 pub use build::build_world;
@@ -196,12 +197,7 @@ impl Scene {
                 p => p,
             };
             let inner = e.into_inner();
-            Error::invalid(
-                key,
-                "(as written)",
-                inner.to_string(),
-                "use the keys and value types of the preset schema (src/scene/raw.rs; presets/ has examples)",
-            )
+            Error::invalid(key, "(as written)", inner.to_string(), "use the keys and value types of docs/scene-reference.md (presets/ has examples)")
         })?;
         let mut scene = Scene::from_raw(raw, base_dir)?;
         scene.origin = SceneOrigin { preset: origin.to_string(), set: overrides.to_vec() };
