@@ -73,6 +73,9 @@ impl Default for RerunOptions {
     }
 }
 
+/// An error of the Rerun SDK in the logging thread (logging a frame, or the last flush).
+type LogError = Box<dyn std::error::Error + Send + Sync>;
+
 pub struct RerunSink {
     /// The stream, for what the run thread logs itself (the provenance, the machine samples; a stream is
     /// a shared handle, its times are per thread).
@@ -81,7 +84,8 @@ pub struct RerunSink {
     sampled: Arc<std::sync::atomic::AtomicBool>,
     options: RerunOptions,
     tx: Option<SyncSender<Arc<Snapshot>>>,
-    thread: Option<JoinHandle<std::result::Result<usize, String>>>,
+    /// The logging thread: the frames it logged, or the SDK's error.
+    thread: Option<JoinHandle<std::result::Result<usize, LogError>>>,
     frames: usize,
 }
 
@@ -122,10 +126,10 @@ impl RerunSink {
                 let mut n = 0;
                 for s in rx {
                     let container_plots = !samples_come.load(std::sync::atomic::Ordering::Relaxed);
-                    log_frame(&rec, &s, n, speed_scale, container_plots).map_err(|e| e.to_string())?;
+                    log_frame(&rec, &s, n, speed_scale, container_plots)?;
                     n += 1;
                 }
-                rec.flush_blocking().map_err(|e| e.to_string())?;
+                rec.flush_blocking()?;
                 Ok(n)
             })
             .map_err(|e| rerun_error(&target, e))?;
@@ -189,7 +193,7 @@ impl FrameSink for RerunSink {
         self.tx = None;
         match self.thread.take().map(|t| t.join()) {
             Some(Ok(Ok(_))) | None => Ok(()),
-            Some(Ok(Err(e))) => Err(Error::invalid("--rerun", "logging", e, "check the target (file, viewer) and run again")),
+            Some(Ok(Err(e))) => Err(Error::invalid("--rerun", "logging", e.to_string(), "check the target (file, viewer) and run again")),
             Some(Err(_)) => Err(Error::invalid("--rerun", "logging", "the logging thread panicked", "report this with the scene")),
         }
     }

@@ -155,7 +155,7 @@ fn a_scene_with_a_mesh_falls_back_to_the_cpu_with_the_reason() {
     let text = vibrobowl::runner::bench::box_bed_toml(200);
     let sc = vibrobowl::scene::Scene::from_toml(&text, "bench", std::path::Path::new("."), &[]).unwrap();
     let why = vibrobowl::gpu::GpuEngine::check_scene(&sc, &build_world(&sc).unwrap()).unwrap_err();
-    assert!(why.contains("mesh"), "{why}");
+    assert!(matches!(&why, vibrobowl::gpu::GpuError::Unsupported(m) if m.contains("mesh")), "{why}");
     let (s, fallback) = vibrobowl::runner::build_stepper_on(&sc, build_world(&sc).unwrap(), 1, Backend::Gpu);
     assert_eq!(s.backend(), "cpu");
     assert!(fallback.unwrap().contains("running on the CPU backend"));

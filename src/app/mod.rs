@@ -627,17 +627,26 @@ fn wgpu_options() -> eframe::egui_wgpu::WgpuConfiguration {
     egui_wgpu::WgpuConfiguration { wgpu_setup: egui_wgpu::WgpuSetup::CreateNew(create), ..Default::default() }
 }
 
+/// Why the app did not run.
+#[derive(Debug, thiserror::Error)]
+pub enum AppError {
+    #[error(
+        "no display (neither DISPLAY nor WAYLAND_DISPLAY is set), so the app cannot open a window.\n  \
+         Run the scene headless instead:\n    cargo run --release -- run {} --headless --out out/app-scene\n  \
+         or start a virtual display: xvfb-run -a cargo run --release", scene.display()
+    )]
+    NoDisplay { scene: PathBuf },
+    #[error("the window did not open: {0}\n  run headless instead: cargo run --release -- run {DEFAULT_SCENE} --headless")]
+    Window(eframe::Error),
+}
+
+/// Opens the app on `scene` (default: the built-in default scene). With `measure` (seconds), first
 /// times the live simulation for that many seconds without a window, then with it, prints both and
 /// closes (the viewer's cost, measured in one run).
-pub fn run(scene: Option<PathBuf>, threads: usize, backend: crate::runner::Backend, measure: Option<f64>) -> Result<(), String> {
+pub fn run(scene: Option<PathBuf>, threads: usize, backend: crate::runner::Backend, measure: Option<f64>) -> Result<(), AppError> {
     let scene = scene.unwrap_or_else(|| PathBuf::from(DEFAULT_SCENE));
     if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
-        return Err(format!(
-            "no display (neither DISPLAY nor WAYLAND_DISPLAY is set), so the app cannot open a window.\n  \
-             Run the scene headless instead:\n    cargo run --release -- run {} --headless --out out/app-scene\n  \
-             or start a virtual display: xvfb-run -a cargo run --release",
-            scene.display()
-        ));
+        return Err(AppError::NoDisplay { scene });
     }
     let baseline = measure.map(|secs| {
         let sim = spawn(&scene, threads, backend, None);
@@ -662,5 +671,5 @@ pub fn run(scene: Option<PathBuf>, threads: usize, backend: crate::runner::Backe
             Ok(Box::new(app))
         }),
     )
-    .map_err(|e| format!("the window did not open: {e}\n  run headless instead: cargo run --release -- run {} --headless", DEFAULT_SCENE))
+    .map_err(AppError::Window)
 }

@@ -416,6 +416,6 @@ impl DevicePipeline {
 
 /// A device of its own, without a window (tests, screenshots): any adapter, software ones included (the
 /// GPU backend's, with the adapter's limits).
-pub fn headless_device() -> Result<(wgpu::Device, wgpu::Queue, wgpu::AdapterInfo), String> {
+pub fn headless_device() -> Result<(wgpu::Device, wgpu::Queue, wgpu::AdapterInfo), crate::gpu::GpuError> {
     crate::gpu::open_device()
 }

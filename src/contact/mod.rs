@@ -177,12 +177,17 @@ pub struct ContactLaw<N, T, R> {
     pub attractive: bool,
 }
 
+/// A contact law's name, as summaries print it and checkpoints compare it (both engines).
+pub fn law_name(normal: &str, tangential: &str, rolling: &str, attractive: bool) -> String {
+    format!("normal {normal} tangential {tangential} rolling {rolling}{}", if attractive { "" } else { " (normal force clamped >= 0)" })
+}
+
 /// Per-contact history of a composed law.
 pub type History<T, R> = (<T as TangentialModel>::History, <R as RollingModel>::History);
 
 impl<N: NormalModel, T: TangentialModel, R: RollingModel> ContactLaw<N, T, R> {
     pub fn name(&self) -> String {
-        format!("normal {} tangential {} rolling {}{}", N::NAME, T::NAME, R::NAME, if self.attractive { "" } else { " (normal force clamped >= 0)" })
+        law_name(N::NAME, T::NAME, R::NAME, self.attractive)
     }
 
     /// Evaluates the contact, updating its history.

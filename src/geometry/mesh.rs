@@ -29,6 +29,12 @@ pub enum MeshError {
     NonManifold { index: usize },
     #[error("the mesh is too large for the contact grid ({cells} cells)")]
     TooLarge { cells: usize },
+    #[error("cannot open: {0}")]
+    Open(std::io::Error),
+    #[error("{size} bytes: over the {limit}-byte limit of a mesh file (about 2e7 triangles); decimate the mesh")]
+    FileTooLarge { size: u64, limit: u64 },
+    #[error("not a readable STL file: {0}")]
+    NotStl(std::io::Error),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -490,17 +496,17 @@ impl TriangleMesh {
     }
 
     /// Reads an STL file (ASCII or binary); `scale` converts its length unit to m (0.001 for mm).
-    pub fn from_stl(path: &std::path::Path, scale: f64, margin: f64) -> Result<Self, String> {
-        let mut file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    pub fn from_stl(path: &std::path::Path, scale: f64, margin: f64) -> Result<Self, MeshError> {
+        let mut file = std::fs::File::open(path).map_err(MeshError::Open)?;
         // the mesh, its grid and its accounts grow with the file: refused above the bound before reading
-        let size = file.metadata().map_err(|e| format!("cannot open: {e}"))?.len();
+        let size = file.metadata().map_err(MeshError::Open)?.len();
         if size > MAX_STL_BYTES {
-            return Err(format!("{size} bytes: over the {MAX_STL_BYTES}-byte limit of a mesh file (about 2e7 triangles); decimate the mesh"));
+            return Err(MeshError::FileTooLarge { size, limit: MAX_STL_BYTES });
         }
-        let mesh = stl_io::read_stl(&mut file).map_err(|e| format!("not a readable STL file: {e}"))?;
+        let mesh = stl_io::read_stl(&mut file).map_err(MeshError::NotStl)?;
         let vertices = mesh.vertices.iter().map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64) * scale).collect();
         let triangles = mesh.faces.iter().map(|f| f.vertices.map(|k| k as u32)).collect();
-        TriangleMesh::new(vertices, triangles, margin).map_err(|e| e.to_string())
+        TriangleMesh::new(vertices, triangles, margin)
     }
 
     /// An open box (floor and four side walls), normals facing inwards, between corners `lo` and `hi`.

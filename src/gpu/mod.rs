@@ -103,9 +103,20 @@ const STAT_SPEED2: usize = 5;
 const STAT_NOT_FINITE: usize = 6;
 const STATS: usize = 8;
 
+/// Why the GPU backend does not run a scene (the runner then runs the CPU engine and says why).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GpuError {
+    /// No adapter, or one that refused a device, the kernels or the buffers' sizes.
+    #[error("{0}")]
+    Device(String),
+    /// The scene needs what this backend does not have (a model, a mesh wall, more walls or spheres).
+    #[error("{0}")]
+    Unsupported(String),
+}
+
 /// A device for the GPU backend: the adapter's own limits (large scenes need more than WebGPU's
 /// defaults), any adapter, Mesa's software Vulkan (lavapipe) included.
-pub fn open_device() -> std::result::Result<(wgpu::Device, wgpu::Queue, wgpu::AdapterInfo), String> {
+pub fn open_device() -> std::result::Result<(wgpu::Device, wgpu::Queue, wgpu::AdapterInfo), GpuError> {
     let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
     let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
         power_preference: wgpu::PowerPreference::HighPerformance,
@@ -113,14 +124,16 @@ pub fn open_device() -> std::result::Result<(wgpu::Device, wgpu::Queue, wgpu::Ad
         compatible_surface: None,
         ..Default::default()
     }))
-    .map_err(|e| format!("no GPU adapter ({e}); without a GPU, Mesa's software Vulkan driver gives one: apt-get install mesa-vulkan-drivers"))?;
+    .map_err(|e| {
+        GpuError::Device(format!("no GPU adapter ({e}); without a GPU, Mesa's software Vulkan driver gives one: apt-get install mesa-vulkan-drivers"))
+    })?;
     let info = adapter.get_info();
     let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
         label: Some("vibrobowl gpu backend"),
         required_limits: device_limits(&adapter),
         ..Default::default()
     }))
-    .map_err(|e| format!("the adapter {} refused a device: {e}", info.name))?;
+    .map_err(|e| GpuError::Device(format!("the adapter {} refused a device: {e}", info.name)))?;
     Ok((device, queue, info))
 }
 
@@ -236,34 +249,34 @@ pub struct DeviceParticles {
 impl GpuEngine {
     /// The GPU engine for `scene`, on a device of its own; `Err` says why the scene or the machine cannot
     /// run it.
-    pub fn new(scene: &Scene, world: World) -> std::result::Result<GpuEngine, String> {
+    pub fn new(scene: &Scene, world: World) -> std::result::Result<GpuEngine, GpuError> {
         Self::check_scene(scene, &world)?;
         let (device, queue, info) = open_device()?;
         Self::with_device(scene, world, device, queue, info)
     }
 
     /// What the backend cannot run, named.
-    pub fn check_scene(scene: &Scene, world: &World) -> std::result::Result<(), String> {
+    pub fn check_scene(scene: &Scene, world: &World) -> std::result::Result<(), GpuError> {
         if scene.time_step.integrator != Integrator::VelocityVerlet {
-            return Err("the GPU backend integrates with velocity Verlet only (time_step.integrator)".into());
+            return Err(GpuError::Unsupported("the GPU backend integrates with velocity Verlet only (time_step.integrator)".into()));
         }
         if matches!(scene.contact.normal, NormalSpec::Tabular { .. }) {
-            return Err("the GPU backend has the hertz and linear normal laws, not tabular (contact.normal)".into());
+            return Err(GpuError::Unsupported("the GPU backend has the hertz and linear normal laws, not tabular (contact.normal)".into()));
         }
         if scene.contact.rolling != RollingKind::Off {
-            return Err("the GPU backend has no rolling resistance (contact.rolling)".into());
+            return Err(GpuError::Unsupported("the GPU backend has no rolling resistance (contact.rolling)".into()));
         }
         if scene.output.surfaces {
-            return Err("the GPU backend has no surface accounting (output.surfaces, on with workpieces)".into());
+            return Err(GpuError::Unsupported("the GPU backend has no surface accounting (output.surfaces, on with workpieces)".into()));
         }
         if world.walls.len() > MAX_WALLS {
-            return Err(format!("the GPU backend takes at most {MAX_WALLS} walls; this scene has {}", world.walls.len()));
+            return Err(GpuError::Unsupported(format!("the GPU backend takes at most {MAX_WALLS} walls; this scene has {}", world.walls.len())));
         }
         if let Some(w) = world.walls.iter().find(|w| matches!(w.shape, WallShape::Mesh(_))) {
-            return Err(format!("the GPU backend has plane and bowl walls, not {} walls (meshes)", w.shape.kind()));
+            return Err(GpuError::Unsupported(format!("the GPU backend has plane and bowl walls, not {} walls (meshes)", w.shape.kind())));
         }
         if world.particles.is_empty() {
-            return Err("the scene has no spheres".into());
+            return Err(GpuError::Unsupported("the scene has no spheres".into()));
         }
         Ok(())
     }
@@ -275,13 +288,13 @@ impl GpuEngine {
         device: wgpu::Device,
         queue: wgpu::Queue,
         adapter: wgpu::AdapterInfo,
-    ) -> std::result::Result<GpuEngine, String> {
+    ) -> std::result::Result<GpuEngine, GpuError> {
         Self::check_scene(scene, &world)?;
         let p = &world.particles;
         let n = p.len();
         let groups = (n as u64).div_ceil(WG as u64);
         if groups > MAX_GROUPS {
-            return Err(format!("the GPU backend takes at most {} spheres; this scene has {n}", MAX_GROUPS * WG as u64));
+            return Err(GpuError::Unsupported(format!("the GPU backend takes at most {} spheres; this scene has {n}", MAX_GROUPS * WG as u64)));
         }
         let r_max = p.radius.iter().cloned().fold(0.0, f64::max);
         let r_min = p.radius.iter().cloned().fold(f64::INFINITY, f64::min);
@@ -325,11 +338,11 @@ impl GpuEngine {
         let dims = ((hi - lo) / cell).ceil().max(DVec3::ONE);
         let cells = dims.x * dims.y * dims.z;
         if cells > MAX_CELLS {
-            return Err(format!(
+            return Err(GpuError::Unsupported(format!(
                 "the GPU grid would need {cells:.3e} cells of {cell:.3e} m over the spheres' box {:?} to {:?} (at most {MAX_CELLS:e}): the spheres are too spread out for it",
                 lo.to_array(),
                 hi.to_array(),
-            ));
+            )));
         }
         let cells = cells as u32;
         let params = Params {
@@ -407,12 +420,12 @@ impl GpuEngine {
             [("the grid's cells", cells as usize * (1 + cell_capacity as usize) * 4), ("each pair-history buffer", n * k * 16), ("the spheres", n * 64)]
         {
             if bytes as u64 > limit {
-                return Err(format!(
+                return Err(GpuError::Device(format!(
                     "{what} would take {:.0} MiB in one buffer; the adapter {} binds at most {:.0} MiB (max_storage_buffer_binding_size): fewer spheres, or a GPU with a larger limit",
                     bytes as f64 / 1048576.0,
                     adapter.name,
                     limit as f64 / 1048576.0
-                ));
+                )));
             }
         }
         let particles = make("particles", n * 64, usage);
@@ -472,7 +485,7 @@ impl GpuEngine {
         };
         let bind_groups = [group(&history[0], &history[1]), group(&history[1], &history[0])];
         if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(format!("the adapter {} rejected the DEM kernels: {e}", adapter.name));
+            return Err(GpuError::Device(format!("the adapter {} rejected the DEM kernels: {e}", adapter.name)));
         }
         let buffers = Buffers {
             params: params_buf,
@@ -847,6 +860,12 @@ impl GpuEngine {
     /// Every contact now, from the mirror (a diagnostic, as the CPU engine's): the candidate pairs from a
     /// hash grid of cells one diameter wide.
     fn for_each_contact(&self, f: impl FnMut(usize, Option<usize>, &PairParams, f64, f64, DVec3)) {
+        crate::step::for_each_contact_in(&self.world, &self.pairs, self.contact_candidates(), f)
+    }
+
+    /// The sphere pairs (i < j) within a cell of the largest diameter of each other (for the diagnostics:
+    /// the device's list stays on the device).
+    fn contact_candidates(&self) -> Vec<(usize, usize)> {
         let p = &self.world.particles;
         let cell = 2.0 * p.radius.iter().cloned().fold(0.0, f64::max);
         let key = |x: DVec3| ((x / cell).floor().as_i64vec3()).to_array();
@@ -863,19 +882,17 @@ impl GpuEngine {
                 }
             }
         }
-        crate::step::for_each_contact_in(&self.world, &self.pairs, candidates, f)
+        candidates
     }
 
     fn law(&self) -> String {
-        format!(
-            "normal {} tangential {} rolling off{}",
-            match self.normal {
-                Normal::Hertz => "hertz",
-                Normal::Linear(_) => "linear",
-            },
-            if self.spec.tangential { "history" } else { "off" },
-            if self.attractive { "" } else { " (normal force clamped >= 0)" }
-        )
+        use crate::contact::{Hertz, LinearSpring, MindlinHistory, NormalModel, RollingModel, TangentialModel, TangentialOff};
+        let normal = match self.normal {
+            Normal::Hertz => Hertz::NAME,
+            Normal::Linear(_) => LinearSpring::NAME,
+        };
+        let tangential = if self.spec.tangential { MindlinHistory::NAME } else { TangentialOff::NAME };
+        crate::contact::law_name(normal, tangential, crate::contact::RollingOff::NAME, self.attractive)
     }
 
     /// The law as a checkpoint names it: its histories are this backend's.
@@ -1033,12 +1050,12 @@ impl Stepper for GpuEngine {
         if pairs.len() as u64 != self.buffers.history[0].size() || walls.len() as u64 != self.buffers.wall_history.size() {
             return Err(bad("its contact histories do not match this scene's GPU buffers".into()));
         }
-        st.particles.check(self.pairs.material_count()).map_err(&bad)?;
+        st.particles.check(self.pairs.material_count()).map_err(|e| bad(e.to_string()))?;
         self.world.particles = st.particles;
         for (w, s) in self.world.walls.iter_mut().zip(&st.walls) {
             w.state = *s;
         }
-        st.machine.check_like(&self.world.machine).map_err(&bad)?;
+        st.machine.check_like(&self.world.machine).map_err(|e| bad(e.to_string()))?;
         if st.walls.iter().any(|w| !(w.rotation.is_finite() && w.translation.is_finite() && w.velocity.is_finite() && w.angular_velocity.is_finite())) {
             return Err(bad("its wall poses are not finite".into()));
         }
@@ -1058,13 +1075,7 @@ impl Stepper for GpuEngine {
         Ok(())
     }
     fn retune(&mut self, pairs: PairTable, dt: f64) {
-        assert_eq!(pairs.material_count(), self.pairs.material_count(), "retune keeps the scene's materials");
-        self.pairs = pairs;
-        if dt != self.dt {
-            self.time_origin = self.world.time;
-            self.step_origin = self.world.step;
-            self.dt = dt;
-        }
+        crate::step::retune_time(&mut self.pairs, &mut self.dt, (&mut self.time_origin, &mut self.step_origin), &self.world, pairs, dt);
         self.upload_pairs();
         self.forces_current = false;
     }
@@ -1075,13 +1086,14 @@ impl Stepper for GpuEngine {
         Some(self)
     }
     fn contact_forces(&self, min_force: f64, out: &mut Vec<ContactForce>) {
-        let pos = &self.world.particles.pos;
-        self.for_each_contact(|i, j, pair, overlap, r_eff, b| {
-            let (f, _) = self.normal.elastic(pair, overlap, r_eff);
-            if f >= min_force {
-                out.push(ContactForce { a: pos[i], b, i: i as u32, j: j.map(|j| j as u32), force: f });
-            }
-        });
+        crate::step::contact_network(
+            &self.world,
+            &self.pairs,
+            self.contact_candidates(),
+            |pair, overlap, r_eff| self.normal.elastic(pair, overlap, r_eff).0,
+            min_force,
+            out,
+        );
     }
 }
 

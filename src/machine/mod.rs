@@ -245,6 +245,15 @@ pub enum Machine {
     },
 }
 
+/// How a machine read from a file differs from the scene's ([`Machine::check_like`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum MachineMismatch {
+    #[error("its machine (mode, carried walls, supports or drive) is not this scene's")]
+    Build,
+    #[error("its container state is not finite")]
+    NotFinite,
+}
+
 impl Machine {
     /// Moves the carried walls to the machine's pose at time t.
     pub fn place_walls(&self, walls: &mut [Wall], t: f64) {
@@ -277,7 +286,7 @@ impl Machine {
 
     /// Whether a machine read from a file (a checkpoint) is built as this one: the same mode, carried
     /// walls, supports and drive weights, and a finite state. Returns what differs.
-    pub fn check_like(&self, scene: &Machine) -> std::result::Result<(), String> {
+    pub fn check_like(&self, scene: &Machine) -> std::result::Result<(), MachineMismatch> {
         let same = match (self, scene) {
             (Machine::Fixed, Machine::Fixed) => true,
             (Machine::Prescribed { carried: a, rest: ra, .. }, Machine::Prescribed { carried: b, rest: rb, .. }) => a == b && ra.len() == rb.len(),
@@ -288,12 +297,12 @@ impl Machine {
             _ => false,
         };
         if !same {
-            return Err("its machine (mode, carried walls, supports or drive) is not this scene's".into());
+            return Err(MachineMismatch::Build);
         }
         if let Some(c) = self.container() {
             let state = [c.position, c.velocity, c.angular_velocity, c.force, c.torque];
             if !(state.iter().all(|v| v.is_finite()) && c.rotation.is_finite() && c.mass > 0.0 && c.mass.is_finite()) {
-                return Err("its container state is not finite".into());
+                return Err(MachineMismatch::NotFinite);
             }
         }
         Ok(())

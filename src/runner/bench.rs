@@ -142,11 +142,11 @@ pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String
     let scene = box_bed_planes(n)?;
     let world = build_world(&scene)?;
     let gpu = |world: crate::world::World| -> Result<Box<dyn crate::step::Stepper>> {
-        let bad = |why: String| {
+        let bad = |why: crate::gpu::GpuError| {
             crate::error::Error::invalid(
                 "bench --backend",
                 "gpu",
-                why,
+                why.to_string(),
                 "run it where wgpu finds an adapter (Mesa's software one: apt-get install mesa-vulkan-drivers), or with fewer --particles",
             )
         };

@@ -562,7 +562,7 @@ impl Scene {
                         Error::invalid(
                             key("file"),
                             format!("\"{}\"", path.display()),
-                            e,
+                            e.to_string(),
                             "give the path (relative to the scene file) of a valid STL file without degenerate triangles",
                         )
                     })?;

@@ -92,18 +92,19 @@ pub(super) fn build(
         let turn = DQuat::from_rotation_z(az) * DQuat::from_rotation_y(ay) * DQuat::from_rotation_x(ax);
         let path = base_dir.join(&w.file);
         let fix = "give the path (relative to the scene file) of a valid STL file without degenerate triangles";
-        let read = TriangleMesh::from_stl(&path, scale, margin).map_err(|e| Error::invalid(key("file"), format!("\"{}\"", path.display()), e, fix))?;
+        let read =
+            TriangleMesh::from_stl(&path, scale, margin).map_err(|e| Error::invalid(key("file"), format!("\"{}\"", path.display()), e.to_string(), fix))?;
         let vertices = read.vertices.iter().map(|v| turn * *v + position).collect();
         let mesh = TriangleMesh::new(vertices, read.triangles.clone(), margin)
             .map_err(|e| Error::invalid(key("file"), format!("\"{}\"", path.display()), e.to_string(), fix))?;
-        check_clear_of_walls(&mesh, walls).map_err(|wall| {
-            Error::invalid(
+        if let Some(wall) = wall_behind(&mesh, walls) {
+            return Err(Error::invalid(
                 key("position"),
                 format!("{position}"),
-                format!("the part `{}` overlaps {wall}", w.name),
+                format!("the part `{}` overlaps {} (a {} wall): a vertex lies outside the media's space", w.name, wall.name, wall.kind),
                 "move or turn the part so that it lies wholly in the media's space",
-            )
-        })?;
+            ));
+        }
         let touching = parts.iter().find(|other| matches!(&other.shape, WallShape::Mesh(m) if overlaps(&mesh, m)));
         if let Some(other) = touching {
             return Err(Error::invalid(
@@ -175,8 +176,8 @@ fn free_body(
     Ok((surface, Some(body)))
 }
 
-/// The first analytic wall some vertex of the mesh lies behind (in the wall's solid), named.
-fn check_clear_of_walls(mesh: &TriangleMesh, walls: &[Wall]) -> std::result::Result<(), String> {
+/// The first analytic wall some vertex of the mesh lies behind (in the wall's solid).
+fn wall_behind<'a>(mesh: &TriangleMesh, walls: &'a [Wall]) -> Option<&'a Wall> {
     for w in walls {
         let to_local = |x: DVec3| w.state.rotation.inverse() * (x - w.state.translation);
         let behind = |x: DVec3| match &w.shape {
@@ -185,10 +186,10 @@ fn check_clear_of_walls(mesh: &TriangleMesh, walls: &[Wall]) -> std::result::Res
             WallShape::Mesh(_) => false,
         };
         if mesh.vertices.iter().any(|&v| behind(v)) {
-            return Err(format!("{} (a {} wall): a vertex lies outside the media's space", w.name, w.kind));
+            return Some(w);
         }
     }
-    Ok(())
+    None
 }
 
 /// Whether a vertex of either mesh lies inside the other (where that one is closed).

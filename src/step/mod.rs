@@ -495,6 +495,39 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
     }
 }
 
+/// A live change of pair parameters and time step, as every engine takes it (see [`Stepper::retune`]): the
+/// table replaced (same materials), and with a new dt the time counted afresh from now (`origin`: the time
+/// and step the step count starts from).
+pub fn retune_time(pairs: &mut PairTable, dt: &mut f64, origin: (&mut f64, &mut u64), world: &World, new_pairs: PairTable, new_dt: f64) {
+    assert_eq!(new_pairs.material_count(), pairs.material_count(), "retune keeps the scene's materials");
+    *pairs = new_pairs;
+    if new_dt != *dt {
+        // time is counted from the last change of dt (see advance_walls)
+        *origin.0 = world.time;
+        *origin.1 = world.step;
+        *dt = new_dt;
+    }
+}
+
+/// The contact-force network (see [`Stepper::contact_forces`]) among the `candidates` pairs and every wall,
+/// with `elastic` the normal law's elastic force (pair, overlap, effective radius) [N].
+pub fn contact_network(
+    world: &World,
+    table: &PairTable,
+    candidates: impl IntoIterator<Item = (usize, usize)>,
+    elastic: impl Fn(&PairParams, f64, f64) -> f64,
+    min_force: f64,
+    out: &mut Vec<ContactForce>,
+) {
+    let pos = &world.particles.pos;
+    for_each_contact_in(world, table, candidates, |i, j, pair, overlap, r_eff, b| {
+        let f = elastic(pair, overlap, r_eff);
+        if f >= min_force {
+            out.push(ContactForce { a: pos[i], b, i: i as u32, j: j.map(|j| j as u32), force: f });
+        }
+    });
+}
+
 /// Every contact of `world` now: among the `candidates` pairs (i, j) of spheres, and of every sphere with
 /// every wall. Calls `f` with sphere i, sphere j or `None` for a wall, the pair's parameters, the overlap,
 /// the effective radius, and the contact's other end (sphere j's centre, or the contact point on the wall).

@@ -129,7 +129,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         type Slots<T, R> = Vec<(u32, History<T, R>)>;
         let (pair_history, slots): (Vec<History<T, R>>, Slots<T, R>) =
             postcard::from_bytes(&st.histories).map_err(|e| bad(format!("the contact histories do not decode: {e}")))?;
-        st.particles.check(self.pairs.material_count()).map_err(&bad)?;
+        st.particles.check(self.pairs.material_count()).map_err(|e| bad(e.to_string()))?;
         let n = st.particles.len();
         if st.build_positions.iter().any(|p| p.is_nan() || p.abs().max_element() > crate::geometry::MAX_COORDINATE) {
             return Err(bad("its neighbour list was built at absurd positions".into()));
@@ -138,7 +138,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         for (w, s) in self.world.walls.iter_mut().zip(&st.walls) {
             w.state = *s;
         }
-        st.machine.check_like(&self.world.machine).map_err(&bad)?;
+        st.machine.check_like(&self.world.machine).map_err(|e| bad(e.to_string()))?;
         if st.walls.iter().any(|w| !(w.rotation.is_finite() && w.translation.is_finite() && w.velocity.is_finite() && w.angular_velocity.is_finite())) {
             return Err(bad("its wall poses are not finite".into()));
         }
@@ -205,24 +205,11 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         Ok(())
     }
     fn retune(&mut self, pairs: PairTable, dt: f64) {
-        assert_eq!(pairs.material_count(), self.pairs.material_count(), "retune keeps the scene's materials");
-        self.pairs = pairs;
-        if dt != self.dt {
-            // time is counted from the last change of dt (see advance_walls)
-            self.time_origin = self.world.time;
-            self.step_origin = self.world.step;
-            self.dt = dt;
-        }
+        retune_time(&mut self.pairs, &mut self.dt, (&mut self.time_origin, &mut self.step_origin), &self.world, pairs, dt);
         self.forces_current = false;
     }
     fn contact_forces(&self, min_force: f64, out: &mut Vec<ContactForce>) {
-        let pos = &self.world.particles.pos;
-        self.for_each_contact(|i, j, pair, overlap, r_eff, b| {
-            let (f, _) = self.law.normal.elastic(pair, overlap, r_eff);
-            if f >= min_force {
-                out.push(ContactForce { a: pos[i], b, i: i as u32, j: j.map(|j| j as u32), force: f });
-            }
-        });
+        contact_network(&self.world, &self.pairs, self.nlist.pairs(), |pair, overlap, r_eff| self.law.normal.elastic(pair, overlap, r_eff).0, min_force, out);
     }
     fn machine_mut(&mut self) -> &mut crate::machine::Machine {
         self.forces_current = false;

@@ -68,7 +68,7 @@ fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Serie
         ranges: &[Vec<(f64, f64, f64)>],
         ok: &dyn Fn(&(f64, f64)) -> bool,
         fmt: &dyn Fn(&f64) -> String,
-    ) -> std::result::Result<(), String>
+    ) -> std::result::Result<(), DrawError>
     where
         X: Ranged<ValueType = f64> + ValueFormatter<f64>,
         Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
@@ -81,19 +81,19 @@ fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Serie
             .y_label_formatter(fmt)
             .label_style(("sans-serif", 14))
             .draw()
-            .map_err(|e| e.to_string())?;
+            .map_err(DrawError::of)?;
         for (k, s) in series.iter().enumerate() {
             let colour = Palette99::pick(k).to_rgba();
             let points: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| ok(p)).collect();
             chart
                 .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
-                .map_err(|e| e.to_string())?
+                .map_err(DrawError::of)?
                 .label(s.label.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
-            chart.draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled()))).map_err(|e| e.to_string())?;
+            chart.draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled()))).map_err(DrawError::of)?;
             if let Some(bars) = ranges.get(k) {
                 let bars = bars.iter().filter(|&&(x, lo, hi)| ok(&(x, lo)) && ok(&(x, hi)) && hi > lo);
-                chart.draw_series(bars.map(|&(x, lo, hi)| PathElement::new(vec![(x, lo), (x, hi)], colour.stroke_width(2)))).map_err(|e| e.to_string())?;
+                chart.draw_series(bars.map(|&(x, lo, hi)| PathElement::new(vec![(x, lo), (x, hi)], colour.stroke_width(2)))).map_err(DrawError::of)?;
             }
         }
         chart
@@ -103,18 +103,18 @@ fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Serie
             .label_font(("sans-serif", 13))
             .position(SeriesLabelPosition::LowerRight)
             .draw()
-            .map_err(|e| e.to_string())?;
+            .map_err(DrawError::of)?;
         Ok(())
     }
     if log {
         let c = builder.build_cartesian_2d((x0 / 1.5..x1 * 1.5).log_scale(), (y0 / 3.0..y1 * 3.0).log_scale()).map_err(|e| fail(e.to_string()))?;
-        draw(c, x_label, y_label, series, ranges, &ok, &|v| format!("{v:.0e}")).map_err(fail)?;
+        draw(c, x_label, y_label, series, ranges, &ok, &|v| format!("{v:.0e}")).map_err(|e| fail(e.to_string()))?;
     } else {
         let (dx, dy) = ((x1 - x0).abs().max(1e-12) * 0.05, (y1 - y0).abs().max(1e-12) * 0.1);
         let c = builder
             .build_cartesian_2d::<RangedCoordf64, RangedCoordf64>((x0 - dx..x1 + dx).into(), (y0 - dy..y1 + dy).into())
             .map_err(|e| fail(e.to_string()))?;
-        draw(c, x_label, y_label, series, ranges, &ok, &|v| format!("{v:.3}")).map_err(fail)?;
+        draw(c, x_label, y_label, series, ranges, &ok, &|v| format!("{v:.3}")).map_err(|e| fail(e.to_string()))?;
     }
     root.present().map_err(|e| fail(e.to_string()))?;
     Ok(())
@@ -146,4 +146,15 @@ pub fn loglog_slope(points: &[(f64, f64)]) -> Option<f64> {
     let (mx, my) = (sx / n, sy / n);
     let (sxx, sxy) = p.iter().fold((0.0, 0.0), |(a, b), &(x, y)| (a + (x - mx).powi(2), b + (x - mx) * (y - my)));
     (sxx > 0.0).then(|| sxy / sxx)
+}
+
+/// A plotting backend's error while drawing a chart (plotters' errors are generic over the backend).
+#[derive(Debug, thiserror::Error)]
+#[error("drawing the chart: {0}")]
+struct DrawError(String);
+
+impl DrawError {
+    fn of(e: impl std::fmt::Display) -> Self {
+        DrawError(e.to_string())
+    }
 }

@@ -127,18 +127,18 @@ impl Particles {
     /// long as the ids, the ids 0..n each once, positions within [`crate::geometry::MAX_COORDINATE`] (a
     /// finite but absurd one would size the neighbour grid for ever), every other value finite, radii,
     /// inverse masses and inertias positive, materials of the scene. Returns what is wrong.
-    pub fn check(&self, material_count: usize) -> std::result::Result<(), String> {
+    pub fn check(&self, material_count: usize) -> std::result::Result<(), ParticleStateError> {
         let n = self.id.len();
         let lens = [self.pos.len(), self.vel.len(), self.omega.len(), self.force.len(), self.torque.len()];
         let more = [self.radius.len(), self.inv_mass.len(), self.inv_inertia.len(), self.material.len()];
         if lens.iter().chain(&more).any(|&l| l != n) {
-            return Err(format!("its particle arrays differ in length ({n} ids; {lens:?}, {more:?})"));
+            return Err(ParticleStateError::Lengths { ids: n, vectors: lens, scalars: more });
         }
         let mut seen = vec![false; n];
         for &i in &self.id {
             match seen.get_mut(i as usize) {
                 Some(s) if !*s => *s = true,
-                _ => return Err(format!("particle id {i} is out of range or repeated ({n} particles)")),
+                _ => return Err(ParticleStateError::Id { id: i, count: n }),
             }
         }
         let positive = |x: f64| x > 0.0 && x.is_finite();
@@ -147,7 +147,7 @@ impl Particles {
             let placed = self.pos[k].abs().max_element() <= crate::geometry::MAX_COORDINATE;
             let solid = positive(self.radius[k]) && positive(self.inv_mass[k]) && positive(self.inv_inertia[k]);
             if !(finite && placed && solid && (self.material[k] as usize) < material_count) {
-                return Err(format!("particle {} has an absurd position, velocity, force, size, mass or material", self.id[k]));
+                return Err(ParticleStateError::Absurd { id: self.id[k] });
             }
         }
         Ok(())
@@ -161,6 +161,17 @@ impl Particles {
             out[id as usize] = k as u32;
         }
     }
+}
+
+/// What is wrong with particle arrays read from a file ([`Particles::check`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParticleStateError {
+    #[error("its particle arrays differ in length ({ids} ids; {vectors:?}, {scalars:?})")]
+    Lengths { ids: usize, vectors: [usize; 5], scalars: [usize; 4] },
+    #[error("particle id {id} is out of range or repeated ({count} particles)")]
+    Id { id: u32, count: usize },
+    #[error("particle {id} has an absurd position, velocity, force, size, mass or material")]
+    Absurd { id: u32 },
 }
 
 /// Buffers reused by [`Particles::permute`].
