@@ -142,16 +142,16 @@ pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String
     let scene = box_bed_planes(n)?;
     let world = build_world(&scene)?;
     let gpu = |world: crate::world::World| -> Result<Box<dyn crate::step::Stepper>> {
-        let bad = |why: crate::gpu::GpuError| {
+        let bad = |why: String| {
             crate::error::Error::invalid(
                 "bench --backend",
                 "gpu",
-                why.to_string(),
+                why,
                 "run it where wgpu finds an adapter (Mesa's software one: apt-get install mesa-vulkan-drivers), or with fewer --particles",
             )
         };
         #[cfg(feature = "gpu")]
-        return crate::gpu::GpuEngine::new(&scene, world).map(|e| Box::new(e) as Box<dyn crate::step::Stepper>).map_err(bad);
+        return crate::gpu::GpuEngine::new(&scene, world).map(|e| Box::new(e) as Box<dyn crate::step::Stepper>).map_err(|e| bad(e.to_string()));
         #[cfg(not(feature = "gpu"))]
         {
             let _ = world;

@@ -149,10 +149,12 @@ pub fn loglog_slope(points: &[(f64, f64)]) -> Option<f64> {
 }
 
 /// A plotting backend's error while drawing a chart (plotters' errors are generic over the backend).
+#[cfg(feature = "plots")]
 #[derive(Debug, thiserror::Error)]
 #[error("drawing the chart: {0}")]
 struct DrawError(String);
 
+#[cfg(feature = "plots")]
 impl DrawError {
     fn of(e: impl std::fmt::Display) -> Self {
         DrawError(e.to_string())
