@@ -237,150 +237,10 @@ impl Scene {
         };
         let duration = positive("duration", raw.duration, "a simulated time in seconds, e.g. 0.5")?;
 
-        // materials
-        if raw.materials.is_empty() {
-            return Err(Error::invalid(
-                "materials",
-                "[]",
-                "no material is defined",
-                "add a [[materials]] table with name, young_modulus, poisson_ratio, density, restitution, friction",
-            ));
-        }
-        if raw.materials.len() > u16::MAX as usize {
-            return Err(Error::invalid("materials", raw.materials.len(), "too many materials", "use at most 65535"));
-        }
-        let mut materials = Vec::new();
-        for (k, m) in raw.materials.iter().enumerate() {
-            let key = |f: &str| format!("materials[{k}].{f}");
-            if materials.iter().any(|x: &Material| x.name == m.name) {
-                return Err(Error::invalid(key("name"), &m.name, "two materials have this name", "give each material its own name"));
-            }
-            materials.push(Material {
-                name: m.name.clone(),
-                young_modulus: positive(&key("young_modulus"), m.young_modulus, "Young's modulus in Pa, e.g. 5e7")?,
-                poisson_ratio: {
-                    let nu = finite(&key("poisson_ratio"), m.poisson_ratio)?;
-                    if !(nu > -1.0 && nu < 0.5) {
-                        return Err(Error::invalid(
-                            key("poisson_ratio"),
-                            nu,
-                            "the Poisson ratio of an elastic solid lies in (-1, 0.5)",
-                            "use a value such as 0.25 (ceramics 0.2-0.3, steel 0.3)",
-                        ));
-                    }
-                    nu
-                },
-                density: positive(&key("density"), m.density, "density in kg/m^3, e.g. 2500")?,
-                restitution: unit_interval(&key("restitution"), m.restitution)?,
-                friction: non_negative(&key("friction"), m.friction, "a friction coefficient >= 0, e.g. 0.35")?,
-                rolling_friction: non_negative(&key("rolling_friction"), m.rolling_friction, "a rolling friction coefficient >= 0, e.g. 0.01")?,
-                wear: match (m.wear_coefficient, m.hardness) {
-                    (None, None) => None,
-                    (Some(k), Some(h)) => Some((
-                        non_negative(&key("wear_coefficient"), k, "Archard's dimensionless wear coefficient, e.g. 1e-4")?,
-                        positive(&key("hardness"), h, "a hardness in Pa, e.g. 2e9 (HV 200)")?,
-                    )),
-                    _ => {
-                        return Err(Error::invalid(
-                            key("wear_coefficient"),
-                            format!("{:?} / hardness {:?}", m.wear_coefficient, m.hardness),
-                            "Archard wear needs both the wear coefficient and the hardness",
-                            "give both wear_coefficient and hardness, or neither",
-                        ));
-                    }
-                },
-            });
-        }
-        let material_id = |key: &str, name: &str| -> Result<u16> {
-            materials.iter().position(|m| m.name == name).map(|i| i as u16).ok_or_else(|| {
-                Error::invalid(
-                    key,
-                    format!("\"{name}\""),
-                    "no material has this name",
-                    format!("use one of: {}", materials.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(", ")),
-                )
-            })
-        };
-        let mut overrides = Vec::new();
-        for (k, p) in raw.material_pairs.iter().enumerate() {
-            let key = |f: &str| format!("material_pairs[{k}].{f}");
-            let a = material_id(&key("a"), &p.a)?;
-            let b = material_id(&key("b"), &p.b)?;
-            let o = PairOverride {
-                restitution: p.restitution.map(|e| unit_interval(&key("restitution"), e)).transpose()?,
-                friction: p.friction.map(|f| non_negative(&key("friction"), f, "a friction coefficient >= 0")).transpose()?,
-                rolling_friction: p.rolling_friction.map(|f| non_negative(&key("rolling_friction"), f, "a rolling friction coefficient >= 0")).transpose()?,
-            };
-            overrides.push((a as usize, b as usize, o));
-        }
-        let pairs = PairTable::new(&materials, &overrides);
+        let (materials, pairs) = materials_and_pairs(&raw)?;
+        let material_id = |key: &str, name: &str| material_id(&materials, key, name);
 
-        // contact law
-        let c = &raw.contact;
-        let normal = match c.normal.as_deref().unwrap_or("hertz") {
-            "hertz" => NormalSpec::Hertz,
-            "linear" => {
-                let k = c.linear_stiffness.ok_or_else(|| {
-                    Error::invalid(
-                        "contact.linear_stiffness",
-                        "(missing)",
-                        "normal = \"linear\" needs a spring stiffness",
-                        "set contact.linear_stiffness in N/m, e.g. 1e5",
-                    )
-                })?;
-                NormalSpec::Linear { stiffness: positive("contact.linear_stiffness", k, "a stiffness in N/m, e.g. 1e5")? }
-            }
-            "tabular" => {
-                let t = c.table.clone().ok_or_else(|| {
-                    Error::invalid(
-                        "contact.table",
-                        "(missing)",
-                        "normal = \"tabular\" needs a force-overlap table",
-                        "set contact.table = [[overlap_m, force_N], ...], increasing",
-                    )
-                })?;
-                validate_table(&t)?;
-                NormalSpec::Tabular { points: t }
-            }
-            other => return Err(Error::invalid("contact.normal", format!("\"{other}\""), "unknown normal model", "use \"hertz\", \"linear\" or \"tabular\"")),
-        };
-        if let (Some(k), false) = (c.linear_stiffness, matches!(normal, NormalSpec::Linear { .. })) {
-            return Err(Error::invalid(
-                "contact.linear_stiffness",
-                k,
-                "set, but the normal model is not \"linear\"",
-                "remove it, or set contact.normal = \"linear\"",
-            ));
-        }
-        if c.table.is_some() && !matches!(normal, NormalSpec::Tabular { .. }) {
-            return Err(Error::invalid(
-                "contact.table",
-                "[...]",
-                "set, but the normal model is not \"tabular\"",
-                "remove it, or set contact.normal = \"tabular\"",
-            ));
-        }
-        let tangential = match c.tangential.as_deref().unwrap_or("history") {
-            "history" => TangentialKind::History,
-            "off" => TangentialKind::Off,
-            other => return Err(Error::invalid("contact.tangential", format!("\"{other}\""), "unknown tangential model", "use \"history\" or \"off\"")),
-        };
-        let rolling = match c.rolling.as_deref().unwrap_or("off") {
-            "off" => RollingKind::Off,
-            "cdt" => RollingKind::Cdt,
-            "epsd" => RollingKind::Epsd,
-            other => return Err(Error::invalid("contact.rolling", format!("\"{other}\""), "unknown rolling model", "use \"off\", \"cdt\" or \"epsd\"")),
-        };
-        if rolling != RollingKind::Off && tangential == TangentialKind::Off {
-            return Err(Error::invalid(
-                "contact.rolling",
-                format!("{rolling:?}").to_lowercase(),
-                "rolling resistance without sliding friction is not a supported combination (a sphere could not roll)",
-                "set contact.tangential = \"history\", or contact.rolling = \"off\"",
-            ));
-        }
-        let rolling_damping = non_negative("contact.rolling_damping", c.rolling_damping.unwrap_or(0.3), "a damping ratio >= 0, e.g. 0.3")?;
-        let contact = ContactSpec { normal, tangential, rolling, attractive: c.attractive.unwrap_or(true), rolling_damping };
+        let contact = contact_spec(&raw.contact)?;
 
         // explicit particles
         let mut particles = Vec::new();
@@ -415,211 +275,13 @@ impl Scene {
             ));
         }
 
-        // fill
-        const MAX_PARTICLES: usize = 50_000_000;
-        let fill = match &raw.fill {
-            None => None,
-            Some(f) => {
-                if f.count == 0 || f.count > MAX_PARTICLES {
-                    return Err(Error::invalid(
-                        "fill.count",
-                        f.count,
-                        format!("the count must be between 1 and {MAX_PARTICLES} (memory)"),
-                        "use a count such as 2000",
-                    ));
-                }
-                let material = material_id("fill.material", &f.material)?;
-                let (rmin, rmax) = match (f.radius, f.radius_min, f.radius_max) {
-                    (Some(r), None, None) => {
-                        let r = positive("fill.radius", r, "a radius in m, e.g. 0.005")?;
-                        (r, r)
-                    }
-                    (None, Some(a), Some(b)) => {
-                        let a = positive("fill.radius_min", a, "a radius in m")?;
-                        let b = positive("fill.radius_max", b, "a radius in m")?;
-                        if b < a {
-                            return Err(Error::invalid("fill.radius_max", b, "smaller than fill.radius_min", "swap them"));
-                        }
-                        (a, b)
-                    }
-                    _ => {
-                        return Err(Error::invalid(
-                            "fill.radius",
-                            "(radius, radius_min, radius_max)",
-                            "give either radius (one size) or both radius_min and radius_max (uniform distribution)",
-                            "set fill.radius = 0.005, or fill.radius_min and fill.radius_max",
-                        ));
-                    }
-                };
-                let region = match &f.region {
-                    RawRegion::Box { min, max } => {
-                        let (lo, hi) = (vec3("fill.region.min", *min)?, vec3("fill.region.max", *max)?);
-                        if !(hi - lo).cmpgt(DVec3::splat(2.0 * rmax)).all() {
-                            return Err(Error::invalid(
-                                "fill.region.max",
-                                format!("{max:?}"),
-                                "the box is not larger than one sphere diameter in every direction",
-                                "make fill.region.max exceed fill.region.min by more than 2 x radius on each axis",
-                            ));
-                        }
-                        FillRegion::Box { min: lo, max: hi }
-                    }
-                    RawRegion::Bowl { z_max } => {
-                        let wall = raw.walls.iter().position(|w| matches!(w, RawWall::Bowl { .. })).ok_or_else(|| {
-                            Error::invalid(
-                                "fill.region.type",
-                                "\"bowl\"",
-                                "the scene has no bowl wall to fill",
-                                "add a [[walls]] of type = \"bowl\", or fill a box region",
-                            )
-                        })?;
-                        FillRegion::Bowl { wall, z_max: finite("fill.region.z_max", *z_max)? }
-                    }
-                };
-                let arrangement = match f.arrangement.as_deref().unwrap_or("random") {
-                    "random" => Arrangement::Random,
-                    "lattice" => Arrangement::Lattice,
-                    other => return Err(Error::invalid("fill.arrangement", format!("\"{other}\""), "unknown arrangement", "use \"random\" or \"lattice\"")),
-                };
-                let lattice_spacing =
-                    positive("fill.lattice_spacing", f.lattice_spacing.unwrap_or(2.2 * rmax), "a spacing in m larger than the sphere diameter")?;
-                if lattice_spacing < 2.0 * rmax {
-                    return Err(Error::invalid(
-                        "fill.lattice_spacing",
-                        lattice_spacing,
-                        "smaller than a sphere diameter: lattice neighbours would overlap",
-                        format!("use a spacing >= {:.4e} m", 2.0 * rmax),
-                    ));
-                }
-                let lattice_jitter = non_negative("fill.lattice_jitter", f.lattice_jitter.unwrap_or(0.45 * (lattice_spacing - 2.0 * rmax)), "a distance in m")?;
-                if 2.0 * lattice_jitter > lattice_spacing - 2.0 * rmax {
-                    return Err(Error::invalid(
-                        "fill.lattice_jitter",
-                        lattice_jitter,
-                        "large enough for lattice neighbours to overlap",
-                        format!("use at most {:.4e} m (half the gap between spheres)", 0.5 * (lattice_spacing - 2.0 * rmax)),
-                    ));
-                }
-                Some(FillSpec {
-                    count: f.count,
-                    material,
-                    radius_min: rmin,
-                    radius_max: rmax,
-                    region,
-                    arrangement,
-                    lattice_spacing,
-                    lattice_jitter,
-                    settle_time: non_negative("fill.settle_time", f.settle_time.unwrap_or(0.0), "a time in s")?,
-                    settle_rms_speed: positive("fill.settle_rms_speed", f.settle_rms_speed.unwrap_or(0.005), "a speed in m/s, e.g. 0.005")?,
-                })
-            }
-        };
+        let fill = fill_spec(&raw, &materials)?;
         let r_min = particles.iter().map(|p| p.radius).chain(fill.iter().map(|f| f.radius_min)).fold(f64::INFINITY, f64::min);
         let r_max = particles.iter().map(|p| p.radius).chain(fill.iter().map(|f| f.radius_max)).fold(0.0, f64::max);
         let r_min = if r_min.is_finite() { r_min } else { 0.005 };
         let r_max = if r_max > 0.0 { r_max } else { 0.005 };
 
-        // walls
-        let mut walls = Vec::new();
-        let mut carried = Vec::new();
-        for (k, w) in raw.walls.iter().enumerate() {
-            let key = |f: &str| format!("walls[{k}].{f}");
-            let (shape, material, motion, on_container) = match w {
-                RawWall::Plane { point, normal, material, motion, on_container } => {
-                    let n = vec3(&key("normal"), *normal)?;
-                    if n.length() < 1e-12 {
-                        return Err(Error::invalid(
-                            key("normal"),
-                            format!("{normal:?}"),
-                            "the normal has zero length",
-                            "give the plane's normal, e.g. [0, 0, 1]",
-                        ));
-                    }
-                    (WallShape::Plane(Plane { point: vec3(&key("point"), *point)?, normal: n.normalize() }), material, motion, on_container)
-                }
-                RawWall::Bowl { inner_radius, outer_radius, floor_z, material, motion, on_container } => {
-                    let ri = positive(&key("inner_radius"), *inner_radius, "the central column's radius in m")?;
-                    let ro = positive(&key("outer_radius"), *outer_radius, "the outer wall's radius in m")?;
-                    if ro - ri <= 2.0 * r_max {
-                        return Err(Error::invalid(
-                            key("outer_radius"),
-                            ro,
-                            format!("the trough ({:.4} m wide) is not wider than the largest sphere's diameter ({:.4} m)", ro - ri, 2.0 * r_max),
-                            "make outer_radius - inner_radius larger than a sphere diameter (several diameters for a real bowl)",
-                        ));
-                    }
-                    (
-                        WallShape::Bowl(AnnularBowl { inner_radius: ri, outer_radius: ro, floor_z: finite(&key("floor_z"), *floor_z)? }),
-                        material,
-                        motion,
-                        on_container,
-                    )
-                }
-                RawWall::Mesh { file, scale, offset, material, motion, on_container } => {
-                    let scale = positive(&key("scale"), scale.unwrap_or(1.0), "the file's length unit in m (0.001 for mm)")?;
-                    let path = base_dir.join(file);
-                    let mut mesh = TriangleMesh::from_stl(&path, scale, r_max).map_err(|e| {
-                        Error::invalid(
-                            key("file"),
-                            format!("\"{}\"", path.display()),
-                            e.to_string(),
-                            "give the path (relative to the scene file) of a valid STL file without degenerate triangles",
-                        )
-                    })?;
-                    if let Some(o) = offset {
-                        let o = vec3(&key("offset"), *o)?;
-                        mesh = TriangleMesh::new(mesh.vertices.iter().map(|v| *v + o).collect(), mesh.triangles.clone(), r_max)
-                            .map_err(|e| Error::invalid(key("offset"), format!("{o}"), e.to_string(), "check the mesh"))?;
-                    }
-                    (WallShape::Mesh(Arc::new(mesh)), material, motion, on_container)
-                }
-                RawWall::BoxMesh { min, max, cell, material, motion, on_container } => {
-                    let (lo, hi) = (vec3(&key("min"), *min)?, vec3(&key("max"), *max)?);
-                    let cell = cell.map(|c| positive(&key("cell"), c, "a cell size in m, e.g. 0.03")).transpose()?;
-                    if let Some(c) = cell {
-                        // the triangles it would make (floor and four sides, two a square), counted
-                        // before any is: its grid and its per-triangle accounts grow with them
-                        let n = ((hi - lo) / c).ceil().max(DVec3::ONE);
-                        let triangles = 2.0 * (n.x * n.y + 2.0 * n.z * (n.x + n.y));
-                        if triangles.is_nan() || triangles > MAX_BOX_TRIANGLES {
-                            return Err(Error::invalid(
-                                key("cell"),
-                                c,
-                                format!("would split the box into {triangles:.3e} triangles (at most {MAX_BOX_TRIANGLES:e})"),
-                                "use a cell of a few sphere diameters",
-                            ));
-                        }
-                    }
-                    let mesh = TriangleMesh::open_box(lo, hi, cell, r_max)
-                        .map_err(|e| Error::invalid(key("max"), format!("{max:?}"), e.to_string(), "give max > min on every axis"))?;
-                    (WallShape::Mesh(Arc::new(mesh)), material, motion, on_container)
-                }
-            };
-            if *on_container {
-                if motion.is_some() {
-                    return Err(Error::invalid(
-                        key("motion"),
-                        "{...}",
-                        "a wall on the container moves with it and cannot have a motion of its own",
-                        "remove the motion, or on_container",
-                    ));
-                }
-                carried.push(k);
-            }
-            let mut wall = Wall::new(shape, material_id(&key("material"), material)?);
-            wall.name = format!("wall_{k}");
-            if matches!(w, RawWall::BoxMesh { .. }) {
-                wall.kind = "box_mesh";
-            }
-            if let Some(RawMotion::Sine { amplitude, omega, phase_deg }) = motion {
-                wall.state.motion = WallMotion::Sine {
-                    amplitude: vec3(&key("motion.amplitude"), *amplitude)?,
-                    omega: finite(&key("motion.omega"), *omega)?,
-                    phase: finite(&key("motion.phase_deg"), *phase_deg)?.to_radians(),
-                };
-            }
-            walls.push(wall);
-        }
+        let (mut walls, mut carried) = container_walls(&raw, base_dir, r_max, &materials)?;
 
         // fixtured parts ride on the container with the walls it carries (or stand still with a fixed bowl)
         let mut bodies = Vec::new();
@@ -652,113 +314,8 @@ impl Scene {
             return Err(Error::invalid("particles", "[]", "the scene has no particles", "add [[particles]] entries or a [fill] table"));
         }
 
-        // time step
-        let ts = &raw.time_step;
-        let impact_speed = positive("time_step.impact_speed", ts.impact_speed.unwrap_or(1.0), "the expected impact speed in m/s, e.g. 1")?;
-        let rayleigh_fraction = positive("time_step.rayleigh_fraction", ts.rayleigh_fraction.unwrap_or(0.1), "a fraction such as 0.1")?;
-        let hertz_fraction = positive("time_step.hertz_fraction", ts.hertz_fraction.unwrap_or(0.05), "a fraction such as 0.05")?;
-        let integrator = match ts.integrator.as_deref().unwrap_or("velocity_verlet") {
-            "velocity_verlet" => Integrator::VelocityVerlet,
-            "symplectic_euler" => Integrator::SymplecticEuler,
-            other => {
-                return Err(Error::invalid(
-                    "time_step.integrator",
-                    format!("\"{other}\""),
-                    "unknown integrator",
-                    "use \"velocity_verlet\" or \"symplectic_euler\"",
-                ));
-            }
-        };
-        let used: Vec<u16> = particles.iter().map(|p| p.material).chain(fill.iter().map(|f| f.material)).collect();
-        let mut rayleigh_time = f64::INFINITY;
-        let mut contact_time = f64::INFINITY;
-        let partners: Vec<u16> = used.iter().copied().chain(walls.iter().map(|w| w.material)).collect();
-        // the material (pair) that sets each time, for a message when the time step comes out absurd
-        let (mut rayleigh_of, mut contact_of) = (0u16, (0u16, 0u16));
-        for &a in &used {
-            let ma = &materials[a as usize];
-            let t_r = diagnostics::rayleigh_time(r_min, ma.density, ma.shear_modulus(), ma.poisson_ratio);
-            // (a NaN time is kept: the time step then comes out NaN and is refused naming this material)
-            if t_r.is_nan() || t_r < rayleigh_time {
-                (rayleigh_time, rayleigh_of) = (t_r, a);
-            }
-            let m_a = ma.density * 4.0 / 3.0 * std::f64::consts::PI * r_min.powi(3);
-            for &b in &partners {
-                let is_wall = !used.contains(&b) || walls.iter().any(|w| w.material == b);
-                let mb = &materials[b as usize];
-                let m_b = mb.density * 4.0 / 3.0 * std::f64::consts::PI * r_min.powi(3);
-                // the lightest, smallest pair: two r_min spheres (or one on a wall: m* = m, R* = r)
-                let mut cases = vec![(m_a * m_b / (m_a + m_b), 0.5 * r_min)];
-                if is_wall {
-                    cases.push((m_a, r_min));
-                }
-                for (m_eff, r_eff) in cases {
-                    let t = match &contact.normal {
-                        NormalSpec::Hertz => diagnostics::hertz_contact_time(m_eff, r_eff, pairs.get(a, b).e_star, impact_speed),
-                        NormalSpec::Linear { stiffness } => diagnostics::linear_contact_time(m_eff, *stiffness),
-                        NormalSpec::Tabular { points } => {
-                            let k = crate::contact::TabularCurve::new(points);
-                            diagnostics::linear_contact_time(m_eff, crate::contact::NormalModel::linear_stiffness_bound(&k).unwrap_or(f64::INFINITY))
-                        }
-                    };
-                    if t.is_nan() || t < contact_time {
-                        (contact_time, contact_of) = (t, (a, b));
-                    }
-                }
-            }
-        }
-        // the machine's own time scale: the shaft period and the stiffest support mode (2 pi sqrt(M/K))
-        let machine_period = match &machine {
-            Machine::Dynamic { container, .. } => {
-                let k: f64 = container.supports.iter().map(|s| s.stiffness).sum();
-                let mut t = std::f64::consts::TAU * (container.mass / k.max(1e-30)).sqrt();
-                if let Some(d) = &container.drive {
-                    t = t.min(std::f64::consts::TAU / d.omega);
-                }
-                t
-            }
-            Machine::Prescribed { motion, .. } if motion.omega != 0.0 => std::f64::consts::TAU / motion.omega.abs(),
-            _ => f64::INFINITY,
-        };
-        let limit = (0.2 * rayleigh_time).min(0.1 * contact_time).min(machine_period / 20.0);
-        let auto_dt = (rayleigh_fraction * rayleigh_time).min(hertz_fraction * contact_time).min(machine_period / 400.0);
-        let (dt, auto) = match &ts.dt {
-            None => (auto_dt, true),
-            Some(toml::Value::String(s)) if s == "auto" => (auto_dt, true),
-            Some(toml::Value::Float(x)) => (*x, false),
-            Some(toml::Value::Integer(x)) => (*x as f64, false),
-            Some(other) => {
-                return Err(Error::invalid("time_step.dt", other, "not a time step", "set time_step.dt = \"auto\" or a number of seconds, e.g. 1e-6"));
-            }
-        };
-        if auto && (auto_dt.is_nan() || auto_dt < MIN_AUTO_DT) {
-            let (by_contact, by_rayleigh) = (hertz_fraction * contact_time, rayleigh_fraction * rayleigh_time);
-            let by_rayleigh = by_contact.is_nan() || by_rayleigh.is_nan() || by_contact >= by_rayleigh;
-            return Err(absurd_time_step(auto_dt, (rayleigh_time, rayleigh_of), (contact_time, contact_of), by_rayleigh, &materials, r_min));
-        }
-        let dt = positive("time_step.dt", dt, "a time step in s, or \"auto\"")?;
-        if dt > limit && !ts.allow_unstable {
-            return Err(Error::invalid(
-                "time_step.dt",
-                dt,
-                format!(
-                    "above the stability limit {limit:.3e} s = min(0.2 x Rayleigh time {rayleigh_time:.3e} s, 0.1 x contact time {contact_time:.3e} s at impact speed {impact_speed} m/s)"
-                ),
-                format!("use time_step.dt = \"auto\" ({auto_dt:.3e} s) or a value <= {limit:.3e} s; or set time_step.allow_unstable = true to run anyway"),
-            ));
-        }
-        let time_step = TimeStep {
-            dt,
-            auto,
-            integrator,
-            rayleigh_time,
-            contact_time,
-            impact_speed,
-            rayleigh_fraction,
-            hertz_fraction,
-            limit,
-            allow_unstable: ts.allow_unstable,
-        };
+        let time_step = time_step(&raw.time_step, &materials, &pairs, &contact, &particles, fill.as_ref(), &walls, &machine, r_min)?;
+        let dt = time_step.dt;
 
         let skin = match raw.neighbour.skin {
             Some(s) => positive("neighbour.skin", s, "a skin distance in m, e.g. 0.1 x the sphere diameter")?,
@@ -940,6 +497,479 @@ impl Scene {
         let _ = writeln!(s, "memory estimate: {:.1} MiB", self.memory_estimate() as f64 / (1024.0 * 1024.0));
         s
     }
+}
+
+/// The materials (`[[materials]]`) and the pair table their mixing rules and `[[material_pairs]]` give.
+fn materials_and_pairs(raw: &RawScene) -> Result<(Vec<Material>, PairTable)> {
+    if raw.materials.is_empty() {
+        return Err(Error::invalid(
+            "materials",
+            "[]",
+            "no material is defined",
+            "add a [[materials]] table with name, young_modulus, poisson_ratio, density, restitution, friction",
+        ));
+    }
+    if raw.materials.len() > u16::MAX as usize {
+        return Err(Error::invalid("materials", raw.materials.len(), "too many materials", "use at most 65535"));
+    }
+    let mut materials = Vec::new();
+    for (k, m) in raw.materials.iter().enumerate() {
+        let key = |f: &str| format!("materials[{k}].{f}");
+        if materials.iter().any(|x: &Material| x.name == m.name) {
+            return Err(Error::invalid(key("name"), &m.name, "two materials have this name", "give each material its own name"));
+        }
+        materials.push(Material {
+            name: m.name.clone(),
+            young_modulus: positive(&key("young_modulus"), m.young_modulus, "Young's modulus in Pa, e.g. 5e7")?,
+            poisson_ratio: {
+                let nu = finite(&key("poisson_ratio"), m.poisson_ratio)?;
+                if !(nu > -1.0 && nu < 0.5) {
+                    return Err(Error::invalid(
+                        key("poisson_ratio"),
+                        nu,
+                        "the Poisson ratio of an elastic solid lies in (-1, 0.5)",
+                        "use a value such as 0.25 (ceramics 0.2-0.3, steel 0.3)",
+                    ));
+                }
+                nu
+            },
+            density: positive(&key("density"), m.density, "density in kg/m^3, e.g. 2500")?,
+            restitution: unit_interval(&key("restitution"), m.restitution)?,
+            friction: non_negative(&key("friction"), m.friction, "a friction coefficient >= 0, e.g. 0.35")?,
+            rolling_friction: non_negative(&key("rolling_friction"), m.rolling_friction, "a rolling friction coefficient >= 0, e.g. 0.01")?,
+            wear: match (m.wear_coefficient, m.hardness) {
+                (None, None) => None,
+                (Some(k), Some(h)) => Some((
+                    non_negative(&key("wear_coefficient"), k, "Archard's dimensionless wear coefficient, e.g. 1e-4")?,
+                    positive(&key("hardness"), h, "a hardness in Pa, e.g. 2e9 (HV 200)")?,
+                )),
+                _ => {
+                    return Err(Error::invalid(
+                        key("wear_coefficient"),
+                        format!("{:?} / hardness {:?}", m.wear_coefficient, m.hardness),
+                        "Archard wear needs both the wear coefficient and the hardness",
+                        "give both wear_coefficient and hardness, or neither",
+                    ));
+                }
+            },
+        });
+    }
+    let material_id = |key: &str, name: &str| material_id(&materials, key, name);
+    let mut overrides = Vec::new();
+    for (k, p) in raw.material_pairs.iter().enumerate() {
+        let key = |f: &str| format!("material_pairs[{k}].{f}");
+        let a = material_id(&key("a"), &p.a)?;
+        let b = material_id(&key("b"), &p.b)?;
+        let o = PairOverride {
+            restitution: p.restitution.map(|e| unit_interval(&key("restitution"), e)).transpose()?,
+            friction: p.friction.map(|f| non_negative(&key("friction"), f, "a friction coefficient >= 0")).transpose()?,
+            rolling_friction: p.rolling_friction.map(|f| non_negative(&key("rolling_friction"), f, "a rolling friction coefficient >= 0")).transpose()?,
+        };
+        overrides.push((a as usize, b as usize, o));
+    }
+    let pairs = PairTable::new(&materials, &overrides);
+    Ok((materials, pairs))
+}
+
+/// The contact law's parts (`[contact]`).
+fn contact_spec(c: &RawContact) -> Result<ContactSpec> {
+    let normal = match c.normal.as_deref().unwrap_or("hertz") {
+        "hertz" => NormalSpec::Hertz,
+        "linear" => {
+            let k = c.linear_stiffness.ok_or_else(|| {
+                Error::invalid(
+                    "contact.linear_stiffness",
+                    "(missing)",
+                    "normal = \"linear\" needs a spring stiffness",
+                    "set contact.linear_stiffness in N/m, e.g. 1e5",
+                )
+            })?;
+            NormalSpec::Linear { stiffness: positive("contact.linear_stiffness", k, "a stiffness in N/m, e.g. 1e5")? }
+        }
+        "tabular" => {
+            let t = c.table.clone().ok_or_else(|| {
+                Error::invalid(
+                    "contact.table",
+                    "(missing)",
+                    "normal = \"tabular\" needs a force-overlap table",
+                    "set contact.table = [[overlap_m, force_N], ...], increasing",
+                )
+            })?;
+            validate_table(&t)?;
+            NormalSpec::Tabular { points: t }
+        }
+        other => return Err(Error::invalid("contact.normal", format!("\"{other}\""), "unknown normal model", "use \"hertz\", \"linear\" or \"tabular\"")),
+    };
+    if let (Some(k), false) = (c.linear_stiffness, matches!(normal, NormalSpec::Linear { .. })) {
+        return Err(Error::invalid(
+            "contact.linear_stiffness",
+            k,
+            "set, but the normal model is not \"linear\"",
+            "remove it, or set contact.normal = \"linear\"",
+        ));
+    }
+    if c.table.is_some() && !matches!(normal, NormalSpec::Tabular { .. }) {
+        return Err(Error::invalid("contact.table", "[...]", "set, but the normal model is not \"tabular\"", "remove it, or set contact.normal = \"tabular\""));
+    }
+    let tangential = match c.tangential.as_deref().unwrap_or("history") {
+        "history" => TangentialKind::History,
+        "off" => TangentialKind::Off,
+        other => return Err(Error::invalid("contact.tangential", format!("\"{other}\""), "unknown tangential model", "use \"history\" or \"off\"")),
+    };
+    let rolling = match c.rolling.as_deref().unwrap_or("off") {
+        "off" => RollingKind::Off,
+        "cdt" => RollingKind::Cdt,
+        "epsd" => RollingKind::Epsd,
+        other => return Err(Error::invalid("contact.rolling", format!("\"{other}\""), "unknown rolling model", "use \"off\", \"cdt\" or \"epsd\"")),
+    };
+    if rolling != RollingKind::Off && tangential == TangentialKind::Off {
+        return Err(Error::invalid(
+            "contact.rolling",
+            format!("{rolling:?}").to_lowercase(),
+            "rolling resistance without sliding friction is not a supported combination (a sphere could not roll)",
+            "set contact.tangential = \"history\", or contact.rolling = \"off\"",
+        ));
+    }
+    let rolling_damping = non_negative("contact.rolling_damping", c.rolling_damping.unwrap_or(0.3), "a damping ratio >= 0, e.g. 0.3")?;
+    Ok(ContactSpec { normal, tangential, rolling, attractive: c.attractive.unwrap_or(true), rolling_damping })
+}
+
+/// The fill (`[fill]`): counts, sizes, region and arrangement checked.
+fn fill_spec(raw: &RawScene, materials: &[Material]) -> Result<Option<FillSpec>> {
+    let material_id = |key: &str, name: &str| material_id(materials, key, name);
+    const MAX_PARTICLES: usize = 50_000_000;
+    let fill = match raw.fill.as_ref() {
+        None => None,
+        Some(f) => {
+            if f.count == 0 || f.count > MAX_PARTICLES {
+                return Err(Error::invalid(
+                    "fill.count",
+                    f.count,
+                    format!("the count must be between 1 and {MAX_PARTICLES} (memory)"),
+                    "use a count such as 2000",
+                ));
+            }
+            let material = material_id("fill.material", &f.material)?;
+            let (rmin, rmax) = match (f.radius, f.radius_min, f.radius_max) {
+                (Some(r), None, None) => {
+                    let r = positive("fill.radius", r, "a radius in m, e.g. 0.005")?;
+                    (r, r)
+                }
+                (None, Some(a), Some(b)) => {
+                    let a = positive("fill.radius_min", a, "a radius in m")?;
+                    let b = positive("fill.radius_max", b, "a radius in m")?;
+                    if b < a {
+                        return Err(Error::invalid("fill.radius_max", b, "smaller than fill.radius_min", "swap them"));
+                    }
+                    (a, b)
+                }
+                _ => {
+                    return Err(Error::invalid(
+                        "fill.radius",
+                        "(radius, radius_min, radius_max)",
+                        "give either radius (one size) or both radius_min and radius_max (uniform distribution)",
+                        "set fill.radius = 0.005, or fill.radius_min and fill.radius_max",
+                    ));
+                }
+            };
+            let region = match &f.region {
+                RawRegion::Box { min, max } => {
+                    let (lo, hi) = (vec3("fill.region.min", *min)?, vec3("fill.region.max", *max)?);
+                    if !(hi - lo).cmpgt(DVec3::splat(2.0 * rmax)).all() {
+                        return Err(Error::invalid(
+                            "fill.region.max",
+                            format!("{max:?}"),
+                            "the box is not larger than one sphere diameter in every direction",
+                            "make fill.region.max exceed fill.region.min by more than 2 x radius on each axis",
+                        ));
+                    }
+                    FillRegion::Box { min: lo, max: hi }
+                }
+                RawRegion::Bowl { z_max } => {
+                    let wall = raw.walls.iter().position(|w| matches!(w, RawWall::Bowl { .. })).ok_or_else(|| {
+                        Error::invalid(
+                            "fill.region.type",
+                            "\"bowl\"",
+                            "the scene has no bowl wall to fill",
+                            "add a [[walls]] of type = \"bowl\", or fill a box region",
+                        )
+                    })?;
+                    FillRegion::Bowl { wall, z_max: finite("fill.region.z_max", *z_max)? }
+                }
+            };
+            let arrangement = match f.arrangement.as_deref().unwrap_or("random") {
+                "random" => Arrangement::Random,
+                "lattice" => Arrangement::Lattice,
+                other => return Err(Error::invalid("fill.arrangement", format!("\"{other}\""), "unknown arrangement", "use \"random\" or \"lattice\"")),
+            };
+            let lattice_spacing = positive("fill.lattice_spacing", f.lattice_spacing.unwrap_or(2.2 * rmax), "a spacing in m larger than the sphere diameter")?;
+            if lattice_spacing < 2.0 * rmax {
+                return Err(Error::invalid(
+                    "fill.lattice_spacing",
+                    lattice_spacing,
+                    "smaller than a sphere diameter: lattice neighbours would overlap",
+                    format!("use a spacing >= {:.4e} m", 2.0 * rmax),
+                ));
+            }
+            let lattice_jitter = non_negative("fill.lattice_jitter", f.lattice_jitter.unwrap_or(0.45 * (lattice_spacing - 2.0 * rmax)), "a distance in m")?;
+            if 2.0 * lattice_jitter > lattice_spacing - 2.0 * rmax {
+                return Err(Error::invalid(
+                    "fill.lattice_jitter",
+                    lattice_jitter,
+                    "large enough for lattice neighbours to overlap",
+                    format!("use at most {:.4e} m (half the gap between spheres)", 0.5 * (lattice_spacing - 2.0 * rmax)),
+                ));
+            }
+            Some(FillSpec {
+                count: f.count,
+                material,
+                radius_min: rmin,
+                radius_max: rmax,
+                region,
+                arrangement,
+                lattice_spacing,
+                lattice_jitter,
+                settle_time: non_negative("fill.settle_time", f.settle_time.unwrap_or(0.0), "a time in s")?,
+                settle_rms_speed: positive("fill.settle_rms_speed", f.settle_rms_speed.unwrap_or(0.005), "a speed in m/s, e.g. 0.005")?,
+            })
+        }
+    };
+    Ok(fill)
+}
+
+/// The scene's own walls (`[[walls]]`, meshes read relative to `base_dir`, grids sized for spheres up to
+/// `r_max`) and the indices of those the container carries.
+fn container_walls(raw: &RawScene, base_dir: &Path, r_max: f64, materials: &[Material]) -> Result<(Vec<Wall>, Vec<usize>)> {
+    let material_id = |key: &str, name: &str| material_id(materials, key, name);
+    let mut walls = Vec::new();
+    let mut carried = Vec::new();
+    for (k, w) in raw.walls.iter().enumerate() {
+        let key = |f: &str| format!("walls[{k}].{f}");
+        let (shape, material, motion, on_container) = match w {
+            RawWall::Plane { point, normal, material, motion, on_container } => {
+                let n = vec3(&key("normal"), *normal)?;
+                if n.length() < 1e-12 {
+                    return Err(Error::invalid(key("normal"), format!("{normal:?}"), "the normal has zero length", "give the plane's normal, e.g. [0, 0, 1]"));
+                }
+                (WallShape::Plane(Plane { point: vec3(&key("point"), *point)?, normal: n.normalize() }), material, motion, on_container)
+            }
+            RawWall::Bowl { inner_radius, outer_radius, floor_z, material, motion, on_container } => {
+                let ri = positive(&key("inner_radius"), *inner_radius, "the central column's radius in m")?;
+                let ro = positive(&key("outer_radius"), *outer_radius, "the outer wall's radius in m")?;
+                if ro - ri <= 2.0 * r_max {
+                    return Err(Error::invalid(
+                        key("outer_radius"),
+                        ro,
+                        format!("the trough ({:.4} m wide) is not wider than the largest sphere's diameter ({:.4} m)", ro - ri, 2.0 * r_max),
+                        "make outer_radius - inner_radius larger than a sphere diameter (several diameters for a real bowl)",
+                    ));
+                }
+                (
+                    WallShape::Bowl(AnnularBowl { inner_radius: ri, outer_radius: ro, floor_z: finite(&key("floor_z"), *floor_z)? }),
+                    material,
+                    motion,
+                    on_container,
+                )
+            }
+            RawWall::Mesh { file, scale, offset, material, motion, on_container } => {
+                let scale = positive(&key("scale"), scale.unwrap_or(1.0), "the file's length unit in m (0.001 for mm)")?;
+                let path = base_dir.join(file);
+                let mut mesh = TriangleMesh::from_stl(&path, scale, r_max).map_err(|e| {
+                    Error::invalid(
+                        key("file"),
+                        format!("\"{}\"", path.display()),
+                        e.to_string(),
+                        "give the path (relative to the scene file) of a valid STL file without degenerate triangles",
+                    )
+                })?;
+                if let Some(o) = offset {
+                    let o = vec3(&key("offset"), *o)?;
+                    mesh = TriangleMesh::new(mesh.vertices.iter().map(|v| *v + o).collect(), mesh.triangles.clone(), r_max)
+                        .map_err(|e| Error::invalid(key("offset"), format!("{o}"), e.to_string(), "check the mesh"))?;
+                }
+                (WallShape::Mesh(Arc::new(mesh)), material, motion, on_container)
+            }
+            RawWall::BoxMesh { min, max, cell, material, motion, on_container } => {
+                let (lo, hi) = (vec3(&key("min"), *min)?, vec3(&key("max"), *max)?);
+                let cell = cell.map(|c| positive(&key("cell"), c, "a cell size in m, e.g. 0.03")).transpose()?;
+                if let Some(c) = cell {
+                    // the triangles it would make (floor and four sides, two a square), counted
+                    // before any is: its grid and its per-triangle accounts grow with them
+                    let n = ((hi - lo) / c).ceil().max(DVec3::ONE);
+                    let triangles = 2.0 * (n.x * n.y + 2.0 * n.z * (n.x + n.y));
+                    if triangles.is_nan() || triangles > MAX_BOX_TRIANGLES {
+                        return Err(Error::invalid(
+                            key("cell"),
+                            c,
+                            format!("would split the box into {triangles:.3e} triangles (at most {MAX_BOX_TRIANGLES:e})"),
+                            "use a cell of a few sphere diameters",
+                        ));
+                    }
+                }
+                let mesh = TriangleMesh::open_box(lo, hi, cell, r_max)
+                    .map_err(|e| Error::invalid(key("max"), format!("{max:?}"), e.to_string(), "give max > min on every axis"))?;
+                (WallShape::Mesh(Arc::new(mesh)), material, motion, on_container)
+            }
+        };
+        if *on_container {
+            if motion.is_some() {
+                return Err(Error::invalid(
+                    key("motion"),
+                    "{...}",
+                    "a wall on the container moves with it and cannot have a motion of its own",
+                    "remove the motion, or on_container",
+                ));
+            }
+            carried.push(k);
+        }
+        let mut wall = Wall::new(shape, material_id(&key("material"), material)?);
+        wall.name = format!("wall_{k}");
+        if matches!(w, RawWall::BoxMesh { .. }) {
+            wall.kind = "box_mesh";
+        }
+        if let Some(RawMotion::Sine { amplitude, omega, phase_deg }) = motion {
+            wall.state.motion = WallMotion::Sine {
+                amplitude: vec3(&key("motion.amplitude"), *amplitude)?,
+                omega: finite(&key("motion.omega"), *omega)?,
+                phase: finite(&key("motion.phase_deg"), *phase_deg)?.to_radians(),
+            };
+        }
+        walls.push(wall);
+    }
+    Ok((walls, carried))
+}
+
+/// The time step (`[time_step]`): the Rayleigh and Hertz times of every pair in the scene, the machine's
+/// own time scale, the stability limit, and the automatic or given dt checked against it.
+#[allow(clippy::too_many_arguments)]
+fn time_step(
+    ts: &RawTimeStep,
+    materials: &[Material],
+    pairs: &PairTable,
+    contact: &ContactSpec,
+    particles: &[ParticleInit],
+    fill: Option<&FillSpec>,
+    walls: &[Wall],
+    machine: &Machine,
+    r_min: f64,
+) -> Result<TimeStep> {
+    let impact_speed = positive("time_step.impact_speed", ts.impact_speed.unwrap_or(1.0), "the expected impact speed in m/s, e.g. 1")?;
+    let rayleigh_fraction = positive("time_step.rayleigh_fraction", ts.rayleigh_fraction.unwrap_or(0.1), "a fraction such as 0.1")?;
+    let hertz_fraction = positive("time_step.hertz_fraction", ts.hertz_fraction.unwrap_or(0.05), "a fraction such as 0.05")?;
+    let integrator = match ts.integrator.as_deref().unwrap_or("velocity_verlet") {
+        "velocity_verlet" => Integrator::VelocityVerlet,
+        "symplectic_euler" => Integrator::SymplecticEuler,
+        other => {
+            return Err(Error::invalid(
+                "time_step.integrator",
+                format!("\"{other}\""),
+                "unknown integrator",
+                "use \"velocity_verlet\" or \"symplectic_euler\"",
+            ));
+        }
+    };
+    let used: Vec<u16> = particles.iter().map(|p| p.material).chain(fill.iter().map(|f| f.material)).collect();
+    let mut rayleigh_time = f64::INFINITY;
+    let mut contact_time = f64::INFINITY;
+    let partners: Vec<u16> = used.iter().copied().chain(walls.iter().map(|w| w.material)).collect();
+    // the material (pair) that sets each time, for a message when the time step comes out absurd
+    let (mut rayleigh_of, mut contact_of) = (0u16, (0u16, 0u16));
+    for &a in &used {
+        let ma = &materials[a as usize];
+        let t_r = diagnostics::rayleigh_time(r_min, ma.density, ma.shear_modulus(), ma.poisson_ratio);
+        // (a NaN time is kept: the time step then comes out NaN and is refused naming this material)
+        if t_r.is_nan() || t_r < rayleigh_time {
+            (rayleigh_time, rayleigh_of) = (t_r, a);
+        }
+        let m_a = ma.density * 4.0 / 3.0 * std::f64::consts::PI * r_min.powi(3);
+        for &b in &partners {
+            let is_wall = !used.contains(&b) || walls.iter().any(|w| w.material == b);
+            let mb = &materials[b as usize];
+            let m_b = mb.density * 4.0 / 3.0 * std::f64::consts::PI * r_min.powi(3);
+            // the lightest, smallest pair: two r_min spheres (or one on a wall: m* = m, R* = r)
+            let mut cases = vec![(m_a * m_b / (m_a + m_b), 0.5 * r_min)];
+            if is_wall {
+                cases.push((m_a, r_min));
+            }
+            for (m_eff, r_eff) in cases {
+                let t = match &contact.normal {
+                    NormalSpec::Hertz => diagnostics::hertz_contact_time(m_eff, r_eff, pairs.get(a, b).e_star, impact_speed),
+                    NormalSpec::Linear { stiffness } => diagnostics::linear_contact_time(m_eff, *stiffness),
+                    NormalSpec::Tabular { points } => {
+                        let k = crate::contact::TabularCurve::new(points);
+                        diagnostics::linear_contact_time(m_eff, crate::contact::NormalModel::linear_stiffness_bound(&k).unwrap_or(f64::INFINITY))
+                    }
+                };
+                if t.is_nan() || t < contact_time {
+                    (contact_time, contact_of) = (t, (a, b));
+                }
+            }
+        }
+    }
+    // the machine's own time scale: the shaft period and the stiffest support mode (2 pi sqrt(M/K))
+    let machine_period = match &machine {
+        Machine::Dynamic { container, .. } => {
+            let k: f64 = container.supports.iter().map(|s| s.stiffness).sum();
+            let mut t = std::f64::consts::TAU * (container.mass / k.max(1e-30)).sqrt();
+            if let Some(d) = &container.drive {
+                t = t.min(std::f64::consts::TAU / d.omega);
+            }
+            t
+        }
+        Machine::Prescribed { motion, .. } if motion.omega != 0.0 => std::f64::consts::TAU / motion.omega.abs(),
+        _ => f64::INFINITY,
+    };
+    let limit = (0.2 * rayleigh_time).min(0.1 * contact_time).min(machine_period / 20.0);
+    let auto_dt = (rayleigh_fraction * rayleigh_time).min(hertz_fraction * contact_time).min(machine_period / 400.0);
+    let (dt, auto) = match &ts.dt {
+        None => (auto_dt, true),
+        Some(toml::Value::String(s)) if s == "auto" => (auto_dt, true),
+        Some(toml::Value::Float(x)) => (*x, false),
+        Some(toml::Value::Integer(x)) => (*x as f64, false),
+        Some(other) => {
+            return Err(Error::invalid("time_step.dt", other, "not a time step", "set time_step.dt = \"auto\" or a number of seconds, e.g. 1e-6"));
+        }
+    };
+    if auto && (auto_dt.is_nan() || auto_dt < MIN_AUTO_DT) {
+        let (by_contact, by_rayleigh) = (hertz_fraction * contact_time, rayleigh_fraction * rayleigh_time);
+        let by_rayleigh = by_contact.is_nan() || by_rayleigh.is_nan() || by_contact >= by_rayleigh;
+        return Err(absurd_time_step(auto_dt, (rayleigh_time, rayleigh_of), (contact_time, contact_of), by_rayleigh, &materials, r_min));
+    }
+    let dt = positive("time_step.dt", dt, "a time step in s, or \"auto\"")?;
+    if dt > limit && !ts.allow_unstable {
+        return Err(Error::invalid(
+            "time_step.dt",
+            dt,
+            format!(
+                "above the stability limit {limit:.3e} s = min(0.2 x Rayleigh time {rayleigh_time:.3e} s, 0.1 x contact time {contact_time:.3e} s at impact speed {impact_speed} m/s)"
+            ),
+            format!("use time_step.dt = \"auto\" ({auto_dt:.3e} s) or a value <= {limit:.3e} s; or set time_step.allow_unstable = true to run anyway"),
+        ));
+    }
+    Ok(TimeStep {
+        dt,
+        auto,
+        integrator,
+        rayleigh_time,
+        contact_time,
+        impact_speed,
+        rayleigh_fraction,
+        hertz_fraction,
+        limit,
+        allow_unstable: ts.allow_unstable,
+    })
+}
+
+/// The index of the material `name`, or an error at `key` listing the names there are.
+fn material_id(materials: &[Material], key: &str, name: &str) -> Result<u16> {
+    materials.iter().position(|m| m.name == name).map(|i| i as u16).ok_or_else(|| {
+        Error::invalid(
+            key,
+            format!("\"{name}\""),
+            "no material has this name",
+            format!("use one of: {}", materials.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(", ")),
+        )
+    })
 }
 
 /// The first overlapping pair of explicit particles (`b` the lowest index overlapping an earlier one, `a`
