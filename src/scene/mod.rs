@@ -933,7 +933,7 @@ fn time_step(
     if auto && (auto_dt.is_nan() || auto_dt < MIN_AUTO_DT) {
         let (by_contact, by_rayleigh) = (hertz_fraction * contact_time, rayleigh_fraction * rayleigh_time);
         let by_rayleigh = by_contact.is_nan() || by_rayleigh.is_nan() || by_contact >= by_rayleigh;
-        return Err(absurd_time_step(auto_dt, (rayleigh_time, rayleigh_of), (contact_time, contact_of), by_rayleigh, &materials, r_min));
+        return Err(absurd_time_step(auto_dt, (rayleigh_time, rayleigh_of), (contact_time, contact_of), by_rayleigh, materials, r_min));
     }
     let dt = positive("time_step.dt", dt, "a time step in s, or \"auto\"")?;
     if dt > limit && !ts.allow_unstable {
