@@ -54,8 +54,8 @@ fn dense_bed_settles_and_stays_at_rest() {
 }
 
 /// Same scene, same seed: 1, 2 and 3 threads give bit-identical states (fixed-order reductions, see
-/// src/step.rs). Shaken so that contacts, sliding and neighbour rebuilds all happen; a small bed (the pair
-/// loop by colours) and a wide one (by domains, see `Engine::pair_pass`).
+/// src/step/). Shaken so that contacts, sliding and neighbour rebuilds all happen; a small bed (the pair
+/// loop by colours) and a wide one (by domains, see `run_domains` in src/step/pass.rs).
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
     for (n, half_width) in [(300, "0.05"), (3000, "0.15")] {

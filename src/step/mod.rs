@@ -4,10 +4,14 @@
 //! loop. Particles are kept in cell order. The pair loop evaluates each pair once and adds both shares at
 //! once; it runs over the neighbour list's chunks of rows by fixed domains (or, for small lists, colour
 //! by colour), so that the chunks running together write disjoint particles (see [`crate::neighbour`] and
-//! `force_pass`). The per-particle pass (wall contacts, kick, drift) runs in fixed chunks (at most [`CHUNK`]),
+//! `run_domains` in pass.rs). The per-particle pass (wall contacts, kick, drift) runs in fixed chunks (at most [`CHUNK`]),
 //! each right after the last pair chunk that writes its particles. Wall reactions are summed per chunk,
 //! then over chunks in order. The arithmetic is the same whether the chunks run on one thread or many,
 //! so results are bit-identical for any thread count.
+//!
+//! By stage: `pass.rs` (one force evaluation and its schedule), `pairs.rs` (the pair loop), `walls.rs`
+//! (the per-particle pass), `rebuild.rs` (the neighbour rebuild), `stepper.rs` (the engine as a
+//! [`Stepper`], its state saved and restored), `build.rs` (the contact-law whitelist).
 
 use crate::contact::material::{PairParams, PairTable};
 use crate::contact::{ContactKinematics, ContactLaw, History, NormalModel, RollingModel, TangentialModel};
@@ -226,7 +230,7 @@ pub struct Engine<N: NormalModel, T: TangentialModel, R: RollingModel> {
     /// The wall-contact histories on their way to their spheres' new places at a rebuild.
     wall_carry: Vec<WallMemory<History<T, R>>>,
     permute_scratch: PermuteScratch,
-    /// Per pair-loop domain, its rows' shares for the next domain's spheres (see `force_pass`).
+    /// Per pair-loop domain, its rows' shares for the next domain's spheres (see `run_domains` in pass.rs).
     crossings: Crossings,
     /// Worker threads (none for one thread).
     team: Option<Team>,

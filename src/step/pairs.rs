@@ -11,10 +11,10 @@ pub(super) const PREFETCH_ROWS: usize = 8;
 /// 2e5 (~1780) +7 %: a partner a slab ahead is then farther than the core's cache holds (docs/performance.md).
 pub(super) const PREFETCH_REACH: usize = 1000;
 
-/// Most domains of the pair loop (see `force_pass`): enough tasks for a few threads to share evenly.
+/// Most domains of the pair loop (see `run_domains` in pass.rs): enough tasks for a few threads to share evenly.
 pub(super) const PAIR_DOMAINS: usize = 16;
 
-/// The pair loop's shares for the spheres of the next domain's head (see `force_pass`): made by the
+/// The pair loop's shares for the spheres of the next domain's head (see `run_domains` in pass.rs): made by the
 /// domain whose rows they are, added by the spheres' own domain in the second loop, so that each sphere's
 /// force is only ever written by one thread. Per domain a range of entries (its room, counted once per
 /// neighbour list), each a sphere, and its force and torque shares: those in the rebuild's buffer of
@@ -68,7 +68,7 @@ pub(super) struct ParticleView<'a> {
     pub(super) material: &'a [u16],
 }
 
-/// How many fixed domains the pair loop runs in (see `Engine::force_pass`; 0: too few chunks, colour by
+/// How many fixed domains the pair loop runs in (see `run_domains` in pass.rs; 0: too few chunks, colour by
 /// colour): at least 2k chunks each (k the list's colours), at most [`PAIR_DOMAINS`], and a power of two,
 /// so that 2, 4, 8 ... threads share them evenly (9 domains on 2 threads left one thread idle for a ninth
 /// of the loop). A function of the list only, never of the threads.
