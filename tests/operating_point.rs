@@ -16,13 +16,13 @@ fn keys(s: &Scene) -> Vec<(String, String)> {
 }
 
 /// A scene at its own operating point is itself, value for value (the media-wall pair written out holds
-/// the values the mixing rules gave).
+/// the values the mixing rules gave, so the pair table is unchanged too).
 #[test]
 fn a_scene_at_its_own_operating_point_is_unchanged() {
     for name in ["bowl-small.toml", "paper-table1.toml", "bowl-small-prescribed.toml"] {
         let s = preset(name);
         let same = s.with_operating_point(&OperatingPoint::of(&s)).unwrap();
-        let changed: Vec<String> = differences(&keys(&s), &keys(&same), 100).into_iter().filter(|d| !d.contains("material_pairs")).collect();
+        let changed = differences(&keys(&s), &keys(&same), 100);
         assert!(changed.is_empty(), "{name}: {changed:?}");
         assert_eq!(s.pairs.get(0, 0).friction, same.pairs.get(0, 0).friction);
         assert_eq!(s.time_step.dt, same.time_step.dt, "{name}");
@@ -66,9 +66,7 @@ fn each_value_changes_what_it_names() {
     assert!(moved.len() > 5, "{moved:?}");
     for d in &moved {
         // (the timeseries interval is 20 rows a shaft period: it follows the speed)
-        let named = ["materials", "material_pairs", "pairs", "machine", "time_step", "drive", "output.timeseries_every"]
-            .iter()
-            .any(|k| d.starts_with(&format!("`{k}")));
+        let named = ["materials", "pairs", "machine", "time_step", "output.timeseries_every"].iter().any(|k| d.starts_with(&format!("`{k}")));
         assert!(named, "an unnamed value changed: {d}");
     }
 }

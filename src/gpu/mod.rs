@@ -530,11 +530,7 @@ impl GpuEngine {
             deferred: false,
             world,
         };
-        for w in &mut e.world.walls {
-            w.apply_motion(e.world.time);
-        }
-        let (machine, walls, t) = (&e.world.machine, &mut e.world.walls, e.world.time);
-        machine.place_walls(walls, t);
+        e.world.place_walls();
         e.upload_particles();
         e.upload_pairs();
         e.clear_histories();
@@ -722,11 +718,7 @@ impl GpuEngine {
         }
         self.world.step += 1;
         self.world.time = self.time_origin + (self.world.step - self.step_origin) as f64 * self.dt;
-        for w in &mut self.world.walls {
-            w.apply_motion(self.world.time);
-        }
-        let (machine, walls, t) = (&self.world.machine, &mut self.world.walls, self.world.time);
-        machine.place_walls(walls, t);
+        self.world.place_walls();
         self.write_step_data();
         let t1 = Instant::now();
         let before = if self.pending_close { &self.pipelines.close_open } else { &self.pipelines.open };
@@ -1039,7 +1031,7 @@ impl Stepper for GpuEngine {
         let bad = |problem: String| {
             Error::invalid("--resume", "checkpoint", problem, "resume with the scene (and --set values and --backend) of the run that wrote the checkpoint")
         };
-        let st: EngineState = postcard::from_bytes(bytes).map_err(|e| bad(format!("the engine state does not decode: {e}")))?;
+        let mut st: EngineState = postcard::from_bytes(bytes).map_err(|e| bad(format!("the engine state does not decode: {e}")))?;
         if st.law != self.checkpoint_law() {
             return Err(bad(format!("written with contact law `{}`, this run uses `{}`", st.law, self.checkpoint_law())));
         }
@@ -1050,18 +1042,7 @@ impl Stepper for GpuEngine {
         if pairs.len() as u64 != self.buffers.history[0].size() || walls.len() as u64 != self.buffers.wall_history.size() {
             return Err(bad("its contact histories do not match this scene's GPU buffers".into()));
         }
-        st.particles.check(self.pairs.material_count()).map_err(|e| bad(e.to_string()))?;
-        self.world.particles = st.particles;
-        for (w, s) in self.world.walls.iter_mut().zip(&st.walls) {
-            w.state = *s;
-        }
-        st.machine.check_like(&self.world.machine).map_err(|e| bad(e.to_string()))?;
-        if st.walls.iter().any(|w| !(w.rotation.is_finite() && w.translation.is_finite() && w.velocity.is_finite() && w.angular_velocity.is_finite())) {
-            return Err(bad("its wall poses are not finite".into()));
-        }
-        self.world.machine = st.machine;
-        self.world.time = st.time;
-        self.world.step = st.step;
+        st.restore_world(&mut self.world, self.pairs.material_count(), &bad)?;
         self.time_origin = st.time_origin;
         self.step_origin = st.step_origin;
         self.upload_particles();

@@ -57,11 +57,7 @@ impl SceneSource {
                 fix: "give a preset file that exists, or pick a built-in preset from the menu".into(),
             });
         }
-        let scene = Scene::from_toml(&self.text, &self.origin, &self.base_dir, &[])?;
-        if op.is_none() && count.is_none() {
-            return Ok(scene);
-        }
-        scene.edited(|raw| {
+        Scene::from_toml_edited(&self.text, &self.origin, &self.base_dir, &[], |raw| {
             if let Some(op) = op {
                 op.apply(raw)?;
             }

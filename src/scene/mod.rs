@@ -187,11 +187,17 @@ impl Scene {
 
     /// Parses and validates preset text; `base_dir` resolves relative mesh paths.
     pub fn from_toml(text: &str, origin: &str, base_dir: &Path, overrides: &[String]) -> Result<Scene> {
+        Scene::from_toml_edited(text, origin, base_dir, overrides, |_| Ok(()))
+    }
+
+    /// [`Scene::from_toml`] with typed edits of the schema values before the one validation (a preset
+    /// at another operating point, read and checked once).
+    pub fn from_toml_edited(text: &str, origin: &str, base_dir: &Path, overrides: &[String], edit: impl FnOnce(&mut RawScene) -> Result<()>) -> Result<Scene> {
         let mut table: toml::Table = toml::from_str(text).map_err(|e| Error::Toml { origin: origin.to_string(), message: e.to_string() })?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
-        let raw: RawScene = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+        let mut raw: RawScene = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
             let key = match e.path().to_string() {
                 p if p == "." || p.is_empty() => "(top level)".to_string(),
                 p => p,
@@ -199,6 +205,8 @@ impl Scene {
             let inner = e.into_inner();
             Error::invalid(key, "(as written)", inner.to_string(), "use the keys and value types of docs/scene-reference.md (presets/ has examples)")
         })?;
+
+        edit(&mut raw)?;
         let mut scene = Scene::from_raw(raw, base_dir)?;
         scene.origin = SceneOrigin { preset: origin.to_string(), set: overrides.to_vec() };
         Ok(scene)

@@ -323,14 +323,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
         if Self::KEEPS_HISTORY && !e.world.walls.is_empty() {
             e.wall_memory.resize_with(e.world.particles.len().div_ceil(particle_chunk(e.world.particles.len())), Default::default);
         }
-        for w in &mut e.world.walls {
-            w.apply_motion(e.world.time);
-        }
-        let (machine, walls, t) = (&e.world.machine, &mut e.world.walls, e.world.time);
-        machine.place_walls(walls, t);
-        for b in &e.world.bodies {
-            b.place(&mut e.world.walls[b.wall]);
-        }
+        e.world.place_walls();
         e
     }
 
@@ -349,14 +342,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
     fn advance_walls(&mut self) {
         // time from the step count (not a running sum of dt), so long runs do not drift
         self.world.time = self.time_origin + (self.world.step - self.step_origin) as f64 * self.dt;
-        for w in &mut self.world.walls {
-            w.apply_motion(self.world.time);
-        }
-        let (machine, walls, t) = (&self.world.machine, &mut self.world.walls, self.world.time);
-        machine.place_walls(walls, t);
-        for b in &self.world.bodies {
-            b.place(&mut self.world.walls[b.wall]);
-        }
+        self.world.place_walls();
     }
 
     /// Container forces at the current state (after the walls' reactions are known). `work_dt` is the
@@ -495,6 +481,31 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Engine<N, T, R> {
             ));
         }
         self.max_overlap_since_check = 0.0;
+        Ok(())
+    }
+}
+
+impl EngineState {
+    /// Takes the world's part of a saved state (particles, wall poses, machine, time and step) into `world`,
+    /// every engine's check of it first: nothing is taken unless the particles make a world the engine can
+    /// step with `material_count` materials, the machine is built as `world`'s and the wall poses are
+    /// finite. `bad` makes the error from what is wrong.
+    pub fn restore_world(&mut self, world: &mut World, material_count: usize, bad: &dyn Fn(String) -> Error) -> Result<()> {
+        self.particles.check(material_count).map_err(|e| bad(e.to_string()))?;
+        self.machine.check_like(&world.machine).map_err(|e| bad(e.to_string()))?;
+        if self.walls.len() != world.walls.len() {
+            return Err(bad(format!("written with {} walls, this scene has {}", self.walls.len(), world.walls.len())));
+        }
+        if self.walls.iter().any(|w| !(w.rotation.is_finite() && w.translation.is_finite() && w.velocity.is_finite() && w.angular_velocity.is_finite())) {
+            return Err(bad("its wall poses are not finite".into()));
+        }
+        world.particles = std::mem::take(&mut self.particles);
+        for (w, s) in world.walls.iter_mut().zip(&self.walls) {
+            w.state = *s;
+        }
+        world.machine = self.machine.clone();
+        world.time = self.time;
+        world.step = self.step;
         Ok(())
     }
 }

@@ -116,12 +116,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         let bad = |problem: String| {
             Error::invalid("--resume", "checkpoint", problem, "resume with the scene (and --set values) of the run that wrote the checkpoint")
         };
-        let st: EngineState = postcard::from_bytes(bytes).map_err(|e| bad(format!("the engine state does not decode: {e}")))?;
+        let mut st: EngineState = postcard::from_bytes(bytes).map_err(|e| bad(format!("the engine state does not decode: {e}")))?;
         if st.law != self.law.name() {
             return Err(bad(format!("written with contact law `{}`, this scene uses `{}`", st.law, self.law.name())));
-        }
-        if st.walls.len() != self.world.walls.len() {
-            return Err(bad(format!("written with {} walls, this scene has {}", st.walls.len(), self.world.walls.len())));
         }
         if st.dt != self.dt {
             return Err(bad(format!("written with dt = {:e} s, this scene's dt is {:e} s", st.dt, self.dt)));
@@ -129,22 +126,11 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
         type Slots<T, R> = Vec<(u32, History<T, R>)>;
         let (pair_history, slots): (Vec<History<T, R>>, Slots<T, R>) =
             postcard::from_bytes(&st.histories).map_err(|e| bad(format!("the contact histories do not decode: {e}")))?;
-        st.particles.check(self.pairs.material_count()).map_err(|e| bad(e.to_string()))?;
-        let n = st.particles.len();
         if st.build_positions.iter().any(|p| p.is_nan() || p.abs().max_element() > crate::geometry::MAX_COORDINATE) {
             return Err(bad("its neighbour list was built at absurd positions".into()));
         }
-        self.world.particles = st.particles;
-        for (w, s) in self.world.walls.iter_mut().zip(&st.walls) {
-            w.state = *s;
-        }
-        st.machine.check_like(&self.world.machine).map_err(|e| bad(e.to_string()))?;
-        if st.walls.iter().any(|w| !(w.rotation.is_finite() && w.translation.is_finite() && w.velocity.is_finite() && w.angular_velocity.is_finite())) {
-            return Err(bad("its wall poses are not finite".into()));
-        }
-        self.world.machine = st.machine;
-        self.world.time = st.time;
-        self.world.step = st.step;
+        st.restore_world(&mut self.world, self.pairs.material_count(), &bad)?;
+        let n = self.world.particles.len();
         self.time_origin = st.time_origin;
         self.step_origin = st.step_origin;
         self.max_radius = self.world.particles.radius.iter().cloned().fold(0.0, f64::max);

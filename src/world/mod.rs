@@ -242,3 +242,17 @@ pub struct World {
     /// Free parts: rigid bodies that place their own walls ([`body`]).
     pub bodies: Vec<body::FreeBody>,
 }
+
+impl World {
+    /// Every wall at its pose at the world's time: prescribed wall motion, the machine's pose on the walls
+    /// it carries, each free part's pose on its mesh wall (every engine, at its start and after each drift).
+    pub fn place_walls(&mut self) {
+        for w in &mut self.walls {
+            w.apply_motion(self.time);
+        }
+        self.machine.place_walls(&mut self.walls, self.time);
+        for b in &self.bodies {
+            b.place(&mut self.walls[b.wall]);
+        }
+    }
+}
