@@ -60,13 +60,14 @@ fn fs_sphere(v: SphereOut) -> FragOut {
     let hit = d * (b - sqrt(disc));
     let n = (hit - v.view_centre) / v.radius;
     let clip = camera.proj * vec4<f32>(hit, 1.0);
-    // Lambert with a fixed ambient, and a small specular highlight
+    // Lambert with a fixed ambient (0.45: the side away from the light keeps its colour on the dark
+    // background), and a small specular highlight
     let l = camera.light.xyz;
     let diffuse = max(dot(n, l), 0.0);
     let h = normalize(l - d);
     let spec = pow(max(dot(n, h), 0.0), 32.0) * 0.25;
     var out: FragOut;
-    out.colour = vec4<f32>(v.colour.rgb * (0.3 + 0.7 * diffuse) + vec3<f32>(spec), v.colour.a);
+    out.colour = vec4<f32>(v.colour.rgb * (0.45 + 0.55 * diffuse) + vec3<f32>(spec), v.colour.a);
     out.depth = clip.z / clip.w;
     return out;
 }

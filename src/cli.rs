@@ -62,9 +62,10 @@ pub enum Command {
         /// Log every K-th step instead of every --rerun-every seconds.
         #[arg(long, value_name = "K")]
         rerun_every_steps: Option<u64>,
-        /// Smallest contact force logged to Rerun [N].
-        #[arg(long, value_name = "NEWTONS", default_value_t = 0.02)]
-        rerun_contacts: f64,
+        /// Contacts logged to Rerun: `mean` (the strong network: at or above each frame's mean contact
+        /// force) or the smallest force in newtons.
+        #[arg(long, value_name = "mean|NEWTONS", default_value = "mean")]
+        rerun_contacts: String,
     },
     /// Validate a scene and print derived values (pair parameters, Rayleigh and contact times, dt, memory).
     Check {

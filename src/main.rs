@@ -30,14 +30,14 @@ fn open_app(_scene: Option<std::path::PathBuf>, _threads: usize, _backend: runne
 }
 
 #[cfg(feature = "rerun")]
-fn rerun_sink(target: &str, name: &str, interval: f64, contacts: f64) -> vibrobowl::Result<Box<dyn runner::FrameSink>> {
+fn rerun_sink(target: &str, name: &str, interval: f64, contacts: runner::live::NetworkThreshold) -> vibrobowl::Result<Box<dyn runner::FrameSink>> {
     use vibrobowl::rerun_sink::{RerunOptions, RerunSink, RerunTarget};
     let target: RerunTarget = target.parse()?;
     Ok(Box::new(RerunSink::new(target, name, RerunOptions { interval, contact_threshold: contacts, ..Default::default() })?))
 }
 
 #[cfg(not(feature = "rerun"))]
-fn rerun_sink(target: &str, _name: &str, _interval: f64, _contacts: f64) -> vibrobowl::Result<Box<dyn runner::FrameSink>> {
+fn rerun_sink(target: &str, _name: &str, _interval: f64, _contacts: runner::live::NetworkThreshold) -> vibrobowl::Result<Box<dyn runner::FrameSink>> {
     Err(vibrobowl::Error::invalid(
         "--rerun",
         target,
@@ -264,9 +264,10 @@ fn main() -> ExitCode {
                     Some(k) => k as f64 * s.time_step.dt,
                     None => rerun_every,
                 };
+                let contacts: runner::live::NetworkThreshold = rerun_contacts.parse()?;
                 let mut sink = match rerun.as_deref() {
                     None => None,
-                    Some(target) => Some(rerun_sink(target, &s.name, interval, rerun_contacts)?),
+                    Some(target) => Some(rerun_sink(target, &s.name, interval, contacts)?),
                 };
                 let sink_ref = sink.as_mut().map(|k| k.as_mut() as &mut dyn runner::FrameSink);
                 runner::run_headless_with(&s, &opts, sink_ref).map(|sum| {

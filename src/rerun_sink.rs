@@ -3,14 +3,17 @@
 //! channel; the simulation only builds the snapshot.
 //!
 //! What is logged, on the timelines `sim_time` (simulated seconds) and `step`:
-//! - `world/media`: Points3D with radii, coloured by speed (viridis, 0 to `speed_scale` m/s), in id
-//!   order (instance i is sphere i in every frame);
-//! - `world/contacts`: LineStrips3D of the contacts above the threshold, width and colour by force;
+//! - `world`: ViewCoordinates, z up (the viewer's default eye then frames the bowl from above);
+//! - `world/media`: Points3D with radii, coloured by speed ([`crate::io::media_colour`], 0 to
+//!   `speed_scale` m/s), in id order (instance i is sphere i in every frame), with a `particle_id`
+//!   component beside each instance (the selection panel names the sphere);
+//! - `world/contacts`: LineStrips3D of the force network (by default the strong network: contacts at or
+//!   above the frame's mean force), width and colour by force over the frame's drawn range;
 //! - `world/walls/K/intensity` (with surface accounting): each mesh surface coloured by impact energy
 //!   per area, every few frames; `plots/surfaces/NAME/{impact_power,sliding_power}` [W].
 //! - `world/walls/K`: Transform3D of each wall's pose every frame, with its Mesh3D logged once, static,
 //!   in the wall frame (the bowl wall moves with the container this way);
-//! - `world/springs`: the support springs from their attachment on the container to their seat;
+//! - `world/springs`: the support springs as coils from their attachment on the container to their seat;
 //! - `plots/...`: container displacement [mm] and tilt [mrad] (in a headless run at every timeseries row,
 //!   20 or more a shaft period by default, not at the frame rate, which would alias the shaft's
 //!   frequency), circulation and roll-over speed [mm/s], kinetic energy [J], contacts, dt [s].
@@ -25,8 +28,9 @@
 
 use crate::error::{Error, Result};
 use crate::runner::FrameSink;
-use crate::runner::live::Snapshot;
+use crate::runner::live::{NetworkThreshold, Snapshot};
 use rerun::blueprint::{Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TimePanel, TimeSeriesView, Vertical};
+use rerun::external::arrow;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{SyncSender, sync_channel};
@@ -61,15 +65,15 @@ impl std::str::FromStr for RerunTarget {
 pub struct RerunOptions {
     /// Simulated seconds between frames (default 1/30: about 30 frames per simulated second).
     pub interval: f64,
-    /// Smallest contact force drawn [N].
-    pub contact_threshold: f64,
+    /// Which contacts are drawn (default: the strong network, at or above the frame's mean force).
+    pub contact_threshold: NetworkThreshold,
     /// Speed of the top of the colour map [m/s].
     pub speed_scale: f32,
 }
 
 impl Default for RerunOptions {
     fn default() -> Self {
-        RerunOptions { interval: 1.0 / 30.0, contact_threshold: 0.02, speed_scale: 0.5 }
+        RerunOptions { interval: 1.0 / 30.0, contact_threshold: NetworkThreshold::StrongNetwork, speed_scale: 0.5 }
     }
 }
 
@@ -171,7 +175,7 @@ impl FrameSink for RerunSink {
             .and_then(|_| self.rec.log_static("scene", &rerun::TextDocument::from_markdown(format!("```json\n{resolved}\n```"))));
         logged.map_err(|e| Error::invalid("--rerun", "properties", e.to_string(), "check the target (file, viewer) and run again"))
     }
-    fn contact_threshold(&self) -> f64 {
+    fn contact_threshold(&self) -> NetworkThreshold {
         self.options.contact_threshold
     }
     fn frame(&mut self, s: Snapshot) -> Result<()> {
@@ -260,6 +264,8 @@ fn log_frame(rec: &rerun::RecordingStream, s: &Snapshot, n: usize, speed_scale: 
     rec.set_duration_secs("sim_time", s.time);
     rec.set_time_sequence("step", s.step as i64);
     if first {
+        // z up, so the viewer's default eye looks at the bowl from above its rim, not from inside it
+        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
         let (lo, hi) = s.positions.iter().fold((f32::MAX, f32::MIN), |(lo, hi), p| (lo.min(p[2]), hi.max(p[2])));
         let z_top = if lo <= hi { (hi + (hi - lo).max(0.05)) as f64 } else { 0.3 };
         for (k, w) in s.walls.iter().enumerate() {
@@ -278,18 +284,23 @@ fn log_frame(rec: &rerun::RecordingStream, s: &Snapshot, n: usize, speed_scale: 
     if s.ids.len() == order.len() {
         order.sort_unstable_by_key(|&k| s.ids[k]);
     }
-    let colours: Vec<rerun::Color> = order.iter().map(|&k| rgb(crate::io::viridis(s.speeds[k] / speed_scale))).collect();
+    let colours: Vec<rerun::Color> = order.iter().map(|&k| rgb(crate::io::media_colour(s.speeds[k] / speed_scale))).collect();
     let points = rerun::Points3D::new(order.iter().map(|&k| s.positions[k])).with_radii(order.iter().map(|&k| s.radii[k])).with_colors(colours);
-    rec.log("world/media", &points)?;
-    let f_max = s.contacts.iter().map(|c| c.force).fold(0.0f32, f32::max).max(1e-12);
+    // each instance's particle id beside it, so the selection panel names the sphere
+    let ids = arrow::array::UInt32Array::from_iter_values(order.iter().map(|&k| s.ids.get(k).copied().unwrap_or(k as u32)));
+    let ids = rerun::AnyValues::default().with_component_from_data("particle_id", Arc::new(ids));
+    rec.log("world/media", &[&points as &dyn rerun::AsComponents, &ids])?;
+    let (f_lo, f_hi) = s.contacts.iter().fold((f32::MAX, 0.0f32), |(lo, hi), c| (lo.min(c.force), hi.max(c.force)));
+    let span = (f_hi - f_lo).max(1e-12);
     rec.log(
         "world/contacts",
         &rerun::LineStrips3D::new(s.contacts.iter().map(|c| [c.a, c.b]))
-            .with_radii(s.contacts.iter().map(|c| 0.0003 + 0.0015 * c.force / f_max))
-            .with_colors(s.contacts.iter().map(|c| rgb([1.0, 0.55 * (1.0 - c.force / f_max) + 0.2, 0.1]))),
+            .with_radii(s.contacts.iter().map(|c| 0.0003 + 0.0015 * (c.force - f_lo) / span))
+            .with_colors(s.contacts.iter().map(|c| rgb(crate::io::force_colour((c.force - f_lo) / span)))),
     )?;
     if !s.springs.is_empty() {
-        rec.log("world/springs", &rerun::LineStrips3D::new(s.springs.iter().copied()).with_colors([rerun::Color::from_rgb(230, 200, 80)]))?;
+        let coils = s.springs.iter().map(|&[a, b]| crate::runner::live::spring_coil(a, b));
+        rec.log("world/springs", &rerun::LineStrips3D::new(coils).with_colors([rerun::Color::from_rgb(230, 200, 80)]).with_radii([0.0012]))?;
     }
     let scalar = |path: &str, v: f64| rec.log(path, &rerun::Scalars::single(v));
     if let Some(c) = s.container.filter(|_| container_plots) {

@@ -11,7 +11,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 use vibrobowl::app::AppState;
 use vibrobowl::app::render::{Frame, SceneRenderer, headless_device};
-use vibrobowl::app::view::{OrbitCamera, ViewSettings, build_frame};
+use vibrobowl::app::view::{FrameGeometry, OrbitCamera, ViewSettings, build_frame};
 use vibrobowl::runner::live::{Command, LiveHandle, LiveOptions, SceneSource, Stage};
 
 #[test]
@@ -121,12 +121,13 @@ fn the_viewport_renders_spheres_where_the_camera_sees_them() {
     let (lo, hi) = vibrobowl::app::view::media_bounds(&s);
     camera.frame(lo, hi);
     let size = [320u32, 240u32];
-    let (mut spheres, mut lines) = (Vec::new(), Vec::new());
+    let mut g = FrameGeometry::default();
     let settings = ViewSettings { show_grid: false, show_contacts: false, ..Default::default() };
-    let cam = build_frame(&s, &settings, &camera, size, false, &mut spheres, &mut lines);
+    let cam = build_frame(&s, &settings, &camera, size, false, &mut g);
+    let spheres = g.spheres;
     let mut renderer = SceneRenderer::new(&device);
     let background = [0.0, 0.0, 0.0, 1.0];
-    renderer.render(&device, &queue, size, &Frame { camera: cam, spheres: &spheres, device_spheres: None, lines: &[], background });
+    renderer.render(&device, &queue, size, &Frame { camera: cam, spheres: &spheres, device_spheres: None, lines: &[], overlay: &[], background });
     let (w, h, px) = renderer.read_pixels(&device, &queue).unwrap();
     assert_eq!((w, h), (320, 240));
     // project every centre with the same matrices: the pixel there must be lit (not background), and a
@@ -184,7 +185,7 @@ fn spheres_drawn_from_the_gpu_buffer_match_the_cpu_instances() {
     let particles = handle.downcast_ref::<vibrobowl::gpu::DeviceParticles>().unwrap();
     let mut s = vibrobowl::runner::live::Snapshot::empty("bowl".into());
     let mut forces = Vec::new();
-    vibrobowl::runner::live::fill_snapshot(&mut s, &engine, &scene, 0.02, &mut forces);
+    vibrobowl::runner::live::fill_snapshot(&mut s, &engine, &scene, vibrobowl::runner::live::NetworkThreshold::Newtons(0.02), &mut forces);
     let mut camera = OrbitCamera::default();
     let (lo, hi) = vibrobowl::app::view::media_bounds(&s);
     camera.frame(lo, hi);
@@ -193,15 +194,15 @@ fn spheres_drawn_from_the_gpu_buffer_match_the_cpu_instances() {
     let mut renderer = SceneRenderer::new(&device);
     let background = [0.0, 0.0, 0.0, 1.0];
     let lit = |px: &[u8]| px.chunks(4).map(|c| c[0] as u32 + c[1] as u32 + c[2] as u32 > 30).collect::<Vec<bool>>();
-    let (mut spheres, mut lines) = (Vec::new(), Vec::new());
-    let cam = build_frame(&s, &settings, &camera, size, false, &mut spheres, &mut lines);
-    renderer.render(&device, &queue, size, &Frame { camera: cam, spheres: &spheres, device_spheres: None, lines: &[], background });
+    let mut g = FrameGeometry::default();
+    let cam = build_frame(&s, &settings, &camera, size, false, &mut g);
+    renderer.render(&device, &queue, size, &Frame { camera: cam, spheres: &g.spheres, device_spheres: None, lines: &[], overlay: &[], background });
     let cpu = lit(&renderer.read_pixels(&device, &queue).unwrap().2);
-    let cam = build_frame(&s, &settings, &camera, size, true, &mut spheres, &mut lines);
-    assert!(spheres.is_empty(), "no CPU instances when the spheres are on the device");
+    let cam = build_frame(&s, &settings, &camera, size, true, &mut g);
+    assert!(g.spheres.is_empty(), "no CPU instances when the spheres are on the device");
     let colouring = vibrobowl::app::view::device_colouring(&s, &settings).unwrap();
     let on_device = vibrobowl::app::render::DeviceSpheres { buffer: &particles.buffer, count: particles.count, colouring };
-    renderer.render(&device, &queue, size, &Frame { camera: cam, spheres: &[], device_spheres: Some(on_device), lines: &[], background });
+    renderer.render(&device, &queue, size, &Frame { camera: cam, spheres: &[], device_spheres: Some(on_device), lines: &[], overlay: &[], background });
     let gpu = lit(&renderer.read_pixels(&device, &queue).unwrap().2);
     let lit_cpu = cpu.iter().filter(|&&x| x).count();
     let differ = cpu.iter().zip(&gpu).filter(|(a, b)| a != b).count();
@@ -238,10 +239,158 @@ fn the_presets_are_built_in_and_a_missing_file_says_not_found() {
     let missing = dir.path().join("presets/bowl-small.toml");
     let scene = vibrobowl::app::scene_source(&missing).scene(None, None).unwrap();
     assert_eq!(scene.name, "small bowl (paper machine, 300 media)");
-    let list = vibrobowl::app::list_presets(&missing);
+    let list = vibrobowl::app::list_presets(&missing, &dir.path().join("presets"));
     for name in ["bowl-small.toml", "box-settle.toml", "paper-table1.toml", "bowl-small-prescribed.toml"] {
         assert!(list.iter().any(|p| p.file_name().is_some_and(|f| f == name)), "{name} not in {list:?}");
     }
     let e = vibrobowl::app::scene_source(&dir.path().join("mine.toml")).scene(None, None).unwrap_err().to_string();
     assert!(e.contains("not found") && e.contains("fix:"), "{e}");
+}
+
+/// The preset menu from an empty folder (egui_kittest on the control panel): the app opens on the
+/// built-in default scene, the menu lists the built-in presets, and picking one runs it, although no
+/// preset file is there.
+#[test]
+fn the_preset_menu_works_from_an_empty_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let presets = dir.path().join("presets");
+    let state = AppState::in_folder(&presets.join("bowl-small.toml"), 1, vibrobowl::runner::Backend::Cpu, None, &presets);
+    let mut harness = Harness::builder().with_size([380.0, 1000.0]).build_ui_state(
+        |ui, s: &mut AppState| {
+            s.poll();
+            s.controls_ui(ui);
+        },
+        state,
+    );
+    let wait_for = |harness: &mut Harness<'_, AppState>, what: &str, done: &dyn Fn(&AppState) -> bool| {
+        let start = Instant::now();
+        while !done(harness.state()) {
+            assert!(start.elapsed() < Duration::from_secs(60), "{what}: {:?}", harness.state().latest.error);
+            std::thread::sleep(Duration::from_millis(20));
+            harness.run_steps(1);
+        }
+    };
+    wait_for(&mut harness, "the built-in default scene did not start", &|s| s.latest.scene_name.starts_with("small bowl") && !s.latest.positions.is_empty());
+    assert!(harness.state().latest.error.is_none());
+    harness.get_by_label("preset").click();
+    harness.run_steps(2);
+    harness.get_by_label("box-settle.toml").click();
+    harness.run_steps(2);
+    wait_for(&mut harness, "the picked preset did not start", &|s| s.latest.scene_name == "box settle and shake" && !s.latest.positions.is_empty());
+    let s = harness.state();
+    assert!(s.latest.error.is_none(), "{:?}", s.latest.error);
+    assert_eq!(s.scene_path, presets.join("box-settle.toml"));
+    assert!(!s.scene_path.exists(), "the test folder was meant to be empty");
+}
+
+/// The force network at the app's default threshold on the small bowl while the shaft spins: lines are
+/// drawn (the strong network: every contact at or above the frame's mean force, so at least one), their
+/// width spans 1.5 to 6 px from the weakest to the strongest drawn contact, and the viewport's colour
+/// bars name the network's range in newtons.
+#[test]
+fn the_force_network_is_drawn_at_the_default_threshold_on_the_small_bowl() {
+    use vibrobowl::app::view::{colour_bars, network_lines};
+    let sim = LiveHandle::spawn(SceneSource::from_file(Path::new("presets/bowl-small.toml")).unwrap(), LiveOptions::default());
+    let s = sim
+        .wait_for(Duration::from_secs(120), |s| {
+            s.stage == Stage::Spinning && s.contacts.len() >= 2 && s.contacts.iter().any(|c| c.force != s.contacts[0].force)
+        })
+        .expect("the spinning bowl never had contacts");
+    assert!(s.contacts.len() <= s.contact_count);
+    assert!(s.contacts.iter().all(|c| c.force as f64 >= s.contact_threshold), "a contact under the threshold {}", s.contact_threshold);
+    let mut lines = Vec::new();
+    network_lines(&s, &mut lines);
+    assert_eq!(lines.len(), s.contacts.len());
+    let (thin, thick) = lines.iter().fold((f32::MAX, 0.0f32), |(lo, hi), l| (lo.min(l.width), hi.max(l.width)));
+    assert!((thin - 1.5).abs() < 1e-4 && (thick - 6.0).abs() < 1e-4, "widths {thin}..{thick}");
+    let bars = colour_bars(&s, &ViewSettings::default());
+    let network = bars.iter().find(|b| b.label == "contact force").expect("no colour bar for the network");
+    assert_eq!(network.unit, "N");
+    assert!(network.lo as f64 >= s.contact_threshold * (1.0 - 1e-6) && network.hi > network.lo, "{network:?}");
+}
+
+/// Every medium stands out from the viewport's background in every colouring: the contrast ratio of
+/// its colour to the background (WCAG 2 relative luminance, (L1 + 0.05) / (L2 + 0.05)) is at least
+/// 1.5. Viridis from its bottom (near-black purple, 0.86 against this background) failed: with colour
+/// by contact force a bed whose loads are mostly small drew black on black.
+#[test]
+fn the_media_stand_out_from_the_background_in_every_colouring() {
+    use vibrobowl::app::view::{BACKGROUND, ColourBy};
+    let sim = LiveHandle::spawn(SceneSource::from_file(Path::new("presets/bowl-small.toml")).unwrap(), LiveOptions::default());
+    let s = sim.wait_for(Duration::from_secs(120), |s| s.stage == Stage::Spinning && s.contact_count > 0).expect("no spin");
+    let luminance = |c: [f32; 3]| 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+    let background = luminance([BACKGROUND[0] as f32, BACKGROUND[1] as f32, BACKGROUND[2] as f32]);
+    for colour_by in [ColourBy::Speed, ColourBy::ContactForce, ColourBy::Height] {
+        let settings = ViewSettings { colour_by, ..Default::default() };
+        let mut g = FrameGeometry::default();
+        build_frame(&s, &settings, &OrbitCamera::default(), [64, 64], false, &mut g);
+        assert_eq!(g.spheres.len(), s.positions.len());
+        let worst = g.spheres.iter().map(|k| (luminance([k.colour[0], k.colour[1], k.colour[2]]) + 0.05) / (background + 0.05)).fold(f32::MAX, f32::min);
+        assert!(worst >= 1.5, "{colour_by:?}: a medium's contrast to the background is {worst:.2}");
+    }
+}
+
+/// The whole window (controls, readouts, plots and the 3D view) on `scene`, rendered offscreen with
+/// egui's wgpu renderer on the harness's own device once the shaft has spun (the box has shaken) for
+/// `spin` simulated seconds: (width, height, RGBA8 pixels row by row).
+fn render_app_window(scene: &str, view: ViewSettings, spin: f64) -> (u32, u32, Vec<u8>) {
+    use egui_kittest::wgpu::{WgpuTestRenderer, create_render_state, default_wgpu_setup};
+    let rs = create_render_state(default_wgpu_setup(), Default::default());
+    let mut app = vibrobowl::app::VibrobowlApp::with_render_state(Some(rs.clone()), Path::new(scene), 2, vibrobowl::runner::Backend::Cpu);
+    app.state.view = view;
+    let mut harness = Harness::builder()
+        .with_size([1400.0, 900.0])
+        .renderer(WgpuTestRenderer::from_render_state(rs))
+        .build_ui_state(|ui, app: &mut vibrobowl::app::VibrobowlApp| app.show(ui), app);
+    let start = Instant::now();
+    let mut spin_start = None;
+    loop {
+        harness.run_steps(1);
+        let s = &harness.state().state.latest;
+        assert!(s.error.is_none(), "{:?}", s.error);
+        if s.stage == Stage::Spinning {
+            let t0 = *spin_start.get_or_insert(s.time);
+            if s.time > t0 + spin {
+                break;
+            }
+        }
+        assert!(start.elapsed() < Duration::from_secs(300), "{scene}: {spin} s of spin not reached in 300 s (t = {} s)", s.time);
+        std::thread::sleep(Duration::from_millis(30));
+    }
+    let shot = harness.render().unwrap();
+    let (w, h) = shot.dimensions();
+    (w, h, shot.into_raw())
+}
+
+/// The app's window on its default scene (lavapipe on CI) is drawn: many colours where the viewport is.
+/// With VIBROBOWL_SCREENSHOTS=DIR the README's screenshots are written to DIR: this one, and the box bed just
+/// settled, coloured by contact load, with its force network (`VIBROBOWL_SCREENSHOTS=assets cargo test --release
+/// --all-features --test app -- the_app_window`).
+#[test]
+fn the_app_window_renders_its_default_scene() {
+    if device_or_skip().is_none() {
+        return;
+    }
+    let shot = render_app_window(vibrobowl::app::DEFAULT_SCENE, ViewSettings::default(), 1.0);
+    let (w, h, px) = &shot;
+    let (w, h) = (*w, *h);
+    assert_eq!((w, h), (1400, 900));
+    // the viewport: right of the 300 px panel, above the plots; count its distinct colours (coarsened)
+    let colours: std::collections::BTreeSet<[u8; 3]> = (100..h / 2)
+        .flat_map(|y| (400..w - 100).step_by(3).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            let k = 4 * (y * w + x) as usize;
+            [px[k] >> 3, px[k + 1] >> 3, px[k + 2] >> 3]
+        })
+        .collect();
+    assert!(colours.len() > 50, "the viewport shows {} colours: is it drawn?", colours.len());
+    let Some(dir) = std::env::var_os("VIBROBOWL_SCREENSHOTS") else { return };
+    let save = |(w, h, px): &(u32, u32, Vec<u8>), name: &str| {
+        let path = Path::new(&dir).join(name);
+        image::save_buffer(&path, px, *w, *h, image::ColorType::Rgba8).unwrap();
+        eprintln!("wrote {}", path.display());
+    };
+    save(&shot, "app-bowl-small.png");
+    let by_force = ViewSettings { colour_by: vibrobowl::app::view::ColourBy::ContactForce, ..Default::default() };
+    save(&render_app_window("presets/box-settle.toml", by_force, 0.0), "app-box-force-network.png");
 }

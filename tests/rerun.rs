@@ -155,7 +155,9 @@ fn a_recordings_instances_are_the_same_spheres_in_every_frame() {
     let (o, rrd) = record(dir.path(), "presets/box-settle.toml", "ids.rrd", &["--duration", "0.02", "--rerun-every", "0.01", "--set", "fill.count=120"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let file = std::io::BufReader::new(std::fs::File::open(&rrd).unwrap());
-    let (mut frames, mut paths): (BTreeMap<i64, (Vec<f32>, Vec<[f32; 3]>)>, BTreeSet<String>) = Default::default();
+    // sim_time [ns] -> (radii, positions) of that frame
+    type Frames = BTreeMap<i64, (Vec<f32>, Vec<[f32; 3]>)>;
+    let (mut frames, mut paths): (Frames, BTreeSet<String>) = Default::default();
     for msg in Decoder::<LogMsg>::decode_lazy(file) {
         let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else { continue };
         if store.kind() != StoreKind::Recording {
@@ -170,13 +172,16 @@ fn a_recordings_instances_are_the_same_spheres_in_every_frame() {
             let d = chunk.components().component_descriptors().find(|d| d.component.as_str().ends_with(name)).unwrap();
             chunk.components().get_array(d.component).unwrap().clone()
         };
-        let (radii, positions) = (list("radii"), list("positions"));
+        let (radii, positions, ids) = (list("radii"), list("positions"), list("particle_id"));
         let times = chunk.timelines().get(&"sim_time".into()).unwrap().times_raw().to_vec();
         for (row, t) in times.iter().enumerate() {
             let r = radii.value(row).as_primitive::<Float32Type>().values().to_vec();
             let p = positions.value(row);
             let xyz = p.as_fixed_size_list().values().as_primitive::<Float32Type>().values().to_vec();
             frames.insert(*t, (r, xyz.chunks(3).map(|c| [c[0], c[1], c[2]]).collect()));
+            // the selection panel's particle_id beside each instance: instance i is particle i
+            let id = ids.value(row).as_primitive::<rerun::external::arrow::datatypes::UInt32Type>().values().to_vec();
+            assert_eq!(id, (0..id.len() as u32).collect::<Vec<_>>(), "instances are not in id order at {t} ns");
         }
     }
     assert!(paths.iter().any(|p| p.contains("properties") && p.ends_with("program")), "no program property in {paths:?}");
@@ -199,7 +204,8 @@ fn a_recordings_instances_are_the_same_spheres_in_every_frame() {
 }
 
 /// The container's plots are sampled from the step (every timeseries row: 20 or more a shaft period by
-/// default), not at the 30 Hz frame rate, which at 23.4 Hz of shaft drew an aliased wave.
+/// default), not at the 30 Hz frame rate, which at 23.4 Hz of shaft drew an aliased wave; the world is
+/// z up and the springs are drawn as coils.
 #[test]
 fn the_container_plots_have_twenty_samples_a_shaft_period() {
     let dir = tempfile::tempdir().unwrap();
@@ -207,17 +213,33 @@ fn the_container_plots_have_twenty_samples_a_shaft_period() {
         record(dir.path(), "presets/bowl-small.toml", "plots.rrd", &["--duration", "0.2", "--set", "fill.count=60", "--set", "fill.settle_time=0.05"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let file = std::io::BufReader::new(std::fs::File::open(&rrd).unwrap());
-    let mut times = BTreeSet::new();
+    let (mut times, mut z_up, mut coils) = (BTreeSet::new(), false, Vec::new());
     for msg in Decoder::<LogMsg>::decode_lazy(file) {
         let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else { continue };
         if store.kind() != StoreKind::Recording {
             continue;
         }
         let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
-        if chunk.entity_path().to_string() == "/plots/displacement/x" {
-            times.extend(chunk.timelines().get(&"sim_time".into()).unwrap().times_raw().iter().copied());
+        match chunk.entity_path().to_string().as_str() {
+            "/plots/displacement/x" => times.extend(chunk.timelines().get(&"sim_time".into()).unwrap().times_raw().iter().copied()),
+            "/world" => z_up |= chunk.components().component_descriptors().any(|d| format!("{d:?}").contains("ViewCoordinates")),
+            "/world/springs" => {
+                let d = chunk.components().component_descriptors().find(|d| d.component.as_str().ends_with("strips")).unwrap();
+                let strips = chunk.components().get_array(d.component).unwrap();
+                use rerun::external::arrow::array::{Array, AsArray};
+                coils.extend((0..strips.len()).flat_map(|row| {
+                    let frame = strips.value(row);
+                    let frame = frame.as_list::<i32>().clone();
+                    (0..frame.len()).map(move |k| frame.value_length(k) as usize).collect::<Vec<_>>()
+                }));
+            }
+            _ => {}
         }
     }
+    // the viewer's up is z (its default eye then looks at the bowl from above the rim), and the springs
+    // are coils (7 turns of 12 points and the two leads), not single strokes
+    assert!(z_up, "no ViewCoordinates on /world");
+    assert!(!coils.is_empty() && coils.iter().all(|&n| n == 7 * 12 + 3), "spring strips of {coils:?} points");
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/summary.json")).unwrap()).unwrap();
     let t_spin = summary["settle"]["time"].as_f64().unwrap();
     let period = std::f64::consts::TAU / 146.9;

@@ -8,9 +8,9 @@
 pub mod render;
 pub mod view;
 
-use crate::runner::live::{Command, LiveHandle, LiveOptions, OperatingPoint, RateMeter, SceneSource, Snapshot, Stage};
+use crate::runner::live::{Command, LiveHandle, LiveOptions, NetworkThreshold, OperatingPoint, RateMeter, SceneSource, Snapshot, Stage};
 use eframe::egui;
-use egui_plot::{Legend, Line, Plot};
+use egui_plot::{Line, Plot};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use view::{ColourBy, OrbitCamera, ViewSettings};
@@ -79,12 +79,15 @@ impl History {
 pub struct Controls {
     pub op: OperatingPoint,
     pub media_count: usize,
-    pub contact_threshold: f64,
+    pub contact_threshold: NetworkThreshold,
 }
 
 /// Everything the app shows and controls, without the GPU parts (so the panels test without a GPU).
 pub struct AppState {
     pub presets: Vec<PathBuf>,
+    /// Where the preset menu looks for preset files (`presets`, beside the working folder); the
+    /// built-in presets stand in for those not there.
+    pub presets_dir: PathBuf,
     pub scene_path: PathBuf,
     pub sim: LiveHandle,
     pub latest: Arc<Snapshot>,
@@ -118,11 +121,17 @@ impl AppState {
     /// With `device` (the viewport's), a GPU engine runs on it and the viewport draws its spheres from
     /// the engine's buffer.
     pub fn with_device(scene_path: &Path, threads: usize, backend: crate::runner::Backend, device: Option<crate::gpu::SharedDevice>) -> Self {
-        let presets = list_presets(scene_path);
+        Self::in_folder(scene_path, threads, backend, device, Path::new("presets"))
+    }
+
+    /// The app with its preset menu on the presets in `presets_dir` and the built-in ones.
+    pub fn in_folder(scene_path: &Path, threads: usize, backend: crate::runner::Backend, device: Option<crate::gpu::SharedDevice>, presets_dir: &Path) -> Self {
+        let presets = list_presets(scene_path, presets_dir);
         let sim = spawn(scene_path, threads, backend, device.clone());
         let latest = sim.latest();
         AppState {
             presets,
+            presets_dir: presets_dir.to_path_buf(),
             scene_path: scene_path.to_path_buf(),
             sim,
             latest,
@@ -150,7 +159,7 @@ impl AppState {
             if self.controls.is_none()
                 && let Some(op) = s.operating_point
             {
-                self.controls = Some(Controls { op, media_count: s.positions.len().max(1), contact_threshold: s.contact_threshold });
+                self.controls = Some(Controls { op, media_count: s.positions.len().max(1), contact_threshold: LiveOptions::default().contact_threshold });
             }
             if !self.camera_framed && !s.positions.is_empty() {
                 let (lo, hi) = view::media_bounds(&s);
@@ -282,7 +291,7 @@ impl AppState {
             self.pending_op = None;
         }
         let threshold_before = c.contact_threshold;
-        ui.add(egui::Slider::new(&mut c.contact_threshold, 1e-3..=100.0).logarithmic(true).text("force network from").suffix(" N"));
+        network_threshold_ui(ui, &mut c.contact_threshold, self.latest.contact_threshold);
         if c.contact_threshold != threshold_before {
             self.sim.send(Command::SetContactThreshold(c.contact_threshold));
         }
@@ -349,9 +358,11 @@ impl AppState {
     pub fn readouts_ui(&self, ui: &mut egui::Ui) {
         let s = &self.latest;
         ui.heading("Simulation");
+        let driven = s.operating_point.is_some_and(|o| o.omega.is_some());
         let stage = match s.stage {
             Stage::Filling => "filling under gravity",
-            Stage::Spinning => "shaft spinning",
+            Stage::Spinning if driven => "shaft spinning",
+            Stage::Spinning => "running (filled)",
         };
         egui::Grid::new("readouts").num_columns(2).show(ui, |ui| {
             let frame = ui.ctx().input(|i| i.stable_dt);
@@ -396,26 +407,26 @@ impl AppState {
         }
     }
 
-    /// Container displacement and tilt, flow speeds and kinetic energy against simulated time.
+    /// Container displacement, container tilt, flow speeds and kinetic energy against simulated time: a
+    /// plot each, one unit on each y axis, the series named in a row above the plot (never over the data).
     pub fn plots_ui(&self, ui: &mut egui::Ui) {
         let h = &self.history;
-        let height = (ui.available_height() - 4.0).max(60.0);
-        ui.columns(3, |cols| {
-            Plot::new("container").height(height).legend(Legend::default()).x_axis_label("t [s]").show(&mut cols[0], |p| {
-                for (k, name) in ["x [mm]", "y [mm]", "z [mm]"].iter().enumerate() {
-                    p.line(Line::new(*name, h.series(|i| h.displacement[i][k] * 1e3)));
-                }
-                for (k, name) in ["tilt x [mrad]", "tilt y [mrad]"].iter().enumerate() {
-                    p.line(Line::new(*name, h.series(|i| h.tilt[i][k] * 1e3)));
-                }
-            });
-            Plot::new("flow").height(height).legend(Legend::default()).x_axis_label("t [s]").show(&mut cols[1], |p| {
-                p.line(Line::new("circulation [mm/s]", h.series(|i| h.circulation[i] * 1e3)));
-                p.line(Line::new("roll-over [mm/s]", h.series(|i| h.rollover[i] * 1e3)));
-            });
-            Plot::new("energy").height(height).legend(Legend::default()).x_axis_label("t [s]").show(&mut cols[2], |p| {
-                p.line(Line::new("kinetic energy [J]", h.series(|i| h.kinetic_energy[i])));
-            });
+        let xyz = [egui::Color32::from_rgb(230, 100, 90), egui::Color32::from_rgb(110, 200, 110), egui::Color32::from_rgb(100, 150, 240)];
+        let displacement: Vec<Series> =
+            ["x", "y", "z"].iter().enumerate().map(|(k, n)| Series { name: n, colour: xyz[k], points: h.series(|i| h.displacement[i][k] * 1e3) }).collect();
+        let tilt: Vec<Series> =
+            ["about x", "about y"].iter().enumerate().map(|(k, n)| Series { name: n, colour: xyz[k], points: h.series(|i| h.tilt[i][k] * 1e3) }).collect();
+        let flow = vec![
+            Series { name: "circulation", colour: xyz[0], points: h.series(|i| h.circulation[i] * 1e3) },
+            Series { name: "roll-over", colour: xyz[2], points: h.series(|i| h.rollover[i] * 1e3) },
+        ];
+        let energy = vec![Series { name: "media", colour: xyz[1], points: h.series(|i| h.kinetic_energy[i]) }];
+        let plots =
+            [("container displacement", "mm", displacement), ("container tilt", "mrad", tilt), ("flow speed", "mm/s", flow), ("kinetic energy", "J", energy)];
+        ui.columns(plots.len(), |cols| {
+            for (col, (title, unit, series)) in cols.iter_mut().zip(plots) {
+                plot_with_legend(col, title, unit, &series);
+            }
         });
     }
 
@@ -437,6 +448,44 @@ impl AppState {
             self.camera_framed = false;
         }
     }
+}
+
+/// Which contacts the force network draws: the strong network (at or above the frame's mean force, the
+/// default) or from a force the user sets; `resolved` is the frame's threshold in newtons.
+fn network_threshold_ui(ui: &mut egui::Ui, t: &mut NetworkThreshold, resolved: f64) {
+    let mut strong = *t == NetworkThreshold::StrongNetwork;
+    let label = format!("force network: contacts above the mean force ({resolved:.2e} N)");
+    if ui.checkbox(&mut strong, label).on_hover_text("the strong network, which carries most of the load (Radjai et al. 1998)").changed() {
+        *t = if strong { NetworkThreshold::StrongNetwork } else { NetworkThreshold::Newtons(resolved.max(1e-3)) };
+    }
+    if let NetworkThreshold::Newtons(f) = t {
+        let slider = egui::Slider::new(f, 1e-4..=100.0).logarithmic(true).text("force network from").suffix(" N");
+        ui.add(slider.custom_formatter(|v, _| format!("{v:.2e}")));
+    }
+}
+
+/// One line of a plot: its name in the legend, its colour and its points (t [s], value).
+struct Series {
+    name: &'static str,
+    colour: egui::Color32,
+    points: Vec<[f64; 2]>,
+}
+
+/// A plot with its title and unit above it and its series named in a row beside the title, outside the
+/// plotted area, so that no legend covers data.
+fn plot_with_legend(ui: &mut egui::Ui, title: &str, unit: &str, series: &[Series]) {
+    ui.horizontal_wrapped(|ui| {
+        ui.strong(format!("{title} [{unit}]"));
+        for s in series {
+            ui.colored_label(s.colour, format!("\u{2014} {}", s.name));
+        }
+    });
+    let height = (ui.available_height() - 4.0).max(60.0);
+    Plot::new(title).height(height).x_axis_label("t [s]").y_axis_label(unit).show(ui, |p| {
+        for s in series {
+            p.line(Line::new(s.name, s.points.clone()).color(s.colour));
+        }
+    });
 }
 
 /// The presets built into the program, so that the app and its preset menu work from any folder (those
@@ -471,11 +520,11 @@ fn spawn(path: &Path, threads: usize, backend: crate::runner::Backend, device: O
     LiveHandle::spawn(scene_source(path), LiveOptions { threads, backend, device, ..Default::default() })
 }
 
-/// The presets next to the scene (and in presets/), and the built-in ones where no file of their name is
-/// there, for the picker.
-pub fn list_presets(scene: &Path) -> Vec<PathBuf> {
+/// The presets next to the scene and in `presets_dir`, and the built-in ones where no file of their name
+/// is there (as `presets_dir/NAME`, which [`scene_source`] reads from the program), for the picker.
+pub fn list_presets(scene: &Path, presets_dir: &Path) -> Vec<PathBuf> {
     let mut out = vec![scene.to_path_buf()];
-    for dir in [scene.parent().map(Path::to_path_buf).unwrap_or_default(), PathBuf::from("presets")] {
+    for dir in [scene.parent().map(Path::to_path_buf).unwrap_or_default(), presets_dir.to_path_buf()] {
         if let Ok(entries) = std::fs::read_dir(&dir) {
             for e in entries.flatten() {
                 let p = e.path();
@@ -487,7 +536,7 @@ pub fn list_presets(scene: &Path) -> Vec<PathBuf> {
     }
     for (name, _) in BUILT_IN_PRESETS {
         if !out.iter().any(|p| p.file_name().is_some_and(|f| f == *name)) {
-            out.push(PathBuf::from("presets").join(name));
+            out.push(presets_dir.join(name));
         }
     }
     out.sort();
@@ -501,13 +550,42 @@ fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
+/// The viewport's colour bars, stacked in its lower left corner: each a gradient with its name, unit
+/// and the values at its ends.
+fn colour_bars_overlay(painter: &egui::Painter, rect: egui::Rect, bars: &[view::ColourBar]) {
+    let (width, height, gap) = (180.0, 10.0, 34.0);
+    let font = egui::FontId::proportional(12.0);
+    let text = egui::Color32::from_gray(220);
+    for (k, bar) in bars.iter().enumerate() {
+        let top = rect.bottom() - 12.0 - gap * (bars.len() - k) as f32 + 16.0;
+        let left = rect.left() + 12.0;
+        painter.text(egui::pos2(left, top - 2.0), egui::Align2::LEFT_BOTTOM, format!("{} [{}]", bar.label, bar.unit), font.clone(), text);
+        let steps = 32;
+        for i in 0..steps {
+            let [r, g, b] = (bar.map)((i as f32 + 0.5) / steps as f32);
+            let x0 = left + width * i as f32 / steps as f32;
+            let cell = egui::Rect::from_min_max(egui::pos2(x0, top), egui::pos2(x0 + width / steps as f32 + 0.5, top + height));
+            painter.rect_filled(cell, 0.0, egui::Color32::from_rgb((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8));
+        }
+        let ends = egui::pos2(left + width + 6.0, top + height * 0.5);
+        painter.text(ends, egui::Align2::LEFT_CENTER, format!("{} .. {}", engineering(bar.lo), engineering(bar.hi)), font.clone(), text);
+    }
+}
+
+/// A number for a readout: plain between 0.01 and 1e4, else in engineering notation (1.00e8).
+pub fn engineering(v: f32) -> String {
+    let a = v.abs();
+    if a == 0.0 || (1e-2..1e4).contains(&a) { format!("{v:.3}") } else { format!("{v:.2e}") }
+}
+
 /// The eframe app: the state and the viewport's GPU side.
 pub struct VibrobowlApp {
     pub state: AppState,
+    /// The window's wgpu device, queue and egui renderer (`None`: no 3D view).
+    render_state: Option<eframe::egui_wgpu::RenderState>,
     renderer: Option<render::SceneRenderer>,
     texture: Option<egui::TextureId>,
-    spheres: Vec<render::SphereInstance>,
-    lines: Vec<render::LineInstance>,
+    geometry: view::FrameGeometry,
     /// `--measure`: seconds to time with the window open, the meter, and the rate without a window.
     measure: Option<(f64, RateMeter, f64)>,
     /// Time between redraws: a software rasteriser (no GPU) takes CPU from the simulation, so it draws
@@ -517,31 +595,50 @@ pub struct VibrobowlApp {
 
 impl VibrobowlApp {
     pub fn new(cc: &eframe::CreationContext<'_>, scene: &Path, threads: usize, backend: crate::runner::Backend) -> Self {
-        let renderer = cc.wgpu_render_state.as_ref().map(|rs| render::SceneRenderer::new(&rs.device));
-        let software = cc.wgpu_render_state.as_ref().is_some_and(|rs| rs.adapter.get_info().device_type == eframe::wgpu::DeviceType::Cpu);
+        Self::with_render_state(cc.wgpu_render_state.clone(), scene, threads, backend)
+    }
+
+    /// The app drawing its viewport with `render_state` (the window's; a test harness's offscreen one).
+    pub fn with_render_state(render_state: Option<eframe::egui_wgpu::RenderState>, scene: &Path, threads: usize, backend: crate::runner::Backend) -> Self {
+        let renderer = render_state.as_ref().map(|rs| render::SceneRenderer::new(&rs.device));
+        let software = render_state.as_ref().is_some_and(|rs| rs.adapter.get_info().device_type == eframe::wgpu::DeviceType::Cpu);
         let repaint = std::time::Duration::from_millis(if software { 100 } else { 30 });
         // a GPU engine on the viewport's own device, so that its spheres are drawn where they are
-        let device = cc.wgpu_render_state.as_ref().filter(|_| backend == crate::runner::Backend::Gpu).map(|rs| crate::gpu::SharedDevice {
+        let device = render_state.as_ref().filter(|_| backend == crate::runner::Backend::Gpu).map(|rs| crate::gpu::SharedDevice {
             device: rs.device.clone(),
             queue: rs.queue.clone(),
             adapter: rs.adapter.get_info(),
         });
         VibrobowlApp {
             state: AppState::with_device(scene, threads, backend, device),
+            render_state,
             renderer,
             texture: None,
-            spheres: Vec::new(),
-            lines: Vec::new(),
+            geometry: Default::default(),
             measure: None,
             repaint,
         }
     }
 
-    fn viewport_ui(&mut self, ui: &mut egui::Ui, frame: &eframe::Frame) {
+    /// The whole window: the controls and readouts on the left, the plots below, the viewport.
+    pub fn show(&mut self, ui: &mut egui::Ui) {
+        self.state.poll();
+        egui::Panel::left("controls").default_size(300.0).show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                self.state.controls_ui(ui);
+                ui.separator();
+                self.state.readouts_ui(ui);
+            });
+        });
+        egui::Panel::bottom("plots").default_size(220.0).min_size(160.0).resizable(true).show(ui, |ui| self.state.plots_ui(ui));
+        egui::CentralPanel::no_frame().show(ui, |ui| self.viewport_ui(ui));
+    }
+
+    fn viewport_ui(&mut self, ui: &mut egui::Ui) {
         let size = ui.available_size();
         let (rect, response) = ui.allocate_exact_size(size, egui::Sense::click_and_drag());
         self.state.camera_input(ui, &response);
-        let (Some(renderer), Some(rs)) = (self.renderer.as_mut(), frame.wgpu_render_state()) else {
+        let (Some(renderer), Some(rs)) = (self.renderer.as_mut(), self.render_state.as_ref()) else {
             ui.painter().text(
                 rect.center(),
                 egui::Align2::CENTER_CENTER,
@@ -561,9 +658,10 @@ impl VibrobowlApp {
             .as_ref()
             .and_then(|d| d.0.downcast_ref::<crate::gpu::DeviceParticles>())
             .zip(view::device_colouring(&self.state.latest, &self.state.view));
-        let camera = view::build_frame(&self.state.latest, &self.state.view, &self.state.camera, px, on_device.is_some(), &mut self.spheres, &mut self.lines);
+        let camera = view::build_frame(&self.state.latest, &self.state.view, &self.state.camera, px, on_device.is_some(), &mut self.geometry);
         let device_spheres = on_device.map(|(d, colouring)| render::DeviceSpheres { buffer: &d.buffer, count: d.count, colouring });
-        let f = render::Frame { camera, spheres: &self.spheres, device_spheres, lines: &self.lines, background: [0.02, 0.02, 0.025, 1.0] };
+        let g = &self.geometry;
+        let f = render::Frame { camera, spheres: &g.spheres, device_spheres, lines: &g.lines, overlay: &g.overlay, background: view::BACKGROUND };
         let remade = renderer.render(&rs.device, &rs.queue, px, &f);
         let view = renderer.view().expect("rendered");
         let mut egui_renderer = rs.renderer.write();
@@ -576,21 +674,13 @@ impl VibrobowlApp {
         if let Some(id) = self.texture {
             ui.painter().image(id, rect, egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0)), egui::Color32::WHITE);
         }
+        colour_bars_overlay(ui.painter(), rect, &view::colour_bars(&self.state.latest, &self.state.view));
     }
 }
 
 impl eframe::App for VibrobowlApp {
-    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
-        self.state.poll();
-        egui::Panel::left("controls").default_size(300.0).show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| {
-                self.state.controls_ui(ui);
-                ui.separator();
-                self.state.readouts_ui(ui);
-            });
-        });
-        egui::Panel::bottom("plots").default_size(220.0).min_size(160.0).resizable(true).show(ui, |ui| self.state.plots_ui(ui));
-        egui::CentralPanel::no_frame().show(ui, |ui| self.viewport_ui(ui, frame));
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.show(ui);
         if let Some((secs, meter, baseline)) = self.measure.as_mut()
             && meter.feed(&self.state.latest, *secs)
         {

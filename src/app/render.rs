@@ -82,6 +82,8 @@ pub struct Frame<'a> {
     /// Spheres drawn from a device buffer (besides `spheres`, usually empty then).
     pub device_spheres: Option<DeviceSpheres<'a>>,
     pub lines: &'a [LineInstance],
+    /// Lines drawn over everything else (not depth-tested): the force network.
+    pub overlay: &'a [LineInstance],
     /// Linear RGBA.
     pub background: [f64; 4],
 }
@@ -100,12 +102,19 @@ pub fn shader_source(name: &str) -> String {
 }
 
 pub const COLOUR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+/// The format egui reads the frame in: egui composes in gamma space (its own colours and targets are
+/// sRGB-encoded values in Unorm), so it must take the target's stored sRGB bytes as they are; read
+/// through the sRGB format they came out decoded to linear and showed far too dark (a background of
+/// linear 0.03 drawn as 8/255 instead of 48/255).
+const DISPLAY_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 struct Target {
     size: [u32; 2],
     colour: wgpu::Texture,
     colour_view: wgpu::TextureView,
+    /// The same texels read as plain Unorm, for egui (see [`DISPLAY_FORMAT`]).
+    display_view: wgpu::TextureView,
     depth_view: wgpu::TextureView,
 }
 
@@ -149,6 +158,7 @@ impl Instances {
 pub struct SceneRenderer {
     spheres: wgpu::RenderPipeline,
     lines: wgpu::RenderPipeline,
+    overlay: wgpu::RenderPipeline,
     /// Made on the first frame with device spheres (a storage buffer read in the vertex stage).
     device_spheres: Option<DevicePipeline>,
     camera_layout: wgpu::BindGroupLayout,
@@ -156,6 +166,7 @@ pub struct SceneRenderer {
     bind_group: wgpu::BindGroup,
     sphere_buf: Instances,
     line_buf: Instances,
+    overlay_buf: Instances,
     target: Option<Target>,
 }
 
@@ -182,9 +193,9 @@ impl SceneRenderer {
         });
         let pipeline_layout =
             device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("viewport"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
-        let pipeline = |name: &str, vs: &str, fs: &str, stride: usize, attributes: &[wgpu::VertexAttribute]| {
+        let pipeline = |name: &str, vs: &str, fs: &str, stride: usize, attributes: &[wgpu::VertexAttribute], depth: Depth| {
             let buffers = [Some(wgpu::VertexBufferLayout { array_stride: stride as u64, step_mode: wgpu::VertexStepMode::Instance, attributes })];
-            impostor_pipeline(device, &pipeline_layout, name, vs, fs, &buffers)
+            impostor_pipeline(device, &pipeline_layout, (name, vs, fs), &buffers, depth)
         };
         let spheres = pipeline(
             "spheres",
@@ -192,23 +203,22 @@ impl SceneRenderer {
             "fs_sphere",
             std::mem::size_of::<SphereInstance>(),
             &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32, 2 => Float32x4],
+            Depth::Tested,
         );
-        let lines = pipeline(
-            "lines",
-            "vs_line",
-            "fs_line",
-            std::mem::size_of::<LineInstance>(),
-            &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32, 2 => Float32x3, 3 => Float32, 4 => Float32x4],
-        );
+        let line_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32, 2 => Float32x3, 3 => Float32, 4 => Float32x4];
+        let lines = pipeline("lines", "vs_line", "fs_line", std::mem::size_of::<LineInstance>(), &line_attributes, Depth::Tested);
+        let overlay = pipeline("lines", "vs_line", "fs_line", std::mem::size_of::<LineInstance>(), &line_attributes, Depth::Over);
         SceneRenderer {
             spheres,
             lines,
+            overlay,
             device_spheres: None,
             camera_layout: layout,
             camera,
             bind_group,
             sphere_buf: Instances::new(device, std::mem::size_of::<SphereInstance>(), "spheres"),
             line_buf: Instances::new(device, std::mem::size_of::<LineInstance>(), "lines"),
+            overlay_buf: Instances::new(device, std::mem::size_of::<LineInstance>(), "overlay lines"),
             target: None,
         }
     }
@@ -220,7 +230,7 @@ impl SceneRenderer {
         let remade = self.target.as_ref().is_none_or(|t| t.size != size);
         if remade {
             let extent = wgpu::Extent3d { width: size[0], height: size[1], depth_or_array_layers: 1 };
-            let texture = |label, format, usage| {
+            let texture = |label, format, usage, view_formats| {
                 device.create_texture(&wgpu::TextureDescriptor {
                     label: Some(label),
                     size: extent,
@@ -229,21 +239,29 @@ impl SceneRenderer {
                     dimension: wgpu::TextureDimension::D2,
                     format,
                     usage,
-                    view_formats: &[],
+                    view_formats,
                 })
             };
             let colour = texture(
                 "viewport colour",
                 COLOUR_FORMAT,
                 wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
+                &[DISPLAY_FORMAT],
             );
-            let depth = texture("viewport depth", DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
-            self.target =
-                Some(Target { size, colour_view: colour.create_view(&Default::default()), depth_view: depth.create_view(&Default::default()), colour });
+            let depth = texture("viewport depth", DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT, &[]);
+            let display_view = colour.create_view(&wgpu::TextureViewDescriptor { format: Some(DISPLAY_FORMAT), ..Default::default() });
+            self.target = Some(Target {
+                size,
+                colour_view: colour.create_view(&Default::default()),
+                display_view,
+                depth_view: depth.create_view(&Default::default()),
+                colour,
+            });
         }
         queue.write_buffer(&self.camera, 0, bytemuck::bytes_of(&frame.camera));
         self.sphere_buf.write(device, queue, bytemuck::cast_slice(frame.spheres));
         self.line_buf.write(device, queue, bytemuck::cast_slice(frame.lines));
+        self.overlay_buf.write(device, queue, bytemuck::cast_slice(frame.overlay));
         let device_bind = frame.device_spheres.as_ref().map(|d| self.device_spheres_bind(device, queue, d));
         let target = self.target.as_ref().expect("target made above");
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("viewport") });
@@ -282,6 +300,11 @@ impl SceneRenderer {
                 pass.set_bind_group(1, bind, &[]);
                 pass.draw(0..6, 0..d.count);
             }
+            if !frame.overlay.is_empty() {
+                pass.set_pipeline(&self.overlay);
+                pass.set_vertex_buffer(0, self.overlay_buf.buffer.slice(..));
+                pass.draw(0..6, 0..frame.overlay.len() as u32);
+            }
         }
         queue.submit([encoder.finish()]);
         remade
@@ -302,9 +325,9 @@ impl SceneRenderer {
         })
     }
 
-    /// The target's view (after a [`Self::render`]).
+    /// The target's view for egui, in [`DISPLAY_FORMAT`] (after a [`Self::render`]).
     pub fn view(&self) -> Option<&wgpu::TextureView> {
-        self.target.as_ref().map(|t| &t.colour_view)
+        self.target.as_ref().map(|t| &t.display_view)
     }
 
     /// Reads the last frame back: width, height and tightly packed sRGB RGBA8 rows, top row first.
@@ -339,16 +362,26 @@ impl SceneRenderer {
     }
 }
 
-/// A pipeline of the viewport: one quad (six vertices) per instance, depth-tested, alpha-blended into the
-/// colour target; `buffers` are its per-instance vertex buffers (none when the vertex stage reads storage).
+/// How a pipeline meets the depth buffer.
+#[derive(Clone, Copy, PartialEq)]
+enum Depth {
+    /// Tested and written: hidden behind what is nearer.
+    Tested,
+    /// Drawn over what is there, depth left alone (the force network, inside the spheres it joins).
+    Over,
+}
+
+/// A pipeline of the viewport: one quad (six vertices) per instance, alpha-blended into the colour
+/// target; `shader` is (shader name, vertex entry, fragment entry), `buffers` its per-instance vertex
+/// buffers (none when the vertex stage reads storage).
 fn impostor_pipeline(
     device: &wgpu::Device,
     layout: &wgpu::PipelineLayout,
-    name: &str,
-    vs: &str,
-    fs: &str,
+    shader: (&str, &str, &str),
     buffers: &[Option<wgpu::VertexBufferLayout>],
+    depth: Depth,
 ) -> wgpu::RenderPipeline {
+    let (name, vs, fs) = shader;
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(shader_source(name).into()) });
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some(name),
@@ -357,8 +390,8 @@ fn impostor_pipeline(
         primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
         depth_stencil: Some(wgpu::DepthStencilState {
             format: DEPTH_FORMAT,
-            depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::Less),
+            depth_write_enabled: Some(depth == Depth::Tested),
+            depth_compare: Some(if depth == Depth::Tested { wgpu::CompareFunction::Less } else { wgpu::CompareFunction::Always }),
             stencil: Default::default(),
             bias: Default::default(),
         }),
@@ -403,7 +436,7 @@ impl DevicePipeline {
             bind_group_layouts: &[Some(camera_layout), Some(&layout)],
             immediate_size: 0,
         });
-        let pipeline = impostor_pipeline(device, &pipeline_layout, "spheres_device", "vs_sphere_device", "fs_sphere", &[]);
+        let pipeline = impostor_pipeline(device, &pipeline_layout, ("spheres_device", "vs_sphere_device", "fs_sphere"), &[], Depth::Tested);
         let colouring = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("device colouring"),
             size: std::mem::size_of::<DeviceColouring>() as u64,

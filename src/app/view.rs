@@ -7,6 +7,10 @@ use crate::geometry::WallShape;
 use crate::runner::live::{Snapshot, WallView};
 use glam::{DQuat, DVec3, Mat4, Vec3};
 
+/// The viewport's background (linear RGB, as the render target takes it): a dark blue-grey, against
+/// which the media's and the network's colour maps keep their contrast.
+pub const BACKGROUND: [f64; 4] = [0.03, 0.032, 0.04, 1.0];
+
 /// An orbit camera round a target point, z up.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrbitCamera {
@@ -128,7 +132,12 @@ fn surface_wireframe(wall: &WallView, field: &[f32], top: f32, out: &mut Vec<Lin
 /// The viridis map ([`crate::io::viridis`], sRGB) as linear RGB: the render target is sRGB, so the
 /// shader takes linear values.
 pub fn colour_map(t: f32) -> [f32; 3] {
-    crate::io::viridis(t).map(|c| c.powf(2.2))
+    linear(crate::io::viridis(t))
+}
+
+/// sRGB to the linear values the shaders take (the render target is sRGB).
+fn linear(c: [f32; 3]) -> [f32; 3] {
+    c.map(|c| c.powf(2.2))
 }
 
 /// The drawn pose of what the container carries, from its simulated pose: the displacement from rest
@@ -241,23 +250,93 @@ pub fn media_bounds(s: &Snapshot) -> (Vec3, Vec3) {
     (lo, hi)
 }
 
-/// The colour-map range used for a frame: the settings' or the frame's own.
+/// The colour-map range used for a frame: the settings' or the frame's own. Speed and contact load run
+/// from 0 to their 98th percentile (a few fast or loaded media would otherwise push the rest to the
+/// bottom of the map: a black bed), height from the lowest to the highest centre.
 pub fn colour_range(s: &Snapshot, settings: &ViewSettings) -> (f32, f32) {
     if let Some(r) = settings.range {
         return r;
     }
-    let values: Box<dyn Iterator<Item = f32>> = match settings.colour_by {
-        ColourBy::Speed => Box::new(s.speeds.iter().copied()),
-        ColourBy::ContactForce => Box::new(s.contact_load.iter().copied()),
-        ColourBy::Height => Box::new(s.positions.iter().map(|p| p[2])),
+    let (lo, hi) = match settings.colour_by {
+        ColourBy::Speed => (0.0, percentile(&s.speeds, 0.98)),
+        ColourBy::ContactForce => (0.0, percentile(&s.contact_load, 0.98)),
+        ColourBy::Height => s.positions.iter().fold((f32::MAX, f32::MIN), |(lo, hi), p| (lo.min(p[2]), hi.max(p[2]))),
     };
-    let (lo, hi) = values.fold((f32::MAX, f32::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
-    if lo > hi {
+    if lo > hi || !(lo.is_finite() && hi.is_finite()) {
         (0.0, 1.0)
     } else if hi - lo < 1e-9 {
-        (lo, lo + 1.0)
+        (lo, lo + 1e-3)
     } else {
         (lo, hi)
+    }
+}
+
+/// The value below which a fraction `q` of `values` lies (0 for none).
+fn percentile(values: &[f32], q: f32) -> f32 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let mut v: Vec<f32> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return 0.0;
+    }
+    let k = ((v.len() - 1) as f32 * q).round() as usize;
+    *v.select_nth_unstable_by(k, f32::total_cmp).1
+}
+
+/// A colour bar the viewport shows beside what it colours: a name, a unit, the range in that unit and
+/// the map (sRGB).
+#[derive(Debug, Clone, Copy)]
+pub struct ColourBar {
+    pub label: &'static str,
+    pub unit: &'static str,
+    pub lo: f32,
+    pub hi: f32,
+    pub map: fn(f32) -> [f32; 3],
+}
+
+/// The colour bars of a frame: the media's quantity, and the force network's range when it is drawn.
+pub fn colour_bars(s: &Snapshot, settings: &ViewSettings) -> Vec<ColourBar> {
+    let (lo, hi) = colour_range(s, settings);
+    let media = match settings.colour_by {
+        ColourBy::Speed => ColourBar { label: "media speed", unit: "m/s", lo, hi, map: crate::io::media_colour },
+        ColourBy::ContactForce => ColourBar { label: "media contact load", unit: "N", lo, hi, map: crate::io::media_colour },
+        ColourBy::Height => ColourBar { label: "media height", unit: "mm", lo: lo * 1e3, hi: hi * 1e3, map: crate::io::media_colour },
+    };
+    let mut bars = vec![media];
+    if let Some((lo, hi)) = network_range(s).filter(|_| settings.show_contacts) {
+        bars.push(ColourBar { label: "contact force", unit: "N", lo, hi, map: crate::io::force_colour });
+    }
+    bars
+}
+
+/// The range of the contact forces drawn [N] (`None` without contacts).
+pub fn network_range(s: &Snapshot) -> Option<(f32, f32)> {
+    let (lo, hi) = s.contacts.iter().fold((f32::MAX, f32::MIN), |(lo, hi), c| (lo.min(c.force), hi.max(c.force)));
+    (lo <= hi).then_some((lo, hi))
+}
+
+/// The contact-force network as lines: width (1.5 to 6 px) and colour ([`crate::io::force_colour`]) by
+/// force over the range drawn, so the weakest and the strongest drawn contact span the whole scale
+/// whatever the bed's load.
+pub fn network_lines(s: &Snapshot, out: &mut Vec<LineInstance>) {
+    let Some((lo, hi)) = network_range(s) else { return };
+    let span = (hi - lo).max(1e-12);
+    for c in &s.contacts {
+        let t = (c.force - lo) / span;
+        let [r, g, b] = linear(crate::io::force_colour(t));
+        out.push(line(Vec3::from_array(c.a), Vec3::from_array(c.b), 1.5 + 4.5 * t, true, [r, g, b, 1.0]));
+    }
+}
+
+/// The support springs as coils, from their attachment on the container to their seat.
+pub fn spring_lines(s: &Snapshot, out: &mut Vec<LineInstance>) {
+    let colour = [0.9, 0.75, 0.25, 1.0];
+    for &[a, b] in &s.springs {
+        let coil = crate::runner::live::spring_coil(a, b);
+        for w in coil.windows(2) {
+            out.push(line(Vec3::from_array(w[0]), Vec3::from_array(w[1]), 2.0, false, colour));
+        }
     }
 }
 
@@ -271,10 +350,21 @@ pub fn device_colouring(s: &Snapshot, settings: &ViewSettings) -> Option<DeviceC
     };
     let (lo, hi) = colour_range(s, settings);
     let table = std::array::from_fn(|k| {
-        let [r, g, b] = colour_map(k as f32 / 15.0);
+        let [r, g, b] = linear(crate::io::media_colour(k as f32 / 15.0));
         [r, g, b, 1.0]
     });
     Some(DeviceColouring { range: [lo, 1.0 / (hi - lo).max(1e-12), quantity, 0.0], table })
+}
+
+/// The instances one frame draws (kept between frames so that their storage is reused).
+#[derive(Debug, Default)]
+pub struct FrameGeometry {
+    pub spheres: Vec<SphereInstance>,
+    /// Depth-tested lines: walls, springs, the grid and axes.
+    pub lines: Vec<LineInstance>,
+    /// Lines drawn over the media: the force network, whose lines run from centre to centre inside the
+    /// spheres and would be hidden by them.
+    pub overlay: Vec<LineInstance>,
 }
 
 /// Everything one frame draws; with `spheres_on_device` the spheres are left to the device buffer (see
@@ -285,11 +375,12 @@ pub fn build_frame(
     camera: &OrbitCamera,
     size: [u32; 2],
     spheres_on_device: bool,
-    spheres: &mut Vec<SphereInstance>,
-    lines: &mut Vec<LineInstance>,
+    out: &mut FrameGeometry,
 ) -> CameraUniform {
+    let FrameGeometry { spheres, lines, overlay } = out;
     spheres.clear();
     lines.clear();
+    overlay.clear();
     let (lo, hi) = colour_range(s, settings);
     let span = (hi - lo).max(1e-12);
     for k in (0..s.positions.len()).filter(|_| !spheres_on_device) {
@@ -298,18 +389,13 @@ pub fn build_frame(
             ColourBy::ContactForce => s.contact_load[k],
             ColourBy::Height => s.positions[k][2],
         };
-        let [r, g, b] = colour_map((v - lo) / span);
+        let [r, g, b] = linear(crate::io::media_colour((v - lo) / span));
         spheres.push(SphereInstance { centre: s.positions[k], radius: s.radii[k], colour: [r, g, b, 1.0] });
     }
-    if settings.show_contacts && !s.contacts.is_empty() {
-        let f_max = s.contacts.iter().map(|c| c.force).fold(0.0f32, f32::max).max(1e-12);
-        for c in &s.contacts {
-            let t = c.force / f_max;
-            // width and colour by force: thin and orange for weak, thick and red-white for strong
-            let colour = [1.0, 0.55 * (1.0 - t) + 0.9 * t * t, 0.1 + 0.8 * t * t, 0.9];
-            lines.push(line(Vec3::from_array(c.a), Vec3::from_array(c.b), 1.0 + 5.0 * t, true, colour));
-        }
+    if settings.show_contacts {
+        network_lines(s, overlay);
     }
+    spring_lines(s, lines);
     let (mlo, mhi) = media_bounds(s);
     let map = settings.surface_map.map(|i| (crate::surface::Intensity::ALL.iter().position(|&x| x == i).unwrap_or(0), surface_map_top(s, i)));
     for (k, w) in s.walls.iter().enumerate() {

@@ -212,10 +212,28 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// A perceptually ordered colour map (viridis control points, linearly interpolated), t in [0, 1] ->
 /// sRGB in [0, 1]. Shared by the app and the Rerun sink.
 pub fn viridis(t: f32) -> [f32; 3] {
-    const STOPS: [[f32; 3]; 5] = [[0.267, 0.005, 0.329], [0.229, 0.322, 0.546], [0.128, 0.567, 0.551], [0.369, 0.789, 0.383], [0.993, 0.906, 0.144]];
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) * 4.0 } else { 0.0 };
-    let k = (t.floor() as usize).min(3);
+    ramp(&[[0.267, 0.005, 0.329], [0.229, 0.322, 0.546], [0.128, 0.567, 0.551], [0.369, 0.789, 0.383], [0.993, 0.906, 0.144]], t)
+}
+
+/// Colours linearly interpolated between equally spaced stops, t in [0, 1] (clamped; not finite: 0).
+fn ramp(stops: &[[f32; 3]], t: f32) -> [f32; 3] {
+    let last = stops.len() - 1;
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) * last as f32 } else { 0.0 };
+    let k = (t.floor() as usize).min(last - 1);
     let f = t - k as f32;
-    let (a, b) = (STOPS[k], STOPS[k + 1]);
+    let (a, b) = (stops[k], stops[k + 1]);
     [a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f, a[2] + (b[2] - a[2]) * f]
+}
+
+/// The media's colour map on a dark background: viridis without its darkest 30 % (its low end,
+/// near-black purple, vanishes on a black view), t in [0, 1] -> sRGB.
+pub fn media_colour(t: f32) -> [f32; 3] {
+    viridis(0.3 + 0.7 * if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 })
+}
+
+/// The force network's colour map: orange for the weakest drawn contact through red to pale yellow for
+/// the strongest (bright on a dark background, apart from the media's blue-green-yellow), t in [0, 1]
+/// -> sRGB.
+pub fn force_colour(t: f32) -> [f32; 3] {
+    ramp(&[[0.95, 0.45, 0.10], [0.95, 0.15, 0.12], [1.0, 0.95, 0.70]], t)
 }

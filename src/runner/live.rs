@@ -88,8 +88,8 @@ pub enum Command {
         count: usize,
     },
     SetOperatingPoint(OperatingPoint),
-    /// Smallest contact force [N] included in snapshots (the force network).
-    SetContactThreshold(f64),
+    /// Which contacts the snapshots' force network carries.
+    SetContactThreshold(NetworkThreshold),
     /// Sets the surface accounts back to zero (after a change of operating point, so that the maps show
     /// the new one alone).
     ResetSurfaces,
@@ -102,6 +102,100 @@ pub enum Command {
 pub enum Stage {
     Filling,
     Spinning,
+}
+
+/// Which contacts a frame's force network carries.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum NetworkThreshold {
+    /// The strong network: contacts at or above the frame's mean contact force, the part of the contacts
+    /// that carries most of the load (Radjai et al., Phys. Rev. Lett. 80, 61, 1998). It follows the bed
+    /// as it is filled, shaken or stiffened, so the network shows at any scale.
+    #[default]
+    StrongNetwork,
+    /// Contacts at or above this force [N].
+    Newtons(f64),
+}
+
+impl NetworkThreshold {
+    /// The threshold in newtons for these contacts.
+    pub fn resolve(self, forces: &[ContactForce]) -> f64 {
+        match self {
+            NetworkThreshold::Newtons(f) => f.max(0.0),
+            NetworkThreshold::StrongNetwork if forces.is_empty() => 0.0,
+            NetworkThreshold::StrongNetwork => forces.iter().map(|c| c.force).sum::<f64>() / forces.len() as f64,
+        }
+    }
+}
+
+impl std::str::FromStr for NetworkThreshold {
+    type Err = Error;
+    /// `mean` (the strong network) or a force in newtons.
+    fn from_str(s: &str) -> Result<Self> {
+        if s == "mean" {
+            return Ok(NetworkThreshold::StrongNetwork);
+        }
+        match s.parse::<f64>() {
+            Ok(f) if f.is_finite() && f >= 0.0 => Ok(NetworkThreshold::Newtons(f)),
+            _ => Err(Error::invalid("--rerun-contacts", s, "not a contact threshold", "give `mean` (the strong network) or a force in newtons, e.g. 0.02")),
+        }
+    }
+}
+
+impl std::fmt::Display for NetworkThreshold {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NetworkThreshold::StrongNetwork => f.write_str("mean"),
+            NetworkThreshold::Newtons(n) => write!(f, "{n}"),
+        }
+    }
+}
+
+/// The most contact lines a frame carries: a bed of 1e5 media has ~3e5 contacts, and a frame of them all
+/// costs the viewer more than it shows; the strongest are kept.
+pub const MAX_NETWORK_LINES: usize = 50_000;
+
+/// The contacts at or above `threshold` [N], the strongest [`MAX_NETWORK_LINES`] where there are more.
+fn force_network(forces: &[ContactForce], threshold: f64, out: &mut Vec<ContactLine>) {
+    out.clear();
+    out.extend(forces.iter().filter(|c| c.force >= threshold).map(|c| ContactLine {
+        a: c.a.as_vec3().to_array(),
+        b: c.b.as_vec3().to_array(),
+        force: c.force as f32,
+        wall: c.j.is_none(),
+    }));
+    if out.len() > MAX_NETWORK_LINES {
+        out.select_nth_unstable_by(MAX_NETWORK_LINES, |x, y| y.force.total_cmp(&x.force));
+        out.truncate(MAX_NETWORK_LINES);
+    }
+}
+
+/// Turns of a drawn support spring.
+pub const SPRING_TURNS: usize = 7;
+/// The radius of a drawn support spring's coil [m] (the paper machine's springs are a few cm across).
+pub const SPRING_COIL_RADIUS: f32 = 0.015;
+
+/// A support spring drawn as a coil from `a` to `b` [m]: straight leads (a tenth of the length each),
+/// then [`SPRING_TURNS`] turns of a helix of radius [`SPRING_COIL_RADIUS`] about the axis, 12 points a
+/// turn.
+pub fn spring_coil(a: [f32; 3], b: [f32; 3]) -> Vec<[f32; 3]> {
+    let (turns, coil_radius) = (SPRING_TURNS, SPRING_COIL_RADIUS);
+    let (a, b) = (glam::Vec3::from_array(a), glam::Vec3::from_array(b));
+    let axis = b - a;
+    let Some(dir) = axis.try_normalize() else { return vec![a.to_array(), b.to_array()] };
+    let (u, v) = dir.any_orthonormal_pair();
+    let (start, end) = (a + 0.1 * axis, a + 0.9 * axis);
+    let n = 12 * turns;
+    let mut out = Vec::with_capacity(n + 3);
+    out.push(a.to_array());
+    for k in 0..=n {
+        let f = k as f32 / n as f32;
+        let phi = std::f32::consts::TAU * turns as f32 * f;
+        // the radius grows over the first half turn and shrinks over the last, so the coil meets its leads
+        let fade = (2.0 * turns as f32 * f.min(1.0 - f)).min(1.0);
+        out.push((start.lerp(end, f) + coil_radius * fade * (phi.cos() * u + phi.sin() * v)).to_array());
+    }
+    out.push(b.to_array());
+    out
 }
 
 /// One contact of the force network, in single precision for drawing.
@@ -191,7 +285,7 @@ pub struct Snapshot {
     pub error: Option<String>,
     /// The last notice (e.g. a re-derived dt).
     pub notice: Option<String>,
-    /// Smallest contact force in `contacts` [N].
+    /// Smallest contact force in `contacts` [N] (the threshold resolved for this frame).
     pub contact_threshold: f64,
     /// Each support spring: its attachment on the container and its seat on the ground [m].
     pub springs: Vec<[[f32; 3]; 2]>,
@@ -265,16 +359,14 @@ pub struct LiveOptions {
     pub autoplay: bool,
     /// Snapshots per wall second at most.
     pub publish_hz: f64,
-    /// Smallest contact force in the network [N].
-    pub contact_threshold: f64,
+    /// Which contacts the force network carries.
+    pub contact_threshold: NetworkThreshold,
     /// Media count of the first fill (`None`: the preset's).
     pub count: Option<usize>,
 }
 
 impl Default for LiveOptions {
     fn default() -> Self {
-        // 0.02 N: about the weight of one and a half 10 mm ceramic media, so a bed at rest shows its
-        // gravity chains and a shaken one its strong contacts
         LiveOptions {
             threads: 1,
             backend: super::Backend::Cpu,
@@ -282,7 +374,7 @@ impl Default for LiveOptions {
             device: None,
             autoplay: true,
             publish_hz: 30.0,
-            contact_threshold: 0.02,
+            contact_threshold: NetworkThreshold::default(),
             count: None,
         }
     }
@@ -397,7 +489,7 @@ struct LiveSim {
     error: Option<String>,
     notice: Option<String>,
     seq: u64,
-    contact_threshold: f64,
+    contact_threshold: NetworkThreshold,
     /// (wall time, sim time, step) at the start of the rate window.
     rate_mark: (Instant, f64, u64),
     rates: (f64, f64),
@@ -551,7 +643,7 @@ impl LiveSim {
                 self.notice = Some(format!("refilled with {count} media"));
             }
             Command::SetOperatingPoint(op) => self.retune(op),
-            Command::SetContactThreshold(f) => self.contact_threshold = f.max(0.0),
+            Command::SetContactThreshold(f) => self.contact_threshold = f,
             Command::ResetSurfaces => {
                 if let Some(s) = self.stepper.as_mut() {
                     s.reset_surfaces();
@@ -699,7 +791,7 @@ impl LiveSim {
 
 /// Fills a snapshot's state from the engine (everything but the live thread's own fields: seq, running,
 /// rates, notices). `forces` is scratch. Used by the live thread and by the headless frame sinks.
-pub fn fill_snapshot(s: &mut Snapshot, stepper: &dyn Stepper, scene: &Scene, contact_threshold: f64, forces: &mut Vec<ContactForce>) {
+pub fn fill_snapshot(s: &mut Snapshot, stepper: &dyn Stepper, scene: &Scene, network: NetworkThreshold, forces: &mut Vec<ContactForce>) {
     let w: &World = stepper.world();
     let p = &w.particles;
     s.scene_name = scene.name.clone();
@@ -707,7 +799,6 @@ pub fn fill_snapshot(s: &mut Snapshot, stepper: &dyn Stepper, scene: &Scene, con
     s.step = w.step;
     s.dt = stepper.dt();
     s.dt_limit = scene.time_step.limit;
-    s.contact_threshold = contact_threshold;
     s.positions = p.pos.iter().map(|x| x.as_vec3().to_array()).collect();
     s.radii = p.radius.iter().map(|&r| r as f32).collect();
     s.speeds = p.vel.iter().map(|v| v.length() as f32).collect();
@@ -716,17 +807,15 @@ pub fn fill_snapshot(s: &mut Snapshot, stepper: &dyn Stepper, scene: &Scene, con
     stepper.contact_forces(0.0, forces);
     s.contact_count = forces.len();
     let mut load = vec![0.0f32; p.len()];
-    s.contacts.clear();
     for c in forces.iter() {
         load[c.i as usize] += c.force as f32;
         if let Some(j) = c.j {
             load[j as usize] += c.force as f32;
         }
-        if c.force >= contact_threshold {
-            s.contacts.push(ContactLine { a: c.a.as_vec3().to_array(), b: c.b.as_vec3().to_array(), force: c.force as f32, wall: c.j.is_none() });
-        }
     }
     s.contact_load = load;
+    s.contact_threshold = network.resolve(forces);
+    force_network(forces, s.contact_threshold, &mut s.contacts);
     let carried: Vec<usize> = match &w.machine {
         Machine::Dynamic { carried, .. } | Machine::Prescribed { carried, .. } => carried.clone(),
         Machine::Fixed => Vec::new(),
@@ -788,5 +877,50 @@ fn fill_surfaces(out: &mut Vec<SurfaceView>, w: &World, accounts: Option<&crate:
             sliding_power: rate(total.sliding_work),
             seconds: acc.seconds,
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn contact(force: f64) -> ContactForce {
+        ContactForce { a: DVec3::ZERO, b: DVec3::X, i: 0, j: Some(1), force }
+    }
+
+    /// The strong network is every contact at or above the mean force; a threshold in newtons is that
+    /// force; the text forms parse and bad ones are refused by name.
+    #[test]
+    fn the_network_threshold_resolves_and_parses() {
+        let forces: Vec<ContactForce> = [1.0, 2.0, 3.0, 10.0].map(contact).to_vec();
+        assert_eq!(NetworkThreshold::StrongNetwork.resolve(&forces), 4.0);
+        assert_eq!(NetworkThreshold::StrongNetwork.resolve(&[]), 0.0);
+        assert_eq!(NetworkThreshold::Newtons(0.5).resolve(&forces), 0.5);
+        let mut lines = Vec::new();
+        force_network(&forces, 4.0, &mut lines);
+        assert_eq!(lines.iter().map(|l| l.force).collect::<Vec<_>>(), vec![10.0]);
+        assert_eq!("mean".parse::<NetworkThreshold>().ok(), Some(NetworkThreshold::StrongNetwork));
+        assert_eq!("0.02".parse::<NetworkThreshold>().ok(), Some(NetworkThreshold::Newtons(0.02)));
+        for bad in ["-1", "NaN", "inf", "strong"] {
+            let e = bad.parse::<NetworkThreshold>().unwrap_err().to_string();
+            assert!(e.contains("--rerun-contacts") && e.contains("mean"), "{bad}: {e}");
+        }
+    }
+
+    /// A drawn spring starts and ends at its two points, its coil stays within its radius of the axis
+    /// and reaches it, and it turns SPRING_TURNS times about the axis.
+    #[test]
+    fn a_spring_coil_joins_its_ends_and_turns_about_its_axis() {
+        let (a, b) = ([0.1, 0.0, 0.0], [0.1, 0.0, -0.08]);
+        let coil = spring_coil(a, b);
+        assert_eq!((coil[0], coil[coil.len() - 1]), (a, b));
+        let off_axis: Vec<glam::Vec2> = coil.iter().map(|p| glam::Vec2::new(p[0] - 0.1, p[1])).collect();
+        let widest = off_axis.iter().map(|v| v.length()).fold(0.0f32, f32::max);
+        assert!((widest - SPRING_COIL_RADIUS).abs() < 1e-6, "{widest}");
+        // the winding number about the axis: the sum of the angle steps where the coil is off the axis
+        // (the first and the last step start or end on it: 2 of the 12 steps a turn are not counted)
+        let turned: f32 = off_axis.windows(2).filter(|w| w[0].length() > 1e-4 && w[1].length() > 1e-4).map(|w| w[0].angle_to(w[1])).sum();
+        let turns = (turned / std::f32::consts::TAU).abs();
+        assert!((turns - (SPRING_TURNS as f32 - 2.0 / 12.0)).abs() < 1e-3, "{turns} turns");
     }
 }

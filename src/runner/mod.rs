@@ -229,8 +229,8 @@ impl RunOptions {
 pub trait FrameSink {
     /// Simulated seconds between frames.
     fn interval(&self) -> f64;
-    /// Smallest contact force a frame carries [N].
-    fn contact_threshold(&self) -> f64;
+    /// Which contacts a frame's force network carries.
+    fn contact_threshold(&self) -> live::NetworkThreshold;
     /// What the run is, before its first frame: the scene (a recording carries its provenance).
     fn begin(&mut self, _scene: &Scene) -> Result<()> {
         Ok(())
