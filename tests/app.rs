@@ -384,6 +384,15 @@ fn the_app_window_renders_its_default_scene() {
         })
         .collect();
     assert!(colours.len() > 50, "the viewport shows {} colours: is it drawn?", colours.len());
+    // the viewport's empty top-right corner is the background as the window shows it: the linear value
+    // sRGB-encoded (IEC 61966-2-1), within 3/255; egui once read the target decoded to linear and showed
+    // 8/255 for 48/255, the whole view far too dark
+    let encode = |c: f64| if c <= 0.0031308 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 };
+    let k = 4 * (20 * w + w - 20) as usize;
+    for (channel, linear) in vibrobowl::app::view::BACKGROUND[..3].iter().enumerate() {
+        let expected = encode(*linear) * 255.0;
+        assert!((px[k + channel] as f64 - expected).abs() <= 3.0, "background channel {channel}: {} shown, {expected:.1} meant", px[k + channel]);
+    }
     let Some(dir) = std::env::var_os("VIBROBOWL_SCREENSHOTS") else { return };
     let save = |(w, h, px): &(u32, u32, Vec<u8>), name: &str| {
         let path = Path::new(&dir).join(name);
