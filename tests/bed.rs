@@ -53,6 +53,33 @@ fn dense_bed_settles_and_stays_at_rest() {
     assert!(s.stats().contacts > 300, "only {} contacts", s.stats().contacts);
 }
 
+/// The same bed with EPSD rolling resistance (e = 0.5), settled, only loses energy and comes to rest: over
+/// 10^4 steps its mechanical energy, the contacts' normal elastic energy included (a soft bed relaxing
+/// turns that into motion), never rises above where it started (1e-9 J, the tangential and rolling
+/// springs' energy, left out), and its kinetic energy, spin included, ends below 1e-9 J. Before EPSD resisted twisting, lone spheres on the floor kept
+/// spinning about its normal: 4.65e-7 J of spin held for ever in docs/epsd-bed.toml (a 400-sphere bed).
+#[test]
+fn a_settled_epsd_bed_only_loses_energy_and_comes_to_rest() {
+    let text = bed(400, "[contact]\nrolling = \"epsd\"").replace("friction = 0.35\n", "friction = 0.35\nrolling_friction = 0.02\n");
+    let sc = scene(&text.replace("settle_rms_speed = 1e-3", "settle_rms_speed = 1e-4"));
+    let mut s = stepper(&sc, 1);
+    vibrobowl::runner::settle(&sc, s.as_mut(), &mut |_| Ok(())).unwrap().unwrap();
+    let energy = |s: &dyn vibrobowl::step::Stepper| {
+        let p = &s.world().particles;
+        let (t, r) = p.kinetic_energy();
+        t + r + p.potential_energy(s.world().gravity) + s.contact_elastic_energy()
+    };
+    let e0 = energy(s.as_ref());
+    let mut e_max = f64::NEG_INFINITY;
+    for _ in 0..100 {
+        s.step_n(100).unwrap();
+        e_max = e_max.max(energy(s.as_ref()));
+    }
+    assert!(e_max <= e0 + 1e-9, "mechanical energy crept up: {e0} -> max {e_max}");
+    let (t, r) = s.world().particles.kinetic_energy();
+    assert!(t + r < 1e-9, "the bed is not at rest: kinetic {t:.3e} J, rotational {r:.3e} J");
+}
+
 /// Same scene, same seed: 1, 2 and 3 threads give bit-identical states (fixed-order reductions, see
 /// src/step/). Shaken so that contacts, sliding and neighbour rebuilds all happen; a small bed (the pair
 /// loop by colours) and a wide one (by domains, see `run_domains` in src/step/pass.rs).

@@ -250,3 +250,28 @@ fn friction_zero_and_tangential_off_follow_the_same_trajectories() {
     };
     assert_eq!(run("history"), run("off"));
 }
+
+/// A sphere spinning about the normal of its only contact (a plane, at rest under its weight) is slowed
+/// by EPSD's twisting friction at Lubkin's limit torque 3 pi / 16 mu a m g (Johnson 1985, sec. 7.3; a =
+/// sqrt(R d) at the static Hertz overlap): its spin falls linearly and stops at t = w0 I / M, I = 2/5 m
+/// R^2; the half-way spin within 1 % of w0 / 2 (the twisting spring's elastic start, a few microseconds,
+/// is the difference), and at rest after 1.05 t. Without twisting resistance it spun on for ever (the
+/// creep of docs/epsd-bed.toml).
+#[test]
+fn epsd_stops_a_sphere_twisting_on_its_contact_at_lubkins_rate() {
+    let (r, mu, w0) = (0.005f64, 0.5, 20.0);
+    let sc = scene(&sphere_on_plane(DVec3::ZERO, DVec3::new(0.0, 0.0, w0), mu, "rolling = \"epsd\"", 0.02));
+    let (e, nu, rho) = (1e9f64, 0.3, 2500.0);
+    let m = rho * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let d = (m * G / (4.0 / 3.0 * e / (1.0 - nu * nu) * r.sqrt())).powf(2.0 / 3.0);
+    let a = (r * d).sqrt();
+    let torque = 3.0 * std::f64::consts::PI / 16.0 * mu * a * m * G;
+    let t_stop = w0 * 0.4 * m * r * r / torque;
+    let mut s = stepper(&sc, 1);
+    s.step_n((0.5 * t_stop / s.dt()).round() as u64).unwrap();
+    let half = omega(s.as_ref(), 0).z;
+    assert!(rel(half, 0.5 * w0) < 0.01, "spin {half} rad/s half way, expected {}", 0.5 * w0);
+    s.step_n((0.55 * t_stop / s.dt()).round() as u64).unwrap();
+    let end = omega(s.as_ref(), 0).z;
+    assert!(end.abs() < 1e-3 * w0, "still spinning at {end} rad/s after 1.05 t_stop = {} s", 1.05 * t_stop);
+}

@@ -20,7 +20,7 @@ pub use normal_hertz::Hertz;
 pub use normal_linear::LinearSpring;
 pub use normal_tabular::TabularCurve;
 pub use rolling_cdt::ConstantDirectionalTorque;
-pub use rolling_epsd::Epsd;
+pub use rolling_epsd::{Epsd, EpsdHistory};
 pub use tangential_history::MindlinHistory;
 
 use glam::DVec3;
@@ -59,19 +59,22 @@ pub trait RollingModel: Send + Sync + Clone + Default + 'static {
     const NAME: &'static str;
     const ENABLED: bool;
     type History: Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + serde::Serialize + serde::de::DeserializeOwned + 'static;
-    #[allow(clippy::too_many_arguments)]
-    fn torque(
-        &self,
-        history: &mut Self::History,
-        pair: &PairParams,
-        n: DVec3,
-        w_rel: DVec3,
-        r_eff: f64,
-        rolling_inertia: f64,
-        s_n: f64,
-        fn_abs: f64,
-        dt: f64,
-    ) -> DVec3;
+    fn torque(&self, history: &mut Self::History, pair: &PairParams, n: DVec3, w_rel: DVec3, contact: &RollingContact, dt: f64) -> DVec3;
+}
+
+/// What a rolling model reads of a contact besides its pair and its relative motion.
+#[derive(Debug, Clone, Copy)]
+pub struct RollingContact {
+    /// Effective radius R* [m].
+    pub r_eff: f64,
+    /// Contact radius sqrt(R* d) [m].
+    pub contact_radius: f64,
+    /// Rolling inertia (see [`ContactKinematics::rolling_inertia`]) [kg m^2].
+    pub rolling_inertia: f64,
+    /// Normal stiffness S_n [N/m].
+    pub s_n: f64,
+    /// |F_n| [N].
+    pub fn_abs: f64,
 }
 
 /// Turns a history vector into the tangent plane of `n`, keeping its length: the contact frame turns
@@ -122,7 +125,7 @@ impl RollingModel for RollingOff {
     const ENABLED: bool = false;
     type History = ();
     #[inline(always)]
-    fn torque(&self, _: &mut (), _: &PairParams, _: DVec3, _: DVec3, _: f64, _: f64, _: f64, _: f64, _: f64) -> DVec3 {
+    fn torque(&self, _: &mut (), _: &PairParams, _: DVec3, _: DVec3, _: &RollingContact, _: f64) -> DVec3 {
         DVec3::ZERO
     }
 }
@@ -215,7 +218,9 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> ContactLaw<N, T, R> {
         }
         let mut rolling_torque = DVec3::ZERO;
         if R::ENABLED {
-            rolling_torque = self.rolling.torque(&mut history.1, pair, n, k.w_rel, k.r_eff, k.rolling_inertia, s_n, f_n.abs(), dt);
+            let contact =
+                RollingContact { r_eff: k.r_eff, contact_radius: (k.r_eff * k.overlap).sqrt(), rolling_inertia: k.rolling_inertia, s_n, fn_abs: f_n.abs() };
+            rolling_torque = self.rolling.torque(&mut history.1, pair, n, k.w_rel, &contact, dt);
         }
         ContactResponse { force, tangential, rolling_torque, normal_force: f_n, normal_elastic: f_elastic, sliding }
     }

@@ -3,7 +3,7 @@
 //! It needs no history; a body at rest sees a torque that flips with the sign of a tiny w_r (the model's
 //! known chatter, which EPSD avoids).
 
-use super::RollingModel;
+use super::{RollingContact, RollingModel};
 use crate::contact::material::PairParams;
 use glam::DVec3;
 
@@ -16,9 +16,9 @@ impl RollingModel for ConstantDirectionalTorque {
     type History = ();
 
     #[inline(always)]
-    fn torque(&self, _: &mut (), pair: &PairParams, n: DVec3, w_rel: DVec3, r_eff: f64, _rolling_inertia: f64, _s_n: f64, fn_abs: f64, _dt: f64) -> DVec3 {
+    fn torque(&self, _: &mut (), pair: &PairParams, n: DVec3, w_rel: DVec3, c: &RollingContact, _dt: f64) -> DVec3 {
         let w_r = w_rel - n * w_rel.dot(n);
         let mag = w_r.length();
-        if mag > 0.0 { w_r * (-pair.rolling_friction * r_eff * fn_abs / mag) } else { DVec3::ZERO }
+        if mag > 0.0 { w_r * (-pair.rolling_friction * c.r_eff * c.fn_abs / mag) } else { DVec3::ZERO }
     }
 }

@@ -241,7 +241,8 @@ pub struct RawContact {
     /// "history" (Mindlin spring with Coulomb cap, default) or "off".
     #[serde(default)]
     pub tangential: Option<String>,
-    /// "off" (default), "cdt" (constant directional torque) or "epsd" (elastic-plastic spring-dashpot).
+    /// "off" (default), "cdt" (constant directional torque) or "epsd" (elastic-plastic spring-dashpot, with
+    /// twisting friction about the normal at Lubkin's limit, 3 pi / 16 mu a |F_n|).
     #[serde(default)]
     pub rolling: Option<String>,
     /// Whether the damped normal force may pull (LIGGGHTS' default); default true.
