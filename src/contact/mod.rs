@@ -14,6 +14,7 @@ mod normal_linear;
 mod normal_tabular;
 mod rolling_cdt;
 mod rolling_epsd;
+mod tangential_coulomb;
 mod tangential_history;
 
 pub use normal_hertz::Hertz;
@@ -21,6 +22,7 @@ pub use normal_linear::LinearSpring;
 pub use normal_tabular::TabularCurve;
 pub use rolling_cdt::ConstantDirectionalTorque;
 pub use rolling_epsd::{Epsd, EpsdHistory};
+pub use tangential_coulomb::CoulombCapped;
 pub use tangential_history::MindlinHistory;
 
 use glam::DVec3;
@@ -49,9 +51,10 @@ pub trait TangentialModel: Send + Sync + Clone + Default + 'static {
     const ENABLED: bool;
     type History: Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + serde::Serialize + serde::de::DeserializeOwned + 'static;
     /// Returns the tangential force on i, and whether the contact slides (the Coulomb cap holds). `s_t`
-    /// stiffness, `gamma_t` damping coefficient.
+    /// stiffness, `gamma_t` damping coefficient, `friction` the pair's sliding friction and `f_n` the
+    /// signed normal force (> 0 repulsive), from which each law makes its own cap.
     #[allow(clippy::too_many_arguments)]
-    fn force(&self, history: &mut Self::History, n: DVec3, v_t: DVec3, s_t: f64, gamma_t: f64, friction_cap: f64, dt: f64) -> (DVec3, bool);
+    fn force(&self, history: &mut Self::History, n: DVec3, v_t: DVec3, s_t: f64, gamma_t: f64, friction: f64, f_n: f64, dt: f64) -> (DVec3, bool);
 }
 
 /// Rolling-resistance part; returns a torque on i (j gets the opposite).
@@ -111,7 +114,7 @@ impl TangentialModel for TangentialOff {
     const ENABLED: bool = false;
     type History = ();
     #[inline(always)]
-    fn force(&self, _: &mut (), _: DVec3, _: DVec3, _: f64, _: f64, _: f64, _: f64) -> (DVec3, bool) {
+    fn force(&self, _: &mut (), _: DVec3, _: DVec3, _: f64, _: f64, _: f64, _: f64, _: f64) -> (DVec3, bool) {
         (DVec3::ZERO, false)
     }
 }
@@ -213,7 +216,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> ContactLaw<N, T, R> {
             let v_t = k.v_rel - n * v_n;
             let s_t = pair.kt_over_kn * s_n;
             let gamma_t = gamma_n * pair.sqrt_kt_over_kn;
-            (tangential, sliding) = self.tangential.force(&mut history.0, n, v_t, s_t, gamma_t, pair.friction * f_n.abs(), dt);
+            (tangential, sliding) = self.tangential.force(&mut history.0, n, v_t, s_t, gamma_t, pair.friction, f_n, dt);
             force += tangential;
         }
         let mut rolling_torque = DVec3::ZERO;

@@ -18,7 +18,9 @@ impl TangentialModel for MindlinHistory {
     type History = DVec3;
 
     #[inline(always)]
-    fn force(&self, xi: &mut DVec3, n: DVec3, v_t: DVec3, s_t: f64, gamma_t: f64, friction_cap: f64, dt: f64) -> (DVec3, bool) {
+    fn force(&self, xi: &mut DVec3, n: DVec3, v_t: DVec3, s_t: f64, gamma_t: f64, friction: f64, f_n: f64, dt: f64) -> (DVec3, bool) {
+        // LIGGGHTS' cap: mu |F_n|, so friction acts also while the damped normal force pulls
+        let friction_cap = friction * f_n.abs();
         let x = turn_into_tangent_plane(*xi, n) + v_t * dt;
         let spring = x * -s_t;
         let spring2 = spring.length_squared();

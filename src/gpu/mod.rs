@@ -263,6 +263,9 @@ impl GpuEngine {
         if matches!(scene.contact.normal, NormalSpec::Tabular { .. }) {
             return Err(GpuError::Unsupported("the GPU backend has the hertz and linear normal laws, not tabular (contact.normal)".into()));
         }
+        if matches!(scene.contact.tangential, TangentialKind::Coulomb { .. }) {
+            return Err(GpuError::Unsupported("the GPU backend has the \"history\" tangential law, not \"coulomb\" (contact.tangential)".into()));
+        }
         if scene.contact.rolling != RollingKind::Off {
             return Err(GpuError::Unsupported("the GPU backend has no rolling resistance (contact.rolling)".into()));
         }

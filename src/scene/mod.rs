@@ -43,7 +43,12 @@ pub enum NormalSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum TangentialKind {
     Off,
+    /// LIGGGHTS' `tangential_model_history`: the spring alone capped at mu |F_n|.
     History,
+    /// The spring and the dashpot together capped at mu max(F_n, 0) ([`crate::contact::CoulombCapped`]).
+    Coulomb {
+        damped: bool,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -621,9 +626,20 @@ fn contact_spec(c: &RawContact) -> Result<ContactSpec> {
     }
     let tangential = match c.tangential.as_deref().unwrap_or("history") {
         "history" => TangentialKind::History,
+        "coulomb" => TangentialKind::Coulomb { damped: c.tangential_damping.unwrap_or(true) },
         "off" => TangentialKind::Off,
-        other => return Err(Error::invalid("contact.tangential", format!("\"{other}\""), "unknown tangential model", "use \"history\" or \"off\"")),
+        other => {
+            return Err(Error::invalid("contact.tangential", format!("\"{other}\""), "unknown tangential model", "use \"history\", \"coulomb\" or \"off\""));
+        }
     };
+    if let (Some(d), false) = (c.tangential_damping, matches!(tangential, TangentialKind::Coulomb { .. })) {
+        return Err(Error::invalid(
+            "contact.tangential_damping",
+            d,
+            "set, but only the \"coulomb\" tangential law has a choice of damping (\"history\" is LIGGGHTS' and always damped)",
+            "remove it, or set contact.tangential = \"coulomb\"",
+        ));
+    }
     let rolling = match c.rolling.as_deref().unwrap_or("off") {
         "off" => RollingKind::Off,
         "cdt" => RollingKind::Cdt,

@@ -238,9 +238,15 @@ pub struct RawContact {
     /// "hertz" (default), "linear" (with `linear_stiffness`) or "tabular" (with `table`).
     #[serde(default)]
     pub normal: Option<String>,
-    /// "history" (Mindlin spring with Coulomb cap, default) or "off".
+    /// "history" (Mindlin spring with history, the spring capped at mu |F_n| as in LIGGGHTS; default),
+    /// "coulomb" (the spring and the damping together capped at mu max(F_n, 0): Coulomb's law in gross
+    /// sliding) or "off".
     #[serde(default)]
     pub tangential: Option<String>,
+    /// Whether the "coulomb" law's tangential dashpot acts; default true (only with tangential =
+    /// "coulomb").
+    #[serde(default)]
+    pub tangential_damping: Option<bool>,
     /// "off" (default), "cdt" (constant directional torque) or "epsd" (elastic-plastic spring-dashpot, with
     /// twisting friction about the normal at Lubkin's limit, 3 pi / 16 mu a |F_n|).
     #[serde(default)]

@@ -3,8 +3,8 @@
 
 use super::{Engine, Stepper};
 use crate::contact::{
-    ConstantDirectionalTorque, ContactLaw, Epsd, Hertz, LinearSpring, MindlinHistory, NormalModel, RollingModel, RollingOff, TabularCurve, TangentialModel,
-    TangentialOff,
+    ConstantDirectionalTorque, ContactLaw, CoulombCapped, Epsd, Hertz, LinearSpring, MindlinHistory, NormalModel, RollingModel, RollingOff, TabularCurve,
+    TangentialModel, TangentialOff,
 };
 use crate::scene::{NormalSpec, RollingKind, Scene, TangentialKind};
 use crate::world::World;
@@ -23,15 +23,19 @@ fn engine<N: NormalModel, T: TangentialModel, R: RollingModel>(
 
 /// Picks the monomorphised engine for the scene's contact law (the supported combinations).
 pub fn build_stepper(scene: &Scene, world: World, threads: usize) -> Box<dyn Stepper> {
+    fn with_tangential<N: NormalModel, T: TangentialModel>(scene: &Scene, world: World, threads: usize, n: N, t: T) -> Box<dyn Stepper> {
+        match scene.contact.rolling {
+            RollingKind::Off => engine(scene, world, threads, n, t, RollingOff),
+            RollingKind::Cdt => engine(scene, world, threads, n, t, ConstantDirectionalTorque),
+            RollingKind::Epsd => engine(scene, world, threads, n, t, Epsd { damping_ratio: scene.contact.rolling_damping }),
+        }
+    }
     fn with_normal<N: NormalModel>(scene: &Scene, world: World, threads: usize, n: N) -> Box<dyn Stepper> {
-        match (scene.contact.tangential, scene.contact.rolling) {
-            (TangentialKind::Off, _) => engine(scene, world, threads, n, TangentialOff, RollingOff),
-            (TangentialKind::History, RollingKind::Off) => engine(scene, world, threads, n, MindlinHistory, RollingOff),
-            (TangentialKind::History, RollingKind::Cdt) => engine(scene, world, threads, n, MindlinHistory, ConstantDirectionalTorque),
-            (TangentialKind::History, RollingKind::Epsd) => {
-                let epsd = Epsd { damping_ratio: scene.contact.rolling_damping };
-                engine(scene, world, threads, n, MindlinHistory, epsd)
-            }
+        match scene.contact.tangential {
+            // rolling resistance needs sliding friction (the scene refuses rolling without it)
+            TangentialKind::Off => engine(scene, world, threads, n, TangentialOff, RollingOff),
+            TangentialKind::History => with_tangential(scene, world, threads, n, MindlinHistory),
+            TangentialKind::Coulomb { damped } => with_tangential(scene, world, threads, n, CoulombCapped { damped }),
         }
     }
     match &scene.contact.normal {
