@@ -15,7 +15,7 @@
 //! Output: convergence.csv, convergence_dt.png, convergence_wall.png, convergence.md.
 
 use super::impact::ImpactCase;
-use super::plot::{Series, loglog, loglog_slope};
+use super::plot::{Panel, Series, loglog_panels, loglog_slope};
 use crate::error::{Error, Result};
 use crate::runner::{RunOptions, build_stepper, build_world, run_headless};
 use crate::scene::Scene;
@@ -317,7 +317,7 @@ fn write(opts: &Options, r: &Report) -> Result<()> {
     for x in &r.rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{:e},{},{:e},{:e},{:e},{:e}",
+            "\"{}\",\"{}\",\"{}\",\"{}\",{},{:e},{},{:e},{:e},{:e},{:e}",
             x.problem,
             x.quantity,
             x.integrator,
@@ -332,45 +332,98 @@ fn write(opts: &Options, r: &Report) -> Result<()> {
         );
     }
     save("convergence.csv", &csv)?;
-    let series = |wall: bool| -> Vec<Series> {
-        let mut keys: Vec<(String, String, String, String)> = r
-            .rows
-            .iter()
-            .filter(|x| x.reference_kind != "finest dt")
-            .map(|x| (x.problem.clone(), x.quantity.clone(), x.integrator.clone(), x.reference_kind.clone()))
-            .collect();
-        keys.sort();
-        keys.dedup();
-        keys.into_iter()
-            .map(|(p, q, i, k)| {
-                let order = r
-                    .orders
-                    .iter()
-                    .find(|o| o.problem == p && o.quantity == q && o.integrator == i)
-                    .map(|o| format!(", order {:.2}", o.order))
-                    .unwrap_or_default();
-                let short = p.split(" (").next().unwrap_or(&p).to_string();
-                Series {
-                    label: format!("{short}: {q}, {i}{}", if wall { String::new() } else { order }),
-                    points: r
-                        .rows
-                        .iter()
-                        .filter(|x| x.problem == p && x.quantity == q && x.integrator == i && x.reference_kind == k)
+    // the legend names series k of every panel: the integrators in INTEGRATORS' order, then any other
+    // (the GPU's f32 series where a device ran it)
+    let mut legend: Vec<String> = INTEGRATORS.iter().map(|(name, _)| name.to_string()).collect();
+    for x in &r.rows {
+        if !legend.contains(&x.integrator) {
+            legend.push(x.integrator.clone());
+        }
+    }
+    let names: Vec<&str> = legend.iter().map(String::as_str).collect();
+    loglog_panels(&out.join("convergence_dt.png"), "Relative error against time step", &names, &panels(r, &legend, false), 3)?;
+    loglog_panels(&out.join("convergence_wall.png"), "Relative error against wall time", &names, &panels(r, &legend, true), 3)?;
+    save("convergence.md", &markdown(opts, r))
+}
+
+/// In words, whether the default dt meets each accuracy target: the error at the ladder's point nearest
+/// the default from the fine side (t_c/20 for an impact, T/400 for the container, the default itself for
+/// the bowl), and the targets it meets.
+fn at_default<'a>(problem: &str, rows: impl Iterator<Item = &'a Row>) -> String {
+    let (default, name) = match time_scale(problem) {
+        "T" => (400.0, "T/400"),
+        "t_c" => (20.0, "t_c/20"),
+        _ => (1.0, "the default dt"),
+    };
+    let Some(at) = rows.filter(|x| x.ratio >= default).min_by(|a, b| a.ratio.total_cmp(&b.ratio)) else {
+        return "not on the ladder".into();
+    };
+    let met: Vec<&str> = [(1e-2, "1e-2"), (1e-3, "1e-3"), (1e-4, "1e-4")].iter().filter(|(t, _)| at.error <= *t).map(|(_, n)| *n).collect();
+    let missed: Vec<&str> = [(1e-2, "1e-2"), (1e-3, "1e-3"), (1e-4, "1e-4")].iter().filter(|(t, _)| at.error > *t).map(|(_, n)| *n).collect();
+    let point = if at.ratio == default { name.to_string() } else { format!("{}/{} (the nearest finer point to {name})", time_scale(problem), at.ratio) };
+    match (met.is_empty(), missed.is_empty()) {
+        (true, _) => format!("error {:.1e} at {point}: meets none of the targets", at.error),
+        (false, true) => format!("error {:.1e} at {point}: meets every target", at.error),
+        (false, false) => format!("error {:.1e} at {point}: meets {}, not {}", at.error, met.join(" and "), missed.join(" or ")),
+    }
+}
+
+/// A short tag for an integrator in a panel's title.
+fn integrator_tag(integrator: &str) -> &'static str {
+    match integrator {
+        "velocity Verlet" => "VV",
+        "symplectic Euler" => "SE",
+        _ => "GPU",
+    }
+}
+
+/// The time scale a problem's dt is measured in: the Hertz contact time for the impacts, the shaft
+/// period for the container, the default dt for the loaded bowl.
+fn time_scale(problem: &str) -> &'static str {
+    if problem.contains("container") {
+        "T"
+    } else if problem.contains("bowl") {
+        "default dt"
+    } else {
+        "t_c"
+    }
+}
+
+/// One panel per (problem, quantity) against its reference (the analytic one where there is one, else
+/// the finest dt), a series per integrator; x is dt in the problem's own time scale, or wall seconds.
+fn panels(r: &Report, legend: &[String], wall: bool) -> Vec<Panel> {
+    let mut keys: Vec<(String, String)> = r.rows.iter().map(|x| (x.problem.clone(), x.quantity.clone())).collect();
+    keys.dedup();
+    keys.sort();
+    keys.dedup();
+    keys.into_iter()
+        .map(|(p, q)| {
+            let rows = || r.rows.iter().filter(|x| x.problem == p && x.quantity == q);
+            let reference = rows().map(|x| x.reference_kind.clone()).find(|k| k != "finest dt").unwrap_or_else(|| "finest dt".into());
+            let mut orders: Vec<String> = Vec::new();
+            for o in r.orders.iter().filter(|o| o.problem == p && o.quantity == q) {
+                let tag = integrator_tag(&o.integrator);
+                if !orders.iter().any(|x| x.starts_with(tag)) {
+                    orders.push(format!("{tag} {:.2}", o.order));
+                }
+            }
+            let short = p.split(" (").next().unwrap_or(&p).replace("Chung & Ooi", "C&O").replace(" under the drive", "").replace("small loaded", "loaded");
+            let title =
+                format!("{short}: {q} vs {reference}{}", if orders.is_empty() || wall { String::new() } else { format!("; order {}", orders.join(", ")) });
+            let series = legend
+                .iter()
+                .map(|i| Series {
+                    label: i.to_string(),
+                    points: rows()
+                        .filter(|x| x.integrator == *i && x.reference_kind == reference)
                         .map(|x| (if wall { x.wall_seconds } else { 1.0 / x.ratio }, x.error))
                         .collect(),
-                }
-            })
-            .collect()
-    };
-    loglog(
-        &out.join("convergence_dt.png"),
-        "Relative error against time step",
-        "dt / (contact time, shaft period or default dt)",
-        "relative error",
-        &series(false),
-    )?;
-    loglog(&out.join("convergence_wall.png"), "Relative error against wall time", "wall seconds per run", "relative error", &series(true))?;
-    save("convergence.md", &markdown(opts, r))
+                })
+                .collect();
+            let x_label = if wall { "wall time per run [s]".to_string() } else { format!("dt / {}", time_scale(&p)) };
+            Panel { title, x_label, y_label: "relative error".into(), series, slopes: !wall }
+        })
+        .collect()
 }
 
 fn markdown(opts: &Options, r: &Report) -> String {
@@ -387,7 +440,7 @@ fn markdown(opts: &Options, r: &Report) -> String {
     }
     let _ = writeln!(
         m,
-        "\n## Recommended time step\nThe largest dt of the ladder whose error stays within each target, as a fraction of the problem's time scale (t_c: Hertz contact duration; T: shaft period). The auto dt of a scene is min(0.1 t_R, t_c/20, T/400).\n\n| problem | quantity | integrator | 1e-2 | 1e-3 | 1e-4 |\n|---|---|---|---|---|---|"
+        "\n## Recommended time step\nThe largest dt of the ladder whose error stays within each target, as a fraction of the problem's time scale (t_c: Hertz contact duration; T: shaft period), and whether the default meets each target. The auto dt of a scene is min(0.1 t_R, t_c/20, T/400): at most t_c/20 for an impact (the Rayleigh bound often makes it smaller: finer, so at least as accurate), T/400 for the container; the loaded bowl runs at its preset's default.\n\n| problem | quantity | integrator | 1e-2 | 1e-3 | 1e-4 | at the default dt |\n|---|---|---|---|---|---|---|"
     );
     let mut keys: Vec<(String, String, String)> = r
         .rows
@@ -398,17 +451,17 @@ fn markdown(opts: &Options, r: &Report) -> String {
     keys.sort();
     keys.dedup();
     for (p, q, i) in keys {
-        let scale = if p.contains("container") { "T" } else { "t_c" };
+        let scale = time_scale(&p);
+        let rows = || r.rows.iter().filter(|x| x.problem == p && x.quantity == q && x.integrator == i && x.reference_kind != "finest dt");
         let cell = |target: f64| {
-            r.rows
-                .iter()
-                .filter(|x| x.problem == p && x.quantity == q && x.integrator == i && x.reference_kind != "finest dt" && x.error <= target)
+            rows()
+                .filter(|x| x.error <= target)
                 .map(|x| x.ratio)
                 .fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.min(b))))
                 .map(|n| format!("{scale}/{n}"))
                 .unwrap_or_else(|| "finer than the ladder".into())
         };
-        let _ = writeln!(m, "| {p} | {q} | {i} | {} | {} | {} |", cell(1e-2), cell(1e-3), cell(1e-4));
+        let _ = writeln!(m, "| {p} | {q} | {i} | {} | {} | {} | {} |", cell(1e-2), cell(1e-3), cell(1e-4), at_default(&p, rows()));
     }
     let _ = writeln!(
         m,

@@ -36,11 +36,7 @@ fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Serie
     use plotters::coord::ranged1d::{Ranged, ValueFormatter};
     use plotters::coord::types::RangedCoordf64;
     use plotters::prelude::*;
-    static FONT: std::sync::Once = std::sync::Once::new();
-    FONT.call_once(|| {
-        let bytes: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, bytes);
-    });
+    register_font();
     let fail = |e: String| Error::invalid("plot", path.display(), e, "check that the output folder is writable");
     let ok = |&(x, y): &(f64, f64)| x.is_finite() && y.is_finite() && (!log || (x > 0.0 && y > 0.0));
     let pts: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(ok).collect();
@@ -132,6 +128,186 @@ pub fn lines(_path: &Path, _title: &str, _x_label: &str, _y_label: &str, _series
 
 #[cfg(not(feature = "plots"))]
 pub fn lines_with_ranges(_path: &Path, _title: &str, _x_label: &str, _y_label: &str, _series: &[Series], _ranges: &[Vec<(f64, f64, f64)>]) -> Result<()> {
+    Ok(())
+}
+
+/// One panel of a small-multiples figure: its title, its axes (each in one unit) and its series, drawn
+/// in the figure legend's order.
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+    /// Draw reference lines of slope 1 and 2 (orders of convergence) through the panel's data.
+    pub slopes: bool,
+}
+
+/// Small multiples on log-log axes: one panel per quantity, `columns` a row, with one legend above them
+/// all (outside every panel's data): `legend[k]` names the k-th series of every panel, then the reference
+/// slopes. Series k is drawn in style k: the first solid with filled circles, the second dashed with
+/// hollow squares over it, so that where two coincide both still show.
+#[cfg(feature = "plots")]
+pub fn loglog_panels(path: &Path, title: &str, legend: &[&str], panels: &[Panel], columns: usize) -> Result<()> {
+    use plotters::prelude::*;
+    register_font();
+    let fail = |e: String| Error::invalid("plot", path.display(), e, "check that the output folder is writable");
+    let columns = columns.max(1);
+    let rows = panels.len().div_ceil(columns).max(1);
+    let (width, header, row_height) = (560 * columns as u32, 70u32, 380u32);
+    let root = BitMapBackend::new(path, (width, header + row_height * rows as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
+    let (top, body) = root.split_vertically(header);
+    legend_row(&top, title, legend).map_err(|e| fail(e.to_string()))?;
+    for (area, panel) in body.split_evenly((rows, columns)).iter().zip(panels) {
+        loglog_panel(area, panel).map_err(|e| fail(e.to_string()))?;
+    }
+    root.present().map_err(|e| fail(e.to_string()))?;
+    Ok(())
+}
+
+/// How the k-th series of a panel is drawn, each so that it shows over those before it: the first thick
+/// and solid with filled dots, the second dashed with hollow squares, the rest thin with wide hollow
+/// rings.
+#[derive(Clone, Copy, PartialEq)]
+#[cfg(feature = "plots")]
+enum Stroke {
+    Solid,
+    Dashed,
+    Ringed,
+}
+
+#[cfg(feature = "plots")]
+fn panel_style(k: usize) -> (plotters::style::RGBAColor, u32, Stroke) {
+    use plotters::prelude::*;
+    match k {
+        0 => (RGBColor(31, 119, 180).to_rgba(), 3, Stroke::Solid),
+        1 => (RGBColor(214, 39, 40).to_rgba(), 2, Stroke::Dashed),
+        k => (Palette99::pick(k + 2).to_rgba(), 1, Stroke::Ringed),
+    }
+}
+
+/// The reference slopes' styles: (order, colour).
+#[cfg(feature = "plots")]
+const SLOPES: [(f64, plotters::style::RGBColor); 2] = [(1.0, plotters::style::RGBColor(150, 150, 150)), (2.0, plotters::style::RGBColor(90, 90, 90))];
+
+#[cfg(feature = "plots")]
+fn legend_row(
+    area: &plotters::drawing::DrawingArea<plotters::prelude::BitMapBackend<'_>, plotters::coord::Shift>,
+    title: &str,
+    legend: &[&str],
+) -> std::result::Result<(), DrawError> {
+    use plotters::prelude::*;
+    area.draw(&Text::new(title.to_string(), (16, 8), ("sans-serif", 22))).map_err(DrawError::of)?;
+    let mut x = 16;
+    let y = 50;
+    let font = ("sans-serif", 15);
+    for (k, name) in legend.iter().enumerate() {
+        let (colour, width, stroke_kind) = panel_style(k);
+        let stroke = colour.stroke_width(width);
+        match stroke_kind {
+            Stroke::Dashed => {
+                area.draw(&PathElement::new(vec![(x, y), (x + 10, y)], stroke)).map_err(DrawError::of)?;
+                area.draw(&PathElement::new(vec![(x + 16, y), (x + 26, y)], stroke)).map_err(DrawError::of)?;
+                area.draw(&Rectangle::new([(x + 9, y - 4), (x + 17, y + 4)], stroke)).map_err(DrawError::of)?;
+            }
+            Stroke::Solid => {
+                area.draw(&PathElement::new(vec![(x, y), (x + 26, y)], stroke)).map_err(DrawError::of)?;
+                area.draw(&Circle::new((x + 13, y), 4, colour.filled())).map_err(DrawError::of)?;
+            }
+            Stroke::Ringed => {
+                area.draw(&PathElement::new(vec![(x, y), (x + 26, y)], stroke)).map_err(DrawError::of)?;
+                area.draw(&Circle::new((x + 13, y), 7, colour.stroke_width(2))).map_err(DrawError::of)?;
+            }
+        }
+        area.draw(&Text::new(name.to_string(), (x + 34, y - 8), font)).map_err(DrawError::of)?;
+        x += 34 + 9 * name.len() as i32 + 24;
+    }
+    for (order, colour) in SLOPES {
+        area.draw(&PathElement::new(vec![(x, y), (x + 26, y)], colour.stroke_width(1))).map_err(DrawError::of)?;
+        area.draw(&Text::new(format!("slope {order:.0} (order {order:.0})"), (x + 34, y - 8), font)).map_err(DrawError::of)?;
+        x += 34 + 9 * 16 + 24;
+    }
+    Ok(())
+}
+
+#[cfg(feature = "plots")]
+fn loglog_panel(
+    area: &plotters::drawing::DrawingArea<plotters::prelude::BitMapBackend<'_>, plotters::coord::Shift>,
+    panel: &Panel,
+) -> std::result::Result<(), DrawError> {
+    use plotters::prelude::*;
+    let ok = |&(x, y): &(f64, f64)| x.is_finite() && y.is_finite() && x > 0.0 && y > 0.0;
+    let pts: Vec<(f64, f64)> = panel.series.iter().flat_map(|s| s.points.iter().copied()).filter(ok).collect();
+    if pts.is_empty() {
+        return Ok(());
+    }
+    let (x0, x1, y0, y1) = pts.iter().fold((f64::MAX, f64::MIN, f64::MAX, f64::MIN), |(a, b, c, d), &(x, y)| (a.min(x), b.max(x), c.min(y), d.max(y)));
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 14))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d((x0 / 1.5..x1 * 1.5).log_scale(), (y0 / 3.0..y1 * 3.0).log_scale())
+        .map_err(DrawError::of)?;
+    chart
+        .configure_mesh()
+        .x_desc(&panel.x_label)
+        .y_desc(&panel.y_label)
+        .x_labels(5)
+        .y_labels(6)
+        .x_label_formatter(&|v| format!("{v:.0e}"))
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(DrawError::of)?;
+    if panel.slopes {
+        // through the middle point of the first series, over its x span
+        let first: Vec<(f64, f64)> = panel.series.first().map(|s| s.points.iter().copied().filter(ok).collect()).unwrap_or_default();
+        if let Some(&(xa, ya)) = first.get(first.len() / 2) {
+            let (lo, hi) = first.iter().fold((f64::MAX, f64::MIN), |(a, b), &(x, _)| (a.min(x), b.max(x)));
+            for (order, colour) in SLOPES {
+                let line = [lo, hi].map(|x| (x, ya * (x / xa).powf(order)));
+                chart.draw_series(LineSeries::new(line, colour.stroke_width(1))).map_err(DrawError::of)?;
+            }
+        }
+    }
+    for (k, s) in panel.series.iter().enumerate() {
+        let (colour, width, stroke_kind) = panel_style(k);
+        let points: Vec<(f64, f64)> = s.points.iter().copied().filter(ok).collect();
+        let stroke = colour.stroke_width(width);
+        match stroke_kind {
+            Stroke::Dashed => {
+                chart.draw_series(DashedLineSeries::new(points.clone(), 8, 5, stroke)).map_err(DrawError::of)?;
+                chart
+                    .draw_series(points.iter().map(|&p| EmptyElement::at(p) + Rectangle::new([(-4, -4), (4, 4)], colour.stroke_width(2))))
+                    .map_err(DrawError::of)?;
+            }
+            Stroke::Solid => {
+                chart.draw_series(LineSeries::new(points.clone(), stroke)).map_err(DrawError::of)?;
+                chart.draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled()))).map_err(DrawError::of)?;
+            }
+            Stroke::Ringed => {
+                chart.draw_series(LineSeries::new(points.clone(), stroke)).map_err(DrawError::of)?;
+                chart.draw_series(points.iter().map(|&p| Circle::new(p, 7, colour.stroke_width(2)))).map_err(DrawError::of)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The embedded font, registered once for every chart.
+#[cfg(feature = "plots")]
+fn register_font() {
+    use plotters::prelude::*;
+    static FONT: std::sync::Once = std::sync::Once::new();
+    FONT.call_once(|| {
+        let bytes: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, bytes);
+    });
+}
+
+#[cfg(not(feature = "plots"))]
+pub fn loglog_panels(_path: &Path, _title: &str, _legend: &[&str], _panels: &[Panel], _columns: usize) -> Result<()> {
     Ok(())
 }
 
