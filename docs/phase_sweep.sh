@@ -1,38 +1,76 @@
 #!/usr/bin/env bash
-# Phase-angle study of the paper machine (presets/paper-table1.toml): one fill, then one spin per phase
-# angle from the same settled state, two at a time; writes docs/phase-sweep.md from the summaries.
+# Phase-angle study of the paper machine (presets/paper-table1.toml, 6000 media): the sweep
+# presets/sweeps/phase.toml (six phase angles, two seeds, one fill per seed, 2 s of spin per point, two
+# points at a time), its plots with each seed's range, and docs/phase-sweep.md with the table, the spread
+# and the conclusions in words, all from the sweep's results.csv.
 #
-#   docs/phase_sweep.sh                 # phases 0 45 67 90 135, 3 s of spinning each
-#   PHASES="0 90" DURATION=1 docs/phase_sweep.sh
+#   docs/phase_sweep.sh                 # ~25 min on 2 cores
+#   OUT=out/phase-sweep docs/phase_sweep.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/phase-sweep}
-DURATION=${DURATION:-3.0}
-PHASES=${PHASES:-0 45 67 90 135}
-cargo build --release --quiet
+cargo build --release --quiet --no-default-features --features plots
 B=./target/release/vibrobowl
-mkdir -p "$OUT"
-if [[ ! -f "$OUT/fill/settled.json" ]]; then
-  $B run presets/paper-table1.toml --headless --quiet --overwrite --duration 1e-4 --out "$OUT/fill"
-fi
-for p in $PHASES; do echo "$p"; done | xargs -P 2 -I{} $B run presets/paper-table1.toml --headless --quiet --overwrite \
-  --start-from "$OUT/fill/settled.json" --set drive.phase_deg={} --duration "$DURATION" --out "$OUT/phase-{}"
-python3 - "$OUT" "$DURATION" $PHASES <<'PY' > docs/phase-sweep.md
-import json, sys
-out, dur, phases = sys.argv[1], sys.argv[2], sys.argv[3:]
+$B sweep presets/sweeps/phase.toml --out "$OUT"
+$B sweep collect "$OUT" --plot rollover --plot amp_x --plot tilt_x
+mkdir -p docs/phase-sweep
+for f in results.png results_rollover.png results_amp_x.png results_tilt_x.png; do cp "$OUT/$f" docs/phase-sweep/; done
+python3 - "$OUT/results.csv" <<'PY' > docs/phase-sweep.md
+import csv, sys
+rows = [r for r in csv.DictReader(open(sys.argv[1])) if r["status"] == "completed"]
+phases = sorted({float(r["drive.phase_deg"]) for r in rows})
+seeds = sorted({r["seed"] for r in rows})
+def vals(p, key, scale=1.0):
+    return [scale * float(r[key]) for r in rows if float(r["drive.phase_deg"]) == p]
+def mean(v): return sum(v) / len(v)
+def spread(v): return max(v) - min(v)
+Q = [("circulation_m_s", 1e3, "circulation [mm/s]", 1), ("rollover_m_s", 1e3, "roll-over [mm/s]", 1),
+     ("amp_x_m", 1e3, "CG amplitude x [mm]", 3), ("amp_z_m", 1e3, "CG amplitude z [mm]", 4),
+     ("tilt_x_rad", 1e3, "tilt amplitude x [mrad]", 2), ("impact_speed_mean_m_s", 1.0, "wall impact speed mean [m/s]", 3)]
 print("# Phase-angle study of the paper machine\n")
-print(f"`docs/phase_sweep.sh` (presets/paper-table1.toml, 6000 media, one fill, {dur} s of spinning per phase;")
-print("averages over the whole shaft periods of the second half of each run). Circulation: mean azimuthal")
-print("velocity in the bowl frame, positive in the shaft's sense (counter-clockwise from above). Roll-over: mean")
-print("velocity round the bed's centroid in the trough cross-section, positive up the outer wall. Amplitudes:")
-print("first harmonic at the shaft speed of the CG displacement and rotation. Phase: the bottom weight leads.\n")
-print("| phase (deg) | circulation (mm/s) | roll-over (mm/s) | CG x, y, z (mm) | tilt x, y (mrad) | impacts/s | impact speed mean, p90 (m/s) | wall force mean (N) | wall s (two runs at a time) |")
-print("|---|---|---|---|---|---|---|---|---|")
+print(f"`docs/phase_sweep.sh`: the sweep `presets/sweeps/phase.toml` over presets/paper-table1.toml (6000 media,")
+print(f"Table 1's 146.9 rad/s), phase angles {', '.join(f'{p:g}' for p in phases)} deg, seeds {', '.join(seeds)} (one fill")
+print("each, shared by that seed's phases), 2 s of spin per point; statistics over the whole shaft periods of each")
+print("run's second half (23 periods). Circulation: mean azimuthal velocity in the bowl frame, positive in the shaft's")
+print("sense (counter-clockwise from above). Roll-over: mean velocity round the bed's centroid in the trough")
+print("cross-section, positive up the outer wall. Amplitudes: first harmonic at the shaft speed. Phase: the bottom")
+print("weight leads. Each cell: the mean over the seeds, and in brackets the two seeds' range (the study's error bar:")
+print("the seeds change the fill, not the machine, so the container's amplitudes hardly differ between them).\n")
+print("| phase [deg] | " + " | ".join(q[2] for q in Q) + " |")
+print("|---" * (len(Q) + 1) + "|")
 for p in phases:
-    s = json.load(open(f"{out}/phase-{p}/summary.json"))
-    m = s["machine"]; a = m["amplitude"]; w = m.get("wall_impacts") or {}
-    print(f"| {p} | {1e3*m['circulation']:.1f} | {1e3*m['rollover']:.1f} | {1e3*a[0]:.3f}, {1e3*a[1]:.3f}, {1e3*a[2]:.4f} | "
-          f"{1e3*a[3]:.2f}, {1e3*a[4]:.2f} | {w.get('impacts',0)/float(dur):.0f} | {w.get('impact_speed_mean',0):.3f}, {w.get('impact_speed_p90',0):.3f} | "
-          f"{w.get('normal_force_mean',0):.3f} | {s['wall_seconds']:.0f} |")
+    cells = []
+    for key, scale, _, digits in Q:
+        v = vals(p, key, scale)
+        cells.append(f"{mean(v):.{digits}f} ({min(v):.{digits}f} .. {max(v):.{digits}f})")
+    print(f"| {p:g} | " + " | ".join(cells) + " |")
+print("\n![circulation against phase angle, bars from seed to seed](phase-sweep/results.png)\n")
+print("![roll-over](phase-sweep/results_rollover.png) ![CG amplitude x](phase-sweep/results_amp_x.png) ![tilt amplitude x](phase-sweep/results_tilt_x.png)\n")
+circ = {p: mean(vals(p, "circulation_m_s", 1e3)) for p in phases}
+best = max(phases, key=lambda p: abs(circ[p]))
+worst_spread = max(spread(vals(p, "circulation_m_s", 1e3)) for p in phases)
+tilt = {p: mean(vals(p, "tilt_x_rad", 1e3)) for p in phases}
+amp = {p: mean(vals(p, "amp_x_m", 1e3)) for p in phases}
+lo, hi = phases[0], phases[-1]
+print("## What it says\n")
+print(f"- Of the phases run, the media circulate fastest at {best:g} deg ({circ[best]:.1f} mm/s; the sign is the sense: against the shaft),")
+print(f"  {abs(circ[best]) / abs(circ[lo]):.1f} times the {lo:g} deg value ({circ[lo]:.1f} mm/s) and {abs(circ[best]) / abs(circ[hi]):.1f} times the {hi:g} deg one ({circ[hi]:.1f} mm/s).")
+print(f"  The two seeds differ by at most {worst_spread:.1f} mm/s at any phase, so the ranking of the phases stands on")
+print("  both seeds" + ("." if all(abs(circ[best]) - abs(circ[p]) > spread(vals(p, 'circulation_m_s', 1e3)) for p in phases if p != best) else ", except where the ranges in the table overlap."))
+print(f"- The phase trades the container's sway for its rocking: the CG amplitude x falls from {amp[lo]:.3f} mm at {lo:g} deg")
+print(f"  to {amp[hi]:.3f} mm at {hi:g} deg while the tilt amplitude grows from {tilt[lo]:.2f} to {tilt[hi]:.2f} mrad: with the weights")
+print("  in phase the drive is a pure rotating force, and as they oppose it becomes a rotating moment.")
+near = min(phases, key=lambda p: abs(p - 67.0))
+if near == best:
+    k = phases.index(best)
+    around = [phases[i] for i in (k - 1, k + 1) if 0 <= i < len(phases)]
+    print(f"- The paper's 67 deg is the fastest of the phases run: the peak lies between {around[0]:g} and {around[-1]:g} deg, where")
+    print(f"  the circulation is {', '.join(f'{circ[p]:.1f}' for p in around)} mm/s.")
+else:
+    print(f"- The paper's 67 deg gives {circ[near]:.1f} mm/s, {100 * abs(circ[near]) / abs(circ[best]):.0f} % of the fastest circulation.")
+roll = max(abs(mean(vals(p, "rollover_m_s", 1e3))) for p in phases)
+print(f"- Roll-over stays below {roll:.1f} mm/s at every phase (against {abs(circ[best]):.0f} mm/s of circulation): in this partly")
+print("  filled bowl the bed hardly turns in its cross-section. What the phase does to a part's surface is in")
+print("  docs/finishing-study.md.")
 PY
-cat docs/phase-sweep.md
+echo "wrote docs/phase-sweep.md"

@@ -150,10 +150,12 @@ fn the_phase_sweep_preset_plans_the_phase_study() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/sweeps/phase.toml");
     let (sweep, dir) = vibrobowl::sweep::SweepFile::load(&path).unwrap();
     let plan = sweep.plan(&path, &dir).unwrap();
-    let phases: Vec<&str> = plan.points.iter().map(|p| p.inputs[0].1.as_str()).collect();
-    assert_eq!(phases, ["0", "45", "67", "90", "135"]);
+    // six phases, two seeds each
+    let phases: std::collections::BTreeSet<u32> = plan.points.iter().map(|p| p.inputs[0].1.parse().unwrap()).collect();
+    assert_eq!(phases.into_iter().collect::<Vec<_>>(), [0, 45, 67, 90, 135, 180]);
+    assert_eq!(plan.points.len(), 12);
     assert!(plan.shared_fill && plan.base.ends_with("presets/paper-table1.toml"));
-    assert_eq!(plan.duration, Some(3.0));
+    assert_eq!(plan.duration, Some(2.0));
 }
 
 /// A sweep of absurd size (a range of 4e9 steps, or values x repeats past the bound) is refused by name

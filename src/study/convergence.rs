@@ -368,6 +368,74 @@ fn at_default<'a>(problem: &str, rows: impl Iterator<Item = &'a Row>) -> String 
     }
 }
 
+/// The report's conclusions in words, from its rows: the orders observed, what the default dt costs in
+/// accuracy on the impacts and the container, and whether the loaded bowl's statistics resolve dt at all.
+fn conclusions(r: &Report) -> String {
+    let mut m = String::from("## What it says\n");
+    let range = |f: &dyn Fn(&Order) -> bool| {
+        let v: Vec<f64> = r.orders.iter().filter(|o| f(o)).map(|o| o.order).collect();
+        v.iter().copied().fold(None, |a: Option<(f64, f64)>, x| Some(a.map_or((x, x), |(lo, hi)| (lo.min(x), hi.max(x)))))
+    };
+    let impact = |o: &Order| o.problem.starts_with("Chung & Ooi") && o.quantity != "damped contact duration";
+    if let Some((lo, hi)) = range(&|o| impact(o) && o.integrator == "velocity Verlet") {
+        let _ = writeln!(
+            m,
+            "- On the elastic impacts (Chung & Ooi 1 and 2) velocity Verlet converges at second order: observed orders {lo:.2} to {hi:.2}. Symplectic Euler gives the same numbers there (both start force-free; see the notes)."
+        );
+    }
+    if let Some((lo, hi)) = range(&|o| o.quantity == "damped contact duration") {
+        let observed = if (hi - lo).abs() < 5e-3 { format!("{lo:.2}") } else { format!("{lo:.2} to {hi:.2}") };
+        let _ = writeln!(
+            m,
+            "- The damped contact (Chung & Ooi 3) converges at first order (observed {observed}): the damping force is taken from the half-step velocity."
+        );
+    }
+    let container = |i: &str| r.orders.iter().find(|o| o.problem.contains("container") && o.integrator == i).map(|o| o.order);
+    if let (Some(vv), Some(se)) = (container("velocity Verlet"), container("symplectic Euler")) {
+        let _ = writeln!(
+            m,
+            "- The empty container under the drive tells the integrators apart: velocity Verlet {vv:.2}, symplectic Euler {se:.2} (against the finest dt)."
+        );
+    }
+    let at = |p: &dyn Fn(&Row) -> bool, ratio: f64| {
+        r.rows
+            .iter()
+            .filter(|x| p(x) && x.ratio == ratio && x.reference_kind != "finest dt")
+            .map(|x| x.error)
+            .fold(None, |a: Option<f64>, e| Some(a.map_or(e, |a| a.max(e))))
+    };
+    if let Some(worst) = at(&|x| x.problem.starts_with("Chung & Ooi") && x.quantity != "damped contact duration" && x.integrator == "velocity Verlet", 20.0) {
+        let _ = writeln!(
+            m,
+            "- At t_c/20, the auto dt's contact bound, the impacts' durations, peak forces and restitution err by at most {worst:.1e}: the default dt meets a {} target{}.",
+            if worst <= 1e-2 { "1e-2" } else { "1e-1" },
+            if worst <= 1e-3 { " and a 1e-3 one" } else { ", not 1e-3 (the table gives the dt each target needs)" }
+        );
+    }
+    if let Some(worst) = at(&|x| x.problem.contains("container") && x.integrator == "velocity Verlet", 400.0) {
+        let _ = writeln!(m, "- At T/400, the auto dt's machine bound, the container's sway errs by {worst:.1e} against linear theory.");
+    }
+    for (q, label, unit) in [("circulation speed", "circulation", "m/s"), ("container amplitude x", "container amplitude", "m")] {
+        let default = r.rows.iter().find(|x| x.problem.contains("bowl") && x.quantity == q && x.ratio == 1.0);
+        let sd = r.bowl_spread.iter().find(|(name, ratio, _, _)| name == q && *ratio == 1.0).map(|s| s.3);
+        if let (Some(d), Some(sd)) = (default, sd) {
+            let diff = (d.value - d.reference).abs();
+            let verdict = if diff <= 2.0 * sd {
+                "within twice the spread across seeds: the default dt is as good as the statistics can tell"
+            } else {
+                "more than twice the spread across seeds: dt matters here"
+            };
+            let _ = writeln!(
+                m,
+                "- The loaded bowl's {label} at the default dt differs from the dt/4 run by {diff:.2e} {unit} (relative {:.1e}); the seeds spread by {sd:.2e} {unit} (sd): {verdict}.",
+                d.error
+            );
+        }
+    }
+    m.push('\n');
+    m
+}
+
 /// A short tag for an integrator in a panel's title.
 fn integrator_tag(integrator: &str) -> &'static str {
     match integrator {
@@ -431,6 +499,7 @@ fn markdown(opts: &Options, r: &Report) -> String {
     let _ = writeln!(m, "# Convergence study{}\n", if opts.quick { " (quick)" } else { "" });
     let _ = writeln!(m, "Made by `vibrobowl study convergence{}`; data in convergence.csv.\n", if opts.quick { " --quick" } else { "" });
     let _ = writeln!(m, "![error against dt](convergence_dt.png)\n\n![error against wall time](convergence_wall.png)\n");
+    m.push_str(&conclusions(r));
     let _ = writeln!(
         m,
         "## Observed order\nSlope of log error against log dt over the finer half of each ladder.\n\n| problem | quantity | integrator | order | ratios fitted |\n|---|---|---|---|---|"

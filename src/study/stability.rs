@@ -365,6 +365,45 @@ impl Balance {
     }
 }
 
+/// The report's conclusions in words, from the cases: how many came out as expected (and which did
+/// not), which the guards caught and why, how closely the driven energy balances closed, and the largest
+/// overlap a stable case reached.
+fn conclusions(cases: &[Case]) -> String {
+    let mut m = String::from("\n## What it says\n");
+    let count = |f: &dyn Fn(&Case) -> bool| cases.iter().filter(|c| f(c)).count();
+    let (stable, caught, corrupt) = (
+        count(&|c| c.outcome == Outcome::Stable),
+        count(&|c| matches!(c.outcome, Outcome::Caught { .. })),
+        count(&|c| matches!(c.outcome, Outcome::Corrupt(_))),
+    );
+    let unexpected: Vec<&str> = cases.iter().filter(|c| !c.as_expected()).map(|c| c.name.as_str()).collect();
+    let _ = writeln!(
+        m,
+        "- {} cases: {stable} stable, {caught} caught by a guard, {corrupt} corrupt; {}.",
+        cases.len(),
+        if unexpected.is_empty() { "every one as expected".to_string() } else { format!("not as expected: {}", unexpected.join(", ")) }
+    );
+    for c in cases {
+        if let Outcome::Caught { step, cause, .. } = &c.outcome {
+            let _ = writeln!(m, "- {} was caught at step {step}: {}.", c.name, cause.split(['\n', ':']).next().unwrap_or(cause));
+        }
+    }
+    let balances: Vec<(f64, &str)> =
+        cases.iter().filter(|c| c.outcome == Outcome::Stable).filter_map(|c| c.balance_error.map(|b| (b.abs(), c.name.as_str()))).collect();
+    if let Some((worst, name)) = balances.iter().copied().fold(None, |a: Option<(f64, &str)>, b| Some(a.map_or(b, |a| if b.0 > a.0 { b } else { a }))) {
+        let _ = writeln!(
+            m,
+            "- Every stable driven case closes its energy balance (drive and damper work against the change of mechanical energy and the contacts' dissipation) within {:.2} % of the drive's work ({} cases; the loosest: {name}): none gains energy it was not given.",
+            100.0 * worst,
+            balances.len()
+        );
+    }
+    if let Some(c) = cases.iter().filter(|c| c.outcome == Outcome::Stable).max_by(|a, b| a.max_overlap_ratio.total_cmp(&b.max_overlap_ratio)) {
+        let _ = writeln!(m, "- The largest overlap in a stable case is {:.3} R ({}), under the overlap guard's 0.5 R.", c.max_overlap_ratio, c.name);
+    }
+    m
+}
+
 /// Runs every case and writes stability.csv and stability.md to `opts.out`.
 pub fn run(opts: &Options) -> Result<Report> {
     std::fs::create_dir_all(&opts.out).map_err(|source| Error::Output { path: opts.out.clone(), source })?;
@@ -458,6 +497,7 @@ pub fn run(opts: &Options) -> Result<Report> {
             why
         );
     }
+    md.push_str(&conclusions(&report.cases));
     let save = |name: &str, text: &str| std::fs::write(opts.out.join(name), text).map_err(|source| Error::Output { path: opts.out.join(name), source });
     save("stability.csv", &csv)?;
     save("stability.md", &md)?;
