@@ -427,9 +427,10 @@ impl Scene {
 
     /// Memory the engine will take, roughly [bytes]: per-particle arrays plus ~8 listed pairs a particle.
     pub fn memory_estimate(&self) -> usize {
+        // a contact's history [bytes]: the tangential spring (24), EPSD's rolling and twisting torques (32)
         let history = match (self.contact.tangential, self.contact.rolling) {
             (TangentialKind::Off, _) => 0,
-            (_, RollingKind::Epsd) => 48,
+            (_, RollingKind::Epsd) => 56,
             _ => 24,
         };
         // wall-contact histories (two lists) are kept only for spheres touching a wall: about one each at most
