@@ -25,8 +25,8 @@ pub enum Command {
         /// Simulated seconds of the run stage (default: the scene's `duration`).
         #[arg(long, allow_negative_numbers = true)]
         duration: Option<f64>,
-        /// Worker threads (results are identical for any count).
-        #[arg(long, default_value_t = 1)]
+        /// Worker threads (default: every core this machine has; results are identical for any count).
+        #[arg(long, default_value_t = vibrobowl::runner::every_core())]
         threads: usize,
         /// The engine: cpu, or gpu (wgpu compute shaders, single precision; where no adapter or the scene's
         /// models are missing it says why and runs on the CPU).
@@ -157,8 +157,8 @@ pub enum Command {
     /// presets/bowl-small.toml.
     Gui {
         scene: Option<PathBuf>,
-        /// Worker threads of the simulation.
-        #[arg(long, default_value_t = 1)]
+        /// Worker threads of the simulation (default: every core this machine has).
+        #[arg(long, default_value_t = vibrobowl::runner::every_core())]
         threads: usize,
         /// The engine: cpu, or gpu (see `run --backend`).
         #[arg(long, value_enum, default_value_t = vibrobowl::runner::Backend::Cpu)]

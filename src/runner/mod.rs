@@ -30,6 +30,12 @@ pub enum Backend {
     Gpu,
 }
 
+/// The threads a run takes by default: every core this machine offers (the engine's results are the
+/// same for any count), 1 where the count cannot be read, 256 (the most a run takes) at most.
+pub fn every_core() -> usize {
+    std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get).min(256)
+}
+
 /// The stepper on `backend`. The GPU engine needs the `gpu` feature, an adapter and a scene it runs;
 /// where one is missing the CPU engine runs instead and the second value says why (for the user).
 pub fn build_stepper_on(scene: &Scene, world: World, threads: usize, backend: Backend) -> (Box<dyn Stepper>, Option<String>) {
