@@ -57,9 +57,11 @@ print(f"- Of the phases run, the media circulate fastest at {best:g} deg ({circ[
 print(f"  {abs(circ[best]) / abs(circ[lo]):.1f} times the {lo:g} deg value ({circ[lo]:.1f} mm/s) and {abs(circ[best]) / abs(circ[hi]):.1f} times the {hi:g} deg one ({circ[hi]:.1f} mm/s).")
 print(f"  The two seeds differ by at most {worst_spread:.1f} mm/s at any phase, so the ranking of the phases stands on")
 print("  both seeds" + ("." if all(abs(circ[best]) - abs(circ[p]) > spread(vals(p, 'circulation_m_s', 1e3)) for p in phases if p != best) else ", except where the ranges in the table overlap."))
-print(f"- The phase trades the container's sway for its rocking: the CG amplitude x falls from {amp[lo]:.3f} mm at {lo:g} deg")
-print(f"  to {amp[hi]:.3f} mm at {hi:g} deg while the tilt amplitude grows from {tilt[lo]:.2f} to {tilt[hi]:.2f} mrad: with the weights")
-print("  in phase the drive is a pure rotating force, and as they oppose it becomes a rotating moment.")
+trade = amp[hi] < amp[lo] and tilt[hi] > tilt[lo]
+print(f"- From {lo:g} to {hi:g} deg the CG amplitude x goes from {amp[lo]:.3f} to {amp[hi]:.3f} mm and the tilt amplitude from")
+print(f"  {tilt[lo]:.2f} to {tilt[hi]:.2f} mrad" + (": the phase trades the container's sway for its rocking (with the weights in phase the" if trade else "."))
+if trade:
+    print("  drive is a rotating force; as they oppose, a rotating moment).")
 near = min(phases, key=lambda p: abs(p - 67.0))
 if near == best:
     k = phases.index(best)

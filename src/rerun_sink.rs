@@ -290,7 +290,7 @@ fn log_frame(rec: &rerun::RecordingStream, s: &Snapshot, n: usize, speed_scale: 
     let ids = arrow::array::UInt32Array::from_iter_values(order.iter().map(|&k| s.ids.get(k).copied().unwrap_or(k as u32)));
     let ids = rerun::AnyValues::default().with_component_from_data("particle_id", Arc::new(ids));
     rec.log("world/media", &[&points as &dyn rerun::AsComponents, &ids])?;
-    let (f_lo, f_hi) = s.contacts.iter().fold((f32::MAX, 0.0f32), |(lo, hi), c| (lo.min(c.force), hi.max(c.force)));
+    let (f_lo, f_hi) = s.network_range().unwrap_or((0.0, 0.0));
     let span = (f_hi - f_lo).max(1e-12);
     rec.log(
         "world/contacts",

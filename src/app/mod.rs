@@ -85,9 +85,6 @@ pub struct Controls {
 /// Everything the app shows and controls, without the GPU parts (so the panels test without a GPU).
 pub struct AppState {
     pub presets: Vec<PathBuf>,
-    /// Where the preset menu looks for preset files (`presets`, beside the working folder); the
-    /// built-in presets stand in for those not there.
-    pub presets_dir: PathBuf,
     pub scene_path: PathBuf,
     pub sim: LiveHandle,
     pub latest: Arc<Snapshot>,
@@ -131,7 +128,6 @@ impl AppState {
         let latest = sim.latest();
         AppState {
             presets,
-            presets_dir: presets_dir.to_path_buf(),
             scene_path: scene_path.to_path_buf(),
             sim,
             latest,
@@ -338,13 +334,7 @@ impl AppState {
             ui.horizontal(|ui| {
                 ui.label("0");
                 let (rect, _) = ui.allocate_exact_size(egui::vec2(160.0, 12.0), egui::Sense::hover());
-                let steps = 32;
-                for k in 0..steps {
-                    let [r, g, b] = crate::io::viridis((k as f32 + 0.5) / steps as f32);
-                    let x0 = rect.left() + rect.width() * k as f32 / steps as f32;
-                    let cell = egui::Rect::from_min_max(egui::pos2(x0, rect.top()), egui::pos2(x0 + rect.width() / steps as f32 + 0.5, rect.bottom()));
-                    ui.painter().rect_filled(cell, 0.0, egui::Color32::from_rgb((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8));
-                }
+                paint_gradient(ui.painter(), rect, crate::io::viridis);
                 ui.label(format!("{top:.2e} {}", i.unit()));
             });
             ui.label(format!("{} per triangle, over {:.2} s of accounts", i.label(), self.latest.surfaces.first().map_or(0.0, |v| v.seconds)));
@@ -425,7 +415,7 @@ impl AppState {
             [("container displacement", "mm", displacement), ("container tilt", "mrad", tilt), ("flow speed", "mm/s", flow), ("kinetic energy", "J", energy)];
         ui.columns(plots.len(), |cols| {
             for (col, (title, unit, series)) in cols.iter_mut().zip(plots) {
-                plot_with_legend(col, title, unit, &series);
+                plot_with_legend(col, title, unit, series);
             }
         });
     }
@@ -473,17 +463,17 @@ struct Series {
 
 /// A plot with its title and unit above it and its series named in a row beside the title, outside the
 /// plotted area, so that no legend covers data.
-fn plot_with_legend(ui: &mut egui::Ui, title: &str, unit: &str, series: &[Series]) {
+fn plot_with_legend(ui: &mut egui::Ui, title: &str, unit: &str, series: Vec<Series>) {
     ui.horizontal_wrapped(|ui| {
         ui.strong(format!("{title} [{unit}]"));
-        for s in series {
+        for s in &series {
             ui.colored_label(s.colour, format!("\u{2014} {}", s.name));
         }
     });
     let height = (ui.available_height() - 4.0).max(60.0);
     Plot::new(title).height(height).x_axis_label("t [s]").y_axis_label(unit).show(ui, |p| {
         for s in series {
-            p.line(Line::new(s.name, s.points.clone()).color(s.colour));
+            p.line(Line::new(s.name, s.points).color(s.colour));
         }
     });
 }
@@ -560,20 +550,25 @@ fn colour_bars_overlay(painter: &egui::Painter, rect: egui::Rect, bars: &[view::
         let top = rect.bottom() - 12.0 - gap * (bars.len() - k) as f32 + 16.0;
         let left = rect.left() + 12.0;
         painter.text(egui::pos2(left, top - 2.0), egui::Align2::LEFT_BOTTOM, format!("{} [{}]", bar.label, bar.unit), font.clone(), text);
-        let steps = 32;
-        for i in 0..steps {
-            let [r, g, b] = (bar.map)((i as f32 + 0.5) / steps as f32);
-            let x0 = left + width * i as f32 / steps as f32;
-            let cell = egui::Rect::from_min_max(egui::pos2(x0, top), egui::pos2(x0 + width / steps as f32 + 0.5, top + height));
-            painter.rect_filled(cell, 0.0, egui::Color32::from_rgb((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8));
-        }
+        paint_gradient(painter, egui::Rect::from_min_size(egui::pos2(left, top), egui::vec2(width, height)), bar.map);
         let ends = egui::pos2(left + width + 6.0, top + height * 0.5);
         painter.text(ends, egui::Align2::LEFT_CENTER, format!("{} .. {}", engineering(bar.lo), engineering(bar.hi)), font.clone(), text);
     }
 }
 
+/// A colour map (t in [0, 1] -> sRGB) painted left to right across `rect`, in 32 cells.
+fn paint_gradient(painter: &egui::Painter, rect: egui::Rect, map: fn(f32) -> [f32; 3]) {
+    let steps = 32;
+    for k in 0..steps {
+        let [r, g, b] = map((k as f32 + 0.5) / steps as f32);
+        let x0 = rect.left() + rect.width() * k as f32 / steps as f32;
+        let cell = egui::Rect::from_min_max(egui::pos2(x0, rect.top()), egui::pos2(x0 + rect.width() / steps as f32 + 0.5, rect.bottom()));
+        painter.rect_filled(cell, 0.0, egui::Color32::from_rgb((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8));
+    }
+}
+
 /// A number for a readout: plain between 0.01 and 1e4, else in engineering notation (1.00e8).
-pub fn engineering(v: f32) -> String {
+fn engineering(v: f32) -> String {
     let a = v.abs();
     if a == 0.0 || (1e-2..1e4).contains(&a) { format!("{v:.3}") } else { format!("{v:.2e}") }
 }

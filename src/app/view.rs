@@ -273,9 +273,6 @@ pub fn colour_range(s: &Snapshot, settings: &ViewSettings) -> (f32, f32) {
 
 /// The value below which a fraction `q` of `values` lies (0 for none).
 fn percentile(values: &[f32], q: f32) -> f32 {
-    if values.is_empty() {
-        return 0.0;
-    }
     let mut v: Vec<f32> = values.iter().copied().filter(|x| x.is_finite()).collect();
     if v.is_empty() {
         return 0.0;
@@ -304,23 +301,17 @@ pub fn colour_bars(s: &Snapshot, settings: &ViewSettings) -> Vec<ColourBar> {
         ColourBy::Height => ColourBar { label: "media height", unit: "mm", lo: lo * 1e3, hi: hi * 1e3, map: crate::io::media_colour },
     };
     let mut bars = vec![media];
-    if let Some((lo, hi)) = network_range(s).filter(|_| settings.show_contacts) {
+    if let Some((lo, hi)) = s.network_range().filter(|_| settings.show_contacts) {
         bars.push(ColourBar { label: "contact force", unit: "N", lo, hi, map: crate::io::force_colour });
     }
     bars
-}
-
-/// The range of the contact forces drawn [N] (`None` without contacts).
-pub fn network_range(s: &Snapshot) -> Option<(f32, f32)> {
-    let (lo, hi) = s.contacts.iter().fold((f32::MAX, f32::MIN), |(lo, hi), c| (lo.min(c.force), hi.max(c.force)));
-    (lo <= hi).then_some((lo, hi))
 }
 
 /// The contact-force network as lines: width (1.5 to 6 px) and colour ([`crate::io::force_colour`]) by
 /// force over the range drawn, so the weakest and the strongest drawn contact span the whole scale
 /// whatever the bed's load.
 pub fn network_lines(s: &Snapshot, out: &mut Vec<LineInstance>) {
-    let Some((lo, hi)) = network_range(s) else { return };
+    let Some((lo, hi)) = s.network_range() else { return };
     let span = (hi - lo).max(1e-12);
     for c in &s.contacts {
         let t = (c.force - lo) / span;

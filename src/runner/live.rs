@@ -141,15 +141,6 @@ impl std::str::FromStr for NetworkThreshold {
     }
 }
 
-impl std::fmt::Display for NetworkThreshold {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            NetworkThreshold::StrongNetwork => f.write_str("mean"),
-            NetworkThreshold::Newtons(n) => write!(f, "{n}"),
-        }
-    }
-}
-
 /// The most contact lines a frame carries: a bed of 1e5 media has ~3e5 contacts, and a frame of them all
 /// costs the viewer more than it shows; the strongest are kept.
 pub const MAX_NETWORK_LINES: usize = 50_000;
@@ -206,6 +197,15 @@ pub struct ContactLine {
     /// Elastic normal force [N].
     pub force: f32,
     pub wall: bool,
+}
+
+impl Snapshot {
+    /// The range of the contact forces in the frame's force network [N] (`None` without contacts): the
+    /// ends of its width and colour scales, in the app and in Rerun.
+    pub fn network_range(&self) -> Option<(f32, f32)> {
+        let (lo, hi) = self.contacts.iter().fold((f32::MAX, f32::MIN), |(lo, hi), c| (lo.min(c.force), hi.max(c.force)));
+        (lo <= hi).then_some((lo, hi))
+    }
 }
 
 /// A wall as drawn: its shape and pose now, and its rest pose (for the magnified displacement).

@@ -407,9 +407,12 @@ fn conclusions(r: &Report) -> String {
     if let Some(worst) = at(&|x| x.problem.starts_with("Chung & Ooi") && x.quantity != "damped contact duration" && x.integrator == "velocity Verlet", 20.0) {
         let _ = writeln!(
             m,
-            "- At t_c/20, the auto dt's contact bound, the impacts' durations, peak forces and restitution err by at most {worst:.1e}: the default dt meets a {} target{}.",
-            if worst <= 1e-2 { "1e-2" } else { "1e-1" },
-            if worst <= 1e-3 { " and a 1e-3 one" } else { ", not 1e-3 (the table gives the dt each target needs)" }
+            "- At t_c/20, the auto dt's contact bound, the impacts' durations, peak forces and restitution err by at most {worst:.1e}: {}.",
+            match worst {
+                w if w <= 1e-3 => "the default dt meets the 1e-2 and the 1e-3 targets",
+                w if w <= 1e-2 => "the default dt meets a 1e-2 target, not 1e-3 (the table gives the dt each target needs)",
+                _ => "the default dt misses even the 1e-2 target (the table gives the dt each target needs)",
+            }
         );
     }
     if let Some(worst) = at(&|x| x.problem.contains("container") && x.integrator == "velocity Verlet", 400.0) {

@@ -391,9 +391,11 @@ fn conclusions(cases: &[Case]) -> String {
     let balances: Vec<(f64, &str)> =
         cases.iter().filter(|c| c.outcome == Outcome::Stable).filter_map(|c| c.balance_error.map(|b| (b.abs(), c.name.as_str()))).collect();
     if let Some((worst, name)) = balances.iter().copied().fold(None, |a: Option<(f64, &str)>, b| Some(a.map_or(b, |a| if b.0 > a.0 { b } else { a }))) {
+        // a balance that closes to 1 % is the study's criterion for a driven case that gained nothing
+        let verdict = if worst <= 0.01 { "none gains energy it was not given" } else { "one does not close: read its row" };
         let _ = writeln!(
             m,
-            "- Every stable driven case closes its energy balance (drive and damper work against the change of mechanical energy and the contacts' dissipation) within {:.2} % of the drive's work ({} cases; the loosest: {name}): none gains energy it was not given.",
+            "- Every stable driven case's energy balance (drive and damper work against the change of mechanical energy and the contacts' dissipation) closes within {:.2} % of the drive's work ({} cases; the loosest: {name}): {verdict}.",
             100.0 * worst,
             balances.len()
         );
