@@ -44,6 +44,10 @@ pub enum Command {
         /// Start from the settled.json of an earlier run (skips the fill and settle).
         #[arg(long, value_name = "FILE")]
         start_from: Option<PathBuf>,
+        /// With --start-from: let the bed settle again under this scene's contact parameters before the
+        /// spin (as the fill's settle stage), for a state settled with another stiffness or friction.
+        #[arg(long, requires = "start_from")]
+        resettle: bool,
         /// Write DIR/checkpoint.vbck every SECS of simulated run time.
         #[arg(long, allow_negative_numbers = true, value_name = "SECS")]
         checkpoint_every: Option<f64>,

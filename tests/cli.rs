@@ -174,6 +174,46 @@ fn start_from_a_settled_state_with_another_phase() {
     assert!(tilt_180 > 1.3 * tilt_0, "tilt amplitude at 180 deg {tilt_180} vs 0 deg {tilt_0}");
 }
 
+/// `--resettle`: a box bed settled at 5e7 Pa and spun (the box at rest) at 5e9 Pa starts with overlaps
+/// that hold 100 times the elastic energy the stiffer contacts would (Hertz: energy ~ E* delta^5/2 at a
+/// given overlap); released in the first steps they throw the media about: the bed's kinetic energy
+/// rises to 5.7 times its settled value within 10 ms. Re-settled under the new modulus first, the bed
+/// starts its run settled and stays within its own jitter (1.6 times at most, measured; bound 2, against
+/// 3 for the pop). Without --start-from the flag is refused by clap.
+#[test]
+fn resettle_lets_a_bed_from_a_softer_modulus_settle_before_the_spin() {
+    let box_bed = preset("box-settle.toml");
+    let quiet = ["--set", "fill.count=200", "--set", "fill.settle_time=1.0", "--set", "walls[0].motion.amplitude=[0.0,0.0,0.0]"];
+    let fill = tempfile::tempdir().unwrap();
+    let st = vibrobowl().args(["run", &box_bed, "--headless", "--quiet", "--duration", "1e-4"]).args(quiet).arg("--out").arg(fill.path()).status().unwrap();
+    assert!(st.success());
+    let spin = |resettle: bool| -> (serde_json::Value, f64, f64) {
+        let out = tempfile::tempdir().unwrap();
+        let mut c = vibrobowl();
+        c.args(["run", &box_bed, "--headless", "--quiet", "--duration", "0.01"]).args(quiet);
+        c.args(["--set", "materials[0].young_modulus=5e9", "--set", "materials[1].young_modulus=5e9", "--start-from"]).arg(fill.path().join("settled.json"));
+        if resettle {
+            c.arg("--resettle");
+        }
+        assert!(c.arg("--out").arg(out.path()).status().unwrap().success());
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.path().join("summary.json")).unwrap()).unwrap();
+        let ts = std::fs::read_to_string(out.path().join("timeseries.csv")).unwrap();
+        // (stage, kinetic energy) of each row
+        let rows: Vec<(String, f64)> =
+            ts.lines().skip(1).map(|l| (l.split(',').nth(1).unwrap().to_string(), l.split(',').nth(3).unwrap().parse().unwrap())).collect();
+        let settled = rows.iter().find(|r| r.0 == "start").unwrap().1;
+        (s, settled, rows.iter().filter(|r| r.0 == "run").map(|r| r.1).fold(0.0, f64::max))
+    };
+    let (plain, settled, popped) = spin(false);
+    assert!(plain["settle"].is_null(), "a plain --start-from does not settle");
+    assert!(popped > 3.0 * settled, "no pop without --resettle: {popped} J against {settled} J settled");
+    let (again, settled, kept) = spin(true);
+    assert_eq!(again["settle"]["settled"], true, "{}", again["settle"]);
+    assert!(kept < 2.0 * settled, "re-settled, the run's kinetic energy reaches {kept} J against {settled} J settled");
+    let o = vibrobowl().args(["run", &box_bed, "--headless", "--quiet", "--resettle"]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--start-from"));
+}
+
 /// The benchmark runs and prints its figures and ratios (a smoke test: speed is not asserted).
 #[test]
 fn bench_runs_and_prints_its_figures() {

@@ -235,7 +235,20 @@ fn the_small_bowl_circulates_in_a_steady_direction() {
         assert!(c.signum() == sign && c.abs() > 5e-3, "circulation per period {:?}", m.circulation_per_period);
     }
     assert!(m.rollover.abs() > 1e-3, "no roll-over: {}", m.rollover);
-    assert!(m.wall_impacts.unwrap().impacts > 0);
+    let w = m.wall_impacts.as_ref().unwrap();
+    assert!(w.impacts > 0);
+    // the spectra written beside the percentiles hold every impact and every wall-contact sample, and the
+    // median the summary names lies in the bin where the speed histogram's cumulative count passes half
+    let speeds = &w.spectra.impact_speed_counts;
+    assert_eq!(speeds.iter().map(|&c| c as u64).sum::<u64>(), w.impacts);
+    assert_eq!(w.spectra.normal_force_counts.iter().map(|&c| c as u64).sum::<u64>(), w.contact_samples);
+    let half = speeds.iter().scan(0u64, |acc, &c| {
+        *acc += c as u64;
+        Some(*acc)
+    });
+    let k = half.take_while(|&acc| 2 * acc < w.impacts).count();
+    let edge = |k: usize| w.spectra.impact_speed_lowest_edge_m_s * 10f64.powf(k as f64 / w.spectra.bins_per_decade as f64);
+    assert!(w.impact_speed_p50 > edge(k) && w.impact_speed_p50 < edge(k + 1), "p50 {} not in [{}, {}]", w.impact_speed_p50, edge(k), edge(k + 1));
     // the container moves about 1.3 mm (DESIGN.md's estimate, mass controlled)
     assert!(m.amplitude[0] > 5e-4 && m.amplitude[0] < 3e-3, "{:?}", m.amplitude);
     // a settled state was written and reads back

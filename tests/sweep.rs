@@ -145,6 +145,60 @@ fn a_job_array_runs_on_slurm_and_is_collected() {
     assert_eq!(std::fs::read_dir(out.join("slurm")).unwrap().count(), 2);
 }
 
+/// A key varied with `also` sets its companions to the same value (every material's modulus), and with
+/// `resettle` each point re-settles the shared fill under its own values: its summary reports that settle
+/// and its scene has the modulus on both materials. A resettle without a shared fill is refused by name.
+#[test]
+fn a_linked_modulus_reaches_every_material_and_each_point_resettles_the_shared_fill() {
+    let tmp = tempfile::tempdir().unwrap();
+    let vary =
+        "shared_fill = true\nresettle = true\n[[vary]]\nkey = \"materials[0].young_modulus\"\nalso = [\"materials[1].young_modulus\"]\nvalues = [1e8, 1e10]\n";
+    let file = sweep_file(tmp.path(), vary, "");
+    let out = tmp.path().join("out");
+    let o = vibrobowl().arg("sweep").arg(&file).arg("--out").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |id: &str, f: &str| std::fs::read_to_string(out.join("points").join(id).join(f)).unwrap();
+    // E* of a pair, from the scene report each point wrote
+    let e_star = |id: &str, pair: &str| -> f64 {
+        let scene = read(id, "scene.txt");
+        let line = scene.lines().find(|l| l.trim_start().starts_with(pair)).unwrap_or_else(|| panic!("{pair} in\n{scene}"));
+        line.split("E* = ").nth(1).unwrap().split_whitespace().next().unwrap().parse().unwrap()
+    };
+    for pair in ["media / media:", "media / bowl:"] {
+        let ratio = e_star("p0001", pair) / e_star("p0000", pair);
+        assert!((ratio - 100.0).abs() < 1e-6, "{pair} E* ratio {ratio}: the modulus did not reach both materials");
+    }
+    for id in ["p0000", "p0001"] {
+        let s: serde_json::Value = serde_json::from_str(&read(id, "summary.json")).unwrap();
+        assert_eq!(s["status"], "completed", "{id}");
+        assert!(s["settle"]["steps"].as_u64().unwrap() > 0, "{id} did not re-settle: {}", s["settle"]);
+        assert!(out.join("points").join(id).join("settled.json").exists(), "{id}: the re-settled state is written");
+    }
+    // the stiffer point's dt is a tenth of the softer one's (dt ~ E^-1/2 at a tenth of the Rayleigh time)
+    let dt = |id: &str| -> f64 { serde_json::from_str::<serde_json::Value>(&read(id, "summary.json")).unwrap()["dt"].as_f64().unwrap() };
+    let ratio = dt("p0000") / dt("p0001");
+    assert!((ratio - 10.0).abs() < 0.5, "dt ratio {ratio}");
+    // the wall spectra of each set of inputs, fractions summing to one per quantity (no impacts lost)
+    let spectra = std::fs::read_to_string(out.join("spectra.csv")).unwrap();
+    for q in [",impact_speed_m_s,", ",normal_force_n,"] {
+        for e in ["100000000.0", "10000000000.0"] {
+            let sum: f64 = spectra
+                .lines()
+                .filter(|l| l.contains(q) && l.contains(&format!("={e}\"")))
+                .map(|l| l.rsplit(',').next().unwrap().parse::<f64>().unwrap())
+                .sum();
+            assert!((sum - 1.0).abs() < 1e-9, "{q} at E = {e}: fractions sum to {sum}");
+        }
+    }
+    if cfg!(feature = "plots") {
+        assert!(std::fs::read(out.join("spectra.png")).unwrap().starts_with(b"\x89PNG"));
+    }
+    let lone = sweep_file(tmp.path(), "resettle = true\n[[vary]]\nkey = \"drive.phase_deg\"\nvalues = [0]\n", "");
+    let o = vibrobowl().arg("sweep").arg(&lone).arg("--out").arg(tmp.path().join("lone")).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("resettle") && e.contains("shared_fill"), "{e}");
+}
+
 #[test]
 fn the_phase_sweep_preset_plans_the_phase_study() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/sweeps/phase.toml");

@@ -145,12 +145,19 @@ impl ImpactHistogram {
             normal_force_p50: fp(0.5),
             normal_force_p90: fp(0.9),
             normal_force_p99: fp(0.99),
+            spectra: ImpactSpectra {
+                bins_per_decade: 10,
+                impact_speed_lowest_edge_m_s: 10f64.powf(SPEED_LO),
+                impact_speed_counts: self.speed_bins.to_vec(),
+                normal_force_lowest_edge_n: 10f64.powf(FORCE_LO),
+                normal_force_counts: self.force_bins.to_vec(),
+            },
         }
     }
 }
 
 /// Wall-impact statistics for a report (speeds in m/s, forces in N; percentiles to a tenth of a decade).
-#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct ImpactSummary {
     pub impacts: u64,
     pub impact_speed_mean: f64,
@@ -162,6 +169,20 @@ pub struct ImpactSummary {
     pub normal_force_p50: f64,
     pub normal_force_p90: f64,
     pub normal_force_p99: f64,
+    /// The histograms themselves (the spectra a report plots).
+    pub spectra: ImpactSpectra,
+}
+
+/// [`ImpactHistogram`]'s bins as written to `summary.json`: bin k of a quantity spans
+/// `lowest_edge * 10^(k / bins_per_decade)` to the next edge; the first bin also holds everything below,
+/// the last everything above. Force counts are wall-contact steps (a time-weighted distribution).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct ImpactSpectra {
+    pub bins_per_decade: u32,
+    pub impact_speed_lowest_edge_m_s: f64,
+    pub impact_speed_counts: Vec<u32>,
+    pub normal_force_lowest_edge_n: f64,
+    pub normal_force_counts: Vec<u32>,
 }
 
 /// Bulk flow of the media in the bowl, measured in the bowl's frame (velocities relative to the wall):

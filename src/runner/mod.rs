@@ -201,6 +201,9 @@ pub struct RunOptions {
     pub progress: bool,
     /// Start from a settled state (skips fill and settle).
     pub start_from: Option<PathBuf>,
+    /// With `start_from`: settle that state again under this scene before the spin (a bed settled with
+    /// another modulus holds that modulus' overlaps; at a 3000x stiffer one they would throw it up).
+    pub resettle: bool,
     /// Write `checkpoint.vbck` every this many simulated seconds of the run stage.
     pub checkpoint_every: Option<f64>,
     /// Continue a run from its checkpoint (in the same output folder: its CSVs are cut back to the
@@ -222,6 +225,7 @@ impl RunOptions {
             threads: 1,
             progress: false,
             start_from: None,
+            resettle: false,
             checkpoint_every: None,
             resume: None,
             vtk_every: None,
@@ -315,12 +319,24 @@ fn fill_height(scene: &Scene, f: &crate::scene::FillSpec) -> f64 {
 
 /// Lets the fill settle under gravity until its kinetic energy is below 1/2 M v_s^2 or the time limit.
 pub fn settle(scene: &Scene, stepper: &mut dyn Stepper, on_sample: &mut dyn FnMut(&dyn Stepper) -> Result<()>) -> Result<Option<SettleReport>> {
+    settle_from(scene, stepper, false, on_sample)
+}
+
+/// [`settle`]; `from_rest`: the media lie settled already (a `--resettle` start), so the watch does not
+/// wait for them to fall first: the bed is settled as soon as its energy is under the threshold.
+fn settle_from(
+    scene: &Scene,
+    stepper: &mut dyn Stepper,
+    from_rest: bool,
+    on_sample: &mut dyn FnMut(&dyn Stepper) -> Result<()>,
+) -> Result<Option<SettleReport>> {
     let Some(f) = scene.fill.filter(|f| f.settle_time > 0.0) else {
         return Ok(None);
     };
     let dt = stepper.dt();
     let total = (f.settle_time / dt).ceil() as u64;
     let mut watch = SettleWatch::new(scene, stepper.world(), &f);
+    watch.moved |= from_rest;
     let check = ((scene.output.timeseries_every / dt).round() as u64).clamp(1, 1000);
     let start = stepper.world().step;
     let mut settled = false;
@@ -516,8 +532,9 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
                     send_frame(k, stepper.as_ref(), scene, &mut sink_forces, &mut sink_seconds)?;
                     next_frame_time = stepper.world().time + k.interval();
                 }
-                if opts.start_from.is_none() {
-                    summary.settle = settle(scene, stepper.as_mut(), &mut |s| {
+                if opts.start_from.is_none() || opts.resettle {
+                    let from_rest = opts.start_from.is_some();
+                    summary.settle = settle_from(scene, stepper.as_mut(), from_rest, &mut |s| {
                         interrupted()?;
                         if let Some(k) = sink.as_deref_mut()
                             && s.world().time >= next_frame_time - 1e-12

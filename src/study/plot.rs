@@ -50,6 +50,8 @@ fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Serie
         y0 = y0.min(y);
         y1 = y1.max(y);
     }
+    // an input over two decades or more (a modulus from 1e7 to 3e11) reads on a log axis
+    let log_x = !log && x0 > 0.0 && x1 >= 100.0 * x0;
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
     let mut builder = ChartBuilder::on(&root);
@@ -105,6 +107,11 @@ fn chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Serie
     if log {
         let c = builder.build_cartesian_2d((x0 / 1.5..x1 * 1.5).log_scale(), (y0 / 3.0..y1 * 3.0).log_scale()).map_err(|e| fail(e.to_string()))?;
         draw(c, x_label, y_label, series, ranges, &ok, &|v| format!("{v:.0e}")).map_err(|e| fail(e.to_string()))?;
+    } else if log_x {
+        let dy = (y1 - y0).abs().max(1e-12) * 0.1;
+        let c = builder.build_cartesian_2d((x0 / 1.5..x1 * 1.5).log_scale(), RangedCoordf64::from(y0 - dy..y1 + dy)).map_err(|e| fail(e.to_string()))?;
+        draw(c, x_label, y_label, series, ranges, &ok, &|v| if *v >= 1e4 || *v < 1e-2 { format!("{v:.0e}") } else { format!("{v:.3}") })
+            .map_err(|e| fail(e.to_string()))?;
     } else {
         let (dx, dy) = ((x1 - x0).abs().max(1e-12) * 0.05, (y1 - y0).abs().max(1e-12) * 0.1);
         let c = builder
@@ -157,7 +164,7 @@ pub fn loglog_panels(path: &Path, title: &str, legend: &[&str], panels: &[Panel]
     let root = BitMapBackend::new(path, (width, header + row_height * rows as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
     let (top, body) = root.split_vertically(header);
-    legend_row(&top, title, legend).map_err(|e| fail(e.to_string()))?;
+    legend_row(&top, title, legend, panels.iter().any(|p| p.slopes)).map_err(|e| fail(e.to_string()))?;
     for (area, panel) in body.split_evenly((rows, columns)).iter().zip(panels) {
         loglog_panel(area, panel).map_err(|e| fail(e.to_string()))?;
     }
@@ -195,6 +202,7 @@ fn legend_row(
     area: &plotters::drawing::DrawingArea<plotters::prelude::BitMapBackend<'_>, plotters::coord::Shift>,
     title: &str,
     legend: &[&str],
+    slopes: bool,
 ) -> std::result::Result<(), DrawError> {
     use plotters::prelude::*;
     area.draw(&Text::new(title.to_string(), (16, 8), ("sans-serif", 22))).map_err(DrawError::of)?;
@@ -222,7 +230,7 @@ fn legend_row(
         area.draw(&Text::new(name.to_string(), (x + 34, y - 8), font)).map_err(DrawError::of)?;
         x += 34 + 9 * name.len() as i32 + 24;
     }
-    for (order, colour) in SLOPES {
+    for (order, colour) in SLOPES.into_iter().filter(|_| slopes) {
         area.draw(&PathElement::new(vec![(x, y), (x + 26, y)], colour.stroke_width(1))).map_err(DrawError::of)?;
         area.draw(&Text::new(format!("slope {order:.0} (order {order:.0})"), (x + 34, y - 8), font)).map_err(DrawError::of)?;
         x += 34 + 9 * 16 + 24;

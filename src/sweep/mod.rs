@@ -40,6 +40,10 @@ pub struct SweepFile {
     /// Fill once with the base scene, and start every point from that settled state.
     #[serde(default)]
     pub shared_fill: bool,
+    /// With `shared_fill`: each point lets the shared bed settle again under its own values before its
+    /// spin (`run --resettle`), for varied keys that change the settled bed (stiffness, friction).
+    #[serde(default)]
+    pub resettle: bool,
     /// Worker processes for local runs.
     #[serde(default = "one")]
     pub workers: u32,
@@ -61,6 +65,9 @@ fn one() -> u32 {
 #[serde(deny_unknown_fields)]
 pub struct Vary {
     pub key: String,
+    /// Keys set to the same value as `key` at every point (one modulus for every material).
+    #[serde(default)]
+    pub also: Vec<String>,
     pub values: Option<Vec<toml::Value>>,
     pub range: Option<Range>,
 }
@@ -112,8 +119,13 @@ pub struct Plan {
     pub duration: Option<f64>,
     pub set: Vec<String>,
     pub shared_fill: bool,
+    #[serde(default)]
+    pub resettle: bool,
     pub threads: u32,
     pub keys: Vec<String>,
+    /// The keys each varied key sets too (`Vary::also`), in the order of `keys`.
+    #[serde(default)]
+    pub also: Vec<Vec<String>>,
     pub points: Vec<Point>,
     pub plot: Option<String>,
 }
@@ -147,6 +159,14 @@ impl SweepFile {
         let base = base.canonicalize().map_err(|source| Error::Io { path: base.clone(), source })?;
         if self.repeats == 0 || self.workers == 0 || self.threads == 0 {
             return Err(bad("repeats/workers/threads", 0, "must be at least 1", "remove the key or give 1 or more"));
+        }
+        if self.resettle && !self.shared_fill {
+            return Err(bad(
+                "resettle",
+                true,
+                "re-settles a shared fill, and this sweep fills each point itself",
+                "add shared_fill = true, or remove resettle",
+            ));
         }
         // each varied key's values as TOML text (grid) or its interval (sampling)
         type Column = (String, Option<Vec<String>>, Option<(f64, f64)>);
@@ -251,8 +271,10 @@ impl SweepFile {
             duration: self.duration,
             set: self.set.clone(),
             shared_fill: self.shared_fill,
+            resettle: self.resettle,
             threads: self.threads,
             keys,
+            also: self.vary.iter().map(|v| v.also.clone()).collect(),
             points,
             plot: self.plot.clone(),
         };
@@ -269,7 +291,11 @@ impl SweepFile {
 impl Plan {
     pub fn overrides(&self, p: &Point) -> Vec<String> {
         let mut o = self.set.clone();
-        o.extend(p.inputs.iter().map(|(k, v)| format!("{k}={v}")));
+        for (k, (key, v)) in p.inputs.iter().enumerate() {
+            for key in std::iter::once(key).chain(self.also.get(k).into_iter().flatten()) {
+                o.push(format!("{key}={v}"));
+            }
+        }
         if let Some(s) = p.seed {
             o.push(format!("seed={s}"));
         }
@@ -307,6 +333,9 @@ impl Plan {
         }
         if self.shared_fill {
             a.extend(["--start-from".into(), fill_dir(dir, p.seed).join("settled.json").display().to_string()]);
+            if self.resettle {
+                a.push("--resettle".into());
+            }
         }
         for o in self.overrides(p) {
             a.extend(["--set".into(), o]);
@@ -476,6 +505,16 @@ pub struct ResultRow {
     /// Wall impacts counted over the spin, and their mean normal speed [m/s].
     pub wall_impacts: f64,
     pub impact_speed_mean: f64,
+    /// Wall impact speed's median and 90th percentile [m/s]; wall contacts' normal force (by contact
+    /// time) median, 90th and 99th percentile [N] (`summary.json` machine.wall_impacts).
+    pub impact_speed_p50: f64,
+    pub impact_speed_p90: f64,
+    pub normal_force_p50: f64,
+    pub normal_force_p90: f64,
+    pub normal_force_p99: f64,
+    /// The point's time step [s] and steps (fill, settle and spin).
+    pub dt: f64,
+    pub steps: f64,
     pub wall_seconds: f64,
     pub particle_steps_per_second: f64,
     /// Each accounted surface's summary (summary.json `surfaces`), by name.
@@ -546,6 +585,12 @@ fn collect_rows(dir: &Path) -> Result<Vec<ResultRow>> {
             }
             r.wall_impacts = m["wall_impacts"]["impacts"].as_f64().unwrap_or(f64::NAN);
             r.impact_speed_mean = m["wall_impacts"]["impact_speed_mean"].as_f64().unwrap_or(f64::NAN);
+            let impacts = |k: &str| m["wall_impacts"][k].as_f64().unwrap_or(f64::NAN);
+            (r.impact_speed_p50, r.impact_speed_p90) = (impacts("impact_speed_p50"), impacts("impact_speed_p90"));
+            (r.normal_force_p50, r.normal_force_p90, r.normal_force_p99) =
+                (impacts("normal_force_p50"), impacts("normal_force_p90"), impacts("normal_force_p99"));
+            r.dt = v["dt"].as_f64().unwrap_or(f64::NAN);
+            r.steps = v["steps"].as_f64().unwrap_or(f64::NAN);
             if let Some(list) = v["surfaces"].as_array() {
                 r.surfaces = list.iter().map(|x| (x["name"].as_str().unwrap_or("?").to_string(), x.clone())).collect();
             }
@@ -558,7 +603,78 @@ fn collect_rows(dir: &Path) -> Result<Vec<ResultRow>> {
         rows.push(r);
     }
     write_results(dir, &plan, &rows)?;
+    write_spectra(dir, &plan)?;
     Ok(rows)
+}
+
+/// One histogram of `summary.json`'s machine.wall_impacts.spectra: its lowest edge and counts.
+fn spectrum(v: &serde_json::Value, edge: &str, counts: &str) -> Option<(f64, Vec<u64>)> {
+    let s = &v["machine"]["wall_impacts"]["spectra"];
+    Some((s[edge].as_f64()?, s[counts].as_array()?.iter().map(|c| c.as_u64().unwrap_or(0)).collect()))
+}
+
+/// The wall's impact-speed and normal-force spectra of every completed point, the seeds of one set of
+/// inputs pooled: `spectra.csv` (each bin's edges, count and fraction of the set's total) and, with the
+/// `plots` feature, `spectra.png` (the fractions on log axes, a line per set of inputs).
+fn write_spectra(dir: &Path, plan: &Plan) -> Result<()> {
+    const QUANTITIES: [(&str, &str, &str, &str); 2] = [
+        ("impact_speed_m_s", "impact_speed_lowest_edge_m_s", "impact_speed_counts", "wall impact speed [m/s]"),
+        ("normal_force_n", "normal_force_lowest_edge_n", "normal_force_counts", "wall contact normal force [N]"),
+    ];
+    // (inputs, per quantity (lowest edge, pooled counts))
+    let mut sets: Vec<(Vec<(String, String)>, Vec<(f64, Vec<u64>)>)> = Vec::new();
+    for p in &plan.points {
+        let Ok(text) = std::fs::read_to_string(dir.join("points").join(&p.id).join("summary.json")) else { continue };
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else { continue };
+        let Some(found) = QUANTITIES.iter().map(|q| spectrum(&v, q.1, q.2)).collect::<Option<Vec<_>>>() else { continue };
+        if v["status"] != "completed" {
+            continue;
+        }
+        match sets.iter_mut().find(|s| s.0 == p.inputs) {
+            Some(set) => {
+                for ((_, pooled), (_, counts)) in set.1.iter_mut().zip(&found) {
+                    pooled.iter_mut().zip(counts).for_each(|(a, b)| *a += b);
+                }
+            }
+            None => sets.push((p.inputs.clone(), found)),
+        }
+    }
+    let mut csv = String::from("inputs,quantity,bin_low,bin_high,count,fraction\n");
+    let per_decade = 10.0;
+    let mut panels: Vec<crate::study::plot::Panel> = QUANTITIES
+        .iter()
+        .map(|q| crate::study::plot::Panel {
+            title: q.3.to_string(),
+            x_label: q.3.to_string(),
+            y_label: if q.0.starts_with("impact") { "fraction of impacts per bin".into() } else { "fraction of contact time per bin".into() },
+            series: Vec::new(),
+            slopes: false,
+        })
+        .collect();
+    let label = |inputs: &[(String, String)]| inputs.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(" ");
+    for (inputs, found) in &sets {
+        for (q, ((lo, counts), panel)) in QUANTITIES.iter().zip(found.iter().zip(&mut panels)) {
+            let total: u64 = counts.iter().sum();
+            let mut points = Vec::new();
+            for (k, &c) in counts.iter().enumerate() {
+                let (a, b) = (lo * 10f64.powf(k as f64 / per_decade), lo * 10f64.powf((k + 1) as f64 / per_decade));
+                let fraction = if total > 0 { c as f64 / total as f64 } else { 0.0 };
+                let _ = writeln!(csv, "\"{}\",{},{a:e},{b:e},{c},{fraction:e}", label(inputs), q.0);
+                if c > 0 {
+                    points.push(((a * b).sqrt(), fraction));
+                }
+            }
+            panel.series.push(crate::study::plot::Series { label: label(inputs), points });
+        }
+    }
+    let path = dir.join("spectra.csv");
+    std::fs::write(&path, csv).map_err(|source| Error::Output { path, source })?;
+    let names: Vec<String> = sets.iter().map(|s| label(&s.0)).collect();
+    let legend: Vec<&str> = names.iter().map(String::as_str).collect();
+    if !sets.is_empty() {
+        crate::study::plot::loglog_panels(&dir.join("spectra.png"), "wall spectra (seeds pooled)", &legend, &panels, 2)?;
+    }
+    Ok(())
 }
 
 fn write_results(dir: &Path, plan: &Plan, rows: &[ResultRow]) -> Result<()> {
@@ -567,6 +683,7 @@ fn write_results(dir: &Path, plan: &Plan, rows: &[ResultRow]) -> Result<()> {
         let _ = write!(csv, ",{k}");
     }
     csv.push_str(",status,circulation_m_s,rollover_m_s,amp_x_m,amp_y_m,amp_z_m,tilt_x_rad,tilt_y_rad,wall_impacts,impact_speed_mean_m_s,wall_seconds,particle_steps_per_second");
+    csv.push_str(",impact_speed_p50_m_s,impact_speed_p90_m_s,normal_force_p50_n,normal_force_p90_n,normal_force_p99_n,dt_s,steps");
     // the surfaces of the first point that has any (every point runs the same scene's walls)
     let surface_names: Vec<String> = rows.iter().find(|r| !r.surfaces.is_empty()).map(|r| r.surfaces.iter().map(|s| s.0.clone()).collect()).unwrap_or_default();
     for n in &surface_names {
@@ -602,6 +719,11 @@ fn write_results(dir: &Path, plan: &Plan, rows: &[ResultRow]) -> Result<()> {
             csv,
             ",{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:.3},{:e}",
             r.status, r.circulation, r.rollover, a[0], a[1], a[2], a[3], a[4], r.wall_impacts, r.impact_speed_mean, r.wall_seconds, r.particle_steps_per_second
+        );
+        let _ = write!(
+            csv,
+            ",{:e},{:e},{:e},{:e},{:e},{:e},{}",
+            r.impact_speed_p50, r.impact_speed_p90, r.normal_force_p50, r.normal_force_p90, r.normal_force_p99, r.dt, r.steps
         );
         for n in &surface_names {
             for m in SURFACE_COLUMNS {
