@@ -205,7 +205,8 @@ pub enum SweepAction {
     Collect {
         dir: PathBuf,
         /// Also plot these outputs, each to results_OUTPUT.png (circulation, rollover, amp_x, amp_z,
-        /// tilt_x, or a surface metric NAME.METRIC such as ring.sliding_work_per_area_j_m2).
+        /// tilt_x, the wall's impact_speed_mean|p50|p90 and normal_force_p50|p90|p99, or a surface
+        /// metric NAME.METRIC such as ring.sliding_work_per_area_j_m2).
         #[arg(long = "plot", value_name = "OUTPUT")]
         plots: Vec<String>,
     },

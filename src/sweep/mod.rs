@@ -766,6 +766,12 @@ fn plot(path: &Path, plan: &Plan, rows: &[ResultRow], x_key: &str, series_key: O
             "amp_x" => r.amplitude[0] * 1e3,
             "amp_z" => r.amplitude[2] * 1e3,
             "tilt_x" => r.amplitude[3] * 1e3,
+            "impact_speed_mean" => r.impact_speed_mean,
+            "impact_speed_p50" => r.impact_speed_p50,
+            "impact_speed_p90" => r.impact_speed_p90,
+            "normal_force_p50" => r.normal_force_p50,
+            "normal_force_p90" => r.normal_force_p90,
+            "normal_force_p99" => r.normal_force_p99,
             o if o.contains('.') => r.surface_metric(o),
             _ => return None,
         };
@@ -814,6 +820,10 @@ fn plot(path: &Path, plan: &Plan, rows: &[ResultRow], x_key: &str, series_key: O
         "mrad"
     } else if output.starts_with("amp") {
         "mm"
+    } else if output.starts_with("impact_speed") {
+        "m/s"
+    } else if output.starts_with("normal_force") {
+        "N"
     } else {
         "mm/s"
     };
