@@ -28,8 +28,9 @@ pub enum Command {
         /// Worker threads (default: every core this machine has; results are identical for any count).
         #[arg(long, default_value_t = vibrobowl::runner::every_core())]
         threads: usize,
-        /// The engine: cpu, or gpu (wgpu compute shaders, single precision; where no adapter or the scene's
-        /// models are missing it says why and runs on the CPU).
+        /// The engine: cpu, gpu (wgpu compute shaders, single precision; where no adapter or the scene's
+        /// models are missing it says why and runs on the CPU), or auto (gpu on a hardware GPU adapter,
+        /// else cpu). cpu by default, so that batch results are f64 and the same on every machine.
         #[arg(long, value_enum, default_value_t = vibrobowl::runner::Backend::Cpu)]
         backend: vibrobowl::runner::Backend,
         /// Override a scene key, e.g. --set materials[0].friction=0.5 (repeatable).
@@ -158,14 +159,15 @@ pub enum Command {
         dry_run: bool,
     },
     /// Open the interactive app (needs a build with the `gui` feature); the default scene is
-    /// presets/bowl-small.toml.
+    /// presets/bowl-filled.toml.
     Gui {
         scene: Option<PathBuf>,
         /// Worker threads of the simulation (default: every core this machine has).
         #[arg(long, default_value_t = vibrobowl::runner::every_core())]
         threads: usize,
-        /// The engine: cpu, or gpu (see `run --backend`).
-        #[arg(long, value_enum, default_value_t = vibrobowl::runner::Backend::Cpu)]
+        /// The engine: auto (the GPU engine on a hardware GPU adapter, not a software rasteriser; else
+        /// the CPU engine), cpu or gpu (see `run --backend`).
+        #[arg(long, value_enum, default_value_t = vibrobowl::runner::Backend::Auto)]
         backend: vibrobowl::runner::Backend,
         /// Time the simulation for SECS without a window, then SECS with it, print both and close.
         #[arg(long, value_name = "SECS")]

@@ -177,7 +177,7 @@ fn main() -> ExitCode {
         None | Some(Command::Gui { .. }) => {
             let (scene, threads, backend, measure) = match cli.command {
                 Some(Command::Gui { scene, threads, backend, measure }) => (scene, threads.clamp(1, 256), backend, measure),
-                _ => (None, runner::every_core(), runner::Backend::Cpu, None),
+                _ => (None, runner::every_core(), runner::Backend::Auto, None),
             };
             return open_app(scene, threads, backend, measure);
         }

@@ -240,7 +240,7 @@ fn the_presets_are_built_in_and_a_missing_file_says_not_found() {
     let scene = vibrobowl::app::scene_source(&missing).scene(None, None).unwrap();
     assert_eq!(scene.name, "small bowl (paper machine, 300 media)");
     let list = vibrobowl::app::list_presets(&missing, &dir.path().join("presets"));
-    for name in ["bowl-small.toml", "box-settle.toml", "paper-table1.toml", "bowl-small-prescribed.toml"] {
+    for name in ["bowl-filled.toml", "bowl-small.toml", "box-settle.toml", "paper-table1.toml", "bowl-small-prescribed.toml"] {
         assert!(list.iter().any(|p| p.file_name().is_some_and(|f| f == name)), "{name} not in {list:?}");
     }
     let e = vibrobowl::app::scene_source(&dir.path().join("mine.toml")).scene(None, None).unwrap_err().to_string();
@@ -362,7 +362,8 @@ fn render_app_window(scene: &str, view: ViewSettings, spin: f64) -> (u32, u32, V
     (w, h, shot.into_raw())
 }
 
-/// The app's window on its default scene (lavapipe on CI) is drawn: many colours where the viewport is.
+/// The app's window on its default scene, the filled bowl half a second into the spin (lavapipe on CI),
+/// is drawn: many colours where the viewport is.
 /// With VIBROBOWL_SCREENSHOTS=DIR the README's screenshots are written to DIR: this one, and the box bed just
 /// settled, coloured by contact load, with its force network (`VIBROBOWL_SCREENSHOTS=assets cargo test --release
 /// --all-features --test app -- the_app_window`).
@@ -371,7 +372,7 @@ fn the_app_window_renders_its_default_scene() {
     if device_or_skip().is_none() {
         return;
     }
-    let shot = render_app_window(vibrobowl::app::DEFAULT_SCENE, ViewSettings::default(), 1.0);
+    let shot = render_app_window(vibrobowl::app::DEFAULT_SCENE, ViewSettings::default(), 0.5);
     let (w, h, px) = &shot;
     let (w, h) = (*w, *h);
     assert_eq!((w, h), (1400, 900));
@@ -399,7 +400,7 @@ fn the_app_window_renders_its_default_scene() {
         image::save_buffer(&path, px, *w, *h, image::ColorType::Rgba8).unwrap();
         eprintln!("wrote {}", path.display());
     };
-    save(&shot, "app-bowl-small.png");
+    save(&shot, "app-bowl-filled.png");
     let by_force = ViewSettings { colour_by: vibrobowl::app::view::ColourBy::ContactForce, ..Default::default() };
     save(&render_app_window("presets/box-settle.toml", by_force, 0.0), "app-box-force-network.png");
 }

@@ -207,3 +207,29 @@ fn the_small_bowl_on_the_gpu_moves_as_on_the_cpu() {
     check("circulation [m/s]", circ, &circs, 1e-3);
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// `--backend auto` takes the GPU engine only on a hardware adapter: on a software rasteriser (lavapipe,
+/// CI's adapter) it runs the CPU engine and says why; on a hardware GPU the summary names the GPU engine.
+#[test]
+fn backend_auto_takes_the_gpu_engine_only_on_a_hardware_adapter() {
+    if !have_gpu() {
+        return;
+    }
+    let (_, _, info) = vibrobowl::gpu::open_device().unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let small = format!("{}/presets/bowl-small.toml", env!("CARGO_MANIFEST_DIR"));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_vibrobowl"))
+        .args(["run", &small, "--headless", "--quiet", "--backend", "auto", "--duration", "0.002", "--set", "fill.count=50", "--set", "fill.settle_time=0.02", "--out"])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.path().join("summary.json")).unwrap()).unwrap();
+    let engine = s["backend"].as_str().unwrap();
+    if info.device_type == wgpu::DeviceType::Cpu {
+        assert_eq!(engine, "cpu");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("software rasteriser"), "{}", String::from_utf8_lossy(&o.stderr));
+    } else {
+        assert!(engine.starts_with("gpu"), "{engine} on the hardware adapter {}", info.name);
+    }
+}

@@ -16,7 +16,7 @@ use std::sync::Arc;
 use view::{ColourBy, OrbitCamera, ViewSettings};
 
 /// The scene the app opens when none is given.
-pub const DEFAULT_SCENE: &str = "presets/bowl-small.toml";
+pub const DEFAULT_SCENE: &str = "presets/bowl-filled.toml";
 
 /// Time series for the plots (one point per new snapshot, thinned when long).
 #[derive(Default, Debug, Clone)]
@@ -371,6 +371,7 @@ impl AppState {
             row("particle-steps/s", rate(format!("{:.3e}", s.particle_steps_per_second)));
             row("frame rate", format!("{:.0} frames/s", 1.0 / frame.max(1e-3)));
             row("media", format!("{}", s.positions.len()));
+            row("engine", s.engine.clone());
             row("contacts", format!("{} ({} drawn)", s.contact_count, s.contacts.len()));
             if let Some(op) = s.operating_point {
                 if let Some(p) = op.phase_deg {
@@ -481,6 +482,7 @@ fn plot_with_legend(ui: &mut egui::Ui, title: &str, unit: &str, series: Vec<Seri
 /// The presets built into the program, so that the app and its preset menu work from any folder (those
 /// that need files beside them, a part's STL, are read from `presets/` only).
 pub const BUILT_IN_PRESETS: &[(&str, &str)] = &[
+    ("bowl-filled.toml", include_str!("../../presets/bowl-filled.toml")),
     ("bowl-small.toml", include_str!("../../presets/bowl-small.toml")),
     ("bowl-small-prescribed.toml", include_str!("../../presets/bowl-small-prescribed.toml")),
     ("bowl-fill.toml", include_str!("../../presets/bowl-fill.toml")),
@@ -599,7 +601,7 @@ impl VibrobowlApp {
         let software = render_state.as_ref().is_some_and(|rs| rs.adapter.get_info().device_type == eframe::wgpu::DeviceType::Cpu);
         let repaint = std::time::Duration::from_millis(if software { 100 } else { 30 });
         // a GPU engine on the viewport's own device, so that its spheres are drawn where they are
-        let device = render_state.as_ref().filter(|_| backend == crate::runner::Backend::Gpu).map(|rs| crate::gpu::SharedDevice {
+        let device = render_state.as_ref().filter(|_| backend != crate::runner::Backend::Cpu).map(|rs| crate::gpu::SharedDevice {
             device: rs.device.clone(),
             queue: rs.queue.clone(),
             adapter: rs.adapter.get_info(),

@@ -508,12 +508,16 @@ fn host_text(r: &BenchResult) -> String {
 
 /// Runs the benchmark and prints its figures and the ratios measured in this one run.
 pub fn run(opts: &BenchOptions) -> Result<()> {
+    if opts.backend == super::Backend::Auto {
+        return Err(crate::error::Error::invalid("bench --backend", "auto", "a benchmark times one named engine", "give --backend cpu or --backend gpu"));
+    }
     if opts.backend == super::Backend::Gpu {
         for &n in &opts.particles {
             let (r, adapter) = measure_gpu(n, opts)?;
             let per = |b: usize| b as f64 / r.particles as f64;
+            let dt = box_bed_planes(n)?.time_step.dt;
             println!(
-                "bench box-bed-planes backend={adapter} N={} law=\"{}\" steps={} wall_s={:.3} particle_steps_per_s={:.3e} contacts_per_particle={:.2} gpu_bytes_per_particle={:.0} (state {:.0}, grid {:.0}, scratch {:.0}, contact history {:.0}) host time: gpu steps {:.0}% copies back {:.0}% container {:.0}%",
+                "bench box-bed-planes backend={adapter} N={} law=\"{}\" dt_s={dt:.4e} steps={} wall_s={:.3} particle_steps_per_s={:.3e} contacts_per_particle={:.2} gpu_bytes_per_particle={:.0} (state {:.0}, grid {:.0}, scratch {:.0}, contact history {:.0}) host time: gpu steps {:.0}% copies back {:.0}% container {:.0}%",
                 r.particles,
                 r.variant.name(),
                 r.steps,

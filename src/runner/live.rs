@@ -285,6 +285,8 @@ pub struct Snapshot {
     pub error: Option<String>,
     /// The last notice (e.g. a re-derived dt).
     pub notice: Option<String>,
+    /// The engine that runs the step (`cpu`, `gpu (ADAPTER)`), and why where it is not the one asked for.
+    pub engine: String,
     /// Smallest contact force in `contacts` [N] (the threshold resolved for this frame).
     pub contact_threshold: f64,
     /// Each support spring: its attachment on the container and its seat on the ground [m].
@@ -338,6 +340,7 @@ impl Snapshot {
             operating_point: None,
             error: None,
             notice: None,
+            engine: String::new(),
             contact_threshold: 0.0,
             springs: Vec::new(),
             surfaces: Vec::new(),
@@ -488,6 +491,8 @@ struct LiveSim {
     steps_left: Option<u64>,
     error: Option<String>,
     notice: Option<String>,
+    /// The engine that runs, and why not the one asked for where they differ.
+    engine: String,
     seq: u64,
     contact_threshold: NetworkThreshold,
     /// (wall time, sim time, step) at the start of the rate window.
@@ -520,6 +525,7 @@ impl LiveSim {
             steps_left: None,
             error: None,
             notice: None,
+            engine: String::new(),
             seq: 0,
             contact_threshold,
             rate_mark: (Instant::now(), 0.0, 0),
@@ -545,6 +551,10 @@ impl LiveSim {
                 let device = None;
                 let shared = device.is_some();
                 let (mut stepper, fallback) = super::build_stepper_on_device(&scene, world, self.options.threads, self.options.backend, device);
+                self.engine = match &fallback {
+                    Some(why) => format!("{} ({why})", stepper.backend()),
+                    None => stepper.backend(),
+                };
                 if let Some(why) = fallback {
                     eprintln!("{why}");
                 }
@@ -765,6 +775,7 @@ impl LiveSim {
         s.stage = self.stage;
         s.error = self.error.clone();
         s.notice = self.notice.clone();
+        s.engine = self.engine.clone();
         if let (Some(device), Some(synced)) = (self.stepper.as_mut().and_then(|s| s.on_device()), self.deferred.as_mut()) {
             if synced.elapsed() >= DEFERRED_SYNC || !self.running {
                 device.sync_world();

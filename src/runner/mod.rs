@@ -28,6 +28,9 @@ pub enum Backend {
     Cpu,
     /// The wgpu compute-shader engine (f32; feature `gpu`), on any adapter, Mesa's lavapipe included.
     Gpu,
+    /// The GPU engine where a hardware GPU adapter is at hand (not a software rasteriser such as
+    /// lavapipe) and the scene is one it runs; else the CPU engine. The app's default.
+    Auto,
 }
 
 /// The threads a run takes by default: every core this machine offers (the engine's results are the
@@ -68,6 +71,26 @@ pub fn build_stepper_on_device(scene: &Scene, world: World, threads: usize, back
         Backend::Gpu => {
             let _ = device;
             (build_stepper(scene, world, threads), Some("this build has no GPU backend (build with `--features gpu`); running on the CPU backend".into()))
+        }
+        #[cfg(feature = "gpu")]
+        Backend::Auto => {
+            let made = match device {
+                Some(d) if d.adapter.device_type == wgpu::DeviceType::Cpu => Err(format!("{} is a software rasteriser", d.adapter.name)),
+                Some(d) => crate::gpu::GpuEngine::with_device(scene, world.clone(), d.device.clone(), d.queue.clone(), d.adapter.clone()).map_err(|e| e.to_string()),
+                None => crate::gpu::GpuEngine::new(scene, world.clone()).map_err(|e| e.to_string()).and_then(|e| match e.adapter().device_type {
+                    wgpu::DeviceType::Cpu => Err(format!("{} is a software rasteriser", e.adapter().name)),
+                    _ => Ok(e),
+                }),
+            };
+            match made {
+                Ok(e) => (Box::new(e), None),
+                Err(why) => (build_stepper(scene, world, threads), Some(format!("auto chose the CPU engine: {why}"))),
+            }
+        }
+        #[cfg(not(feature = "gpu"))]
+        Backend::Auto => {
+            let _ = device;
+            (build_stepper(scene, world, threads), None)
         }
     }
 }
