@@ -219,7 +219,21 @@ fn backend_auto_takes_the_gpu_engine_only_on_a_hardware_adapter() {
     let out = tempfile::tempdir().unwrap();
     let small = format!("{}/presets/bowl-small.toml", env!("CARGO_MANIFEST_DIR"));
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_vibrobowl"))
-        .args(["run", &small, "--headless", "--quiet", "--backend", "auto", "--duration", "0.002", "--set", "fill.count=50", "--set", "fill.settle_time=0.02", "--out"])
+        .args([
+            "run",
+            &small,
+            "--headless",
+            "--quiet",
+            "--backend",
+            "auto",
+            "--duration",
+            "0.002",
+            "--set",
+            "fill.count=50",
+            "--set",
+            "fill.settle_time=0.02",
+            "--out",
+        ])
         .arg(out.path())
         .output()
         .unwrap();

@@ -76,7 +76,9 @@ pub fn build_stepper_on_device(scene: &Scene, world: World, threads: usize, back
         Backend::Auto => {
             let made = match device {
                 Some(d) if d.adapter.device_type == wgpu::DeviceType::Cpu => Err(format!("{} is a software rasteriser", d.adapter.name)),
-                Some(d) => crate::gpu::GpuEngine::with_device(scene, world.clone(), d.device.clone(), d.queue.clone(), d.adapter.clone()).map_err(|e| e.to_string()),
+                Some(d) => {
+                    crate::gpu::GpuEngine::with_device(scene, world.clone(), d.device.clone(), d.queue.clone(), d.adapter.clone()).map_err(|e| e.to_string())
+                }
                 None => crate::gpu::GpuEngine::new(scene, world.clone()).map_err(|e| e.to_string()).and_then(|e| match e.adapter().device_type {
                     wgpu::DeviceType::Cpu => Err(format!("{} is a software rasteriser", e.adapter().name)),
                     _ => Ok(e),

@@ -621,8 +621,9 @@ fn write_spectra(dir: &Path, plan: &Plan) -> Result<()> {
         ("impact_speed_m_s", "impact_speed_lowest_edge_m_s", "impact_speed_counts", "wall impact speed [m/s]"),
         ("normal_force_n", "normal_force_lowest_edge_n", "normal_force_counts", "wall contact normal force [N]"),
     ];
-    // (inputs, per quantity (lowest edge, pooled counts))
-    let mut sets: Vec<(Vec<(String, String)>, Vec<(f64, Vec<u64>)>)> = Vec::new();
+    // per set of inputs, per quantity: (lowest edge, pooled counts)
+    type Spectra = Vec<(f64, Vec<u64>)>;
+    let mut sets: Vec<(Vec<(String, String)>, Spectra)> = Vec::new();
     for p in &plan.points {
         let Ok(text) = std::fs::read_to_string(dir.join("points").join(&p.id).join("summary.json")) else { continue };
         let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else { continue };
