@@ -5,12 +5,13 @@
 # one H100; on Mesa's lavapipe give smaller SIZES.
 #
 #   scripts/gpu-check.sh                          # builds with cargo, runs everything
-#   SIZES=2000,20000 PAPER_SECONDS=0.02 scripts/gpu-check.sh   # a quick look on lavapipe
+#   SIZES=2000 PAPER_SECONDS=0.01 PAPER_SET="--set fill.count=300" scripts/gpu-check.sh   # lavapipe
 #   VIBROBOWL_BIN=path/to/vibrobowl SKIP_TESTS=1 scripts/gpu-check.sh   # a prebuilt binary, no cargo
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SIZES=${SIZES:-10000,100000,1000000}
 PAPER_SECONDS=${PAPER_SECONDS:-0.3}
+PAPER_SET=${PAPER_SET:-}
 OUT=${OUT:-$(mktemp -d)}
 if [ -z "${VIBROBOWL_BIN:-}" ]; then
   cargo build --release --quiet --no-default-features --features gpu
@@ -24,7 +25,7 @@ echo "== GPU engine, box bed with plane walls: ${SIZES}"
 "$VIBROBOWL_BIN" bench --backend gpu --particles "$SIZES" --settle-steps 2000 --warm-steps 200 --timed-steps 1000 | tee "$OUT/bench.txt"
 echo "== GPU engine, the paper preset (dynamic container), ${PAPER_SECONDS} s of spin"
 "$VIBROBOWL_BIN" run presets/paper-table1.toml --headless --quiet --overwrite --backend gpu --duration "$PAPER_SECONDS" \
-  --set fill.settle_time=0.3 --out "$OUT/paper" 2>&1 | tail -2
+  --set fill.settle_time=0.3 $PAPER_SET --out "$OUT/paper" 2>&1 | tail -2
 python3 - "$OUT" <<'PY'
 import json, re, sys
 out = sys.argv[1]
