@@ -372,7 +372,12 @@ pub fn prepare(sweep_path: &Path, dir: &Path, exe: &Path) -> Result<Plan> {
     let (sweep, sweep_dir) = SweepFile::load(sweep_path)?;
     let plan = sweep.plan(sweep_path, &sweep_dir)?;
     if let Ok(old) = Plan::read(dir)
-        && (old.points != plan.points || old.base != plan.base || old.set != plan.set || old.duration != plan.duration)
+        && (old.points != plan.points
+            || old.base != plan.base
+            || old.set != plan.set
+            || old.duration != plan.duration
+            || old.also != plan.also
+            || old.resettle != plan.resettle)
     {
         return Err(bad(
             "--out",
@@ -512,7 +517,7 @@ pub struct ResultRow {
     pub normal_force_p50: f64,
     pub normal_force_p90: f64,
     pub normal_force_p99: f64,
-    /// The point's time step [s] and steps (fill, settle and spin).
+    /// The point's time step [s] and steps (every stage the point ran: fill or re-settle, and spin).
     pub dt: f64,
     pub steps: f64,
     pub wall_seconds: f64,
