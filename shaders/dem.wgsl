@@ -2,8 +2,8 @@
 // tangential history, and the walls' reaction summed onto the container.
 //
 // This file is assembled, not used as it stands: `src/gpu/shader.rs` prepends the contact law's parts
-// (shaders/dem_normal_*.wgsl, shaders/dem_tangential_*.wgsl) and the constants K (history slots per sphere)
-// and CAP (spheres per cell), and keeps the lines between `//#if tangential` and `//#endif` only when the
+// (shaders/dem_normal_*.wgsl, shaders/dem_tangential_*.wgsl) and the constant K (history slots per
+// sphere), and keeps the lines between `//#if tangential` and `//#endif` only when the
 // law has a tangential part: a frictionless scene's kernel has no history code at all.
 //
 // Precision: single precision throughout, but positions are kept as two floats, hi + lo: hi on a grid of
@@ -77,7 +77,9 @@ struct Pair {
 @group(0) @binding(3) var<storage, read_write> loads: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read> material: array<u32>;
 @group(0) @binding(5) var<storage, read> pair_table: array<Pair>;
-// cell counts [0, cells), then CAP slots per cell
+// the compact grid (a counting sort, one slot per sphere): [0, C) each cell's count, [C, 2C) its start
+// within its scan block, [2C, 3C) the spheres placed so far, [3C, 3C + B) each scan block's start, then
+// the spheres' indices cell by cell (C cells, B = ceil(C / SCAN) blocks)
 @group(0) @binding(6) var<storage, read_write> cells: array<atomic<u32>>;
 // pair history: K slots per sphere (partner index, xi as f32 bits), read from the last step's, written to
 // this step's (the two swap every step); a slot with partner EMPTY ends a sphere's list
@@ -88,7 +90,7 @@ struct Pair {
 // per workgroup and wall: reaction force (2k) and moment about the wall's origin (2k + 1)
 @group(0) @binding(10) var<storage, read_write> partials: array<vec4<f32>>;
 // 0 pair contacts (counted from both ends), 1 wall contacts, 2 largest overlap / radius (f32 bits),
-// 3 history slots that did not fit, 4 spheres that did not fit their cell, 5 largest speed^2 (f32 bits),
+// 3 history slots that did not fit, 4 (unused), 5 largest speed^2 (f32 bits),
 // 6 spheres with a non-finite state
 @group(0) @binding(11) var<storage, read_write> stats: array<atomic<u32>>;
 // per wall: reaction force (2w) and moment (2w + 1)
@@ -165,50 +167,129 @@ fn cell_index(c: vec3<i32>) -> u32 {
     return u32(c.x) + params.grid_dims.x * (u32(c.y) + params.grid_dims.y * u32(c.z));
 }
 
+// The grid is a counting sort (Green, "Particle simulation using CUDA", NVIDIA 2010; Hoetzlein's
+// Fast Fixed-Radius Nearest Neighbors, GTC 2014): count the spheres of each cell, scan the counts into
+// each cell's start, place every sphere at its cell's start plus its arrival rank, then sort each cell's
+// few indices so that every later sum runs in one order whatever the hardware's scheduling.
+const SCAN: u32 = 256u;
+var<workgroup> scan_tmp: array<u32, SCAN>;
+
+fn n_cells() -> u32 {
+    return params.counts.w;
+}
+
+fn n_blocks() -> u32 {
+    return (n_cells() + SCAN - 1u) / SCAN;
+}
+
+fn sorted_base() -> u32 {
+    return 3u * n_cells() + n_blocks();
+}
+
+// Where cell c's spheres begin among the sorted indices (after the scans).
+fn cell_start(c: u32) -> u32 {
+    return sorted_base() + atomicLoad(&cells[n_cells() + c]) + atomicLoad(&cells[3u * n_cells() + c / SCAN]);
+}
+
+// In place: scan_tmp[0..SCAN) becomes its inclusive prefix sums (Hillis & Steele).
+fn scan_workgroup(li: u32) {
+    for (var off = 1u; off < SCAN; off = off * 2u) {
+        var add = 0u;
+        if (li >= off) {
+            add = scan_tmp[li - off];
+        }
+        workgroupBarrier();
+        scan_tmp[li] = scan_tmp[li] + add;
+        workgroupBarrier();
+    }
+}
+
 @compute @workgroup_size(64)
-fn bin_insert(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn bin_count(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= params.grid_dims.w) {
+        return;
+    }
+    atomicAdd(&cells[cell_index(cell_coords(particles[i].hi.xyz))], 1u);
+}
+
+// Each workgroup scans SCAN cells' counts: every cell's start within the block, and the block's total.
+@compute @workgroup_size(256)
+fn scan_cells(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let block = wid.x + wid.y * groups.x;
+    let c = block * SCAN + li;
+    var v = 0u;
+    if (c < n_cells()) {
+        v = atomicLoad(&cells[c]);
+    }
+    scan_tmp[li] = v;
+    workgroupBarrier();
+    scan_workgroup(li);
+    if (c < n_cells()) {
+        atomicStore(&cells[n_cells() + c], scan_tmp[li] - v);
+    }
+    if (li == SCAN - 1u && block < n_blocks()) {
+        atomicStore(&cells[3u * n_cells() + block], scan_tmp[li]);
+    }
+}
+
+// One workgroup turns the blocks' totals into their starts: each thread sums its run of blocks, the
+// runs' totals are scanned, and each thread writes its blocks' starts.
+@compute @workgroup_size(256)
+fn scan_blocks(@builtin(local_invocation_index) li: u32) {
+    let base = 3u * n_cells();
+    let per = (n_blocks() + SCAN - 1u) / SCAN;
+    let lo = li * per;
+    let hi = min(lo + per, n_blocks());
+    var sum = 0u;
+    for (var b = lo; b < hi; b++) {
+        sum += atomicLoad(&cells[base + b]);
+    }
+    scan_tmp[li] = sum;
+    workgroupBarrier();
+    scan_workgroup(li);
+    var run = scan_tmp[li] - sum;
+    for (var b = lo; b < hi; b++) {
+        let s = atomicLoad(&cells[base + b]);
+        atomicStore(&cells[base + b], run);
+        run += s;
+    }
+}
+
+@compute @workgroup_size(64)
+fn bin_place(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if (i >= params.grid_dims.w) {
         return;
     }
     let c = cell_index(cell_coords(particles[i].hi.xyz));
-    let k = atomicAdd(&cells[c], 1u);
-    if (k < CAP) {
-        atomicStore(&cells[params.counts.w + c * CAP + k], i);
-    } else {
-        atomicAdd(&stats[4], 1u);
-    }
+    let k = atomicAdd(&cells[2u * n_cells() + c], 1u);
+    atomicStore(&cells[cell_start(c) + k], i);
 }
 
 // The order in which spheres entered a cell depends on the hardware's scheduling; sorting each cell's
-// few indices makes every later sum run in one order, so a run repeats bit for bit on the same adapter.
+// few indices (insertion sort, in place) makes every later sum run in one order, so a run repeats bit
+// for bit on the same adapter.
 @compute @workgroup_size(64)
 fn bin_sort(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     // a 2D dispatch where the cells need more than 65535 workgroups
     let c = gid.x + gid.y * groups.x * WG;
-    if (c >= params.counts.w) {
+    if (c >= n_cells()) {
         return;
     }
-    let count = min(atomicLoad(&cells[c]), CAP);
+    let count = atomicLoad(&cells[c]);
     if (count < 2u) {
         return;
     }
-    let base = params.counts.w + c * CAP;
-    var idx: array<u32, CAP>;
-    for (var k = 0u; k < count; k++) {
-        idx[k] = atomicLoad(&cells[base + k]);
-    }
+    let base = cell_start(c);
     for (var k = 1u; k < count; k++) {
-        let v = idx[k];
+        let v = atomicLoad(&cells[base + k]);
         var m = k;
-        while (m > 0u && idx[m - 1u] > v) {
-            idx[m] = idx[m - 1u];
+        while (m > 0u && atomicLoad(&cells[base + m - 1u]) > v) {
+            atomicStore(&cells[base + m], atomicLoad(&cells[base + m - 1u]));
             m--;
         }
-        idx[m] = v;
-    }
-    for (var k = 0u; k < count; k++) {
-        atomicStore(&cells[base + k], idx[k]);
+        atomicStore(&cells[base + m], v);
     }
 }
 
@@ -321,8 +402,8 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
                         continue;
                     }
                     let cell = cell_index(cc);
-                    let count = min(atomicLoad(&cells[cell]), CAP);
-                    let base = params.counts.w + cell * CAP;
+                    let count = atomicLoad(&cells[cell]);
+                    let base = cell_start(cell);
                     for (var k = 0u; k < count; k++) {
                         let j = atomicLoad(&cells[base + k]);
                         if (j == i) {

@@ -1,9 +1,10 @@
 //! The DEM step in wgpu compute shaders (`shaders/dem*.wgsl`), a second backend of [`Stepper`].
 //!
 //! What runs where: the spheres live on the GPU (single precision, positions as hi + lo pairs, see the
-//! shader's notes); each step is one submission of five kernels: the half kicks and drift of velocity
-//! Verlet, binning into a uniform grid of cells of one sphere diameter (counts and slots by atomics,
-//! then each cell's slots sorted so every sum runs in a fixed order), the contact forces (each sphere sums
+//! shader's notes); each step is one submission: the half kicks and drift of velocity Verlet, binning
+//! into a compact grid of cells of one sphere diameter (a counting sort: counts by atomics, a prefix scan
+//! into each cell's start, one slot per sphere, then each cell's few indices sorted so every sum runs in
+//! a fixed order), the contact forces (each sphere sums
 //! its own pairs, so there are no atomics on forces; each pair's tangential history is kept at both ends,
 //! K slots per sphere keyed by the partner, read from the last step's slots and written to this step's),
 //! and a fixed-order sum of the walls' reactions. The container, a six-degree-of-freedom rigid body, is
@@ -39,8 +40,16 @@ const MAX_WALLS: usize = 6;
 const WG: u32 = 64;
 /// The most workgroups of one dispatch dimension (WebGPU's default limit), so at most 64 x 65535 spheres.
 const MAX_GROUPS: u64 = 65535;
-/// The most grid cells (68 bytes each with 16 slots: about 1.1 GB).
+/// The most grid cells (12 bytes each in the compact grid: about 190 MB).
 const MAX_CELLS: f64 = 16.0e6;
+/// Cells one workgroup of the grid's scan takes (shaders/dem.wgsl `SCAN`).
+const SCAN: u32 = 256;
+
+/// Bytes of the compact grid of `cells` cells and `n` spheres (shaders/dem.wgsl): a count, a start and a
+/// placed-so-far counter a cell, a start a scan block, an index a sphere.
+fn grid_bytes(cells: u32, n: usize) -> usize {
+    (3 * cells as usize + cells.div_ceil(SCAN) as usize + n) * 4
+}
 
 #[repr(C)]
 #[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -98,7 +107,6 @@ const STAT_PAIRS: usize = 0;
 const STAT_WALLS: usize = 1;
 const STAT_OVERLAP: usize = 2;
 const STAT_HISTORY_FULL: usize = 3;
-const STAT_CELL_FULL: usize = 4;
 const STAT_SPEED2: usize = 5;
 const STAT_NOT_FINITE: usize = 6;
 const STATS: usize = 8;
@@ -173,7 +181,10 @@ struct Pipelines {
     open: wgpu::ComputePipeline,
     close: wgpu::ComputePipeline,
     close_open: wgpu::ComputePipeline,
-    bin_insert: wgpu::ComputePipeline,
+    bin_count: wgpu::ComputePipeline,
+    scan_cells: wgpu::ComputePipeline,
+    scan_blocks: wgpu::ComputePipeline,
+    bin_place: wgpu::ComputePipeline,
     bin_sort: wgpu::ComputePipeline,
     forces: wgpu::ComputePipeline,
     reduce: wgpu::ComputePipeline,
@@ -301,10 +312,6 @@ impl GpuEngine {
         }
         let r_max = p.radius.iter().cloned().fold(0.0, f64::max);
         let r_min = p.radius.iter().cloned().fold(f64::INFINITY, f64::min);
-        // A cell of one largest diameter holds at most 8 equal spheres that do not overlap (one at each
-        // corner); 16 leaves room for overlaps and clustering, times the volume ratio for smaller ones.
-        let size_ratio = (r_max / r_min).powi(3).ceil() as u32;
-        let cell_capacity = (16 * size_ratio).min(128);
         let spec = KernelSpec {
             normal: match scene.contact.normal {
                 NormalSpec::Linear { .. } => NormalPart::Linear,
@@ -313,7 +320,6 @@ impl GpuEngine {
             tangential: scene.contact.tangential == TangentialKind::History,
             // 12 equal spheres can touch one (the kissing number); more for mixed sizes
             history_slots: if r_max / r_min <= 1.25 { 16 } else { 32 },
-            cell_capacity,
         };
         let normal = match scene.contact.normal {
             NormalSpec::Linear { stiffness } => Normal::Linear(stiffness),
@@ -334,7 +340,7 @@ impl GpuEngine {
             }
         }
         // a little room sideways, more upwards (spheres thrown up by the shaking); spheres that leave the
-        // box still interact correctly (they are binned into its edge cells) as long as those do not fill
+        // box still interact correctly (they are binned into its edge cells, which then hold many)
         let ext = hi - lo;
         let margin = DVec3::new(0.05 * ext.x, 0.05 * ext.y, 0.5 * ext.z) + DVec3::splat(4.0 * cell);
         let (lo, hi) = (lo - margin, hi + margin);
@@ -405,7 +411,10 @@ impl GpuEngine {
             open: pipeline("integrate", Some(0.0)),
             close: pipeline("integrate", Some(1.0)),
             close_open: pipeline("integrate", Some(2.0)),
-            bin_insert: pipeline("bin_insert", None),
+            bin_count: pipeline("bin_count", None),
+            scan_cells: pipeline("scan_cells", None),
+            scan_blocks: pipeline("scan_blocks", None),
+            bin_place: pipeline("bin_place", None),
             bin_sort: pipeline("bin_sort", None),
             forces: pipeline("forces", None),
             reduce: pipeline("reduce_walls", None),
@@ -419,9 +428,7 @@ impl GpuEngine {
         let nw = world.walls.len().max(1);
         // the largest buffers against what the device binds, named, before any is made
         let limit = device.limits().max_storage_buffer_binding_size;
-        for (what, bytes) in
-            [("the grid's cells", cells as usize * (1 + cell_capacity as usize) * 4), ("each pair-history buffer", n * k * 16), ("the spheres", n * 64)]
-        {
+        for (what, bytes) in [("the grid's cells", grid_bytes(cells, n)), ("each pair-history buffer", n * k * 16), ("the spheres", n * 64)] {
             if bytes as u64 > limit {
                 return Err(GpuError::Device(format!(
                     "{what} would take {:.0} MiB in one buffer; the adapter {} binds at most {:.0} MiB (max_storage_buffer_binding_size): fewer spheres, or a GPU with a larger limit",
@@ -434,7 +441,7 @@ impl GpuEngine {
         let particles = make("particles", n * 64, usage);
         let loads = make("loads", n * 32, usage);
         let pairs = make("pairs", scene.pairs.material_count().pow(2) * 32, usage);
-        let cells_buf = make("cells", cells as usize * (1 + cell_capacity as usize) * 4, usage);
+        let cells_buf = make("cells", grid_bytes(cells, n), usage);
         let history = [make("history a", n * k * 16, usage), make("history b", n * k * 16, usage)];
         let wall_history = make("wall history", n * nw * 16, usage);
         let partials = make("partials", groups as usize * MAX_WALLS * 32, usage);
@@ -639,7 +646,8 @@ impl GpuEngine {
     fn encode_step(&self, before: Option<&wgpu::ComputePipeline>, after: Option<&wgpu::ComputePipeline>) -> wgpu::CommandEncoder {
         let b = &self.buffers;
         let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.clear_buffer(&b.cells, 0, Some(self.cells as u64 * 4));
+        // the counts and the placed-so-far counters (the starts are written whole by the scan)
+        enc.clear_buffer(&b.cells, 0, Some(3 * self.cells as u64 * 4));
         enc.clear_buffer(&b.stats, 0, Some(8));
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("dem step"), timestamp_writes: None });
@@ -649,7 +657,15 @@ impl GpuEngine {
                 pass.set_pipeline(p);
                 pass.dispatch_workgroups(g, 1, 1);
             }
-            pass.set_pipeline(&self.pipelines.bin_insert);
+            // the compact grid: count, scan the counts into starts, place, sort each cell
+            pass.set_pipeline(&self.pipelines.bin_count);
+            pass.dispatch_workgroups(g, 1, 1);
+            let blocks = self.cells.div_ceil(SCAN);
+            pass.set_pipeline(&self.pipelines.scan_cells);
+            pass.dispatch_workgroups(blocks.min(MAX_GROUPS as u32), blocks.div_ceil(MAX_GROUPS as u32), 1);
+            pass.set_pipeline(&self.pipelines.scan_blocks);
+            pass.dispatch_workgroups(1, 1, 1);
+            pass.set_pipeline(&self.pipelines.bin_place);
             pass.dispatch_workgroups(g, 1, 1);
             pass.set_pipeline(&self.pipelines.bin_sort);
             let cell_groups = self.cells.div_ceil(WG);
@@ -829,15 +845,6 @@ impl GpuEngine {
                 ),
                 fix,
             ))
-        } else if s[STAT_CELL_FULL] > 0 {
-            Err(blow(
-                &self.world,
-                format!(
-                    "{} spheres did not fit their cell of the GPU grid (at most {} a cell; spheres that leave the grid's box pile into its edge cells)",
-                    s[STAT_CELL_FULL], self.spec.cell_capacity
-                ),
-                "run this scene with --backend cpu",
-            ))
         } else if s[STAT_HISTORY_FULL] > 0 {
             Err(blow(
                 &self.world,
@@ -982,10 +989,10 @@ impl Stepper for GpuEngine {
     /// GPU buffers by what they hold; scratch is the per-workgroup partial sums and the staging buffers the
     /// mirror is copied through.
     fn memory(&self) -> MemoryUse {
-        let (n, cells, k) = (self.n, self.cells as usize, self.spec.history_slots as usize);
+        let (n, k) = (self.n, self.spec.history_slots as usize);
         MemoryUse {
             particle_state: n * (64 + 32 + 4),
-            neighbour_list: cells * (1 + self.spec.cell_capacity as usize) * 4,
+            neighbour_list: grid_bytes(self.cells, n),
             scratch: self.groups() as usize * MAX_WALLS * 32 + n * (64 + 32),
             contact_history: 2 * n * k * 16 + n * self.world.walls.len().max(1) * 16,
         }
