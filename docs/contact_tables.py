@@ -129,7 +129,9 @@ print("Deviation of each result from the reference modulus' mean, in % of it; th
 print("own seed spread (half the range, in %), the floor below which a deviation is noise. Run time: core-seconds")
 print("for one simulated second of the spin (6000 media, one core; measured on this 2-core machine with two")
 print("points at a time), and how many times cheaper than the reference.\n")
-ERR = [k for k, _, _ in Q if k != "wall_impacts"]
+# roll-over is a few mm/s either way in this bed (its sign and size move with the seed), so its change is
+# given in mm/s below, not in % of a mean near zero
+ERR = [k for k, _, _ in Q if k not in ("wall_impacts", "rollover_m_s")]
 print("| E [Pa] | run time [core-s per simulated s] | cheaper by | " + " | ".join(LABEL[k] for k in ERR) + " |")
 print("|---|---|---|" + "---|" * len(ERR))
 cost_ref = seconds_per_simulated_second(ref) if ref else float("nan")
@@ -142,6 +144,11 @@ for (e,), rows in gs.items():
 noise = {k: 100 * half_range(ref, k) / abs(mean(ref, k)) for k in ERR} if ref else {}
 if ref:
     print("| seed spread at the reference | | | " + " | ".join(f"±{noise[k]:.1f}" for k in ERR) + " |")
+    print()
+    print("Roll-over (mean speed round the bed's centroid in the trough's cross-section) stays within a few mm/s of")
+    print("zero at every modulus (" + ", ".join(f"{mean(rows, 'rollover_m_s'):.2g}" for rows in gs.values())
+          + " mm/s from the softest to the stiffest; the two seeds differ by up to "
+          + f"{max(2 * half_range(rows, 'rollover_m_s') for rows in gs.values()):.2g} mm/s): with the ring in the trough this bed hardly rolls over, at any stiffness.")
 print()
 
 if soft_fill:
@@ -238,19 +245,29 @@ if ref and len(gs) > 1:
           f" (an impact's Hertz peak force at a given speed grows as E*^(2/5), x{hertz:.3g} over this range; the"
           " percentile mixes impacts with resting contacts, whose force the modulus does not set); force-based"
           " criteria (chipping, dents) need the real modulus.")
-    lodged = [(e, max(r["lodging"] for r in rows)) for (e,), rows in gs.items()]
-    big = [e for e, s in lodged if s > 0.5]
+    lodged = [("the 1e10 Pa fill", e, max(r["lodging"] for r in rows), rows) for (e,), rows in gs.items()]
+    lodged += [("the 1e8 Pa fill", e, max(r["lodging"] for r in rows), rows) for (e,), rows in group(soft_fill, [E_KEY]).items()]
+    big = [x for x in lodged if x[2] > 0.5]
     if big:
-        print(f"- **Media lodge against the ring at the stiffer moduli:** from {e_text(min(big))} Pa one triangle of the"
-              f" ring's lower rim carries {max(s for _, s in lodged):.0%} of the ring's normal impulse in both seeds (a"
-              " medium wedged between the rim and the trough floor, held by friction, pressing steadily), so the ring's"
-              f" mean pressure there is not comparable with the softer points'. At or below {e_text(max(e for e, s in lodged if s <= 0.5))} Pa"
-              " no triangle carries more than half: soft contacts let a wedged medium squeeze out. The softened model"
-              " hides lodging, a real failure of parts with gaps near the media's size.")
+        where = "; ".join(f"{e_text(e)} Pa from {fill} (seed" + ("s " if sum(r["lodging"] > 0.5 for r in rows) > 1 else " ") + " and ".join(r["seed"] for r in rows if r["lodging"] > 0.5) + f": up to {share:.0%})"
+                          for fill, e, share, rows in big)
+        print(f"- **A medium can lodge against the ring:** at {where} one triangle of the ring's lower rim carries most"
+              " of the ring's normal impulse: a medium wedged between the rim and the trough floor, held by friction and"
+              " pressing steadily, so the ring's mean pressure there is several times the others'. Every other point"
+              f" (up to {max(x[2] for x in lodged if x[2] <= 0.5):.0%} on one triangle) has none. Whether a medium"
+              " lodges depends on where the bed's media lie when the spin starts, not only on the modulus; a stiff"
+              " contact holds a wedged medium with a large force where a soft one lets it squeeze out. The ring's"
+              " 4 mm gap to the floor (under half a medium) is such a trap.")
+    pr = [(e, mean(gs[(e,)], "ring.mean_pressure_pa")) for e in es]
+    print(f"- **The ring's mean pressure rises with stiffness** ({', '.join(f'{v:.0f}' for _, v in pr)} Pa from"
+          f" {e_text(es[0])} to {e_text(es[-1])} Pa): the softened model gives {dev[1e8]['ring.mean_pressure_pa']:+.0f} %"
+          " at the preset's 1e8 Pa; the energy figures do not follow it (above).")
 if soft_fill and fill_dev:
     worst = max(abs(d["circulation_m_s"]) for d in fill_dev.values())
     print(f"- **The fill's history** (1e8 against 1e10 Pa fills, same spin modulus) moves circulation by at most {worst:.1f} %"
-          f" and the ring's sliding work by at most {max(abs(d['ring.sliding_work_per_area_j_m2']) for d in fill_dev.values()):.1f} %.")
+          f" and the ring's sliding work by at most {max(abs(d['ring.sliding_work_per_area_j_m2']) for d in fill_dev.values()):.1f} %;"
+          f" the ring's mean pressure by at most {max(abs(d['ring.mean_pressure_pa']) for e, d in fill_dev.items() if e < 1e10):.1f} % below 1e10 Pa"
+          f" ({fill_dev[1e10]['ring.mean_pressure_pa']:+.0f} % at 1e10 Pa, where the 1e8 Pa fill's runs lodged a medium).")
 if friction:
     base = gfr.get((0.35, 0.35))
     if base:

@@ -160,7 +160,9 @@ pub fn loglog_panels(path: &Path, title: &str, legend: &[&str], panels: &[Panel]
     let fail = |e: String| Error::invalid("plot", path.display(), e, "check that the output folder is writable");
     let columns = columns.max(1);
     let rows = panels.len().div_ceil(columns).max(1);
-    let (width, header, row_height) = (560 * columns as u32, 70u32, 380u32);
+    let width = 560 * columns as u32;
+    let header = 40 + 30 * legend_lines(legend, panels.iter().any(|p| p.slopes), width as i32);
+    let row_height = 380u32;
     let root = BitMapBackend::new(path, (width, header + row_height * rows as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
     let (top, body) = root.split_vertically(header);
@@ -197,6 +199,30 @@ fn panel_style(k: usize) -> (plotters::style::RGBAColor, u32, Stroke) {
 #[cfg(feature = "plots")]
 const SLOPES: [(f64, plotters::style::RGBColor); 2] = [(1.0, plotters::style::RGBColor(150, 150, 150)), (2.0, plotters::style::RGBColor(90, 90, 90))];
 
+/// The legend's width in pixels of each entry (its mark, its text, the gap after it).
+#[cfg(feature = "plots")]
+fn legend_widths(legend: &[&str], slopes: bool) -> Vec<i32> {
+    let mut w: Vec<i32> = legend.iter().map(|name| 34 + 9 * name.len() as i32 + 24).collect();
+    if slopes {
+        w.extend(SLOPES.iter().map(|_| 34 + 9 * 16 + 24));
+    }
+    w
+}
+
+/// Lines the legend takes in `width` pixels, its entries laid left to right and wrapped.
+#[cfg(feature = "plots")]
+fn legend_lines(legend: &[&str], slopes: bool, width: i32) -> u32 {
+    let (mut lines, mut x) = (1, 16);
+    for w in legend_widths(legend, slopes) {
+        if x + w > width && x > 16 {
+            lines += 1;
+            x = 16;
+        }
+        x += w;
+    }
+    lines
+}
+
 #[cfg(feature = "plots")]
 fn legend_row(
     area: &plotters::drawing::DrawingArea<plotters::prelude::BitMapBackend<'_>, plotters::coord::Shift>,
@@ -206,10 +232,21 @@ fn legend_row(
 ) -> std::result::Result<(), DrawError> {
     use plotters::prelude::*;
     area.draw(&Text::new(title.to_string(), (16, 8), ("sans-serif", 22))).map_err(DrawError::of)?;
-    let mut x = 16;
-    let y = 50;
+    let room = area.dim_in_pixel().0 as i32;
+    let widths = legend_widths(legend, slopes);
+    // the next entry's place: on this line, or at the start of the next where it would run past the edge
+    let mut at = (16, 50);
+    let mut place = |k: usize| {
+        if at.0 + widths[k] > room && at.0 > 16 {
+            at = (16, at.1 + 30);
+        }
+        let here = at;
+        at.0 += widths[k];
+        here
+    };
     let font = ("sans-serif", 15);
     for (k, name) in legend.iter().enumerate() {
+        let (x, y) = place(k);
         let (colour, width, stroke_kind) = panel_style(k);
         let stroke = colour.stroke_width(width);
         match stroke_kind {
@@ -228,12 +265,11 @@ fn legend_row(
             }
         }
         area.draw(&Text::new(name.to_string(), (x + 34, y - 8), font)).map_err(DrawError::of)?;
-        x += 34 + 9 * name.len() as i32 + 24;
     }
-    for (order, colour) in SLOPES.into_iter().filter(|_| slopes) {
+    for (j, (order, colour)) in SLOPES.into_iter().enumerate().filter(|_| slopes) {
+        let (x, y) = place(legend.len() + j);
         area.draw(&PathElement::new(vec![(x, y), (x + 26, y)], colour.stroke_width(1))).map_err(DrawError::of)?;
         area.draw(&Text::new(format!("slope {order:.0} (order {order:.0})"), (x + 34, y - 8), font)).map_err(DrawError::of)?;
-        x += 34 + 9 * 16 + 24;
     }
     Ok(())
 }

@@ -657,7 +657,17 @@ fn write_spectra(dir: &Path, plan: &Plan) -> Result<()> {
             slopes: false,
         })
         .collect();
-    let label = |inputs: &[(String, String)]| inputs.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(" ");
+    // a key by its last segment where that names it alone ("young_modulus"), a number in short form
+    let short = |k: &str| {
+        let last = k.rsplit('.').next().unwrap_or(k);
+        if plan.keys.iter().filter(|o| o.rsplit('.').next() == Some(last)).count() == 1 { last.to_string() } else { k.to_string() }
+    };
+    let number = |v: &str| match v.parse::<f64>() {
+        Ok(x) if x != 0.0 && !(1e-3..1e4).contains(&x.abs()) => format!("{x:e}"),
+        Ok(x) => format!("{x}"),
+        Err(_) => v.to_string(),
+    };
+    let label = |inputs: &[(String, String)]| inputs.iter().map(|(k, v)| format!("{}={}", short(k), number(v))).collect::<Vec<_>>().join(" ");
     for (inputs, found) in &sets {
         for (q, ((lo, counts), panel)) in QUANTITIES.iter().zip(found.iter().zip(&mut panels)) {
             let total: u64 = counts.iter().sum();
