@@ -289,6 +289,19 @@ if restitution:
               f" {mean(v[0.9], 'circulation_m_s'):.0f} mm/s and the ring's impact energy from"
               f" {mean(v[0.2], 'ring.impact_energy_per_area_j_m2'):.3g} to {mean(v[0.9], 'ring.impact_energy_per_area_j_m2'):.3g} J/m^2.")
 print()
+print("## What it cost\n")
+total, fills = 0.0, 0.0
+for name in ["contact-stiffness", "contact-stiffness-soft-fill", "contact-friction", "contact-restitution"]:
+    for r in rows_of(name):
+        total += float(r["wall_seconds"])
+    for f in (OUT / name).glob("fill-seed*/summary.json"):
+        fills += json.load(open(f))["wall_seconds"]
+top = gs.get((ref_e,), [])
+print(f"Every point one core, two at a time on this 2-core machine: {total / 3600:.2f} core-hours of points and"
+      f" {fills / 3600:.2f} of fills. The {len(top)} points at {e_text(ref_e)} Pa took"
+      f" {sum(float(r['wall_seconds']) for r in top) / 3600:.2f} of those core-hours"
+      f" ({st.mean(float(r['steps']) for r in top):.3g} steps each, against"
+      f" {st.mean(float(r['steps']) for r in gs.get((1e8,), top)):.3g} at 1e8 Pa).\n")
 print("## Limits\n")
 print("Two seeds a point and 0.6 s of spin (the circulation is still spinning up: the 2 s phase study reads")
 print("-150 mm/s at 67 deg where 0.6 s reads about -125), so the comparisons are at one protocol, not of steady")
