@@ -132,7 +132,11 @@ print("points at a time), and how many times cheaper than the reference.\n")
 # roll-over is a few mm/s either way in this bed (its sign and size move with the seed), so its change is
 # given in mm/s below, not in % of a mean near zero
 ERR = [k for k, _, _ in Q if k not in ("wall_impacts", "rollover_m_s")]
-print("| E [Pa] | run time [core-s per simulated s] | cheaper by | " + " | ".join(LABEL[k] for k in ERR) + " |")
+def in_percent(k):
+    return LABEL[k].split(" [")[0] + " [%]"
+
+
+print("| E [Pa] | run time [core-s per simulated s] | cheaper by | " + " | ".join(in_percent(k) for k in ERR) + " |")
 print("|---|---|---|" + "---|" * len(ERR))
 cost_ref = seconds_per_simulated_second(ref) if ref else float("nan")
 dev = {}
@@ -157,7 +161,7 @@ if soft_fill:
     print("filled at the preset's 1e8 Pa before the points re-settle. The difference to the 1e10 Pa fills, in %")
     print("of the latter: how much of a result is the bed's history rather than the modulus it spins with.\n")
     gf = group(soft_fill, [E_KEY])
-    print("| E [Pa] | " + " | ".join(LABEL[k] for k in ERR) + " |")
+    print("| E [Pa] | " + " | ".join(in_percent(k) for k in ERR) + " |")
     print("|---|" + "---|" * len(ERR))
     fill_dev = {}
     for (e,), rows in gf.items():
