@@ -2,8 +2,8 @@
 // tangential history, and the walls' reaction summed onto the container.
 //
 // This file is assembled, not used as it stands: `src/gpu/shader.rs` prepends the contact law's parts
-// (shaders/dem_normal_*.wgsl, shaders/dem_tangential_*.wgsl) and the constant K (history slots per
-// sphere), and keeps the lines between `//#if tangential` and `//#endif` only when the
+// (shaders/dem_normal_*.wgsl, shaders/dem_tangential_*.wgsl) and the constants K (history slots per
+// sphere) and CROWD (the most spheres a cell may hold before the step reports it), and keeps the lines between `//#if tangential` and `//#endif` only when the
 // law has a tangential part: a frictionless scene's kernel has no history code at all.
 //
 // Precision: single precision throughout, but positions are kept as two floats, hi + lo: hi on a grid of
@@ -90,7 +90,7 @@ struct Pair {
 // per workgroup and wall: reaction force (2k) and moment about the wall's origin (2k + 1)
 @group(0) @binding(10) var<storage, read_write> partials: array<vec4<f32>>;
 // 0 pair contacts (counted from both ends), 1 wall contacts, 2 largest overlap / radius (f32 bits),
-// 3 history slots that did not fit, 4 (unused), 5 largest speed^2 (f32 bits),
+// 3 history slots that did not fit, 4 cells holding more than CROWD spheres, 5 largest speed^2 (f32 bits),
 // 6 spheres with a non-finite state
 @group(0) @binding(11) var<storage, read_write> stats: array<atomic<u32>>;
 // per wall: reaction force (2w) and moment (2w + 1)
@@ -278,6 +278,11 @@ fn bin_sort(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
         return;
     }
     let count = atomicLoad(&cells[c]);
+    if (count > CROWD) {
+        // spheres piled up (thrown out of the grid's box into its edge cells): the step stops, named
+        atomicAdd(&stats[4], 1u);
+        return;
+    }
     if (count < 2u) {
         return;
     }

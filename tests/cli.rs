@@ -212,6 +212,17 @@ fn resettle_lets_a_bed_from_a_softer_modulus_settle_before_the_spin() {
     assert!(kept < 2.0 * settled, "re-settled, the run's kinetic energy reaches {kept} J against {settled} J settled");
     let o = vibrobowl().args(["run", &box_bed, "--headless", "--quiet", "--resettle"]).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--start-from"));
+    // a scene without a fill has no settle criterion to re-settle by: refused by name, nothing run
+    let out = tempfile::tempdir().unwrap();
+    let o = vibrobowl()
+        .args(["run", &preset("single-impact.toml"), "--headless", "--quiet", "--resettle", "--start-from"])
+        .arg(fill.path().join("settled.json"))
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(1) && e.contains("--resettle") && e.contains("[fill]") && e.contains("fix"), "{e}");
 }
 
 /// The benchmark runs and prints its figures and ratios (a smoke test: speed is not asserted).

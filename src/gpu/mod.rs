@@ -107,6 +107,7 @@ const STAT_PAIRS: usize = 0;
 const STAT_WALLS: usize = 1;
 const STAT_OVERLAP: usize = 2;
 const STAT_HISTORY_FULL: usize = 3;
+const STAT_CROWDED: usize = 4;
 const STAT_SPEED2: usize = 5;
 const STAT_NOT_FINITE: usize = 6;
 const STATS: usize = 8;
@@ -312,6 +313,9 @@ impl GpuEngine {
         }
         let r_max = p.radius.iter().cloned().fold(0.0, f64::max);
         let r_min = p.radius.iter().cloned().fold(f64::INFINITY, f64::min);
+        // A cell of one largest diameter holds at most 8 equal spheres that do not overlap (one at each
+        // corner); 16 leaves room for overlaps and clustering, times the volume ratio for smaller ones.
+        let size_ratio = (r_max / r_min).powi(3).ceil() as u32;
         let spec = KernelSpec {
             normal: match scene.contact.normal {
                 NormalSpec::Linear { .. } => NormalPart::Linear,
@@ -320,6 +324,7 @@ impl GpuEngine {
             tangential: scene.contact.tangential == TangentialKind::History,
             // 12 equal spheres can touch one (the kissing number); more for mixed sizes
             history_slots: if r_max / r_min <= 1.25 { 16 } else { 32 },
+            cell_crowd: (16 * size_ratio).min(128),
         };
         let normal = match scene.contact.normal {
             NormalSpec::Linear { stiffness } => Normal::Linear(stiffness),
@@ -844,6 +849,15 @@ impl GpuEngine {
                     self.guard.max_overlap_ratio
                 ),
                 fix,
+            ))
+        } else if s[STAT_CROWDED] > 0 {
+            Err(blow(
+                &self.world,
+                format!(
+                    "{} cells of the GPU grid held more than {} spheres (spheres that leave the grid's box pile into its edge cells)",
+                    s[STAT_CROWDED], self.spec.cell_crowd
+                ),
+                "run this scene with --backend cpu",
             ))
         } else if s[STAT_HISTORY_FULL] > 0 {
             Err(blow(

@@ -16,6 +16,9 @@ pub struct KernelSpec {
     pub tangential: bool,
     /// History slots per sphere.
     pub history_slots: u32,
+    /// The most spheres a grid cell may hold before the step reports it (a crowded cell's sort and
+    /// pair loops grow with the square of its count).
+    pub cell_crowd: u32,
 }
 
 const MAIN: &str = include_str!("../../shaders/dem.wgsl");
@@ -26,7 +29,7 @@ const HISTORY: &str = include_str!("../../shaders/dem_tangential_history.wgsl");
 /// The WGSL of the step for `spec`: constants, the main file with the `//#if tangential` blocks kept or
 /// dropped, and the parts.
 pub fn assemble(spec: KernelSpec) -> String {
-    let mut out = format!("const K: u32 = {}u;\n", spec.history_slots);
+    let mut out = format!("const K: u32 = {}u;\nconst CROWD: u32 = {}u;\n", spec.history_slots, spec.cell_crowd);
     let mut keep = true;
     for line in MAIN.lines() {
         match line.trim() {
@@ -54,7 +57,7 @@ pub fn every_spec() -> Vec<KernelSpec> {
     let mut v = Vec::new();
     for normal in [NormalPart::Hertz, NormalPart::Linear] {
         for tangential in [false, true] {
-            v.push(KernelSpec { normal, tangential, history_slots: 16 });
+            v.push(KernelSpec { normal, tangential, history_slots: 16, cell_crowd: 16 });
         }
     }
     v
@@ -67,7 +70,7 @@ mod tests {
     /// The frictionless kernel has no history code: the Off part is no code.
     #[test]
     fn a_frictionless_kernel_has_no_history() {
-        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: false, history_slots: 16 };
+        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: false, history_slots: 16, cell_crowd: 16 };
         let text = assemble(spec);
         assert!(!text.contains("hist_new[") && !text.contains("tangential_force") && !text.contains("wall_hist["));
         let with = assemble(KernelSpec { tangential: true, ..spec });

@@ -427,6 +427,14 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         }
         None => None,
     };
+    if opts.resettle && scene.fill.is_none_or(|f| f.settle_time <= 0.0) {
+        return Err(Error::invalid(
+            "--resettle",
+            "(given)",
+            "the scene has no [fill] with a settle_time, whose settle criterion (settle_time, settle_rms_speed) a re-settle uses",
+            "give the scene a [fill] with settle_time > 0, or drop --resettle",
+        ));
+    }
     let mut world = build_world(scene)?;
     if let Some(path) = &opts.start_from {
         state::SettledState::read(path)?.apply(&mut world, scene.materials.len())?;
