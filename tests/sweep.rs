@@ -181,10 +181,11 @@ fn a_linked_modulus_reaches_every_material_and_each_point_resettles_the_shared_f
     // the wall spectra of each set of inputs, fractions summing to one per quantity (no impacts lost)
     let spectra = std::fs::read_to_string(out.join("spectra.csv")).unwrap();
     for q in [",impact_speed_m_s,", ",normal_force_n,"] {
-        for e in ["100000000.0", "10000000000.0"] {
+        // each set is labelled by its key's last segment and the value in short form
+        for e in ["1e8", "1e10"] {
             let sum: f64 = spectra
                 .lines()
-                .filter(|l| l.contains(q) && l.contains(&format!("={e}\"")))
+                .filter(|l| l.contains(q) && l.contains(&format!("young_modulus={e}\"")))
                 .map(|l| l.rsplit(',').next().unwrap().parse::<f64>().unwrap())
                 .sum();
             assert!((sum - 1.0).abs() < 1e-9, "{q} at E = {e}: fractions sum to {sum}");
