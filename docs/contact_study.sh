@@ -4,7 +4,7 @@
 # fill.toml (the same from another fill), contact-friction.toml and contact-restitution.toml, two seeds
 # each, their plots and spectra, and the report with its tables and conclusions.
 #
-#   docs/contact_study.sh              # ~2.5 h on 2 cores: the two 3e11 Pa points take ~40 min each
+#   docs/contact_study.sh              # ~1.5-2 h on 2 cores: the two 3e11 Pa points take ~50 min each
 #   OUT=out/contact-study docs/contact_study.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
