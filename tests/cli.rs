@@ -223,6 +223,7 @@ fn resettle_lets_a_bed_from_a_softer_modulus_settle_before_the_spin() {
         .unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.code() == Some(1) && e.contains("--resettle") && e.contains("[fill]") && e.contains("fix"), "{e}");
+    assert!(!out.path().join("scene.txt").exists(), "a refused run writes nothing into its folder");
 }
 
 /// The benchmark runs and prints its figures and ratios (a smoke test: speed is not asserted).

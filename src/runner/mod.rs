@@ -57,13 +57,21 @@ pub fn build_stepper_on_device(scene: &Scene, world: World, threads: usize, back
     match backend {
         Backend::Cpu => (build_stepper(scene, world, threads), None),
         #[cfg(feature = "gpu")]
-        Backend::Gpu => {
+        Backend::Gpu | Backend::Auto => {
+            // auto takes the GPU engine on a hardware adapter only
+            let auto = backend == Backend::Auto;
+            let software = |a: &wgpu::AdapterInfo| auto && a.device_type == wgpu::DeviceType::Cpu;
             let made = match device {
-                None => crate::gpu::GpuEngine::new(scene, world.clone()),
-                Some(d) => crate::gpu::GpuEngine::with_device(scene, world.clone(), d.device.clone(), d.queue.clone(), d.adapter.clone()),
-            };
+                Some(d) if software(&d.adapter) => Err(format!("{} is a software rasteriser", d.adapter.name)),
+                Some(d) => {
+                    crate::gpu::GpuEngine::with_device(scene, world.clone(), d.device.clone(), d.queue.clone(), d.adapter.clone()).map_err(|e| e.to_string())
+                }
+                None => crate::gpu::GpuEngine::new(scene, world.clone()).map_err(|e| e.to_string()),
+            }
+            .and_then(|e| if software(e.adapter()) { Err(format!("{} is a software rasteriser", e.adapter().name)) } else { Ok(e) });
             match made {
                 Ok(e) => (Box::new(e), None),
+                Err(why) if auto => (build_stepper(scene, world, threads), Some(format!("auto chose the CPU engine: {why}"))),
                 Err(why) => (build_stepper(scene, world, threads), Some(format!("GPU backend unavailable: {why}; running on the CPU backend"))),
             }
         }
@@ -71,23 +79,6 @@ pub fn build_stepper_on_device(scene: &Scene, world: World, threads: usize, back
         Backend::Gpu => {
             let _ = device;
             (build_stepper(scene, world, threads), Some("this build has no GPU backend (build with `--features gpu`); running on the CPU backend".into()))
-        }
-        #[cfg(feature = "gpu")]
-        Backend::Auto => {
-            let made = match device {
-                Some(d) if d.adapter.device_type == wgpu::DeviceType::Cpu => Err(format!("{} is a software rasteriser", d.adapter.name)),
-                Some(d) => {
-                    crate::gpu::GpuEngine::with_device(scene, world.clone(), d.device.clone(), d.queue.clone(), d.adapter.clone()).map_err(|e| e.to_string())
-                }
-                None => crate::gpu::GpuEngine::new(scene, world.clone()).map_err(|e| e.to_string()).and_then(|e| match e.adapter().device_type {
-                    wgpu::DeviceType::Cpu => Err(format!("{} is a software rasteriser", e.adapter().name)),
-                    _ => Ok(e),
-                }),
-            };
-            match made {
-                Ok(e) => (Box::new(e), None),
-                Err(why) => (build_stepper(scene, world, threads), Some(format!("auto chose the CPU engine: {why}"))),
-            }
         }
         #[cfg(not(feature = "gpu"))]
         Backend::Auto => {
@@ -408,6 +399,15 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
             "copy it elsewhere first, or give another --out folder",
         ));
     }
+    // refused before the folder is claimed or written
+    if opts.resettle && scene.fill.is_none_or(|f| f.settle_time <= 0.0) {
+        return Err(Error::invalid(
+            "--resettle",
+            "(given)",
+            "the scene has no [fill] with a settle_time, whose settle criterion (settle_time, settle_rms_speed) a re-settle uses",
+            "give the scene a [fill] with settle_time > 0, or drop --resettle",
+        ));
+    }
     let _claim = io::claim::claim(out, opts.overwrite, opts.resume.is_some())?;
     std::fs::write(out.join("scene.txt"), scene.report()).map_err(|source| Error::Output { path: out.join("scene.txt"), source })?;
     let scene_keys = scene.resolved_keys();
@@ -427,14 +427,6 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         }
         None => None,
     };
-    if opts.resettle && scene.fill.is_none_or(|f| f.settle_time <= 0.0) {
-        return Err(Error::invalid(
-            "--resettle",
-            "(given)",
-            "the scene has no [fill] with a settle_time, whose settle criterion (settle_time, settle_rms_speed) a re-settle uses",
-            "give the scene a [fill] with settle_time > 0, or drop --resettle",
-        ));
-    }
     let mut world = build_world(scene)?;
     if let Some(path) = &opts.start_from {
         state::SettledState::read(path)?.apply(&mut world, scene.materials.len())?;
