@@ -46,12 +46,6 @@ struct Wall {
 
 const MAX_WALLS: u32 = 6u;
 
-struct StepData {
-    walls: array<Wall, 6>,
-    // half dt (x) [s]
-    h: vec4<f32>,
-};
-
 struct Particle {
     // centre hi part (xyz) and radius (w)
     hi: vec4<f32>,
@@ -71,7 +65,9 @@ struct Pair {
 };
 
 @group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var<uniform> step: StepData;
+// the walls' poses this step: written once for fixed walls, copied from the batch's schedule each step for
+// prescribed ones, placed by machine_open (shaders/dem_machine.wgsl) for a dynamic container
+@group(0) @binding(1) var<storage, read_write> walls: array<Wall, MAX_WALLS>;
 @group(0) @binding(2) var<storage, read_write> particles: array<Particle>;
 // force (2i) and torque (2i + 1) on each sphere, contacts only (gravity is added in the kick)
 @group(0) @binding(3) var<storage, read_write> loads: array<vec4<f32>>;
@@ -82,9 +78,13 @@ struct Pair {
 // the spheres' indices cell by cell (C cells, B = ceil(C / SCAN) blocks)
 @group(0) @binding(6) var<storage, read_write> cells: array<atomic<u32>>;
 // pair history: K slots per sphere (partner index, xi as f32 bits), read from the last step's, written to
-// this step's (the two swap every step); a slot with partner EMPTY ends a sphere's list
+// this step's (the two swap every step); a slot with partner EMPTY ends a sphere's list. Each step's slots
+// lie in two buffers, [0, K/2) in one and [K/2, K) in the other, so that no one binding exceeds what an
+// adapter binds at a million spheres (lavapipe: 128 MiB)
 @group(0) @binding(7) var<storage, read> hist_old: array<vec4<u32>>;
 @group(0) @binding(8) var<storage, read_write> hist_new: array<vec4<u32>>;
+@group(0) @binding(13) var<storage, read> hist_old_b: array<vec4<u32>>;
+@group(0) @binding(14) var<storage, read_write> hist_new_b: array<vec4<u32>>;
 // wall-contact history, one per sphere and wall: xi (xyz), 1 in contact (w)
 @group(0) @binding(9) var<storage, read_write> wall_hist: array<vec4<f32>>;
 // per workgroup and wall: reaction force (2k) and moment about the wall's origin (2k + 1)
@@ -95,6 +95,26 @@ struct Pair {
 @group(0) @binding(11) var<storage, read_write> stats: array<atomic<u32>>;
 // per wall: reaction force (2w) and moment (2w + 1)
 @group(0) @binding(12) var<storage, read_write> reaction: array<vec4<f32>>;
+
+//#if tangential
+const KH: u32 = K / 2u;
+
+// Slot s of sphere i's history, last step's.
+fn history_old(i: u32, s: u32) -> vec4<u32> {
+    if (s < KH) {
+        return hist_old[i * KH + s];
+    }
+    return hist_old_b[i * KH + s - KH];
+}
+
+fn history_write(i: u32, s: u32, v: vec4<u32>) {
+    if (s < KH) {
+        hist_new[i * KH + s] = v;
+    } else {
+        hist_new_b[i * KH + s - KH] = v;
+    }
+}
+//#endif
 
 const EMPTY: u32 = 0xffffffffu;
 const WG: u32 = 64u;
@@ -125,7 +145,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invoc
     let i = gid.x;
     if (i < params.grid_dims.w) {
         var p = particles[i];
-        let h = step.h.x;
+        let h = 0.5 * params.gravity.w;
         let dv = (loads[2u * i].xyz * p.vel.w + params.gravity.xyz) * h;
         let dw = loads[2u * i + 1u].xyz * (p.omega.w * h);
         var v = p.vel.xyz;
@@ -394,7 +414,6 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         var contacts = 0u;
         var worst = 0.0;
 //#if tangential
-        let old = i * K;
         var written = 0u;
         var dropped = 0u;
 //#endif
@@ -434,7 +453,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
                         var xi = vec3<f32>(0.0);
 //#if tangential
                         for (var s = 0u; s < K; s++) {
-                            let slot = hist_old[old + s];
+                            let slot = history_old(i, s);
                             if (slot.x == EMPTY) {
                                 break;
                             }
@@ -449,7 +468,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
 //#if tangential
                         t += cross(nrm, resp.tangential) * (-ai);
                         if (written < K) {
-                            hist_new[old + written] = vec4<u32>(j, bitcast<vec3<u32>>(xi));
+                            history_write(i, written, vec4<u32>(j, bitcast<vec3<u32>>(xi)));
                             written += 1u;
                         } else {
                             dropped += 1u;
@@ -461,7 +480,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         }
 //#if tangential
         if (written < K) {
-            hist_new[old + written] = vec4<u32>(EMPTY, 0u, 0u, 0u);
+            history_write(i, written, vec4<u32>(EMPTY, 0u, 0u, 0u));
         }
         if (dropped > 0u) {
             atomicAdd(&wg_dropped, dropped);
@@ -470,7 +489,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         atomicAdd(&wg_pairs, contacts);
         var wall_contacts = 0u;
         for (var w = 0u; w < n_walls; w++) {
-            let wl = step.walls[w];
+            let wl = walls[w];
             let rel = (me.hi.xyz - wl.t_hi.xyz) + (me.lo.xyz - wl.t_lo.xyz);
             let local = vec3<f32>(dot(wl.c0.xyz, rel), dot(wl.c1.xyz, rel), dot(wl.c2.xyz, rel));
             var nd: vec4<f32>;

@@ -247,3 +247,102 @@ fn backend_auto_takes_the_gpu_engine_only_on_a_hardware_adapter() {
         assert!(engine.starts_with("gpu"), "{engine} on the hardware adapter {}", info.name);
     }
 }
+
+/// The paper machine with no media (the [fill] table cut out), as tests/machine.rs builds it.
+fn empty_machine() -> vibrobowl::scene::Scene {
+    let text = std::fs::read_to_string(format!("{}/presets/paper-table1.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let (head, tail) = text.split_once("[fill]").unwrap();
+    let tail = &tail[tail.find("[output]").unwrap()..];
+    vibrobowl::scene::Scene::from_toml(&format!("{head}{tail}"), "empty machine", std::path::Path::new("."), &["drive.ramp_time=0.0".to_string()]).unwrap()
+}
+
+/// The steady amplitude and phase of the container's six coordinates (tests/machine.rs's fit of
+/// a + b cos wt + c sin wt over the last 2 s), started on the linear steady solution and run 4 s.
+fn empty_container_response(mut s: Box<dyn Stepper>) -> Vec<nalgebra::Complex<f64>> {
+    use vibrobowl::machine::linear;
+    let c0 = s.world().machine.container().unwrap().clone();
+    let w = c0.drive.as_ref().unwrap().omega;
+    let q = linear::steady_response(&c0, 9.81).unwrap();
+    linear::start_on(s.machine_mut().container_mut().unwrap(), &q);
+    s.machine_mut().start_spin(0.0);
+    // ten samples a period, each a batch of steps on the device
+    let per = ((std::f64::consts::TAU / w / s.dt()) / 10.0).round() as u64;
+    let samples = (4.0 * w / std::f64::consts::TAU * 10.0) as u64;
+    let mut ata = nalgebra::Matrix3::<f64>::zeros();
+    let mut atb = [nalgebra::Vector3::<f64>::zeros(); 6];
+    for n in 0..samples {
+        s.step_n(per).unwrap();
+        if n >= samples / 2 {
+            let t = s.world().time;
+            let row = nalgebra::Vector3::new(1.0, (w * t).cos(), (w * t).sin());
+            ata += row * row.transpose();
+            let qk = linear::coords(s.world().machine.container().unwrap(), 9.81);
+            for k in 0..6 {
+                atb[k] += row * qk[k];
+            }
+        }
+    }
+    let lu = ata.lu();
+    (0..6).map(|k| lu.solve(&atb[k]).unwrap()).map(|x| nalgebra::Complex::new(x[1], -x[2])).collect()
+}
+
+/// The empty container integrated on the device (shaders/dem_machine.wgsl, single precision) against
+/// the CPU engine's f64 integration of the same machine: every coordinate the drive moves within 0.5 % in
+/// amplitude and phase (the tolerance, the CPU engine's own against linear theory); the ones it
+/// barely moves (vertical, twist) within 2 % of the largest. Nothing is read back inside a batch, so the
+/// container's whole motion is the device's.
+#[test]
+fn the_empty_container_on_the_device_moves_as_on_the_cpu() {
+    if !have_gpu() {
+        return;
+    }
+    let sc = empty_machine();
+    let gpu = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
+    let cpu = vibrobowl::runner::build_stepper(&sc, build_world(&sc).unwrap(), 1);
+    let (g, c) = (empty_container_response(Box::new(gpu)), empty_container_response(cpu));
+    let scale_t = (0..3).map(|k| c[k].norm()).fold(0.0, f64::max);
+    let scale_r = (3..6).map(|k| c[k].norm()).fold(0.0, f64::max);
+    for k in 0..6 {
+        let scale = if k < 3 { scale_t } else { scale_r };
+        let err = (g[k] - c[k]).norm();
+        eprintln!("coordinate {k}: gpu {:.6e}, cpu {:.6e}, difference {err:.3e}", g[k], c[k]);
+        if c[k].norm() < 1e-2 * scale {
+            assert!(err < 2e-2 * scale, "coordinate {k}: gpu {} cpu {}", g[k], c[k]);
+        } else {
+            assert!(err / c[k].norm() < 5e-3, "coordinate {k}: gpu {} cpu {}, relative {:.2e}", g[k], c[k], err / c[k].norm());
+        }
+    }
+}
+
+/// A dynamic container's batch is one submission and one wait, however many steps it holds (the
+/// container, the drive and the walls it carries are integrated on the device), and batching changes
+/// nothing: 200 steps as one batch and as 200 batches of one give the same state bit for bit.
+#[test]
+fn a_batch_of_steps_waits_for_the_device_once() {
+    if !have_gpu() {
+        return;
+    }
+    let sc = vibrobowl::scene::Scene::load(std::path::Path::new("presets/bowl-small.toml"), &["fill.count=60".to_string()]).unwrap();
+    let mut world = build_world(&sc).unwrap();
+    world.machine.start_spin(0.0);
+    let engine = || vibrobowl::gpu::GpuEngine::new(&sc, world.clone()).unwrap();
+    let mut one = engine();
+    let before = one.host_waits();
+    one.step_n(200).unwrap();
+    assert_eq!(one.host_waits() - before, 1, "waits in a batch of 200 steps");
+    let before = one.host_waits();
+    one.step_n(2500).unwrap();
+    assert_eq!(one.host_waits() - before, 3, "2500 steps: three batches of at most 1000");
+    let mut many = engine();
+    let mut other = engine();
+    many.step_n(200).unwrap();
+    for _ in 0..200 {
+        other.step_n(1).unwrap();
+    }
+    let (a, b) = (many.world(), other.world());
+    let (ca, cb) = (a.machine.container().unwrap(), b.machine.container().unwrap());
+    assert!(ca.position == cb.position && ca.velocity == cb.velocity && ca.rotation == cb.rotation, "the container differs");
+    assert!(a.particles.pos == b.particles.pos && a.particles.vel == b.particles.vel, "the spheres differ");
+    // and the container did move on the device (the drive turns from t = 0)
+    assert!((ca.position - world.machine.container().unwrap().position).length() > 1e-6);
+}

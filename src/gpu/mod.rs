@@ -19,6 +19,7 @@
 //! Results are deterministic on one adapter (fixed-order sums throughout); they differ from the CPU
 //! engine's by single-precision round-off, which the tests bound against the CPU engine.
 
+mod machine;
 mod shader;
 
 pub use shader::{KernelSpec, NormalPart, assemble, every_spec};
@@ -44,6 +45,9 @@ const MAX_GROUPS: u64 = 65535;
 const MAX_CELLS: f64 = 16.0e6;
 /// Cells one workgroup of the grid's scan takes (shaders/dem.wgsl `SCAN`).
 const SCAN: u32 = 256;
+/// The most steps recorded into one submission: a batch is the steps of one `step_n` (the runner's
+/// snapshot or sample interval), split where longer, and the host waits for the device once a batch.
+const MAX_BATCH: u64 = 1000;
 
 /// Bytes of the compact grid of `cells` cells and `n` spheres (shaders/dem.wgsl): a count, a start and a
 /// placed-so-far counter a cell, a start a scan block, an index a sphere.
@@ -74,12 +78,9 @@ struct WallGpu {
     info: [u32; 4],
 }
 
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
-struct StepData {
-    walls: [WallGpu; MAX_WALLS],
-    h: [f32; 4],
-}
+/// The walls' buffer (shaders/dem.wgsl `walls`).
+type WallsGpu = [WallGpu; MAX_WALLS];
+const WALLS_BYTES: u64 = std::mem::size_of::<WallsGpu>() as u64;
 
 /// One sphere as the shaders hold it (64 bytes).
 #[repr(C)]
@@ -189,23 +190,32 @@ struct Pipelines {
     bin_sort: wgpu::ComputePipeline,
     forces: wgpu::ComputePipeline,
     reduce: wgpu::ComputePipeline,
+    /// The container's kernels (shaders/dem_machine.wgsl), for a dynamic container only: before the
+    /// media's step, after it, and the priming evaluation.
+    machine: Option<[wgpu::ComputePipeline; 3]>,
 }
 
 struct Buffers {
     params: wgpu::Buffer,
-    step: wgpu::Buffer,
+    walls: wgpu::Buffer,
     particles: wgpu::Buffer,
     loads: wgpu::Buffer,
     pairs: wgpu::Buffer,
     cells: wgpu::Buffer,
-    history: [wgpu::Buffer; 2],
+    /// The pair history of each parity, each in two halves of K/2 slots a sphere.
+    history: [[wgpu::Buffer; 2]; 2],
     wall_history: wgpu::Buffer,
     stats: wgpu::Buffer,
     reaction: wgpu::Buffer,
+    /// The dynamic container's state (`machine::MachineGpu`).
+    machine: wgpu::Buffer,
+    /// What the batch's steps read by time: the shaft (dynamic) or the walls (prescribed), step by step.
+    schedule: wgpu::Buffer,
     read_particles: wgpu::Buffer,
     read_loads: wgpu::Buffer,
     read_stats: wgpu::Buffer,
     read_reaction: wgpu::Buffer,
+    read_machine: wgpu::Buffer,
 }
 
 /// The GPU engine of one scene.
@@ -240,6 +250,8 @@ pub struct GpuEngine {
     steps_run: u64,
     /// `step_n` leaves the mirror's particles as they were (see [`Stepper::defer_world`]).
     deferred: bool,
+    /// Times the host has waited for the device (a batch waits once).
+    host_waits: std::sync::atomic::AtomicU64,
 }
 
 /// A device and queue to build the engine on, shared with a viewer (the app's, from eframe).
@@ -290,10 +302,11 @@ impl GpuEngine {
         if let Some(w) = world.walls.iter().find(|w| matches!(w.shape, WallShape::Mesh(_))) {
             return Err(GpuError::Unsupported(format!("the GPU backend has plane and bowl walls, not {} walls (meshes)", w.shape.kind())));
         }
-        if world.particles.is_empty() {
-            return Err(GpuError::Unsupported("the scene has no spheres".into()));
+        let moving = world.walls.iter().any(|w| w.state.motion != crate::geometry::WallMotion::Fixed);
+        if moving && matches!(world.machine, Machine::Dynamic { .. }) {
+            return Err(GpuError::Unsupported("the GPU backend moves walls by their own motion or by a dynamic container, not both in one scene".into()));
         }
-        Ok(())
+        machine::check(&world.machine, world.walls.len()).map_err(GpuError::Unsupported)
     }
 
     /// The GPU engine on a given device (the app's, so that it can draw from the particle buffer).
@@ -311,11 +324,12 @@ impl GpuEngine {
         if groups > MAX_GROUPS {
             return Err(GpuError::Unsupported(format!("the GPU backend takes at most {} spheres; this scene has {n}", MAX_GROUPS * WG as u64)));
         }
+        // an empty container runs too (its spheres' grid is one cell)
         let r_max = p.radius.iter().cloned().fold(0.0, f64::max);
-        let r_min = p.radius.iter().cloned().fold(f64::INFINITY, f64::min);
+        let r_min = p.radius.iter().cloned().fold(r_max, f64::min);
         // A cell of one largest diameter holds at most 8 equal spheres that do not overlap (one at each
         // corner); 16 leaves room for overlaps and clustering, times the volume ratio for smaller ones.
-        let size_ratio = (r_max / r_min).powi(3).ceil() as u32;
+        let size_ratio = if n == 0 { 1 } else { (r_max / r_min).powi(3).ceil() as u32 };
         let spec = KernelSpec {
             normal: match scene.contact.normal {
                 NormalSpec::Linear { .. } => NormalPart::Linear,
@@ -323,16 +337,17 @@ impl GpuEngine {
             },
             tangential: scene.contact.tangential == TangentialKind::History,
             // 12 equal spheres can touch one (the kissing number); more for mixed sizes
-            history_slots: if r_max / r_min <= 1.25 { 16 } else { 32 },
+            history_slots: if n == 0 || r_max / r_min <= 1.25 { 16 } else { 32 },
             cell_crowd: (16 * size_ratio).min(128),
+            machine: matches!(world.machine, Machine::Dynamic { .. }),
         };
         let normal = match scene.contact.normal {
             NormalSpec::Linear { stiffness } => Normal::Linear(stiffness),
             _ => Normal::Hertz,
         };
         // the grid: the spheres' box and every bowl's footprint, with a margin for what moves
-        let cell = 2.0 * r_max;
-        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        let cell = if n == 0 { 1.0 } else { 2.0 * r_max };
+        let (mut lo, mut hi) = if n == 0 { (DVec3::ZERO, DVec3::ZERO) } else { (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)) };
         for x in &p.pos {
             lo = lo.min(*x);
             hi = hi.max(*x);
@@ -385,7 +400,7 @@ impl GpuEngine {
             label: Some("dem"),
             entries: &[
                 uniform(0),
-                uniform(1),
+                storage(1, false),
                 storage(2, false),
                 storage(3, false),
                 storage(4, true),
@@ -397,6 +412,9 @@ impl GpuEngine {
                 storage(10, false),
                 storage(11, false),
                 storage(12, false),
+                storage(13, true),
+                storage(14, false),
+                storage(15, false),
             ],
         });
         let pipeline_layout =
@@ -423,6 +441,7 @@ impl GpuEngine {
             bin_sort: pipeline("bin_sort", None),
             forces: pipeline("forces", None),
             reduce: pipeline("reduce_walls", None),
+            machine: spec.machine.then(|| [pipeline("machine_open", None), pipeline("machine_close", Some(0.0)), pipeline("machine_close", Some(1.0))]),
         };
 
         let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
@@ -431,9 +450,10 @@ impl GpuEngine {
         };
         let k = spec.history_slots as usize;
         let nw = world.walls.len().max(1);
+        let half = n * k / 2 * 16;
         // the largest buffers against what the device binds, named, before any is made
         let limit = device.limits().max_storage_buffer_binding_size;
-        for (what, bytes) in [("the grid's cells", grid_bytes(cells, n)), ("each pair-history buffer", n * k * 16), ("the spheres", n * 64)] {
+        for (what, bytes) in [("the grid's cells", grid_bytes(cells, n)), ("each half of a pair-history buffer", half), ("the spheres", n * 64)] {
             if bytes as u64 > limit {
                 return Err(GpuError::Device(format!(
                     "{what} would take {:.0} MiB in one buffer; the adapter {} binds at most {:.0} MiB (max_storage_buffer_binding_size): fewer spheres, or a GPU with a larger limit",
@@ -447,17 +467,27 @@ impl GpuEngine {
         let loads = make("loads", n * 32, usage);
         let pairs = make("pairs", scene.pairs.material_count().pow(2) * 32, usage);
         let cells_buf = make("cells", grid_bytes(cells, n), usage);
-        let history = [make("history a", n * k * 16, usage), make("history b", n * k * 16, usage)];
+        let history = [[make("history 0a", half, usage), make("history 0b", half, usage)], [make("history 1a", half, usage), make("history 1b", half, usage)]];
         let wall_history = make("wall history", n * nw * 16, usage);
         let partials = make("partials", groups as usize * MAX_WALLS * 32, usage);
         let stats = make("stats", STATS * 4, usage);
         let reaction = make("reaction", MAX_WALLS * 32, usage);
+        let machine_buf = make("machine", std::mem::size_of::<machine::MachineGpu>(), usage);
+        let walls = make("walls", WALLS_BYTES as usize, usage);
+        let schedule_bytes = match Schedule::of(&world) {
+            Schedule::Shaft => 16 * MAX_BATCH as usize,
+            Schedule::Walls => WALLS_BYTES as usize * MAX_BATCH as usize,
+            Schedule::None => 16,
+        };
+        let schedule = make("schedule", schedule_bytes, usage);
         let read = wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST;
         let read_particles = make("read particles", n * 64, read);
         let read_loads = make("read loads", n * 32, read);
         let read_stats = make("read stats", STATS * 4, read);
         let read_reaction = make("read reaction", MAX_WALLS * 32, read);
-        let material: Vec<u32> = p.material.iter().map(|&m| m as u32).collect();
+        let read_machine = make("read machine", std::mem::size_of::<machine::MachineGpu>(), read);
+        // (padded: an empty container's buffer may not be empty)
+        let material: Vec<u32> = p.material.iter().map(|&m| m as u32).chain([0; 4]).collect();
         let material = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("material"),
             contents: bytemuck::cast_slice(&material),
@@ -468,13 +498,7 @@ impl GpuEngine {
             contents: bytemuck::bytes_of(&params),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
-        let step = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("step"),
-            size: std::mem::size_of::<StepData>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let group = |old: &wgpu::Buffer, new: &wgpu::Buffer| {
+        let group = |old: &[wgpu::Buffer; 2], new: &[wgpu::Buffer; 2]| {
             fn e(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
                 wgpu::BindGroupEntry { binding, resource: b.as_entire_binding() }
             }
@@ -483,18 +507,21 @@ impl GpuEngine {
                 layout: &layout,
                 entries: &[
                     e(0, &params_buf),
-                    e(1, &step),
+                    e(1, &walls),
                     e(2, &particles),
                     e(3, &loads),
                     e(4, &material),
                     e(5, &pairs),
                     e(6, &cells_buf),
-                    e(7, old),
-                    e(8, new),
+                    e(7, &old[0]),
+                    e(8, &new[0]),
                     e(9, &wall_history),
                     e(10, &partials),
                     e(11, &stats),
                     e(12, &reaction),
+                    e(13, &old[1]),
+                    e(14, &new[1]),
+                    e(15, &machine_buf),
                 ],
             })
         };
@@ -504,7 +531,7 @@ impl GpuEngine {
         }
         let buffers = Buffers {
             params: params_buf,
-            step,
+            walls,
             particles,
             loads,
             pairs,
@@ -513,10 +540,13 @@ impl GpuEngine {
             wall_history,
             stats,
             reaction,
+            machine: machine_buf,
+            schedule,
             read_particles,
             read_loads,
             read_stats,
             read_reaction,
+            read_machine,
         };
         let mut e = GpuEngine {
             pairs: scene.pairs.clone(),
@@ -543,6 +573,7 @@ impl GpuEngine {
             step_origin: world.step,
             steps_run: 0,
             deferred: false,
+            host_waits: Default::default(),
             world,
         };
         e.world.place_walls();
@@ -550,6 +581,12 @@ impl GpuEngine {
         e.upload_pairs();
         e.clear_histories();
         Ok(e)
+    }
+
+    /// How many times the host has waited for the device so far (once a batch of steps, once a copy of
+    /// the mirror or a checkpoint's histories).
+    pub fn host_waits(&self) -> u64 {
+        self.host_waits.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// The adapter the kernels run on.
@@ -601,9 +638,9 @@ impl GpuEngine {
 
     fn clear_histories(&mut self) {
         // every pair slot EMPTY (all bits set), every wall slot out of contact
-        let slots = self.n * self.spec.history_slots as usize;
+        let slots = self.n * self.spec.history_slots as usize / 2;
         let empty = vec![u32::MAX; slots * 4];
-        for h in &self.buffers.history {
+        for h in self.buffers.history.iter().flatten() {
             self.queue.write_buffer(h, 0, bytemuck::cast_slice(&empty));
         }
         let mut enc = self.device.create_command_encoder(&Default::default());
@@ -612,208 +649,224 @@ impl GpuEngine {
         self.queue.submit([enc.finish()]);
     }
 
-    /// The walls' poses as the kernels read them.
-    fn write_step_data(&self) {
-        let mut d = StepData { h: [(0.5 * self.dt) as f32, 0.0, 0.0, 0.0], ..Default::default() };
+    /// The walls' present poses into the device's walls (the host's, in f64, rounded).
+    fn write_walls(&self) {
+        let mut d = WallsGpu::default();
         for (w, wall) in self.world.walls.iter().enumerate() {
-            let r = DMat3::from_quat(wall.state.rotation);
-            let col = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
-            let t = wall.state.translation;
-            let (t_hi, t_lo) = split(t);
-            let (shape, kind) = match &wall.shape {
-                WallShape::Plane(p) => {
-                    let nrm = p.normal.normalize();
-                    ([nrm.x as f32, nrm.y as f32, nrm.z as f32, nrm.dot(p.point) as f32], 0)
-                }
-                WallShape::Bowl(b) => ([b.inner_radius as f32, b.outer_radius as f32, b.floor_z as f32, 0.0], 1),
-                WallShape::Mesh(_) => unreachable!("refused by check_scene"),
-            };
-            d.walls[w] = WallGpu {
-                c0: col(r.x_axis),
-                c1: col(r.y_axis),
-                c2: col(r.z_axis),
-                t_hi: [t_hi.x, t_hi.y, t_hi.z, 0.0],
-                t_lo: [t_lo.x, t_lo.y, t_lo.z, 0.0],
-                vel: col(wall.state.velocity),
-                omega: col(wall.state.angular_velocity),
-                shape,
-                info: [kind, wall.material as u32, 0, 0],
-            };
+            d[w] = wall_gpu(wall);
         }
-        self.queue.write_buffer(&self.buffers.step, 0, bytemuck::bytes_of(&d));
+        self.queue.write_buffer(&self.buffers.walls, 0, bytemuck::bytes_of(&d));
+    }
+
+    /// The dynamic container's state into the device's (the host's mirror is current at every batch's end).
+    fn write_machine(&self) {
+        if let Machine::Dynamic { container, carried } = &self.world.machine {
+            let m = machine::MachineGpu::new(container, carried, self.world.gravity, self.world.time);
+            self.queue.write_buffer(&self.buffers.machine, 0, bytemuck::bytes_of(&m));
+        }
+    }
+
+    /// The time after the step numbered `step` [s].
+    fn time_at(&self, step: u64) -> f64 {
+        self.time_origin + (step - self.step_origin) as f64 * self.dt
+    }
+
+    /// What the next `steps` steps read by time, computed in f64 and written before the batch: the
+    /// shaft's angle for a dynamic container, every wall's pose for a prescribed motion.
+    fn write_schedule(&self, steps: u64) {
+        let times = (1..=steps).map(|k| self.time_at(self.world.step + k));
+        match (Schedule::of(&self.world), &self.world.machine) {
+            (Schedule::Shaft, Machine::Dynamic { container, .. }) => {
+                let data: Vec<[f32; 4]> = times.map(|t| machine::shaft(container, t)).collect();
+                self.queue.write_buffer(&self.buffers.schedule, 0, bytemuck::cast_slice(&data));
+            }
+            (Schedule::Walls, _) => {
+                let mut walls = self.world.walls.clone();
+                let data: Vec<WallsGpu> = times
+                    .map(|t| {
+                        // as World::place_walls (the GPU engine has no free bodies)
+                        for w in &mut walls {
+                            w.apply_motion(t);
+                        }
+                        self.world.machine.place_walls(&mut walls, t);
+                        let mut d = WallsGpu::default();
+                        for (w, wall) in walls.iter().enumerate() {
+                            d[w] = wall_gpu(wall);
+                        }
+                        d
+                    })
+                    .collect();
+                self.queue.write_buffer(&self.buffers.schedule, 0, bytemuck::cast_slice(&data));
+            }
+            _ => {}
+        }
     }
 
     fn groups(&self) -> u32 {
         (self.n as u32).div_ceil(WG)
     }
 
-    /// Records the force stage (binning, contacts, the walls' sum), after `before` (an integration kernel).
-    fn encode_step(&self, before: Option<&wgpu::ComputePipeline>, after: Option<&wgpu::ComputePipeline>) -> wgpu::CommandEncoder {
+    /// Records one step (the `k`-th of its batch; `None`: the forces of the present state only):
+    /// the walls' poses for it, `before` (an integration kernel), binning, contacts, the walls' sum, the
+    /// container's kernels, then `after`.
+    fn encode_step(&self, enc: &mut wgpu::CommandEncoder, k: Option<u64>, before: Option<&wgpu::ComputePipeline>, after: Option<&wgpu::ComputePipeline>) {
         let b = &self.buffers;
-        let mut enc = self.device.create_command_encoder(&Default::default());
+        match (k, Schedule::of(&self.world)) {
+            (Some(k), Schedule::Walls) => enc.copy_buffer_to_buffer(&b.schedule, k * WALLS_BYTES, &b.walls, 0, Some(WALLS_BYTES)),
+            (Some(k), Schedule::Shaft) => enc.copy_buffer_to_buffer(&b.schedule, k * 16, &b.machine, machine::SHAFT_OFFSET, Some(16)),
+            _ => {}
+        }
         // the counts and the placed-so-far counters (the starts are written whole by the scan)
         enc.clear_buffer(&b.cells, 0, Some(3 * self.cells as u64 * 4));
         enc.clear_buffer(&b.stats, 0, Some(8));
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("dem step"), timestamp_writes: None });
-            pass.set_bind_group(0, &self.bind_groups[self.parity], &[]);
-            let g = self.groups();
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("dem step"), timestamp_writes: None });
+        pass.set_bind_group(0, &self.bind_groups[self.parity], &[]);
+        let machine = self.pipelines.machine.as_ref();
+        if let (Some(m), Some(_)) = (machine, k) {
+            pass.set_pipeline(&m[0]);
+            pass.dispatch_workgroups(1, 1, 1);
+        }
+        let g = self.groups();
+        if g > 0 {
             if let Some(p) = before {
                 pass.set_pipeline(p);
                 pass.dispatch_workgroups(g, 1, 1);
             }
-            // the compact grid: count, scan the counts into starts, place, sort each cell
-            pass.set_pipeline(&self.pipelines.bin_count);
-            pass.dispatch_workgroups(g, 1, 1);
-            let blocks = self.cells.div_ceil(SCAN);
-            pass.set_pipeline(&self.pipelines.scan_cells);
-            pass.dispatch_workgroups(blocks.min(MAX_GROUPS as u32), blocks.div_ceil(MAX_GROUPS as u32), 1);
-            pass.set_pipeline(&self.pipelines.scan_blocks);
-            pass.dispatch_workgroups(1, 1, 1);
-            pass.set_pipeline(&self.pipelines.bin_place);
-            pass.dispatch_workgroups(g, 1, 1);
-            pass.set_pipeline(&self.pipelines.bin_sort);
-            let cell_groups = self.cells.div_ceil(WG);
-            let rows = cell_groups.div_ceil(MAX_GROUPS as u32);
-            pass.dispatch_workgroups(cell_groups.min(MAX_GROUPS as u32), rows, 1);
+            self.encode_grid(&mut pass);
             pass.set_pipeline(&self.pipelines.forces);
             pass.dispatch_workgroups(g, 1, 1);
-            pass.set_pipeline(&self.pipelines.reduce);
+        }
+        pass.set_pipeline(&self.pipelines.reduce);
+        pass.dispatch_workgroups(1, 1, 1);
+        if let Some(m) = machine {
+            pass.set_pipeline(if k.is_some() { &m[1] } else { &m[2] });
             pass.dispatch_workgroups(1, 1, 1);
-            if let Some(p) = after {
-                pass.set_pipeline(p);
-                pass.dispatch_workgroups(g, 1, 1);
-            }
         }
-        enc
-    }
-
-    fn is_dynamic(&self) -> bool {
-        matches!(self.world.machine, Machine::Dynamic { .. })
-    }
-
-    /// Copies the walls' summed reactions into the world's walls (after the copy to its staging buffer).
-    fn take_reactions(&mut self) {
-        let mut r = [[0f32; 4]; 2 * MAX_WALLS];
-        read_back(&self.device, &[&self.buffers.read_reaction], |_, bytes| r.copy_from_slice(bytemuck::cast_slice(bytes)));
-        for (w, wall) in self.world.walls.iter_mut().enumerate() {
-            let v = |a: [f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
-            wall.state.reaction_force = v(r[2 * w]);
-            wall.state.reaction_torque = v(r[2 * w + 1]);
+        if let (Some(p), true) = (after, g > 0) {
+            pass.set_pipeline(p);
+            pass.dispatch_workgroups(g, 1, 1);
         }
     }
 
-    fn copy_reactions(&self, enc: &mut wgpu::CommandEncoder) {
-        enc.copy_buffer_to_buffer(&self.buffers.reaction, 0, &self.buffers.read_reaction, 0, None);
+    /// The compact grid: count, scan the counts into starts, place, sort each cell.
+    fn encode_grid(&self, pass: &mut wgpu::ComputePass<'_>) {
+        let g = self.groups();
+        pass.set_pipeline(&self.pipelines.bin_count);
+        pass.dispatch_workgroups(g, 1, 1);
+        let blocks = self.cells.div_ceil(SCAN);
+        pass.set_pipeline(&self.pipelines.scan_cells);
+        pass.dispatch_workgroups(blocks.min(MAX_GROUPS as u32), blocks.div_ceil(MAX_GROUPS as u32), 1);
+        pass.set_pipeline(&self.pipelines.scan_blocks);
+        pass.dispatch_workgroups(1, 1, 1);
+        pass.set_pipeline(&self.pipelines.bin_place);
+        pass.dispatch_workgroups(g, 1, 1);
+        pass.set_pipeline(&self.pipelines.bin_sort);
+        let cell_groups = self.cells.div_ceil(WG);
+        let rows = cell_groups.div_ceil(MAX_GROUPS as u32);
+        pass.dispatch_workgroups(cell_groups.min(MAX_GROUPS as u32), rows, 1);
     }
 
-    fn container_forces(&mut self, work_dt: f64) {
-        let w = &mut self.world;
-        if let Machine::Dynamic { container, carried } = &mut w.machine {
-            container.evaluate(w.gravity, w.time, &w.walls, carried, work_dt);
-        }
-    }
-
-    /// Forces at the current state (the first step, or after a change between steps).
+    /// Forces at the present state (the first step, or after a change between steps): the walls and the
+    /// container go up from the host, nothing comes back.
     fn prime(&mut self) {
         let t0 = Instant::now();
-        self.write_step_data();
-        let mut enc = self.encode_step(None, None);
-        self.copy_reactions(&mut enc);
+        self.world.place_walls();
+        self.write_walls();
+        self.write_machine();
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        self.encode_step(&mut enc, None, None, None);
         self.queue.submit([enc.finish()]);
         self.parity ^= 1;
-        self.take_reactions();
-        self.container_forces(0.0);
         self.forces_current = true;
         self.times.pair_forces += t0.elapsed().as_secs_f64();
     }
 
-    /// One velocity-Verlet step; with `close`, the step's closing half kick is made now (else it is
-    /// fused into the next step's opening kick).
-    fn one_step(&mut self, close: bool) {
+    /// `steps` velocity-Verlet steps in one submission, the container's with them; the host then waits
+    /// once, for the statistics, the container and the walls' reactions (and the spheres unless
+    /// deferred), and checks the guards against the batch's running maxima.
+    fn run_batch(&mut self, steps: u64) -> Result<()> {
         if !self.forces_current {
             self.prime();
         }
         let t0 = Instant::now();
-        let h = 0.5 * self.dt;
-        if let Some(c) = self.world.machine.container_mut() {
-            c.kick(h);
-            c.drift(self.dt);
-        }
-        self.world.step += 1;
-        self.world.time = self.time_origin + (self.world.step - self.step_origin) as f64 * self.dt;
-        self.world.place_walls();
-        self.write_step_data();
+        self.write_schedule(steps);
         let t1 = Instant::now();
-        let before = if self.pending_close { &self.pipelines.close_open } else { &self.pipelines.open };
-        let mut enc = self.encode_step(Some(before), close.then_some(&self.pipelines.close));
-        let dynamic = self.is_dynamic();
-        if dynamic {
-            self.copy_reactions(&mut enc);
-        }
-        self.queue.submit([enc.finish()]);
-        self.parity ^= 1;
-        self.pending_close = !close;
-        self.steps_run += 1;
-        if dynamic {
-            self.take_reactions();
-        }
-        let t2 = Instant::now();
-        self.container_forces(self.dt);
-        if let Some(c) = self.world.machine.container_mut() {
-            c.kick(h);
-        }
-        self.times.pair_forces += (t2 - t1).as_secs_f64();
-        self.times.container += (t1 - t0).as_secs_f64() + t2.elapsed().as_secs_f64();
-    }
-
-    fn read_stats(&self) -> [u32; STATS] {
         let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(&self.buffers.stats, 0, &self.buffers.read_stats, 0, None);
+        for k in 0..steps {
+            let last = k + 1 == steps;
+            let before = if self.pending_close { &self.pipelines.close_open } else { &self.pipelines.open };
+            self.encode_step(&mut enc, Some(k), Some(before), last.then_some(&self.pipelines.close));
+            self.parity ^= 1;
+            self.pending_close = !last;
+        }
+        let with_particles = !self.deferred;
+        self.copy_for_host(&mut enc, with_particles);
         self.queue.submit([enc.finish()]);
-        let mut s = [0u32; STATS];
-        read_back(&self.device, &[&self.buffers.read_stats], |_, b| s.copy_from_slice(bytemuck::cast_slice(b)));
-        s
+        self.steps_run += steps;
+        self.world.step += steps;
+        self.world.time = self.time_at(self.world.step);
+        let stats = self.take_from_device(with_particles);
+        self.times.pair_forces += t1.elapsed().as_secs_f64();
+        self.times.container += (t1 - t0).as_secs_f64();
+        self.check_guards(stats)
     }
 
-    /// Brings the CPU mirror up to date (the closing half kick must have been made).
-    fn download(&mut self) {
-        debug_assert!(!self.pending_close);
-        let t0 = Instant::now();
+    /// Copies what the host reads after a batch into the staging buffers.
+    fn copy_for_host(&self, enc: &mut wgpu::CommandEncoder, with_particles: bool) {
         let b = &self.buffers;
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(&b.particles, 0, &b.read_particles, 0, None);
-        enc.copy_buffer_to_buffer(&b.loads, 0, &b.read_loads, 0, None);
         enc.copy_buffer_to_buffer(&b.stats, 0, &b.read_stats, 0, None);
         enc.copy_buffer_to_buffer(&b.reaction, 0, &b.read_reaction, 0, None);
-        self.queue.submit([enc.finish()]);
-        let p = &mut self.world.particles;
+        enc.copy_buffer_to_buffer(&b.machine, 0, &b.read_machine, 0, None);
+        if with_particles {
+            enc.copy_buffer_to_buffer(&b.particles, 0, &b.read_particles, 0, None);
+            enc.copy_buffer_to_buffer(&b.loads, 0, &b.read_loads, 0, None);
+        }
+    }
+
+    /// One wait: the statistics, the walls' reactions, the container (and the spheres) into the mirror.
+    fn take_from_device(&mut self, with_particles: bool) -> [u32; STATS] {
+        let t0 = Instant::now();
         let mut stats = [0u32; STATS];
         let mut reaction = [[0f32; 4]; 2 * MAX_WALLS];
+        let mut machine = machine::MachineGpu::default();
+        let n = self.n;
+        let b = &self.buffers;
+        let mut bufs = vec![&b.read_stats, &b.read_reaction, &b.read_machine];
+        if with_particles {
+            bufs.extend([&b.read_particles, &b.read_loads]);
+        }
+        let p = &mut self.world.particles;
         let v = |a: &[f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
-        read_back(&self.device, &[&b.read_particles, &b.read_loads, &b.read_stats, &b.read_reaction], |k, bytes| match k {
-            0 => {
-                let g: &[ParticleGpu] = bytemuck::cast_slice(bytes);
+        read_back(&self.device, &self.host_waits, &bufs, |k, bytes| match k {
+            0 => stats.copy_from_slice(bytemuck::cast_slice(bytes)),
+            1 => reaction.copy_from_slice(bytemuck::cast_slice(bytes)),
+            2 => machine = bytemuck::pod_read_unaligned(bytes),
+            3 => {
+                let g: &[ParticleGpu] = bytemuck::cast_slice(&bytes[..n * 64]);
                 for (i, q) in g.iter().enumerate() {
                     p.pos[i] = v(&q.hi) + v(&q.lo);
                     p.vel[i] = v(&q.vel);
                     p.omega[i] = v(&q.omega);
                 }
             }
-            1 => {
-                let l: &[[f32; 4]] = bytemuck::cast_slice(bytes);
-                for i in 0..p.force.len() {
+            _ => {
+                let l: &[[f32; 4]] = bytemuck::cast_slice(&bytes[..n * 32]);
+                for i in 0..n {
                     p.force[i] = v(&l[2 * i]);
                     p.torque[i] = v(&l[2 * i + 1]);
                 }
             }
-            2 => stats.copy_from_slice(bytemuck::cast_slice(bytes)),
-            _ => reaction.copy_from_slice(bytemuck::cast_slice(bytes)),
         });
         for (w, wall) in self.world.walls.iter_mut().enumerate() {
             wall.state.reaction_force = v(&reaction[2 * w]);
             wall.state.reaction_torque = v(&reaction[2 * w + 1]);
         }
+        if let Some(c) = self.world.machine.container_mut() {
+            machine.store_into(c);
+            // the work was added to the host's sums: the device's start again from zero
+            self.queue.write_buffer(&self.buffers.machine, machine::WORK_OFFSET, &[0u8; 16]);
+        }
+        self.world.place_walls();
         self.stats = StepStats {
             contacts: stats[STAT_PAIRS] as usize / 2,
             wall_contacts: stats[STAT_WALLS] as usize,
@@ -821,15 +874,35 @@ impl GpuEngine {
             dropped_wall_contacts: 0,
         };
         self.times.integration += t0.elapsed().as_secs_f64();
+        stats
     }
 
-    /// The blow-up guards and the backend's own limits, from the GPU's running maxima (then reset).
-    fn check_guards(&mut self) -> Result<()> {
-        let s = self.read_stats();
+    /// Brings the mirror's spheres up to date (the closing half kick has been made: every batch ends so).
+    fn download(&mut self) {
+        debug_assert!(!self.pending_close);
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        self.copy_for_host(&mut enc, true);
+        self.queue.submit([enc.finish()]);
+        // the device's work was taken at the batch's end; nothing has accrued since
+        let _ = self.take_from_device(true);
+    }
+
+    /// The blow-up guards and the backend's own limits, from the device's running maxima over the batch
+    /// (then reset): nothing in the batch is missed; the time named is the batch's end.
+    fn check_guards(&mut self, s: [u32; STATS]) -> Result<()> {
+        // a failed run leaves the mirror at the state it stopped in (the sphere named is found there)
+        if self.guard_error(&s).is_some() && self.deferred {
+            self.download();
+        }
+        // running maxima start again (the step's counts are cleared by every step)
+        self.queue.write_buffer(&self.buffers.stats, (STAT_OVERLAP * 4) as u64, &[0u8; (STATS - STAT_OVERLAP) * 4]);
+        self.guard_error(&s).map_or(Ok(()), Err)
+    }
+
+    fn guard_error(&self, s: &[u32; STATS]) -> Option<Error> {
         let blow = |w: &World, cause: String, fix: &str| Error::BlowUp { time: w.time, step: w.step, cause, fix: fix.to_string() };
         let fix = "use time_step.dt = \"auto\" (or a smaller dt), and check stiffness, restitution and the start overlap";
         let r = if s[STAT_NOT_FINITE] > 0 {
-            self.download();
             let p = &self.world.particles;
             let k = (0..p.len()).find(|&k| !(p.pos[k].is_finite() && p.vel[k].is_finite() && p.omega[k].is_finite())).unwrap_or(0);
             Err(blow(&self.world, format!("particle {} has a non-finite position or velocity", p.id[k]), fix))
@@ -868,9 +941,7 @@ impl GpuEngine {
         } else {
             Ok(())
         };
-        // running maxima start again (the step's counts are cleared by every step)
-        self.queue.write_buffer(&self.buffers.stats, (STAT_OVERLAP * 4) as u64, &[0u8; (STATS - STAT_OVERLAP) * 4]);
-        r
+        r.err()
     }
 
     /// Every contact now, from the mirror (a diagnostic, as the CPU engine's): the candidate pairs from a
@@ -913,7 +984,8 @@ impl GpuEngine {
 
     /// The law as a checkpoint names it: its histories are this backend's.
     fn checkpoint_law(&self) -> String {
-        format!("gpu: {}", self.law())
+        // the pair history's layout (two halves a step) is part of what a checkpoint must match
+        format!("gpu: {} (history in halves)", self.law())
     }
 
     /// The last step's pair slots and the wall slots, as bytes (checkpoints only).
@@ -929,10 +1001,11 @@ impl GpuEngine {
             enc.copy_buffer_to_buffer(src, 0, &dst, 0, None);
             self.queue.submit([enc.finish()]);
             let mut out = Vec::new();
-            read_back(&self.device, &[&dst], |_, b| out.extend_from_slice(b));
+            read_back(&self.device, &self.host_waits, &[&dst], |_, b| out.extend_from_slice(b));
             out
         };
-        (copy(&self.buffers.history[self.parity]), copy(&self.buffers.wall_history))
+        let [a, b] = &self.buffers.history[self.parity];
+        ([copy(a), copy(b)].concat(), copy(&self.buffers.wall_history))
     }
 }
 
@@ -945,8 +1018,57 @@ fn split(x: DVec3) -> (glam::Vec3, glam::Vec3) {
     (hi.as_vec3(), (x - hi).as_vec3())
 }
 
-/// Maps the staging buffers given, waits, and hands their bytes to `f` in order.
-fn read_back(device: &wgpu::Device, bufs: &[&wgpu::Buffer], mut f: impl FnMut(usize, &[u8])) {
+/// What a batch's steps read by time, written by the host before it (functions of time alone).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Schedule {
+    /// Nothing moves: the walls went up once.
+    None,
+    /// Every wall's pose a step (a prescribed machine, or walls with a motion of their own).
+    Walls,
+    /// The shaft's angle a step (a dynamic container; its walls are placed on the device).
+    Shaft,
+}
+
+impl Schedule {
+    fn of(world: &World) -> Schedule {
+        match world.machine {
+            Machine::Dynamic { .. } => Schedule::Shaft,
+            Machine::Prescribed { .. } => Schedule::Walls,
+            Machine::Fixed if world.walls.iter().any(|w| w.state.motion != crate::geometry::WallMotion::Fixed) => Schedule::Walls,
+            Machine::Fixed => Schedule::None,
+        }
+    }
+}
+
+/// A wall as the kernels read it.
+fn wall_gpu(wall: &crate::geometry::Wall) -> WallGpu {
+    let r = DMat3::from_quat(wall.state.rotation);
+    let col = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
+    let (t_hi, t_lo) = split(wall.state.translation);
+    let (shape, kind) = match &wall.shape {
+        WallShape::Plane(p) => {
+            let nrm = p.normal.normalize();
+            ([nrm.x as f32, nrm.y as f32, nrm.z as f32, nrm.dot(p.point) as f32], 0)
+        }
+        WallShape::Bowl(b) => ([b.inner_radius as f32, b.outer_radius as f32, b.floor_z as f32, 0.0], 1),
+        WallShape::Mesh(_) => unreachable!("refused by check_scene"),
+    };
+    WallGpu {
+        c0: col(r.x_axis),
+        c1: col(r.y_axis),
+        c2: col(r.z_axis),
+        t_hi: [t_hi.x, t_hi.y, t_hi.z, 0.0],
+        t_lo: [t_lo.x, t_lo.y, t_lo.z, 0.0],
+        vel: col(wall.state.velocity),
+        omega: col(wall.state.angular_velocity),
+        shape,
+        info: [kind, wall.material as u32, 0, 0],
+    }
+}
+
+/// Maps the staging buffers given, waits (counted in `waits`), and hands their bytes to `f` in order.
+fn read_back(device: &wgpu::Device, waits: &std::sync::atomic::AtomicU64, bufs: &[&wgpu::Buffer], mut f: impl FnMut(usize, &[u8])) {
+    waits.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     for b in bufs {
         b.slice(..).map_async(wgpu::MapMode::Read, |r| r.expect("mapping a staging buffer"));
     }
@@ -961,17 +1083,14 @@ fn read_back(device: &wgpu::Device, bufs: &[&wgpu::Buffer], mut f: impl FnMut(us
 }
 
 impl Stepper for GpuEngine {
+    /// The steps in batches of at most `MAX_BATCH`, one submission and one wait each; the guards are
+    /// checked after every batch (guard.check_every is the CPU engine's interval).
     fn step_n(&mut self, n: u64) -> Result<()> {
-        for k in 0..n {
-            let check = (self.world.step + 1).is_multiple_of(self.guard.check_every);
-            self.one_step(check || k + 1 == n);
-            if check && let Err(e) = self.check_guards() {
-                self.download();
-                return Err(e);
-            }
-        }
-        if n > 0 && !self.deferred {
-            self.download();
+        let mut left = n;
+        while left > 0 {
+            let k = left.min(MAX_BATCH);
+            self.run_batch(k)?;
+            left -= k;
         }
         Ok(())
     }
@@ -1063,15 +1182,21 @@ impl Stepper for GpuEngine {
             return Err(bad("written for another number of spheres or walls, or another dt".into()));
         }
         let (pairs, walls): (Vec<u8>, Vec<u8>) = postcard::from_bytes(&st.histories).map_err(|e| bad(format!("the contact histories do not decode: {e}")))?;
-        if pairs.len() as u64 != self.buffers.history[0].size() || walls.len() as u64 != self.buffers.wall_history.size() {
+        let half = self.buffers.history[0][0].size();
+        if pairs.len() as u64 != 2 * half || walls.len() as u64 != self.buffers.wall_history.size() {
             return Err(bad("its contact histories do not match this scene's GPU buffers".into()));
         }
         st.restore_world(&mut self.world, self.pairs.material_count(), &bad)?;
         self.time_origin = st.time_origin;
         self.step_origin = st.step_origin;
         self.upload_particles();
-        self.queue.write_buffer(&self.buffers.history[self.parity], 0, &pairs);
+        let (a, b) = pairs.split_at(half as usize);
+        self.queue.write_buffer(&self.buffers.history[self.parity][0], 0, a);
+        self.queue.write_buffer(&self.buffers.history[self.parity][1], 0, b);
         self.queue.write_buffer(&self.buffers.wall_history, 0, &walls);
+        self.world.place_walls();
+        self.write_walls();
+        self.write_machine();
         self.pending_close = false;
         // the loads went up with the particles: a saved engine with current forces goes on without
         // evaluating them again (which would also advance the tangential histories)

@@ -19,12 +19,15 @@ pub struct KernelSpec {
     /// The most spheres a grid cell may hold before the step reports it (a crowded cell's sort and
     /// pair loops grow with the square of its count).
     pub cell_crowd: u32,
+    /// The dynamic container's kernels (shaders/dem_machine.wgsl): only in a scene that has one.
+    pub machine: bool,
 }
 
 const MAIN: &str = include_str!("../../shaders/dem.wgsl");
 const HERTZ: &str = include_str!("../../shaders/dem_normal_hertz.wgsl");
 const LINEAR: &str = include_str!("../../shaders/dem_normal_linear.wgsl");
 const HISTORY: &str = include_str!("../../shaders/dem_tangential_history.wgsl");
+const MACHINE: &str = include_str!("../../shaders/dem_machine.wgsl");
 
 /// The WGSL of the step for `spec`: constants, the main file with the `//#if tangential` blocks kept or
 /// dropped, and the parts.
@@ -49,6 +52,9 @@ pub fn assemble(spec: KernelSpec) -> String {
     if spec.tangential {
         out.push_str(HISTORY);
     }
+    if spec.machine {
+        out.push_str(MACHINE);
+    }
     out
 }
 
@@ -57,7 +63,9 @@ pub fn every_spec() -> Vec<KernelSpec> {
     let mut v = Vec::new();
     for normal in [NormalPart::Hertz, NormalPart::Linear] {
         for tangential in [false, true] {
-            v.push(KernelSpec { normal, tangential, history_slots: 16, cell_crowd: 16 });
+            for machine in [false, true] {
+                v.push(KernelSpec { normal, tangential, history_slots: 16, cell_crowd: 16, machine });
+            }
         }
     }
     v
@@ -70,10 +78,18 @@ mod tests {
     /// The frictionless kernel has no history code: the Off part is no code.
     #[test]
     fn a_frictionless_kernel_has_no_history() {
-        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: false, history_slots: 16, cell_crowd: 16 };
+        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: false, history_slots: 16, cell_crowd: 16, machine: false };
         let text = assemble(spec);
         assert!(!text.contains("hist_new[") && !text.contains("tangential_force") && !text.contains("wall_hist["));
         let with = assemble(KernelSpec { tangential: true, ..spec });
         assert!(with.contains("hist_new[") && with.contains("fn tangential_force"));
+    }
+
+    /// A fixed or prescribed bowl's kernel has no container code; a dynamic one's has.
+    #[test]
+    fn only_a_dynamic_container_brings_its_kernels() {
+        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: true, history_slots: 16, cell_crowd: 16, machine: false };
+        assert!(!assemble(spec).contains("fn machine_open"));
+        assert!(assemble(KernelSpec { machine: true, ..spec }).contains("fn machine_open"));
     }
 }
