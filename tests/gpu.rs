@@ -346,3 +346,32 @@ fn a_batch_of_steps_waits_for_the_device_once() {
     // and the container did move on the device (the drive turns from t = 0)
     assert!((ca.position - world.machine.container().unwrap().position).length() > 1e-6);
 }
+
+/// A million spheres run on the adapter (lavapipe binds at most 128 MiB a buffer: the pair history is
+/// kept in halves, the grid is one slot a sphere), at most 300 bytes a sphere beside the contact history
+/// (the bound; measured 264 on lavapipe: state 100, grid 65, scratch and staging 99).
+#[test]
+fn a_million_spheres_run_on_the_gpu() {
+    if !have_gpu() {
+        return;
+    }
+    let opts = vibrobowl::runner::bench::BenchOptions {
+        particles: vec![1_000_000],
+        threads: vec![1],
+        settle_steps: 1,
+        warm_steps: 1,
+        timed_steps: 1,
+        frictionless: false,
+        repeats: 1,
+        pair_ceiling: false,
+        scene: None,
+        backend: Backend::Gpu,
+    };
+    let (r, backend) = vibrobowl::runner::bench::measure_gpu(1_000_000, &opts).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!("{backend}: {:.0} bytes a sphere ({:?})", r.bytes_per_particle, r.memory);
+    assert_eq!(r.particles, 1_000_000);
+    let m = r.memory;
+    let beside_history = (m.particle_state + m.neighbour_list + m.scratch) as f64 / r.particles as f64;
+    assert!(beside_history <= 300.0, "{beside_history} bytes a sphere beside the history");
+    assert!(r.particle_steps_per_second > 0.0);
+}

@@ -805,8 +805,9 @@ impl GpuEngine {
         self.steps_run += steps;
         self.world.step += steps;
         self.world.time = self.time_at(self.world.step);
-        let stats = self.take_from_device(with_particles);
-        self.times.pair_forces += t1.elapsed().as_secs_f64();
+        let (stats, done) = self.take_from_device(with_particles);
+        // the device's work is what the host waited for; the copies into the mirror are `integration`
+        self.times.pair_forces += (done - t1).as_secs_f64();
         self.times.container += (t1 - t0).as_secs_f64();
         self.check_guards(stats)
     }
@@ -824,8 +825,8 @@ impl GpuEngine {
     }
 
     /// One wait: the statistics, the walls' reactions, the container (and the spheres) into the mirror.
-    fn take_from_device(&mut self, with_particles: bool) -> [u32; STATS] {
-        let t0 = Instant::now();
+    fn take_from_device(&mut self, with_particles: bool) -> ([u32; STATS], Instant) {
+        let mut done = None;
         let mut stats = [0u32; STATS];
         let mut reaction = [[0f32; 4]; 2 * MAX_WALLS];
         let mut machine = machine::MachineGpu::default();
@@ -838,7 +839,10 @@ impl GpuEngine {
         let p = &mut self.world.particles;
         let v = |a: &[f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
         read_back(&self.device, &self.host_waits, &bufs, |k, bytes| match k {
-            0 => stats.copy_from_slice(bytemuck::cast_slice(bytes)),
+            0 => {
+                done = Some(Instant::now());
+                stats.copy_from_slice(bytemuck::cast_slice(bytes))
+            }
             1 => reaction.copy_from_slice(bytemuck::cast_slice(bytes)),
             2 => machine = bytemuck::pod_read_unaligned(bytes),
             3 => {
@@ -873,8 +877,9 @@ impl GpuEngine {
             max_overlap_ratio: f32::from_bits(stats[STAT_OVERLAP]) as f64,
             dropped_wall_contacts: 0,
         };
-        self.times.integration += t0.elapsed().as_secs_f64();
-        stats
+        let done = done.unwrap_or_else(Instant::now);
+        self.times.integration += done.elapsed().as_secs_f64();
+        (stats, done)
     }
 
     /// Brings the mirror's spheres up to date (the closing half kick has been made: every batch ends so).
@@ -884,7 +889,7 @@ impl GpuEngine {
         self.copy_for_host(&mut enc, true);
         self.queue.submit([enc.finish()]);
         // the device's work was taken at the batch's end; nothing has accrued since
-        let _ = self.take_from_device(true);
+        self.take_from_device(true);
     }
 
     /// The blow-up guards and the backend's own limits, from the device's running maxima over the batch
