@@ -85,13 +85,15 @@ struct Pair {
 @group(0) @binding(8) var<storage, read_write> hist_new: array<vec4<u32>>;
 @group(0) @binding(13) var<storage, read> hist_old_b: array<vec4<u32>>;
 @group(0) @binding(14) var<storage, read_write> hist_new_b: array<vec4<u32>>;
-// wall-contact history, one per sphere and wall: xi (xyz), 1 in contact (w)
-@group(0) @binding(9) var<storage, read_write> wall_hist: array<vec4<f32>>;
+// wall-contact history, WALL_SLOTS per sphere and wall: xi (xyz, f32 bits), the contact's key + 1 (w; 0:
+// no contact)
+@group(0) @binding(9) var<storage, read_write> wall_hist: array<vec4<u32>>;
+
 // per workgroup and wall: reaction force (2k) and moment about the wall's origin (2k + 1)
 @group(0) @binding(10) var<storage, read_write> partials: array<vec4<f32>>;
 // 0 pair contacts (counted from both ends), 1 wall contacts, 2 largest overlap / radius (f32 bits),
 // 3 history slots that did not fit, 4 cells holding more than CROWD spheres, 5 largest speed^2 (f32 bits),
-// 6 spheres with a non-finite state
+// 6 spheres with a non-finite state, 7 mesh contacts past a sphere's WALL_SLOTS on one wall
 @group(0) @binding(11) var<storage, read_write> stats: array<atomic<u32>>;
 // per wall: reaction force (2w) and moment (2w + 1)
 @group(0) @binding(12) var<storage, read_write> reaction: array<vec4<f32>>;
@@ -318,6 +320,15 @@ fn bin_sort(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
     }
 }
 
+// One contact of a sphere with a wall, in the wall's frame: the unit normal from the wall into the sphere,
+// the centre's distance from the wall, the contact point and the feature's key (0 on an analytic wall).
+struct WallHit {
+    n: vec3<f32>,
+    d: f32,
+    q: vec3<f32>,
+    key: u32,
+};
+
 // What a contact does to sphere i (src/contact/mod.rs ContactLaw::respond): normal force with damping,
 // then the tangential part with its history.
 struct Response {
@@ -394,6 +405,7 @@ var<workgroup> wg_pairs: atomic<u32>;
 var<workgroup> wg_walls: atomic<u32>;
 var<workgroup> wg_overlap: atomic<u32>;
 var<workgroup> wg_dropped: atomic<u32>;
+var<workgroup> wg_wall_dropped: atomic<u32>;
 
 @compute @workgroup_size(64)
 fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>) {
@@ -492,45 +504,73 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
             let wl = walls[w];
             let rel = (me.hi.xyz - wl.t_hi.xyz) + (me.lo.xyz - wl.t_lo.xyz);
             let local = vec3<f32>(dot(wl.c0.xyz, rel), dot(wl.c1.xyz, rel), dot(wl.c2.xyz, rel));
-            var nd: vec4<f32>;
-            if (wl.info.x == 0u) {
-                nd = vec4<f32>(wl.shape.xyz, dot(local, wl.shape.xyz) - wl.shape.w);
-            } else {
-                nd = bowl_distance(local, wl.shape);
+            var hits: array<WallHit, WALL_SLOTS>;
+            var found = 0u;
+            if (wl.info.x < 2u) {
+                var nd: vec4<f32>;
+                if (wl.info.x == 0u) {
+                    nd = vec4<f32>(wl.shape.xyz, dot(local, wl.shape.xyz) - wl.shape.w);
+                } else {
+                    nd = bowl_distance(local, wl.shape);
+                }
+                if (nd.w < ri) {
+                    hits[0] = WallHit(nd.xyz, nd.w, local - nd.xyz * nd.w, 0u);
+                    found = 1u;
+                }
             }
-            let s = nd.w;
-            if (s >= ri) {
-//#if tangential
-                wall_hist[i * n_walls + w] = vec4<f32>(0.0);
-//#endif
-                continue;
-            }
-            let overlap = ri - s;
-            wall_contacts += 1u;
-            worst = max(worst, overlap / ri);
-            let nrm = wl.c0.xyz * nd.x + wl.c1.xyz * nd.y + wl.c2.xyz * nd.z;
-            let local_arm = local - nd.xyz * s;
-            // contact point relative to the wall's origin, world axes
-            let arm = wl.c0.xyz * local_arm.x + wl.c1.xyz * local_arm.y + wl.c2.xyz * local_arm.z;
-            let a = ri - overlap;
-            let v_wall = wl.vel.xyz + cross(wl.omega.xyz, arm);
-            let v_rel = vi - cross(wi * a, nrm) - v_wall;
-            let pp = pair_table[mat_i * n_mat + wl.info.y];
-            var xi = vec3<f32>(0.0);
-//#if tangential
-            let known = wall_hist[i * n_walls + w];
-            if (known.w > 0.0) {
-                xi = known.xyz;
+//#if mesh
+            if (wl.info.x == 2u) {
+                let got = mesh_contacts(wl, local, ri, &hits);
+                found = got.x;
+                if (got.y > 0u) {
+                    atomicAdd(&wg_wall_dropped, got.y);
+                }
             }
 //#endif
-            let resp = respond(pp, nrm, overlap, ri, 1.0 / inv_mi, v_rel, &xi);
-            f += resp.force;
 //#if tangential
-            t += cross(nrm, resp.tangential) * (-a);
-            wall_hist[i * n_walls + w] = vec4<f32>(xi, 1.0);
+            // last step's histories of this sphere and wall, matched to the contacts found by their key
+            // (face, edge or vertex of a mesh; 0 for an analytic wall): a slot is (xi, key + 1), 0 empty
+            var known: array<vec4<u32>, WALL_SLOTS>;
+            let slots = (i * n_walls + w) * WALL_SLOTS;
+            for (var k = 0u; k < WALL_SLOTS; k++) {
+                known[k] = wall_hist[slots + k];
+            }
 //#endif
-            wall_f[w] -= resp.force;
-            wall_m[w] -= cross(arm, resp.force);
+            for (var h = 0u; h < found; h++) {
+                let hit = hits[h];
+                let overlap = ri - hit.d;
+                wall_contacts += 1u;
+                worst = max(worst, overlap / ri);
+                let nrm = wl.c0.xyz * hit.n.x + wl.c1.xyz * hit.n.y + wl.c2.xyz * hit.n.z;
+                // contact point relative to the wall's origin, world axes
+                let arm = wl.c0.xyz * hit.q.x + wl.c1.xyz * hit.q.y + wl.c2.xyz * hit.q.z;
+                let a = ri - overlap;
+                let v_wall = wl.vel.xyz + cross(wl.omega.xyz, arm);
+                let v_rel = vi - cross(wi * a, nrm) - v_wall;
+                let pp = pair_table[mat_i * n_mat + wl.info.y];
+                var xi = vec3<f32>(0.0);
+//#if tangential
+                for (var k = 0u; k < WALL_SLOTS; k++) {
+                    if (known[k].w == hit.key + 1u) {
+                        xi = bitcast<vec3<f32>>(known[k].xyz);
+                        break;
+                    }
+                }
+//#endif
+                let resp = respond(pp, nrm, overlap, ri, 1.0 / inv_mi, v_rel, &xi);
+                f += resp.force;
+//#if tangential
+                t += cross(nrm, resp.tangential) * (-a);
+                wall_hist[slots + h] = vec4<u32>(bitcast<vec3<u32>>(xi), hit.key + 1u);
+//#endif
+                wall_f[w] -= resp.force;
+                wall_m[w] -= cross(arm, resp.force);
+            }
+//#if tangential
+            for (var k = found; k < WALL_SLOTS; k++) {
+                wall_hist[slots + k] = vec4<u32>(0u);
+            }
+//#endif
         }
         atomicAdd(&wg_walls, wall_contacts);
         atomicMax(&wg_overlap, bitcast<u32>(worst));
@@ -552,6 +592,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         atomicAdd(&stats[1], atomicLoad(&wg_walls));
         atomicMax(&stats[2], atomicLoad(&wg_overlap));
         atomicAdd(&stats[3], atomicLoad(&wg_dropped));
+        atomicAdd(&stats[7], atomicLoad(&wg_wall_dropped));
     }
 }
 

@@ -89,7 +89,7 @@ pub enum Command {
         /// The part's dimensions [m].
         #[arg(required = true, num_args = 2..=3)]
         size: Vec<f64>,
-        /// Segments round a ring or cylinder; squares a side of a plate.
+        /// Segments round a ring, cylinder or bowl; squares a side of a plate.
         #[arg(long, default_value_t = 48)]
         segments: usize,
         #[arg(long)]
@@ -223,4 +223,6 @@ pub enum PartKind {
     Bar,
     Cylinder,
     Plate,
+    /// The analytic bowl's trough (INNER OUTER radius, floor at z = 0) as a mesh: an STL bowl to start from.
+    Bowl,
 }

@@ -157,7 +157,8 @@ fn write_part(kind: cli::PartKind, size: &[f64], segments: usize, out: &std::pat
         (cli::PartKind::Bar, &[l, w, h]) => parts::closed_box(glam::DVec3::ZERO, glam::DVec3::new(l, w, h)),
         (cli::PartKind::Cylinder, &[r, h]) => parts::prism(r, h, segments),
         (cli::PartKind::Plate, &[x, y]) => parts::plate(x, y, segments, segments),
-        _ => return Err(bad("a bar takes LENGTH WIDTH HEIGHT, a cylinder RADIUS HEIGHT, a plate SIDE_X SIDE_Y")),
+        (cli::PartKind::Bowl, &[ri, ro]) if ri < ro => parts::bowl_trough(ri, ro, 0.0, segments),
+        _ => return Err(bad("a bar takes LENGTH WIDTH HEIGHT, a cylinder RADIUS HEIGHT, a plate SIDE_X SIDE_Y, a bowl INNER OUTER (inner < outer)")),
     };
     let mesh = vibrobowl::geometry::TriangleMesh::new(surface.0.clone(), surface.1.clone(), 0.001).map_err(|e| bad(&e.to_string()))?;
     parts::write_stl(out, &surface).map_err(|source| vibrobowl::Error::Output { path: out.to_path_buf(), source })?;

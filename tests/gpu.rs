@@ -161,8 +161,33 @@ fn a_scene_with_a_mesh_falls_back_to_the_cpu_with_the_reason() {
     assert!(fallback.unwrap().contains("running on the CPU backend"));
 }
 
+/// Runs the small bowl from `start` (or its own fill) for `spin` s: (engine, x amplitude, circulation, out).
+fn small_bowl_run(sc: &vibrobowl::scene::Scene, out: std::path::PathBuf, spin: f64, backend: Backend, start: Option<std::path::PathBuf>) -> (String, f64, f64, std::path::PathBuf) {
+    let mut o = RunOptions::new(&out);
+    o.duration = Some(spin);
+    o.backend = backend;
+    o.start_from = start;
+    let sum = run_headless(sc, &o).unwrap_or_else(|e| panic!("{e}"));
+    let m = sum.machine.expect("a moving bowl");
+    (sum.backend, m.amplitude[0], m.circulation, out)
+}
+
+/// Whether `got` lies within the mean of `values` plus or minus twice their range and a floor.
+fn within_spread(name: &str, got: f64, values: &[f64], floor: f64) {
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    let range = values.iter().cloned().fold(f64::MIN, f64::max) - values.iter().cloned().fold(f64::MAX, f64::min);
+    let tol = 2.0 * range + floor;
+    eprintln!("{name}: gpu {got:.5e}, cpu {values:?} (mean {mean:.5e}, range {range:.3e}), tolerance {tol:.3e}");
+    assert!((got - mean).abs() <= tol, "{name}: gpu {got} vs cpu mean {mean} +- {tol}");
+}
+
+fn small_bowl(seed: u64) -> vibrobowl::scene::Scene {
+    vibrobowl::scene::Scene::load(std::path::Path::new("presets/bowl-small.toml"), &[format!("seed={seed}")]).unwrap()
+}
+
 /// The small bowl on the GPU against the CPU engine: the container's amplitude (x sway) and the media's
-/// period-averaged circulation speed, each spun from the same settled bed. The GPU's single precision
+/// period-averaged circulation speed, each spun from the same settled bed, the container integrated on
+/// the device. The GPU's single precision
 /// makes its granular trajectories part from the CPU's within a few periods, as another seed's would, so
 /// its values are compared with the spread of the CPU engine over three seeds: within the seeds' mean
 /// plus or minus twice their range (plus a floor of 0.1 % of the amplitude and 1 mm/s of circulation, for
@@ -174,38 +199,92 @@ fn the_small_bowl_on_the_gpu_moves_as_on_the_cpu() {
     }
     let root = std::env::temp_dir().join(format!("vibrobowl-gpu-bowl-{}", std::process::id()));
     let spin = 0.45;
-    let run = |seed: u64, backend: Backend, start: Option<std::path::PathBuf>| {
-        // a run from a settled state gets a folder of its own (the fill's holds that run's outputs)
-        let out = root.join(format!("{backend:?}-{seed}{}", if start.is_some() { "-from-settled" } else { "" }));
-        let sc = vibrobowl::scene::Scene::load(std::path::Path::new("presets/bowl-small.toml"), &[format!("seed={seed}")]).unwrap();
-        let mut o = RunOptions::new(&out);
-        o.duration = Some(spin);
-        o.backend = backend;
-        o.start_from = start;
-        let sum = run_headless(&sc, &o).unwrap_or_else(|e| panic!("{e}"));
-        let m = sum.machine.expect("a moving bowl");
-        (sum.backend, m.amplitude[0], m.circulation, out)
-    };
-    let mut cpu = Vec::new();
-    for seed in 1..=3 {
-        cpu.push(run(seed, Backend::Cpu, None));
-    }
+    let cpu: Vec<_> = (1..=3).map(|seed| small_bowl_run(&small_bowl(seed), root.join(format!("cpu-{seed}")), spin, Backend::Cpu, None)).collect();
     let settled = cpu[0].3.join("settled.json");
-    let cpu_from_settled = run(1, Backend::Cpu, Some(settled.clone()));
-    let (backend, amp, circ, _) = run(1, Backend::Gpu, Some(settled));
+    let cpu_from_settled = small_bowl_run(&small_bowl(1), root.join("cpu-1-from-settled"), spin, Backend::Cpu, Some(settled.clone()));
+    let (backend, amp, circ, _) = small_bowl_run(&small_bowl(1), root.join("gpu-1-from-settled"), spin, Backend::Gpu, Some(settled));
     assert!(backend.starts_with("gpu"), "ran on {backend}");
-    let check = |name: &str, got: f64, values: &[f64], floor: f64| {
-        let mean = values.iter().sum::<f64>() / values.len() as f64;
-        let range = values.iter().cloned().fold(f64::MIN, f64::max) - values.iter().cloned().fold(f64::MAX, f64::min);
-        let tol = 2.0 * range + floor;
-        eprintln!("{name}: gpu {got:.5e}, cpu seeds {values:?} (mean {mean:.5e}, range {range:.3e}), tolerance {tol:.3e}");
-        assert!((got - mean).abs() <= tol, "{name}: gpu {got} vs cpu mean {mean} +- {tol}");
-    };
     let amps: Vec<f64> = cpu.iter().map(|c| c.1).chain([cpu_from_settled.1]).collect();
     let circs: Vec<f64> = cpu.iter().map(|c| c.2).chain([cpu_from_settled.2]).collect();
-    check("x amplitude [m]", amp, &amps, 1e-3 * amps[0].abs());
-    check("circulation [m/s]", circ, &circs, 1e-3);
+    within_spread("x amplitude [m]", amp, &amps, 1e-3 * amps[0].abs());
+    within_spread("circulation [m/s]", circ, &circs, 1e-3);
     let _ = std::fs::remove_dir_all(&root);
+}
+
+/// The small bowl's trough as a triangle mesh (an STL of 66 000 triangles from `vibrobowl part bowl`'s
+/// generator, vertices on the analytic surface, chords' sagitta ~1e-5 m) on the GPU against the CPU
+/// engine, both spinning the meshed bowl from beds the analytic bowl settled: sway and circulation within
+/// the CPU seeds' spread, as for the analytic bowl. Every contact goes through the mesh kernels (faces,
+/// edges and vertices counted once, each with its history).
+#[test]
+fn the_meshed_small_bowl_on_the_gpu_moves_as_on_the_cpu() {
+    if !have_gpu() {
+        return;
+    }
+    let root = std::env::temp_dir().join(format!("vibrobowl-gpu-meshed-bowl-{}", std::process::id()));
+    std::fs::create_dir_all(&root).unwrap();
+    vibrobowl::geometry::parts::write_stl(&root.join("bowl.stl"), &vibrobowl::geometry::parts::bowl_trough(0.10, 0.30, 0.0, 360)).unwrap();
+    // the preset with its bowl as that mesh and no fill (the beds come from the analytic bowl's fills)
+    let text = std::fs::read_to_string("presets/bowl-small.toml").unwrap();
+    let (head, rest) = text.split_once("[[walls]]").unwrap();
+    let rest = &rest[rest.find("[container]").unwrap()..];
+    let (middle, tail) = rest.split_once("[fill]").unwrap();
+    let tail = &tail[tail.find("[output]").unwrap()..];
+    let wall = "[[walls]]\ntype = \"mesh\"\nfile = \"bowl.stl\"\nmaterial = \"bowl\"\non_container = true\n\n";
+    let meshed = vibrobowl::scene::Scene::from_toml(&format!("{head}{wall}{middle}{tail}"), "meshed small bowl", &root, &[]).unwrap();
+    let spin = 0.45;
+    let mut cpu = Vec::new();
+    let mut beds = Vec::new();
+    for seed in 1..=3 {
+        // a fill of the analytic bowl (a short run: only its settled.json is used)
+        let fill = small_bowl_run(&small_bowl(seed), root.join(format!("fill-{seed}")), 1e-3, Backend::Cpu, None);
+        beds.push(fill.3.join("settled.json"));
+        cpu.push(small_bowl_run(&meshed, root.join(format!("cpu-{seed}")), spin, Backend::Cpu, Some(beds[seed as usize - 1].clone())));
+    }
+    let (backend, amp, circ, _) = small_bowl_run(&meshed, root.join("gpu-1"), spin, Backend::Gpu, Some(beds[0].clone()));
+    assert!(backend.starts_with("gpu"), "ran on {backend}");
+    let amps: Vec<f64> = cpu.iter().map(|c| c.1).collect();
+    let circs: Vec<f64> = cpu.iter().map(|c| c.2).collect();
+    within_spread("meshed bowl: x amplitude [m]", amp, &amps, 1e-3 * amps[0].abs());
+    within_spread("meshed bowl: circulation [m/s]", circ, &circs, 1e-3);
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// A sphere pressed 10 um into a meshed floor (squares of two triangles) on a face, on a square's side,
+/// on a diagonal and on a vertex where six triangles meet: the GPU engine's force on it and the floor's
+/// reaction are the CPU engine's (within 1e-3: single precision of the 1e-5 m overlap, whose f32 rounding
+/// against the 5e-3 m radius is ~1e-4 of it) and Hertz's 4/3 E* sqrt(R) d^1.5 (within 1e-2: the step's
+/// motion) once: a shared feature pushing once per triangle would double or sextuple it.
+#[test]
+fn a_sphere_on_a_mesh_feature_is_pushed_once_as_on_the_cpu() {
+    if !have_gpu() {
+        return;
+    }
+    let (r, d, e, nu): (f64, f64, f64, f64) = (0.005, 1e-5, 1e8, 0.3);
+    for (x, y, what) in [(0.013, 0.004, "face"), (0.01, 0.0, "side"), (0.01, 0.01, "diagonal"), (0.0, 0.0, "vertex")] {
+        let text = format!(
+            "format_version = 1\nduration = 1.0\ngravity = [0, 0, 0]\n[time_step]\ndt = 1e-7\n{}\n{}\n\
+             [[walls]]\ntype = \"box_mesh\"\nmin = [-0.1, -0.1, 0.0]\nmax = [0.1, 0.1, 0.1]\ncell = 0.02\nmaterial = \"rigid\"\n\
+             [[particles]]\nposition = [{x}, {y}, {z}]\nvelocity = [0, 0, 0]\nradius = {r}\nmaterial = \"m\"\n\
+             [[material_pairs]]\na = \"m\"\nb = \"rigid\"\nrestitution = 0.5\n",
+            material("m", e, nu, 2500.0, 0.5, 0.35),
+            material("rigid", 1e30, 0.3, 1.0, 1.0, 0.35),
+            z = r - d
+        );
+        let sc = vibrobowl::scene::Scene::from_toml(&text, what, std::path::Path::new("."), &[]).unwrap();
+        let mut gpu = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
+        let mut cpu = vibrobowl::runner::build_stepper(&sc, build_world(&sc).unwrap(), 1);
+        gpu.step_n(1).unwrap();
+        cpu.step_n(1).unwrap();
+        let (fg, fc) = (force(&gpu, 0), force(cpu.as_ref(), 0));
+        let hertz = 4.0 / 3.0 * e / (1.0 - nu * nu) * r.sqrt() * d.powf(1.5);
+        eprintln!("{what}: gpu {fg:?}, cpu {fc:?}, hertz {hertz:.6e} N, wall contacts {}", gpu.stats().wall_contacts);
+        assert_eq!(gpu.stats().wall_contacts, 1, "{what}: one contact");
+        assert!(rel(fg.z, fc.z) < 1e-3 && fg.truncate().length() < 1e-3 * fg.z, "{what}: gpu {fg} vs cpu {fc}");
+        assert!(rel(fg.z, hertz) < 1e-2, "{what}: gpu {} vs Hertz {hertz}", fg.z);
+        let reaction = gpu.world().walls[0].state.reaction_force;
+        assert!(rel(-reaction.z, fg.z) < 1e-6, "{what}: the floor's reaction {reaction} against {fg}");
+    }
 }
 
 /// `--backend auto` takes the GPU engine only on a hardware adapter: on a software rasteriser (lavapipe,

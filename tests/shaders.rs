@@ -43,16 +43,17 @@ fn every_wgsl_file_validates_with_naga() {
 }
 
 /// The GPU step's WGSL as assembled for every contact law it builds (shaders/dem*.wgsl with the law's
-/// parts) parses and validates, and a frictionless kernel is smaller (its tangential code is not there).
+/// parts, the container's and the meshes') parses and validates, and a frictionless kernel is smaller (its tangential code is not there).
 #[cfg(feature = "gpu")]
 #[test]
 fn every_assembled_gpu_kernel_validates_with_naga() {
     let specs = vibrobowl::gpu::every_spec();
-    assert_eq!(specs.len(), 4);
-    for spec in specs {
+    // two normal laws, with or without the tangential part, the container's and the meshes' kernels
+    assert_eq!(specs.len(), 16);
+    for &spec in &specs {
         validate(&format!("{spec:?}"), &vibrobowl::gpu::assemble(spec));
     }
-    let off = vibrobowl::gpu::assemble(vibrobowl::gpu::every_spec()[0]);
-    let on = vibrobowl::gpu::assemble(vibrobowl::gpu::every_spec()[1]);
+    let off = vibrobowl::gpu::assemble(specs[0]);
+    let on = vibrobowl::gpu::assemble(vibrobowl::gpu::KernelSpec { tangential: true, ..specs[0] });
     assert!(off.len() < on.len());
 }

@@ -50,6 +50,23 @@ enum Feature {
 /// than a bowl or a part needs at the media's scale.
 pub const MAX_STL_BYTES: u64 = 84 + 50 * 20_000_000;
 
+/// A mesh's topology and contact grid, read-only ([`TriangleMesh::arrays`]).
+#[derive(Debug, Clone, Copy)]
+pub struct MeshArrays<'a> {
+    /// Global edge id of each triangle's edges ab, bc, ca.
+    pub tri_edges: &'a [[u32; 3]],
+    /// The (up to two) triangles at each edge; u32::MAX where there is none.
+    pub edge_tris: &'a [[u32; 2]],
+    pub edge_verts: &'a [[u32; 2]],
+    /// The grid's low corner [m], cell size [m] and cells along x, y, z.
+    pub grid_origin: DVec3,
+    pub grid_cell: f64,
+    pub grid_dims: [usize; 3],
+    /// Where each cell's triangles begin in `cell_tris` (one entry more than the cells).
+    pub cell_start: &'a [u32],
+    pub cell_tris: &'a [u32],
+}
+
 #[derive(Debug, Clone)]
 pub struct TriangleMesh {
     pub vertices: Vec<DVec3>,
@@ -353,6 +370,20 @@ impl TriangleMesh {
     fn corners(&self, t: u32) -> [DVec3; 3] {
         let [a, b, c] = self.triangles[t as usize];
         [self.vertices[a as usize], self.vertices[b as usize], self.vertices[c as usize]]
+    }
+
+    /// The mesh's topology and contact grid as arrays (what the GPU backend copies to the device).
+    pub fn arrays(&self) -> MeshArrays<'_> {
+        MeshArrays {
+            tri_edges: &self.tri_edges,
+            edge_tris: &self.edge_tris,
+            edge_verts: &self.edge_verts,
+            grid_origin: self.grid_origin,
+            grid_cell: self.grid_cell,
+            grid_dims: self.grid_dims,
+            cell_start: &self.cell_start,
+            cell_tris: &self.cell_tris,
+        }
     }
 
     pub fn edge_count(&self) -> usize {

@@ -12,7 +12,7 @@ mod plane;
 mod wall;
 
 pub use bowl::AnnularBowl;
-pub use mesh::{MassProperties, MeshError, TriangleMesh};
+pub use mesh::{MassProperties, MeshArrays, MeshError, TriangleMesh};
 pub use plane::Plane;
 pub use wall::{Wall, WallMotion, WallState};
 

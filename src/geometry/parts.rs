@@ -38,6 +38,39 @@ pub fn closed_box(lo: DVec3, hi: DVec3) -> Surface {
     ((0..8).map(corner).collect(), t)
 }
 
+/// The analytic bowl's trough as a triangle mesh (src/geometry/bowl.rs: a U profile in (r, z), the
+/// central column and the outer wall standing on a half circle, floor at `floor_z`), walls drawn up to one
+/// trough width above the bend: `segments` round the axis, a quarter as many round the half circle (so
+/// that both chords' sagittas are alike, ~1.1e-5 m at 360 segments for the small bowl's 0.3 m rim). An
+/// open surface; its vertices lie on the analytic one. For running a bowl as a mesh wall (the GPU
+/// backend's meshed-bowl check, or an STL bowl's starting point).
+pub fn bowl_trough(inner_radius: f64, outer_radius: f64, floor_z: f64, segments: usize) -> Surface {
+    let b = crate::geometry::AnnularBowl { inner_radius, outer_radius, floor_z };
+    let (a, rc, zb) = (b.half_width(), b.centre_radius(), floor_z + b.half_width());
+    let arc = (segments / 4).max(4);
+    let mut profile = vec![(inner_radius, zb + 2.0 * a)];
+    profile.extend((0..=arc).map(|k| {
+        let th = std::f64::consts::PI * (1.0 + k as f64 / arc as f64);
+        (rc + a * th.cos(), zb + a * th.sin())
+    }));
+    profile.push((outer_radius, zb + 2.0 * a));
+    let np = profile.len();
+    let mut v = Vec::with_capacity(segments * np);
+    for k in 0..segments {
+        let (s, c) = (std::f64::consts::TAU * k as f64 / segments as f64).sin_cos();
+        v.extend(profile.iter().map(|&(r, z)| DVec3::new(r * c, r * s, z)));
+    }
+    let mut t = Vec::with_capacity(2 * segments * (np - 1));
+    for k in 0..segments {
+        let (c0, c1) = ((k * np) as u32, (((k + 1) % segments) * np) as u32);
+        for j in 0..np as u32 - 1 {
+            t.push([c0 + j, c1 + j, c1 + j + 1]);
+            t.push([c0 + j, c1 + j + 1, c0 + j + 1]);
+        }
+    }
+    (v, t)
+}
+
 /// A regular `segments`-gon prism of circumradius `radius` about z from 0 to `height` (a cylinder).
 pub fn prism(radius: f64, height: f64, segments: usize) -> Surface {
     let n = segments.max(3);

@@ -20,6 +20,7 @@
 //! engine's by single-precision round-off, which the tests bound against the CPU engine.
 
 mod machine;
+mod mesh;
 mod shader;
 
 pub use shader::{KernelSpec, NormalPart, assemble, every_spec};
@@ -111,6 +112,7 @@ const STAT_HISTORY_FULL: usize = 3;
 const STAT_CROWDED: usize = 4;
 const STAT_SPEED2: usize = 5;
 const STAT_NOT_FINITE: usize = 6;
+const STAT_WALL_DROPPED: usize = 7;
 const STATS: usize = 8;
 
 /// Why the GPU backend does not run a scene (the runner then runs the CPU engine and says why).
@@ -235,6 +237,9 @@ pub struct GpuEngine {
     bind_groups: [wgpu::BindGroup; 2],
     params: Params,
     n: usize,
+    /// Where each mesh wall's words begin in the meshes' buffer (0: an analytic wall), and its size.
+    mesh_headers: Vec<u32>,
+    mesh_bytes: usize,
     cells: u32,
     /// Which history buffer holds the last step's slots.
     parity: usize,
@@ -299,8 +304,8 @@ impl GpuEngine {
         if world.walls.len() > MAX_WALLS {
             return Err(GpuError::Unsupported(format!("the GPU backend takes at most {MAX_WALLS} walls; this scene has {}", world.walls.len())));
         }
-        if let Some(w) = world.walls.iter().find(|w| matches!(w.shape, WallShape::Mesh(_))) {
-            return Err(GpuError::Unsupported(format!("the GPU backend has plane and bowl walls, not {} walls (meshes)", w.shape.kind())));
+        if !world.bodies.is_empty() {
+            return Err(GpuError::Unsupported("the GPU backend has no free parts (rigid bodies moved by the media)".into()));
         }
         let moving = world.walls.iter().any(|w| w.state.motion != crate::geometry::WallMotion::Fixed);
         if moving && matches!(world.machine, Machine::Dynamic { .. }) {
@@ -340,6 +345,7 @@ impl GpuEngine {
             history_slots: if n == 0 || r_max / r_min <= 1.25 { 16 } else { 32 },
             cell_crowd: (16 * size_ratio).min(128),
             machine: matches!(world.machine, Machine::Dynamic { .. }),
+            mesh: world.walls.iter().any(|w| matches!(w.shape, WallShape::Mesh(_))),
         };
         let normal = match scene.contact.normal {
             NormalSpec::Linear { stiffness } => Normal::Linear(stiffness),
@@ -353,10 +359,23 @@ impl GpuEngine {
             hi = hi.max(*x);
         }
         for w in &world.walls {
-            if let WallShape::Bowl(b) = &w.shape {
-                let t = w.state.translation;
-                lo = lo.min(t + DVec3::new(-b.outer_radius, -b.outer_radius, b.floor_z));
-                hi = hi.max(t + DVec3::new(b.outer_radius, b.outer_radius, b.floor_z));
+            let t = w.state.translation;
+            match &w.shape {
+                WallShape::Bowl(b) => {
+                    lo = lo.min(t + DVec3::new(-b.outer_radius, -b.outer_radius, b.floor_z));
+                    hi = hi.max(t + DVec3::new(b.outer_radius, b.outer_radius, b.floor_z));
+                }
+                WallShape::Mesh(m) if n > 0 => {
+                    // the mesh's box, turned into the world (its eight corners)
+                    let (a, b) = m.bounds();
+                    for k in 0..8 {
+                        let c = DVec3::new([a.x, b.x][k & 1], [a.y, b.y][(k >> 1) & 1], [a.z, b.z][k >> 2]);
+                        let x = t + w.state.rotation * c;
+                        lo = lo.min(x);
+                        hi = hi.max(x);
+                    }
+                }
+                _ => {}
             }
         }
         // a little room sideways, more upwards (spheres thrown up by the shaking); spheres that leave the
@@ -415,6 +434,7 @@ impl GpuEngine {
                 storage(13, true),
                 storage(14, false),
                 storage(15, false),
+                storage(16, true),
             ],
         });
         let pipeline_layout =
@@ -451,9 +471,17 @@ impl GpuEngine {
         let k = spec.history_slots as usize;
         let nw = world.walls.len().max(1);
         let half = n * k / 2 * 16;
+        let mesh_bytes = mesh::packed_words(&world.walls) * 4;
         // the largest buffers against what the device binds, named, before any is made
         let limit = device.limits().max_storage_buffer_binding_size;
-        for (what, bytes) in [("the grid's cells", grid_bytes(cells, n)), ("each half of a pair-history buffer", half), ("the spheres", n * 64)] {
+        let wall_history_bytes = n * nw * spec.wall_slots() as usize * 16;
+        for (what, bytes) in [
+            ("the grid's cells", grid_bytes(cells, n)),
+            ("each half of a pair-history buffer", half),
+            ("the spheres", n * 64),
+            ("the wall-contact history", wall_history_bytes),
+            ("the mesh walls", mesh_bytes),
+        ] {
             if bytes as u64 > limit {
                 return Err(GpuError::Device(format!(
                     "{what} would take {:.0} MiB in one buffer; the adapter {} binds at most {:.0} MiB (max_storage_buffer_binding_size): fewer spheres, or a GPU with a larger limit",
@@ -468,7 +496,13 @@ impl GpuEngine {
         let pairs = make("pairs", scene.pairs.material_count().pow(2) * 32, usage);
         let cells_buf = make("cells", grid_bytes(cells, n), usage);
         let history = [[make("history 0a", half, usage), make("history 0b", half, usage)], [make("history 1a", half, usage), make("history 1b", half, usage)]];
-        let wall_history = make("wall history", n * nw * 16, usage);
+        let wall_history = make("wall history", wall_history_bytes, usage);
+        let (mesh_words, mesh_headers) = mesh::pack(&world.walls);
+        let meshes = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("meshes"),
+            contents: bytemuck::cast_slice(&mesh_words),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
         let partials = make("partials", groups as usize * MAX_WALLS * 32, usage);
         let stats = make("stats", STATS * 4, usage);
         let reaction = make("reaction", MAX_WALLS * 32, usage);
@@ -522,6 +556,7 @@ impl GpuEngine {
                     e(13, &old[1]),
                     e(14, &new[1]),
                     e(15, &machine_buf),
+                    e(16, &meshes),
                 ],
             })
         };
@@ -573,6 +608,8 @@ impl GpuEngine {
             step_origin: world.step,
             steps_run: 0,
             deferred: false,
+            mesh_headers,
+            mesh_bytes,
             host_waits: Default::default(),
             world,
         };
@@ -653,7 +690,7 @@ impl GpuEngine {
     fn write_walls(&self) {
         let mut d = WallsGpu::default();
         for (w, wall) in self.world.walls.iter().enumerate() {
-            d[w] = wall_gpu(wall);
+            d[w] = wall_gpu(wall, self.mesh_headers[w]);
         }
         self.queue.write_buffer(&self.buffers.walls, 0, bytemuck::bytes_of(&d));
     }
@@ -691,7 +728,7 @@ impl GpuEngine {
                         self.world.machine.place_walls(&mut walls, t);
                         let mut d = WallsGpu::default();
                         for (w, wall) in walls.iter().enumerate() {
-                            d[w] = wall_gpu(wall);
+                            d[w] = wall_gpu(wall, self.mesh_headers[w]);
                         }
                         d
                     })
@@ -875,7 +912,7 @@ impl GpuEngine {
             contacts: stats[STAT_PAIRS] as usize / 2,
             wall_contacts: stats[STAT_WALLS] as usize,
             max_overlap_ratio: f32::from_bits(stats[STAT_OVERLAP]) as f64,
-            dropped_wall_contacts: 0,
+            dropped_wall_contacts: stats[STAT_WALL_DROPPED] as usize,
         };
         let done = done.unwrap_or_else(Instant::now);
         self.times.integration += done.elapsed().as_secs_f64();
@@ -1045,8 +1082,8 @@ impl Schedule {
     }
 }
 
-/// A wall as the kernels read it.
-fn wall_gpu(wall: &crate::geometry::Wall) -> WallGpu {
+/// A wall as the kernels read it (`mesh_header`: where a mesh wall's words begin).
+fn wall_gpu(wall: &crate::geometry::Wall, mesh_header: u32) -> WallGpu {
     let r = DMat3::from_quat(wall.state.rotation);
     let col = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
     let (t_hi, t_lo) = split(wall.state.translation);
@@ -1056,7 +1093,11 @@ fn wall_gpu(wall: &crate::geometry::Wall) -> WallGpu {
             ([nrm.x as f32, nrm.y as f32, nrm.z as f32, nrm.dot(p.point) as f32], 0)
         }
         WallShape::Bowl(b) => ([b.inner_radius as f32, b.outer_radius as f32, b.floor_z as f32, 0.0], 1),
-        WallShape::Mesh(_) => unreachable!("refused by check_scene"),
+        // the contact grid's origin and cell size (shaders/dem_mesh.wgsl)
+        WallShape::Mesh(m) => {
+            let a = m.arrays();
+            ([a.grid_origin.x as f32, a.grid_origin.y as f32, a.grid_origin.z as f32, a.grid_cell as f32], 2)
+        }
     };
     WallGpu {
         c0: col(r.x_axis),
@@ -1067,7 +1108,7 @@ fn wall_gpu(wall: &crate::geometry::Wall) -> WallGpu {
         vel: col(wall.state.velocity),
         omega: col(wall.state.angular_velocity),
         shape,
-        info: [kind, wall.material as u32, 0, 0],
+        info: [kind, wall.material as u32, mesh_header, 0],
     }
 }
 
@@ -1130,9 +1171,10 @@ impl Stepper for GpuEngine {
         let (n, k) = (self.n, self.spec.history_slots as usize);
         MemoryUse {
             particle_state: n * (64 + 32 + 4),
-            neighbour_list: grid_bytes(self.cells, n),
+            // the spheres' grid and the mesh walls' (their triangles and contact grids)
+            neighbour_list: grid_bytes(self.cells, n) + self.mesh_bytes,
             scratch: self.groups() as usize * MAX_WALLS * 32 + n * (64 + 32),
-            contact_history: 2 * n * k * 16 + n * self.world.walls.len().max(1) * 16,
+            contact_history: 2 * n * k * 16 + n * self.world.walls.len().max(1) * self.spec.wall_slots() as usize * 16,
         }
     }
     fn machine_mut(&mut self) -> &mut Machine {

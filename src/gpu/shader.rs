@@ -21,6 +21,16 @@ pub struct KernelSpec {
     pub cell_crowd: u32,
     /// The dynamic container's kernels (shaders/dem_machine.wgsl): only in a scene that has one.
     pub machine: bool,
+    /// Mesh walls (shaders/dem_mesh.wgsl), and so several contacts a sphere and wall.
+    pub mesh: bool,
+}
+
+impl KernelSpec {
+    /// Contacts (and history slots) a sphere may have with one wall: the CPU engine's cap on a mesh, one
+    /// on an analytic wall.
+    pub fn wall_slots(&self) -> u32 {
+        if self.mesh { crate::geometry::MAX_CONTACTS_PER_WALL as u32 } else { 1 }
+    }
 }
 
 const MAIN: &str = include_str!("../../shaders/dem.wgsl");
@@ -28,15 +38,18 @@ const HERTZ: &str = include_str!("../../shaders/dem_normal_hertz.wgsl");
 const LINEAR: &str = include_str!("../../shaders/dem_normal_linear.wgsl");
 const HISTORY: &str = include_str!("../../shaders/dem_tangential_history.wgsl");
 const MACHINE: &str = include_str!("../../shaders/dem_machine.wgsl");
+const MESH: &str = include_str!("../../shaders/dem_mesh.wgsl");
 
-/// The WGSL of the step for `spec`: constants, the main file with the `//#if tangential` blocks kept or
-/// dropped, and the parts.
+/// The WGSL of the step for `spec`: constants, the main file with its `//#if tangential` and `//#if mesh`
+/// blocks kept or dropped, and the parts.
 pub fn assemble(spec: KernelSpec) -> String {
-    let mut out = format!("const K: u32 = {}u;\nconst CROWD: u32 = {}u;\n", spec.history_slots, spec.cell_crowd);
+    let mut out =
+        format!("const K: u32 = {}u;\nconst CROWD: u32 = {}u;\nconst WALL_SLOTS: u32 = {}u;\n", spec.history_slots, spec.cell_crowd, spec.wall_slots());
     let mut keep = true;
     for line in MAIN.lines() {
         match line.trim() {
             "//#if tangential" => keep = spec.tangential,
+            "//#if mesh" => keep = spec.mesh,
             "//#endif" => keep = true,
             _ if keep => {
                 out.push_str(line);
@@ -55,6 +68,9 @@ pub fn assemble(spec: KernelSpec) -> String {
     if spec.machine {
         out.push_str(MACHINE);
     }
+    if spec.mesh {
+        out.push_str(MESH);
+    }
     out
 }
 
@@ -63,8 +79,8 @@ pub fn every_spec() -> Vec<KernelSpec> {
     let mut v = Vec::new();
     for normal in [NormalPart::Hertz, NormalPart::Linear] {
         for tangential in [false, true] {
-            for machine in [false, true] {
-                v.push(KernelSpec { normal, tangential, history_slots: 16, cell_crowd: 16, machine });
+            for (machine, mesh) in [(false, false), (true, false), (false, true), (true, true)] {
+                v.push(KernelSpec { normal, tangential, history_slots: 16, cell_crowd: 16, machine, mesh });
             }
         }
     }
@@ -78,7 +94,7 @@ mod tests {
     /// The frictionless kernel has no history code: the Off part is no code.
     #[test]
     fn a_frictionless_kernel_has_no_history() {
-        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: false, history_slots: 16, cell_crowd: 16, machine: false };
+        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: false, history_slots: 16, cell_crowd: 16, machine: false, mesh: false };
         let text = assemble(spec);
         assert!(!text.contains("hist_new[") && !text.contains("tangential_force") && !text.contains("wall_hist["));
         let with = assemble(KernelSpec { tangential: true, ..spec });
@@ -88,8 +104,10 @@ mod tests {
     /// A fixed or prescribed bowl's kernel has no container code; a dynamic one's has.
     #[test]
     fn only_a_dynamic_container_brings_its_kernels() {
-        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: true, history_slots: 16, cell_crowd: 16, machine: false };
+        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: true, history_slots: 16, cell_crowd: 16, machine: false, mesh: false };
         assert!(!assemble(spec).contains("fn machine_open"));
         assert!(assemble(KernelSpec { machine: true, ..spec }).contains("fn machine_open"));
+        assert!(!assemble(spec).contains("mesh_contacts"));
+        assert!(assemble(KernelSpec { mesh: true, ..spec }).contains("fn mesh_contacts"));
     }
 }

@@ -432,7 +432,13 @@ pub fn run_headless_with(scene: &Scene, opts: &RunOptions, mut sink: Option<&mut
         state::SettledState::read(path)?.apply(&mut world, scene.materials.len())?;
     }
     let moving = !matches!(world.machine, crate::machine::Machine::Fixed);
-    let bowl = world.walls.iter().position(|w| matches!(w.shape, crate::geometry::WallShape::Bowl(_)));
+    // the flow is measured about the analytic bowl's axis, else about the frame of the first wall the
+    // container carries (a meshed bowl)
+    let carried = match &world.machine {
+        crate::machine::Machine::Dynamic { carried, .. } | crate::machine::Machine::Prescribed { carried, .. } => carried.first().copied(),
+        crate::machine::Machine::Fixed => None,
+    };
+    let bowl = world.walls.iter().position(|w| matches!(w.shape, crate::geometry::WallShape::Bowl(_))).or(carried);
     let (mut stepper, fallback) = build_stepper_on(scene, world, opts.threads, opts.backend);
     if let Some(why) = &fallback {
         eprintln!("{why}");
