@@ -24,6 +24,8 @@ struct Params {
     gravity: vec4<f32>,
     // walls, materials, attractive normal force (1) or clamped at 0 (0), cells in all
     counts: vec4<u32>,
+    // 1 when this step's contacts go into the surface accounts (x)
+    flags: vec4<u32>,
 };
 
 struct Wall {
@@ -334,6 +336,10 @@ struct WallHit {
 struct Response {
     force: vec3<f32>,
     tangential: vec3<f32>,
+    // the normal force (signed) and its elastic part [N], and whether the contact slides (Coulomb cap)
+    f_n: f32,
+    f_el: f32,
+    sliding: bool,
 };
 
 fn respond(pp: Pair, n: vec3<f32>, overlap: f32, r_eff: f32, m_eff: f32, v_rel: vec3<f32>, xi: ptr<function, vec3<f32>>) -> Response {
@@ -348,9 +354,14 @@ fn respond(pp: Pair, n: vec3<f32>, overlap: f32, r_eff: f32, m_eff: f32, v_rel: 
     var out: Response;
     out.force = n * f_n;
     out.tangential = vec3<f32>(0.0);
+    out.f_n = f_n;
+    out.f_el = el.x;
+    out.sliding = false;
 //#if tangential
     let v_t = v_rel - n * v_n;
+    slid = false;
     out.tangential = tangential_force(xi, n, v_t, pp.a.w * el.y, gamma_n * pp.b.x, pp.a.z * abs(f_n), params.gravity.w);
+    out.sliding = slid;
     out.force += out.tangential;
 //#endif
     return out;
@@ -425,6 +436,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         var t = vec3<f32>(0.0);
         var contacts = 0u;
         var worst = 0.0;
+//#if surfaces
+        var media_work = 0.0;
+//#endif
 //#if tangential
         var written = 0u;
         var dropped = 0u;
@@ -477,6 +491,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
 //#endif
                         let resp = respond(pp, nrm, overlap, ri * rj / rs, 1.0 / (inv_mi + other.vel.w), v_rel, &xi);
                         f += resp.force;
+//#if surfaces
+                        media_work += contact_work(resp, nrm, v_rel);
+//#endif
 //#if tangential
                         t += cross(nrm, resp.tangential) * (-ai);
                         if (written < K) {
@@ -559,6 +576,22 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
 //#endif
                 let resp = respond(pp, nrm, overlap, ri, 1.0 / inv_mi, v_rel, &xi);
                 f += resp.force;
+//#if surfaces
+                if (params.flags.x != 0u) {
+                    var cell = wl.info.w;
+//#if mesh
+                    if (wl.info.x == 2u) {
+                        cell += mesh_triangle_of_key(wl.info.z, hit.key);
+                    }
+//#endif
+                    // an impact: the sphere touched no feature of this wall the step before
+                    var begins = h == 0u;
+                    for (var k = 0u; k < WALL_SLOTS; k++) {
+                        begins = begins && known[k].w == 0u;
+                    }
+                    account_wall_contact(cell, begins, resp, nrm, v_rel, 1.0 / inv_mi);
+                }
+//#endif
 //#if tangential
                 t += cross(nrm, resp.tangential) * (-a);
                 wall_hist[slots + h] = vec4<u32>(bitcast<vec3<u32>>(xi), hit.key + 1u);
@@ -573,6 +606,12 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
 //#endif
         }
         atomicAdd(&wg_walls, wall_contacts);
+//#if surfaces
+        // each pair is seen from both ends
+        if (params.flags.x != 0u) {
+            add_fixed_workgroup(0.5 * media_work);
+        }
+//#endif
         atomicMax(&wg_overlap, bitcast<u32>(worst));
         loads[2u * i] = vec4<f32>(f, 0.0);
         loads[2u * i + 1u] = vec4<f32>(t, 0.0);
@@ -593,6 +632,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         atomicMax(&stats[2], atomicLoad(&wg_overlap));
         atomicAdd(&stats[3], atomicLoad(&wg_dropped));
         atomicAdd(&stats[7], atomicLoad(&wg_wall_dropped));
+//#if surfaces
+        add_media_work_of_workgroup();
+//#endif
     }
 }
 

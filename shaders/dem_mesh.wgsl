@@ -9,7 +9,7 @@
 // A mesh's words (src/gpu/mesh.rs): a header at the wall's info.z: cells along x, y, z, triangles T,
 // edges E, then where its vertices (3 f32 bits each, wall frame), triangles (vertex a, b, c, edge ab, bc,
 // ca), edges (triangle 0, triangle 1 or EMPTY, vertex 0, vertex 1), cells' starts (one more than the
-// cells) and cells' triangle lists begin. The grid's origin and cell size are the wall's shape.
+// cells), cells' triangle lists and each vertex's lowest-index triangle begin. The grid's origin and cell size are the wall's shape.
 
 @group(0) @binding(16) var<storage, read> mesh: array<u32>;
 
@@ -28,6 +28,21 @@ fn mesh_triangle(h: u32, t: u32) -> vec3<u32> {
 
 fn mesh_triangle_edge(h: u32, t: u32, k: u32) -> u32 {
     return mesh[mesh[h + 6u] + 6u * t + 3u + k];
+}
+
+// The triangle a contact's feature is accounted on (src/geometry/mesh.rs triangle_of_key): a face's own,
+// an edge's or a vertex's lowest-index triangle.
+fn mesh_triangle_of_key(h: u32, key: u32) -> u32 {
+    let t = mesh[h + 3u];
+    let e = mesh[h + 4u];
+    if (key < t) {
+        return key;
+    }
+    if (key < t + e) {
+        let et = mesh_edge(h, key - t);
+        return min(et.x, et.y);
+    }
+    return mesh[mesh[h + 10u] + key - t - e];
 }
 
 // (triangle 0, triangle 1 or EMPTY, vertex 0, vertex 1) of edge e

@@ -2,6 +2,9 @@
 // tangential_model_history). The history is first turned into the current tangent plane keeping its
 // length (src/contact/mod.rs turn_into_tangent_plane), then xi += v_t dt, F_t = -S_t xi - gamma_t v_t; past
 // mu |F_n| the contact slides and xi is reset to match the capped force.
+// whether the last tangential_force hit the Coulomb cap (gross sliding)
+var<private> slid: bool;
+
 fn tangential_force(xi: ptr<function, vec3<f32>>, n: vec3<f32>, v_t: vec3<f32>, s_t: f32, gamma_t: f32, cap: f32, dt: f32) -> vec3<f32> {
     var x = *xi;
     let normal_part = dot(x, n);
@@ -27,6 +30,7 @@ fn tangential_force(xi: ptr<function, vec3<f32>>, n: vec3<f32>, v_t: vec3<f32>, 
     if (spring2 > cap * cap) {
         let f = spring * (cap / sqrt(spring2));
         *xi = f * (-1.0 / s_t);
+        slid = true;
         return f;
     }
     *xi = x;

@@ -109,7 +109,7 @@ fn the_gpu_repeats_itself() {
     if !have_gpu() {
         return;
     }
-    // the bench's box bed with plane walls (the GPU backend has no meshes), 400 spheres falling as a
+    // the bench's box bed with plane walls, 400 spheres falling as a
     // lattice into the box
     let sc = vibrobowl::runner::bench::box_bed_planes(400).unwrap();
     let run = || {
@@ -148,14 +148,14 @@ fn a_gpu_checkpoint_continues_bit_for_bit() {
     assert!(err.contains("gpu:"), "{err}");
 }
 
-/// A scene the backend cannot run (a meshed wall) is refused with the reason, and a run asked for on the
-/// GPU then runs on the CPU and says so in its summary.
+/// A scene the backend cannot run (rolling resistance) is refused with the reason, and a run asked for on
+/// the GPU then runs on the CPU and says so in its summary.
 #[test]
-fn a_scene_with_a_mesh_falls_back_to_the_cpu_with_the_reason() {
+fn a_scene_with_rolling_resistance_falls_back_to_the_cpu_with_the_reason() {
     let text = vibrobowl::runner::bench::box_bed_toml(200);
-    let sc = vibrobowl::scene::Scene::from_toml(&text, "bench", std::path::Path::new("."), &[]).unwrap();
+    let sc = vibrobowl::scene::Scene::from_toml(&text, "bench", std::path::Path::new("."), &["contact.rolling=\"cdt\"".to_string()]).unwrap();
     let why = vibrobowl::gpu::GpuEngine::check_scene(&sc, &build_world(&sc).unwrap()).unwrap_err();
-    assert!(matches!(&why, vibrobowl::gpu::GpuError::Unsupported(m) if m.contains("mesh")), "{why}");
+    assert!(matches!(&why, vibrobowl::gpu::GpuError::Unsupported(m) if m.contains("rolling")), "{why}");
     let (s, fallback) = vibrobowl::runner::build_stepper_on(&sc, build_world(&sc).unwrap(), 1, Backend::Gpu);
     assert_eq!(s.backend(), "cpu");
     assert!(fallback.unwrap().contains("running on the CPU backend"));
@@ -453,4 +453,58 @@ fn a_million_spheres_run_on_the_gpu() {
     let beside_history = (m.particle_state + m.neighbour_list + m.scratch) as f64 / r.particles as f64;
     assert!(beside_history <= 300.0, "{beside_history} bytes a sphere beside the history");
     assert!(r.particle_steps_per_second > 0.0);
+}
+
+/// One oblique impact with spin on a fixtured plate of 200 triangles (tests/surfaces.rs's scene), its
+/// surface totals accounted on the device against the CPU engine's: the impact counted once, and impact
+/// energy, normal impulse, dissipated normal work, sliding and tangential work, Archard's load x distance
+/// and the largest force within 1 % (the issue's bound; single precision and the fixed-point sums cost
+/// ~1e-6), the cell that took it the same; and a second GPU run gives the same totals bit for bit.
+#[test]
+fn a_single_impact_s_surface_totals_on_the_gpu_are_the_cpu_s() {
+    if !have_gpu() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let r = 0.005;
+    vibrobowl::geometry::parts::write_stl(&dir.path().join("plate.stl"), &vibrobowl::geometry::parts::plate(0.1, 0.1, 10, 10)).unwrap();
+    let text = format!(
+        "format_version = 1\nname = \"plate\"\nduration = 0.01\ngravity = [0.0, 0.0, 0.0]\n[time_step]\ndt = 2e-7\n{}{}\
+         [[particles]]\nposition = [0.0131, -0.0217, {}]\nvelocity = [0.6, 0.2, -1.0]\nangular_velocity = [30.0, 0.0, 0.0]\nradius = {r}\nmaterial = \"media\"\n\
+         [[workpieces]]\nname = \"plate\"\nfile = \"plate.stl\"\nposition = [-0.05, -0.05, 0.0]\nmaterial = \"steel\"\nmode = \"fixtured\"\n",
+        material("media", 1e8, 0.25, 2500.0, 0.5, 0.3),
+        material("steel", 2e11, 0.3, 7800.0, 0.5, 0.3),
+        r + 1e-4
+    );
+    let sc = vibrobowl::scene::Scene::from_toml(&text, "plate", dir.path(), &[]).unwrap();
+    assert!(sc.output.surfaces, "a workpiece turns the accounting on");
+    let totals = |s: &mut dyn Stepper| {
+        s.record_surfaces(true);
+        s.step_n(2500).unwrap();
+        let acc = s.surfaces().unwrap();
+        let hit: Vec<usize> = (0..acc.walls[0].len()).filter(|&c| acc.walls[0][c].impacts > 0).collect();
+        (acc.wall_total(0), hit, acc.seconds, acc.media_contact_work)
+    };
+    let mut gpu = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
+    let (g, g_cells, g_seconds, g_media) = totals(&mut gpu);
+    let mut cpu = vibrobowl::runner::build_stepper(&sc, build_world(&sc).unwrap(), 1);
+    let (c, c_cells, c_seconds, _) = totals(cpu.as_mut());
+    eprintln!("gpu {g:?}\ncpu {c:?}");
+    assert_eq!((g.impacts, c.impacts), (1, 1));
+    assert_eq!(g_cells, c_cells, "the cell that took the impact");
+    assert!(c.sliding_work > 0.0, "the impact slides (the check is not trivial)");
+    for (name, a, b) in [
+        ("impact energy", g.impact_energy, c.impact_energy),
+        ("normal impulse", g.normal_impulse, c.normal_impulse),
+        ("dissipated normal work", g.dissipated_normal_work, c.dissipated_normal_work),
+        ("sliding work", g.sliding_work, c.sliding_work),
+        ("tangential work", g.tangential_work, c.tangential_work),
+        ("load x sliding distance", g.load_sliding_distance, c.load_sliding_distance),
+        ("largest normal force", g.max_normal_force, c.max_normal_force),
+    ] {
+        assert!(rel(a, b) < 0.01, "{name}: gpu {a:e} cpu {b:e}");
+    }
+    assert!((g_seconds - c_seconds).abs() < 1e-12 && g_media == 0.0, "accounted {g_seconds} s, media work {g_media}");
+    let mut again = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
+    assert_eq!(totals(&mut again).0, g, "a second GPU run's totals");
 }

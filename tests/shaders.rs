@@ -48,8 +48,9 @@ fn every_wgsl_file_validates_with_naga() {
 #[test]
 fn every_assembled_gpu_kernel_validates_with_naga() {
     let specs = vibrobowl::gpu::every_spec();
-    // two normal laws, with or without the tangential part, the container's and the meshes' kernels
-    assert_eq!(specs.len(), 16);
+    // two normal laws, with or without the tangential part, the container's and the meshes' kernels, and
+    // surface accounting with the history law
+    assert_eq!(specs.len(), 20);
     for &spec in &specs {
         validate(&format!("{spec:?}"), &vibrobowl::gpu::assemble(spec));
     }

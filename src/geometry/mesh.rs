@@ -65,6 +65,8 @@ pub struct MeshArrays<'a> {
     /// Where each cell's triangles begin in `cell_tris` (one entry more than the cells).
     pub cell_start: &'a [u32],
     pub cell_tris: &'a [u32],
+    /// The lowest-index triangle at each vertex (where a vertex contact is accounted).
+    pub vertex_tri: &'a [u32],
 }
 
 #[derive(Debug, Clone)]
@@ -383,7 +385,13 @@ impl TriangleMesh {
             grid_dims: self.grid_dims,
             cell_start: &self.cell_start,
             cell_tris: &self.cell_tris,
+            vertex_tri: &self.vertex_tri,
         }
+    }
+
+    /// The largest sphere radius the contact grid was built for [m].
+    pub fn grid_margin(&self) -> f64 {
+        self.grid_margin
     }
 
     pub fn edge_count(&self) -> usize {

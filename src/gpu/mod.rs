@@ -63,6 +63,8 @@ struct Params {
     grid_dims: [u32; 4],
     gravity: [f32; 4],
     counts: [u32; 4],
+    /// Accounting this step (x); where the media contact work follows the accounted cells (y).
+    flags: [u32; 4],
 }
 
 #[repr(C)]
@@ -218,6 +220,9 @@ struct Buffers {
     read_stats: wgpu::Buffer,
     read_reaction: wgpu::Buffer,
     read_machine: wgpu::Buffer,
+    /// The surface accounts of the batch (shaders/dem_surfaces.wgsl), read and cleared after it.
+    accounts: wgpu::Buffer,
+    read_accounts: wgpu::Buffer,
 }
 
 /// The GPU engine of one scene.
@@ -240,6 +245,11 @@ pub struct GpuEngine {
     /// Where each mesh wall's words begin in the meshes' buffer (0: an analytic wall), and its size.
     mesh_headers: Vec<u32>,
     mesh_bytes: usize,
+    /// Where each wall's accounted cells begin, and the host's f64 totals (`Some` once accounting
+    /// started).
+    cell_base: Vec<u32>,
+    surfaces: Option<crate::surface::SurfaceAccounts>,
+    record_surfaces: bool,
     cells: u32,
     /// Which history buffer holds the last step's slots.
     parity: usize,
@@ -298,8 +308,10 @@ impl GpuEngine {
         if scene.contact.rolling != RollingKind::Off {
             return Err(GpuError::Unsupported("the GPU backend has no rolling resistance (contact.rolling)".into()));
         }
-        if scene.output.surfaces {
-            return Err(GpuError::Unsupported("the GPU backend has no surface accounting (output.surfaces, on with workpieces)".into()));
+        if scene.output.surfaces && scene.contact.tangential != TangentialKind::History {
+            return Err(GpuError::Unsupported(
+                "the GPU backend accounts surfaces (output.surfaces) with the \"history\" tangential law only (its wall histories give the impacts' onsets)".into(),
+            ));
         }
         if world.walls.len() > MAX_WALLS {
             return Err(GpuError::Unsupported(format!("the GPU backend takes at most {MAX_WALLS} walls; this scene has {}", world.walls.len())));
@@ -346,6 +358,7 @@ impl GpuEngine {
             cell_crowd: (16 * size_ratio).min(128),
             machine: matches!(world.machine, Machine::Dynamic { .. }),
             mesh: world.walls.iter().any(|w| matches!(w.shape, WallShape::Mesh(_))),
+            surfaces: scene.output.surfaces,
         };
         let normal = match scene.contact.normal {
             NormalSpec::Linear { stiffness } => Normal::Linear(stiffness),
@@ -393,11 +406,17 @@ impl GpuEngine {
             )));
         }
         let cells = cells as u32;
+        // the accounted cells, wall after wall: a mesh wall's triangles, an analytic wall's one
+        let cell_counts: Vec<usize> = world.walls.iter().map(|w| if let WallShape::Mesh(m) = &w.shape { m.triangles.len() } else { 1 }).collect();
+        let cell_base: Vec<u32> = cell_counts.iter().scan(0, |at, &c| Some(std::mem::replace(at, *at + c) as u32)).collect();
+        let account_cells = cell_counts.iter().sum::<usize>() as u32;
+        let accounts_bytes = if spec.surfaces { (account_cells as usize * 14 + 2) * 4 } else { 16 };
         let params = Params {
             grid_origin: [lo.x as f32, lo.y as f32, lo.z as f32, (1.0 / cell) as f32],
             grid_dims: [dims.x as u32, dims.y as u32, dims.z as u32, n as u32],
             gravity: [world.gravity.x as f32, world.gravity.y as f32, world.gravity.z as f32, scene.time_step.dt as f32],
             counts: [world.walls.len() as u32, scene.pairs.material_count() as u32, scene.contact.attractive as u32, cells],
+            flags: [0, account_cells, 0, 0],
         };
 
         let source = assemble(spec);
@@ -435,6 +454,7 @@ impl GpuEngine {
                 storage(14, false),
                 storage(15, false),
                 storage(16, true),
+                storage(17, false),
             ],
         });
         let pipeline_layout =
@@ -481,6 +501,7 @@ impl GpuEngine {
             ("the spheres", n * 64),
             ("the wall-contact history", wall_history_bytes),
             ("the mesh walls", mesh_bytes),
+            ("the surface accounts", accounts_bytes),
         ] {
             if bytes as u64 > limit {
                 return Err(GpuError::Device(format!(
@@ -520,6 +541,8 @@ impl GpuEngine {
         let read_stats = make("read stats", STATS * 4, read);
         let read_reaction = make("read reaction", MAX_WALLS * 32, read);
         let read_machine = make("read machine", std::mem::size_of::<machine::MachineGpu>(), read);
+        let accounts = make("surface accounts", accounts_bytes, usage);
+        let read_accounts = make("read surface accounts", accounts_bytes, read);
         // (padded: an empty container's buffer may not be empty)
         let material: Vec<u32> = p.material.iter().map(|&m| m as u32).chain([0; 4]).collect();
         let material = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -557,6 +580,7 @@ impl GpuEngine {
                     e(14, &new[1]),
                     e(15, &machine_buf),
                     e(16, &meshes),
+                    e(17, &accounts),
                 ],
             })
         };
@@ -582,6 +606,8 @@ impl GpuEngine {
             read_stats,
             read_reaction,
             read_machine,
+            accounts,
+            read_accounts,
         };
         let mut e = GpuEngine {
             pairs: scene.pairs.clone(),
@@ -610,6 +636,9 @@ impl GpuEngine {
             deferred: false,
             mesh_headers,
             mesh_bytes,
+            cell_base,
+            surfaces: None,
+            record_surfaces: false,
             host_waits: Default::default(),
             world,
         };
@@ -690,7 +719,7 @@ impl GpuEngine {
     fn write_walls(&self) {
         let mut d = WallsGpu::default();
         for (w, wall) in self.world.walls.iter().enumerate() {
-            d[w] = wall_gpu(wall, self.mesh_headers[w]);
+            d[w] = wall_gpu(wall, self.mesh_headers[w], self.cell_base[w]);
         }
         self.queue.write_buffer(&self.buffers.walls, 0, bytemuck::bytes_of(&d));
     }
@@ -728,7 +757,7 @@ impl GpuEngine {
                         self.world.machine.place_walls(&mut walls, t);
                         let mut d = WallsGpu::default();
                         for (w, wall) in walls.iter().enumerate() {
-                            d[w] = wall_gpu(wall, self.mesh_headers[w]);
+                            d[w] = wall_gpu(wall, self.mesh_headers[w], self.cell_base[w]);
                         }
                         d
                     })
@@ -810,6 +839,8 @@ impl GpuEngine {
         self.world.place_walls();
         self.write_walls();
         self.write_machine();
+        // a priming evaluation is not accounted (as the CPU engine's)
+        self.write_accounting(false);
         let mut enc = self.device.create_command_encoder(&Default::default());
         self.encode_step(&mut enc, None, None, None);
         self.queue.submit([enc.finish()]);
@@ -827,8 +858,12 @@ impl GpuEngine {
         }
         let t0 = Instant::now();
         self.write_schedule(steps);
+        self.write_accounting(self.record_surfaces);
         let t1 = Instant::now();
         let mut enc = self.device.create_command_encoder(&Default::default());
+        if self.spec.surfaces {
+            enc.clear_buffer(&self.buffers.accounts, 0, None);
+        }
         for k in 0..steps {
             let last = k + 1 == steps;
             let before = if self.pending_close { &self.pipelines.close_open } else { &self.pipelines.open };
@@ -842,11 +877,19 @@ impl GpuEngine {
         self.steps_run += steps;
         self.world.step += steps;
         self.world.time = self.time_at(self.world.step);
-        let (stats, done) = self.take_from_device(with_particles);
+        let (stats, done) = self.take_from_device(with_particles, steps);
         // the device's work is what the host waited for; the copies into the mirror are `integration`
         self.times.pair_forces += (done - t1).as_secs_f64();
         self.times.container += (t1 - t0).as_secs_f64();
         self.check_guards(stats)
+    }
+
+    /// Whether the next submission's steps go into the surface accounts.
+    fn write_accounting(&mut self, on: bool) {
+        if self.params.flags[0] != on as u32 {
+            self.params.flags[0] = on as u32;
+            self.queue.write_buffer(&self.buffers.params, 0, bytemuck::bytes_of(&self.params));
+        }
     }
 
     /// Copies what the host reads after a batch into the staging buffers.
@@ -855,6 +898,7 @@ impl GpuEngine {
         enc.copy_buffer_to_buffer(&b.stats, 0, &b.read_stats, 0, None);
         enc.copy_buffer_to_buffer(&b.reaction, 0, &b.read_reaction, 0, None);
         enc.copy_buffer_to_buffer(&b.machine, 0, &b.read_machine, 0, None);
+        enc.copy_buffer_to_buffer(&b.accounts, 0, &b.read_accounts, 0, None);
         if with_particles {
             enc.copy_buffer_to_buffer(&b.particles, 0, &b.read_particles, 0, None);
             enc.copy_buffer_to_buffer(&b.loads, 0, &b.read_loads, 0, None);
@@ -862,14 +906,16 @@ impl GpuEngine {
     }
 
     /// One wait: the statistics, the walls' reactions, the container (and the spheres) into the mirror.
-    fn take_from_device(&mut self, with_particles: bool) -> ([u32; STATS], Instant) {
+    /// `steps`: the batch just run (its surface accounts are added), 0 for a copy of the mirror alone.
+    fn take_from_device(&mut self, with_particles: bool, steps: u64) -> ([u32; STATS], Instant) {
         let mut done = None;
         let mut stats = [0u32; STATS];
         let mut reaction = [[0f32; 4]; 2 * MAX_WALLS];
         let mut machine = machine::MachineGpu::default();
         let n = self.n;
         let b = &self.buffers;
-        let mut bufs = vec![&b.read_stats, &b.read_reaction, &b.read_machine];
+        let mut accounts = Vec::new();
+        let mut bufs = vec![&b.read_stats, &b.read_reaction, &b.read_machine, &b.read_accounts];
         if with_particles {
             bufs.extend([&b.read_particles, &b.read_loads]);
         }
@@ -882,7 +928,8 @@ impl GpuEngine {
             }
             1 => reaction.copy_from_slice(bytemuck::cast_slice(bytes)),
             2 => machine = bytemuck::pod_read_unaligned(bytes),
-            3 => {
+            3 => accounts.extend_from_slice(bytemuck::cast_slice::<u8, u32>(bytes)),
+            4 => {
                 let g: &[ParticleGpu] = bytemuck::cast_slice(&bytes[..n * 64]);
                 for (i, q) in g.iter().enumerate() {
                     p.pos[i] = v(&q.hi) + v(&q.lo);
@@ -908,6 +955,13 @@ impl GpuEngine {
             self.queue.write_buffer(&self.buffers.machine, machine::WORK_OFFSET, &[0u8; 16]);
         }
         self.world.place_walls();
+        if steps > 0
+            && self.params.flags[0] == 1
+            && let Some(s) = self.surfaces.as_mut()
+        {
+            add_accounts(s, &accounts, &self.cell_base);
+            s.seconds += steps as f64 * self.dt;
+        }
         self.stats = StepStats {
             contacts: stats[STAT_PAIRS] as usize / 2,
             wall_contacts: stats[STAT_WALLS] as usize,
@@ -926,7 +980,7 @@ impl GpuEngine {
         self.copy_for_host(&mut enc, true);
         self.queue.submit([enc.finish()]);
         // the device's work was taken at the batch's end; nothing has accrued since
-        self.take_from_device(true);
+        self.take_from_device(true, 0);
     }
 
     /// The blow-up guards and the backend's own limits, from the device's running maxima over the batch
@@ -1060,6 +1114,32 @@ fn split(x: DVec3) -> (glam::Vec3, glam::Vec3) {
     (hi.as_vec3(), (x - hi).as_vec3())
 }
 
+/// The words of a fixed-point sum (shaders/dem_surfaces.wgsl) as a value [SI].
+fn fixed_value(lo: u32, hi: u32) -> f64 {
+    ((((hi as u64) << 32) | lo as u64) as i64) as f64 * 1e-18
+}
+
+/// A batch's device accounts (14 words a cell, then the media work) added to the host's totals.
+fn add_accounts(s: &mut crate::surface::SurfaceAccounts, words: &[u32], cell_base: &[u32]) {
+    for (w, cells) in s.walls.iter_mut().enumerate() {
+        for (c, total) in cells.iter_mut().enumerate() {
+            let at = (cell_base[w] as usize + c) * 14;
+            let x = &words[at..at + 14];
+            let f = |k: usize| fixed_value(x[k], x[k + 1]);
+            total.impacts += x[0] as u64;
+            total.max_normal_force = total.max_normal_force.max(f32::from_bits(x[1]) as f64);
+            total.normal_impulse += f(2);
+            total.impact_energy += f(4);
+            total.dissipated_normal_work += f(6);
+            total.sliding_work += f(8);
+            total.tangential_work += f(10);
+            total.load_sliding_distance += f(12);
+        }
+    }
+    let at = words.len() - 2;
+    s.media_contact_work += fixed_value(words[at], words[at + 1]);
+}
+
 /// What a batch's steps read by time, written by the host before it (functions of time alone).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Schedule {
@@ -1082,8 +1162,9 @@ impl Schedule {
     }
 }
 
-/// A wall as the kernels read it (`mesh_header`: where a mesh wall's words begin).
-fn wall_gpu(wall: &crate::geometry::Wall, mesh_header: u32) -> WallGpu {
+/// A wall as the kernels read it (`mesh_header`: where a mesh wall's words begin; `cell_base`: its first
+/// accounted cell).
+fn wall_gpu(wall: &crate::geometry::Wall, mesh_header: u32, cell_base: u32) -> WallGpu {
     let r = DMat3::from_quat(wall.state.rotation);
     let col = |v: DVec3| [v.x as f32, v.y as f32, v.z as f32, 0.0];
     let (t_hi, t_lo) = split(wall.state.translation);
@@ -1108,7 +1189,7 @@ fn wall_gpu(wall: &crate::geometry::Wall, mesh_header: u32) -> WallGpu {
         vel: col(wall.state.velocity),
         omega: col(wall.state.angular_velocity),
         shape,
-        info: [kind, wall.material as u32, mesh_header, 0],
+        info: [kind, wall.material as u32, mesh_header, cell_base],
     }
 }
 
@@ -1190,6 +1271,26 @@ impl Stepper for GpuEngine {
     fn record_impacts(&mut self, _on: bool) -> ImpactHistogram {
         ImpactHistogram::default()
     }
+    /// On the device (shaders/dem_surfaces.wgsl) when the scene asked for it (output.surfaces: the
+    /// kernels were built with the accounting); otherwise nothing is gathered and `surfaces` stays `None`.
+    fn record_surfaces(&mut self, on: bool) {
+        if !self.spec.surfaces {
+            return;
+        }
+        self.record_surfaces = on;
+        if on && self.surfaces.is_none() {
+            let cells = self.world.walls.iter().map(|w| if let WallShape::Mesh(m) = &w.shape { m.triangles.len() } else { 1 });
+            self.surfaces = Some(crate::surface::SurfaceAccounts::new(cells));
+        }
+    }
+    fn surfaces(&self) -> Option<&crate::surface::SurfaceAccounts> {
+        self.surfaces.as_ref()
+    }
+    fn reset_surfaces(&mut self) {
+        if let Some(s) = self.surfaces.as_mut() {
+            s.reset();
+        }
+    }
     fn save_state(&self) -> Vec<u8> {
         let (pairs, walls) = self.read_histories();
         let w = &self.world;
@@ -1211,8 +1312,8 @@ impl Stepper for GpuEngine {
             record_impacts: false,
             impacts: ImpactHistogram::default().to_parts(),
             stats: self.stats,
-            surfaces: None,
-            record_surfaces: false,
+            surfaces: self.surfaces.clone(),
+            record_surfaces: self.record_surfaces,
             bodies: Vec::new(),
         };
         postcard::to_allocvec(&state).expect("engine state serialises")
@@ -1249,6 +1350,10 @@ impl Stepper for GpuEngine {
         // evaluating them again (which would also advance the tangential histories)
         self.forces_current = st.forces_current;
         self.stats = st.stats;
+        if self.spec.surfaces {
+            self.surfaces = st.surfaces;
+            self.record_surfaces = st.record_surfaces;
+        }
         Ok(())
     }
     fn retune(&mut self, pairs: PairTable, dt: f64) {

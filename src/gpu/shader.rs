@@ -23,6 +23,8 @@ pub struct KernelSpec {
     pub machine: bool,
     /// Mesh walls (shaders/dem_mesh.wgsl), and so several contacts a sphere and wall.
     pub mesh: bool,
+    /// Surface accounting (shaders/dem_surfaces.wgsl): what the media do to every wall and triangle.
+    pub surfaces: bool,
 }
 
 impl KernelSpec {
@@ -39,18 +41,24 @@ const LINEAR: &str = include_str!("../../shaders/dem_normal_linear.wgsl");
 const HISTORY: &str = include_str!("../../shaders/dem_tangential_history.wgsl");
 const MACHINE: &str = include_str!("../../shaders/dem_machine.wgsl");
 const MESH: &str = include_str!("../../shaders/dem_mesh.wgsl");
+const SURFACES: &str = include_str!("../../shaders/dem_surfaces.wgsl");
 
-/// The WGSL of the step for `spec`: constants, the main file with its `//#if tangential` and `//#if mesh`
-/// blocks kept or dropped, and the parts.
+/// The WGSL of the step for `spec`: constants, the main file with its `//#if tangential`, `//#if mesh`
+/// and `//#if surfaces` blocks (which may nest) kept or dropped, and the parts.
 pub fn assemble(spec: KernelSpec) -> String {
     let mut out =
         format!("const K: u32 = {}u;\nconst CROWD: u32 = {}u;\nconst WALL_SLOTS: u32 = {}u;\n", spec.history_slots, spec.cell_crowd, spec.wall_slots());
-    let mut keep = true;
-    for line in MAIN.lines() {
+    // the open blocks' flags: a line is kept when every one is on
+    let mut open: Vec<bool> = Vec::new();
+    for line in MAIN.lines().chain(SURFACES.lines().filter(|_| spec.surfaces)) {
+        let keep = open.iter().all(|&b| b);
         match line.trim() {
-            "//#if tangential" => keep = spec.tangential,
-            "//#if mesh" => keep = spec.mesh,
-            "//#endif" => keep = true,
+            "//#if tangential" => open.push(spec.tangential),
+            "//#if mesh" => open.push(spec.mesh),
+            "//#if surfaces" => open.push(spec.surfaces),
+            "//#endif" => {
+                open.pop();
+            }
             _ if keep => {
                 out.push_str(line);
                 out.push('\n');
@@ -80,7 +88,13 @@ pub fn every_spec() -> Vec<KernelSpec> {
     for normal in [NormalPart::Hertz, NormalPart::Linear] {
         for tangential in [false, true] {
             for (machine, mesh) in [(false, false), (true, false), (false, true), (true, true)] {
-                v.push(KernelSpec { normal, tangential, history_slots: 16, cell_crowd: 16, machine, mesh });
+                v.push(KernelSpec { normal, tangential, history_slots: 16, cell_crowd: 16, machine, mesh, surfaces: false });
+            }
+            if tangential {
+                // accounting runs with the history law only (its wall histories give the impacts' onsets)
+                for mesh in [false, true] {
+                    v.push(KernelSpec { normal, tangential, history_slots: 16, cell_crowd: 16, machine: true, mesh, surfaces: true });
+                }
             }
         }
     }
@@ -94,7 +108,7 @@ mod tests {
     /// The frictionless kernel has no history code: the Off part is no code.
     #[test]
     fn a_frictionless_kernel_has_no_history() {
-        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: false, history_slots: 16, cell_crowd: 16, machine: false, mesh: false };
+        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: false, history_slots: 16, cell_crowd: 16, machine: false, mesh: false, surfaces: false };
         let text = assemble(spec);
         assert!(!text.contains("hist_new[") && !text.contains("tangential_force") && !text.contains("wall_hist["));
         let with = assemble(KernelSpec { tangential: true, ..spec });
@@ -104,7 +118,7 @@ mod tests {
     /// A fixed or prescribed bowl's kernel has no container code; a dynamic one's has.
     #[test]
     fn only_a_dynamic_container_brings_its_kernels() {
-        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: true, history_slots: 16, cell_crowd: 16, machine: false, mesh: false };
+        let spec = KernelSpec { normal: NormalPart::Hertz, tangential: true, history_slots: 16, cell_crowd: 16, machine: false, mesh: false, surfaces: false };
         assert!(!assemble(spec).contains("fn machine_open"));
         assert!(assemble(KernelSpec { machine: true, ..spec }).contains("fn machine_open"));
         assert!(!assemble(spec).contains("mesh_contacts"));

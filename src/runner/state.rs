@@ -85,6 +85,19 @@ impl SettledState {
             }
             particles.push(p);
         }
+        // a mesh wall's contact grid was built for the scene's largest sphere: a larger one would miss
+        // contacts (its cells are inflated by that radius)
+        let r_max = particles.radius.iter().cloned().fold(0.0, f64::max);
+        if let Some(m) = world.walls.iter().find_map(|w| if let crate::geometry::WallShape::Mesh(m) = &w.shape { Some(m) } else { None })
+            && r_max > m.grid_margin() * (1.0 + 1e-9)
+        {
+            return Err(Error::invalid(
+                "--start-from",
+                "particles",
+                format!("its largest sphere (radius {r_max} m) is larger than the scene's mesh walls were built for ({} m)", m.grid_margin()),
+                "give the scene a [fill] or [[particles]] with the largest radius of the state",
+            ));
+        }
         world.particles = particles;
         // only the container's motion state comes from the file: its build (mass, supports) and the drive
         // (speed, phase) are the scene's, so that a settled fill can be spun under other conditions
