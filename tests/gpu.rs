@@ -459,18 +459,21 @@ fn a_million_spheres_run_on_the_gpu() {
 /// surface totals accounted on the device against the CPU engine's: the impact counted once, and impact
 /// energy, normal impulse, dissipated normal work, sliding and tangential work, Archard's load x distance
 /// and the largest force within 1 % (the issue's bound; single precision and the fixed-point sums cost
-/// ~1e-6), the cell that took it the same; and a second GPU run gives the same totals bit for bit.
+/// ~1e-6), the cell that took it the same; two media colliding above it give the media contact work;
+/// and a second GPU run gives the same totals bit for bit.
 #[test]
 fn a_single_impact_s_surface_totals_on_the_gpu_are_the_cpu_s() {
     if !have_gpu() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let r = 0.005;
+    let r: f64 = 0.005;
     vibrobowl::geometry::parts::write_stl(&dir.path().join("plate.stl"), &vibrobowl::geometry::parts::plate(0.1, 0.1, 10, 10)).unwrap();
     let text = format!(
         "format_version = 1\nname = \"plate\"\nduration = 0.01\ngravity = [0.0, 0.0, 0.0]\n[time_step]\ndt = 2e-7\n{}{}\
          [[particles]]\nposition = [0.0131, -0.0217, {}]\nvelocity = [0.6, 0.2, -1.0]\nangular_velocity = [30.0, 0.0, 0.0]\nradius = {r}\nmaterial = \"media\"\n\
+         [[particles]]\nposition = [-0.00505, 0.0, 0.05]\nvelocity = [1.0, 0.0, 0.0]\nradius = {r}\nmaterial = \"media\"\n\
+         [[particles]]\nposition = [0.00505, 0.0, 0.05]\nvelocity = [-1.0, 0.0, 0.0]\nradius = {r}\nmaterial = \"media\"\n\
          [[workpieces]]\nname = \"plate\"\nfile = \"plate.stl\"\nposition = [-0.05, -0.05, 0.0]\nmaterial = \"steel\"\nmode = \"fixtured\"\n",
         material("media", 1e8, 0.25, 2500.0, 0.5, 0.3),
         material("steel", 2e11, 0.3, 7800.0, 0.5, 0.3),
@@ -488,7 +491,7 @@ fn a_single_impact_s_surface_totals_on_the_gpu_are_the_cpu_s() {
     let mut gpu = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
     let (g, g_cells, g_seconds, g_media) = totals(&mut gpu);
     let mut cpu = vibrobowl::runner::build_stepper(&sc, build_world(&sc).unwrap(), 1);
-    let (c, c_cells, c_seconds, _) = totals(cpu.as_mut());
+    let (c, c_cells, c_seconds, c_media) = totals(cpu.as_mut());
     eprintln!("gpu {g:?}\ncpu {c:?}");
     assert_eq!((g.impacts, c.impacts), (1, 1));
     assert_eq!(g_cells, c_cells, "the cell that took the impact");
@@ -504,7 +507,11 @@ fn a_single_impact_s_surface_totals_on_the_gpu_are_the_cpu_s() {
     ] {
         assert!(rel(a, b) < 0.01, "{name}: gpu {a:e} cpu {b:e}");
     }
-    assert!((g_seconds - c_seconds).abs() < 1e-12 && g_media == 0.0, "accounted {g_seconds} s, media work {g_media}");
+    assert!((g_seconds - c_seconds).abs() < 1e-12, "accounted {g_seconds} s against {c_seconds} s");
+    // the two media's head-on impact dissipates 1/2 (m/2) (2 v)^2 (1 - e^2) in their contact (within 1 %:
+    // the rectangle rule, as tests/surfaces.rs), the same on both engines
+    let m = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    assert!(rel(c_media, 0.75 * m) < 0.01 && rel(g_media, c_media) < 0.01, "media contact work: gpu {g_media:e} cpu {c_media:e}, 0.75 m = {:e}", 0.75 * m);
     let mut again = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
     assert_eq!(totals(&mut again).0, g, "a second GPU run's totals");
 }
