@@ -128,8 +128,8 @@ pub enum Command {
         /// dense lattice, settled for `--settle-steps`, then spun (drive on) for the warm and timed steps.
         #[arg(long)]
         scene: Option<std::path::PathBuf>,
-        /// cpu, or gpu: the GPU engine on the box bed with plane walls (it has no mesh walls), on whatever
-        /// adapter it finds, named in the output.
+        /// cpu, or gpu: the GPU engine on the box bed with plane walls, on whatever adapter it finds,
+        /// named in the output.
         #[arg(long, value_enum, default_value_t = vibrobowl::runner::Backend::Cpu)]
         backend: vibrobowl::runner::Backend,
     },

@@ -162,7 +162,7 @@ fn a_scene_with_rolling_resistance_falls_back_to_the_cpu_with_the_reason() {
 }
 
 /// Runs the small bowl from `start` (or its own fill) for `spin` s: (engine, x amplitude, circulation, out).
-fn small_bowl_run(sc: &vibrobowl::scene::Scene, out: std::path::PathBuf, spin: f64, backend: Backend, start: Option<std::path::PathBuf>) -> (String, f64, f64, std::path::PathBuf) {
+fn small_bowl_run(sc: &vibrobowl::scene::Scene, out: std::path::PathBuf, spin: f64, backend: Backend, start: Option<std::path::PathBuf>) -> BowlRun {
     let mut o = RunOptions::new(&out);
     o.duration = Some(spin);
     o.backend = backend;
@@ -179,6 +179,18 @@ fn within_spread(name: &str, got: f64, values: &[f64], floor: f64) {
     let tol = 2.0 * range + floor;
     eprintln!("{name}: gpu {got:.5e}, cpu {values:?} (mean {mean:.5e}, range {range:.3e}), tolerance {tol:.3e}");
     assert!((got - mean).abs() <= tol, "{name}: gpu {got} vs cpu mean {mean} +- {tol}");
+}
+
+type BowlRun = (String, f64, f64, std::path::PathBuf);
+
+/// The GPU run's sway and circulation within the CPU runs' spread (0.1 % of the amplitude and 1 mm/s of
+/// circulation as floors, for seeds that happen to agree).
+fn sway_and_flow_within_spread(what: &str, gpu: &BowlRun, cpu: &[BowlRun]) {
+    assert!(gpu.0.starts_with("gpu"), "ran on {}", gpu.0);
+    let amps: Vec<f64> = cpu.iter().map(|c| c.1).collect();
+    let circs: Vec<f64> = cpu.iter().map(|c| c.2).collect();
+    within_spread(&format!("{what}x amplitude [m]"), gpu.1, &amps, 1e-3 * amps[0].abs());
+    within_spread(&format!("{what}circulation [m/s]"), gpu.2, &circs, 1e-3);
 }
 
 fn small_bowl(seed: u64) -> vibrobowl::scene::Scene {
@@ -202,12 +214,8 @@ fn the_small_bowl_on_the_gpu_moves_as_on_the_cpu() {
     let cpu: Vec<_> = (1..=3).map(|seed| small_bowl_run(&small_bowl(seed), root.join(format!("cpu-{seed}")), spin, Backend::Cpu, None)).collect();
     let settled = cpu[0].3.join("settled.json");
     let cpu_from_settled = small_bowl_run(&small_bowl(1), root.join("cpu-1-from-settled"), spin, Backend::Cpu, Some(settled.clone()));
-    let (backend, amp, circ, _) = small_bowl_run(&small_bowl(1), root.join("gpu-1-from-settled"), spin, Backend::Gpu, Some(settled));
-    assert!(backend.starts_with("gpu"), "ran on {backend}");
-    let amps: Vec<f64> = cpu.iter().map(|c| c.1).chain([cpu_from_settled.1]).collect();
-    let circs: Vec<f64> = cpu.iter().map(|c| c.2).chain([cpu_from_settled.2]).collect();
-    within_spread("x amplitude [m]", amp, &amps, 1e-3 * amps[0].abs());
-    within_spread("circulation [m/s]", circ, &circs, 1e-3);
+    let gpu = small_bowl_run(&small_bowl(1), root.join("gpu-1-from-settled"), spin, Backend::Gpu, Some(settled));
+    sway_and_flow_within_spread("", &gpu, &[cpu, vec![cpu_from_settled]].concat());
     let _ = std::fs::remove_dir_all(&root);
 }
 
@@ -241,12 +249,8 @@ fn the_meshed_small_bowl_on_the_gpu_moves_as_on_the_cpu() {
         beds.push(fill.3.join("settled.json"));
         cpu.push(small_bowl_run(&meshed, root.join(format!("cpu-{seed}")), spin, Backend::Cpu, Some(beds[seed as usize - 1].clone())));
     }
-    let (backend, amp, circ, _) = small_bowl_run(&meshed, root.join("gpu-1"), spin, Backend::Gpu, Some(beds[0].clone()));
-    assert!(backend.starts_with("gpu"), "ran on {backend}");
-    let amps: Vec<f64> = cpu.iter().map(|c| c.1).collect();
-    let circs: Vec<f64> = cpu.iter().map(|c| c.2).collect();
-    within_spread("meshed bowl: x amplitude [m]", amp, &amps, 1e-3 * amps[0].abs());
-    within_spread("meshed bowl: circulation [m/s]", circ, &circs, 1e-3);
+    let gpu = small_bowl_run(&meshed, root.join("gpu-1"), spin, Backend::Gpu, Some(beds[0].clone()));
+    sway_and_flow_within_spread("meshed bowl: ", &gpu, &cpu);
     let _ = std::fs::remove_dir_all(&root);
 }
 

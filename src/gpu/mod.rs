@@ -1,20 +1,22 @@
 //! The DEM step in wgpu compute shaders (`shaders/dem*.wgsl`), a second backend of [`Stepper`].
 //!
-//! What runs where: the spheres live on the GPU (single precision, positions as hi + lo pairs, see the
-//! shader's notes); each step is one submission: the half kicks and drift of velocity Verlet, binning
-//! into a compact grid of cells of one sphere diameter (a counting sort: counts by atomics, a prefix scan
-//! into each cell's start, one slot per sphere, then each cell's few indices sorted so every sum runs in
-//! a fixed order), the contact forces (each sphere sums
-//! its own pairs, so there are no atomics on forces; each pair's tangential history is kept at both ends,
-//! K slots per sphere keyed by the partner, read from the last step's slots and written to this step's),
-//! and a fixed-order sum of the walls' reactions. The container, a six-degree-of-freedom rigid body, is
-//! integrated on the CPU with the engine's own code ([`crate::machine`]) from those reactions: for a
-//! dynamic container the step waits for them (one small read back a step); fixed or prescribed walls
-//! need none. The CPU's [`World`] is a mirror, brought up to date at the end of every `step_n`.
+//! What runs where: everything of a step runs on the device (single precision, positions as hi + lo
+//! pairs, see the shader's notes), up to `MAX_BATCH` steps in one submission: the half kicks and drift
+//! of velocity Verlet, binning into a compact grid of cells of one sphere diameter (a counting sort:
+//! counts by atomics, a prefix scan into each cell's start, one slot per sphere, then each cell's few
+//! indices sorted so every sum runs in a fixed order), the contact forces (each sphere sums its own
+//! pairs, so there are no atomics on forces; each pair's tangential history is kept at both ends, K slots
+//! per sphere keyed by the partner), plane, bowl and mesh walls (shaders/dem_mesh.wgsl, each shared
+//! feature counted once, a history per feature), a fixed-order sum of the walls' reactions, the dynamic
+//! container (shaders/dem_machine.wgsl) and the surface accounts (shaders/dem_surfaces.wgsl, integer
+//! sums). What depends on time alone (the shaft's angle, prescribed walls' poses) is computed on the host
+//! in f64 and written before a batch; the host waits once a batch, for the statistics, the guards'
+//! maxima, the container, the reactions and the accounts, and the CPU's [`World`] is a mirror brought up
+//! to date then (the spheres too unless deferred).
 //!
 //! Supported: Hertz or linear normal, Mindlin history or no tangential force, no rolling resistance,
-//! velocity Verlet, up to four plane or analytic-bowl walls. Anything else is refused with the reason
-//! (the runner then runs the CPU engine).
+//! velocity Verlet, up to six plane, analytic-bowl or mesh walls, fixtured parts, no free parts. Anything
+//! else is refused with the reason (the runner then runs the CPU engine).
 //!
 //! Results are deterministic on one adapter (fixed-order sums throughout); they differ from the CPU
 //! engine's by single-precision round-off, which the tests bound against the CPU engine.
@@ -310,7 +312,8 @@ impl GpuEngine {
         }
         if scene.output.surfaces && scene.contact.tangential != TangentialKind::History {
             return Err(GpuError::Unsupported(
-                "the GPU backend accounts surfaces (output.surfaces) with the \"history\" tangential law only (its wall histories give the impacts' onsets)".into(),
+                "the GPU backend accounts surfaces (output.surfaces) with the \"history\" tangential law only (its wall histories give the impacts' onsets)"
+                    .into(),
             ));
         }
         if world.walls.len() > MAX_WALLS {

@@ -117,8 +117,8 @@ pub fn box_bed(n: usize) -> Result<Scene> {
 }
 
 /// The box bed with five plane walls (floor and four sides, an open top) instead of the meshed box: the
-/// scene of the GPU bench, whose engine has no mesh walls. The spheres cannot tell the two boxes apart
-/// except at the mesh's edges and corners.
+/// scene of the GPU bench (kept from before the GPU engine had mesh walls, so that its figures compare).
+/// The spheres cannot tell the two boxes apart except at the mesh's edges and corners.
 pub fn box_bed_planes(n: usize) -> Result<Scene> {
     let nx = ((n as f64) / 16.0).sqrt().ceil();
     let h = nx * 0.012 / 2.0;
