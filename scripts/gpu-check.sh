@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The prepared device check (issue 27): the CPU/GPU agreement tests on the device, then the GPU engine's
-# throughput on the box bed at 1e4, 1e5 and 1e6 media and on the paper preset with its dynamic container,
+# throughput on the box bed at 1e4, 1e5 and 1e6 media, on the paper preset with its dynamic container and
+# on its fixtured ring (a mesh part with surface accounts),
 # as one table: particle-steps/s, steps/s, real-time factor and bytes per sphere. Sized for under 8 min on
 # one H100; on Mesa's lavapipe give smaller SIZES.
 #
@@ -26,6 +27,9 @@ echo "== GPU engine, box bed with plane walls: ${SIZES}"
 echo "== GPU engine, the paper preset (dynamic container), ${PAPER_SECONDS} s of spin"
 "$VIBROBOWL_BIN" run presets/paper-table1.toml --headless --quiet --overwrite --backend gpu --duration "$PAPER_SECONDS" \
   --set fill.settle_time=0.3 $PAPER_SET --out "$OUT/paper" 2>&1 | tail -2
+echo "== GPU engine, the paper's fixtured ring (a mesh part, its surface accounts), ${PAPER_SECONDS} s of spin"
+"$VIBROBOWL_BIN" run presets/paper-part-fixtured.toml --headless --quiet --overwrite --backend gpu --duration "$PAPER_SECONDS" \
+  --set fill.settle_time=0.3 $PAPER_SET --out "$OUT/part" 2>&1 | tail -2
 python3 - "$OUT" <<'PY'
 import json, re, sys
 out = sys.argv[1]
@@ -38,7 +42,8 @@ for line in open(f"{out}/bench.txt"):
     n, pss, dt = int(f["N"]), float(f["particle_steps_per_s"]), float(f["dt_s"])
     adapter = re.search(r"backend=(.*?) N=", line).group(1)
     print(f"| box bed | {adapter} | {n} | {pss:.3e} | {pss / n:.0f} | {pss / n * dt:.3g} | {float(f['gpu_bytes_per_particle']):.0f} |")
-s = json.load(open(f"{out}/paper/summary.json"))
-n, pss, dt = s["particles"], s["particle_steps_per_second"], s["dt"]
-print(f"| paper preset | {s['backend']} | {n} | {pss:.3e} | {pss / n:.0f} | {pss / n * dt:.3g} | |")
+for name, folder in [("paper preset", "paper"), ("fixtured ring", "part")]:
+    s = json.load(open(f"{out}/{folder}/summary.json"))
+    n, pss, dt = s["particles"], s["particle_steps_per_second"], s["dt"]
+    print(f"| {name} | {s['backend']} | {n} | {pss:.3e} | {pss / n:.0f} | {pss / n * dt:.3g} | |")
 PY
