@@ -227,6 +227,30 @@ fn resettle_lets_a_bed_from_a_softer_modulus_settle_before_the_spin() {
 }
 
 /// The benchmark runs and prints its figures and ratios (a smoke test: speed is not asserted).
+/// A bed started into a scene whose mesh walls were built for smaller spheres (their contact grid's cells
+/// are inflated by the scene's largest radius) would miss contacts: refused by name, before the run.
+#[test]
+fn a_state_with_spheres_larger_than_the_meshes_were_built_for_is_refused() {
+    let box_bed = preset("box-settle.toml");
+    let fill = tempfile::tempdir().unwrap();
+    let st = vibrobowl()
+        .args(["run", &box_bed, "--headless", "--quiet", "--duration", "1e-4", "--set", "fill.count=50", "--set", "fill.settle_time=0.01", "--out"])
+        .arg(fill.path())
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = tempfile::tempdir().unwrap();
+    let o = vibrobowl()
+        .args(["run", &box_bed, "--headless", "--quiet", "--set", "fill.radius_min=0.001", "--set", "fill.radius_max=0.002", "--start-from"])
+        .arg(fill.path().join("settled.json"))
+        .arg("--out")
+        .arg(out.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("larger than the scene's mesh walls were built for"), "{err}");
+}
+
 #[test]
 fn bench_runs_and_prints_its_figures() {
     let o = vibrobowl()
