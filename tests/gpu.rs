@@ -519,3 +519,38 @@ fn a_single_impact_s_surface_totals_on_the_gpu_are_the_cpu_s() {
     let mut again = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
     assert_eq!(totals(&mut again).0, g, "a second GPU run's totals");
 }
+
+/// The prescribed bowl on the GPU (its poses computed on the host in f64 for every step of a batch and
+/// copied into place on the device): a sphere on the trough's floor, held there by a gravity of 100 m/s^2
+/// (above the bowl's 43 m/s^2 of circular acceleration, so it never lifts off and bounces, which would
+/// make its path chaotic), carried by the circle and the tilt through the ramp and beyond (0.2 s,
+/// 1000-step batches): it follows the CPU engine's trajectory within 1e-3 of the distance it moves.
+#[test]
+fn a_sphere_in_the_prescribed_bowl_on_the_gpu_moves_as_on_the_cpu() {
+    if !have_gpu() {
+        return;
+    }
+    let text = std::fs::read_to_string("presets/bowl-small-prescribed.toml").unwrap();
+    let (head, tail) = text.split_once("[fill]").unwrap();
+    let tail = &tail[tail.find("[output]").unwrap()..];
+    let sphere = "[[particles]]\nposition = [0.2, 0.0, 0.005]\nvelocity = [0.0, 0.0, 0.0]\nradius = 0.005\nmaterial = \"media\"\n\n";
+    let sc = vibrobowl::scene::Scene::from_toml(
+        &format!("{head}{sphere}{tail}"),
+        "prescribed",
+        std::path::Path::new("."),
+        &["gravity=[0.0, 0.0, -100.0]".to_string()],
+    )
+    .unwrap();
+    let mut world = build_world(&sc).unwrap();
+    world.machine.start_spin(0.0);
+    let mut gpu = vibrobowl::gpu::GpuEngine::new(&sc, world.clone()).unwrap();
+    let mut cpu = vibrobowl::runner::build_stepper(&sc, world.clone(), 1);
+    let steps = (0.2 / sc.time_step.dt).round() as u64;
+    gpu.step_n(steps).unwrap();
+    cpu.step_n(steps).unwrap();
+    let (g, c) = (pos(&gpu, 0), pos(cpu.as_ref(), 0));
+    let moved = (c - world.particles.pos[0]).length();
+    eprintln!("after {steps} steps: gpu {g:?}, cpu {c:?}, moved {moved:.3e} m, apart {:.3e} m", (g - c).length());
+    assert!(moved > 1e-3, "the bowl dragged the sphere ({moved} m)");
+    assert!((g - c).length() < 1e-3 * moved, "gpu {g} cpu {c}");
+}
