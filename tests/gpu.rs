@@ -331,14 +331,6 @@ fn backend_auto_takes_the_gpu_engine_only_on_a_hardware_adapter() {
     }
 }
 
-/// The paper machine with no media (the [fill] table cut out), as tests/machine.rs builds it.
-fn empty_machine() -> vibrobowl::scene::Scene {
-    let text = std::fs::read_to_string(format!("{}/presets/paper-table1.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
-    let (head, tail) = text.split_once("[fill]").unwrap();
-    let tail = &tail[tail.find("[output]").unwrap()..];
-    vibrobowl::scene::Scene::from_toml(&format!("{head}{tail}"), "empty machine", std::path::Path::new("."), &["drive.ramp_time=0.0".to_string()]).unwrap()
-}
-
 /// The steady amplitude and phase of the container's six coordinates (tests/machine.rs's fit of
 /// a + b cos wt + c sin wt over the last 2 s), started on the linear steady solution and run 4 s.
 fn empty_container_response(mut s: Box<dyn Stepper>) -> Vec<nalgebra::Complex<f64>> {
@@ -379,7 +371,7 @@ fn the_empty_container_on_the_device_moves_as_on_the_cpu() {
     if !have_gpu() {
         return;
     }
-    let sc = empty_machine();
+    let sc = empty_machine(&["drive.ramp_time=0.0"]);
     let gpu = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
     let cpu = vibrobowl::runner::build_stepper(&sc, build_world(&sc).unwrap(), 1);
     let (g, c) = (empty_container_response(Box::new(gpu)), empty_container_response(cpu));

@@ -15,16 +15,6 @@ fn preset_text(name: &str) -> String {
     std::fs::read_to_string(format!("{}/presets/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap()
 }
 
-/// The paper machine with no media (the [fill] table cut out).
-fn empty_machine(extra: &[&str]) -> vibrobowl::scene::Scene {
-    let text = preset_text("paper-table1.toml");
-    let (head, tail) = text.split_once("[fill]").unwrap();
-    let tail = &tail[tail.find("[output]").unwrap()..];
-    let text = format!("{head}{tail}");
-    let over: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
-    vibrobowl::scene::Scene::from_toml(&text, "empty machine", std::path::Path::new("."), &over).unwrap()
-}
-
 fn container(s: &dyn Stepper) -> &Container {
     s.world().machine.container().unwrap()
 }

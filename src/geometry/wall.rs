@@ -51,6 +51,14 @@ pub struct Wall {
 }
 
 impl Wall {
+    /// Its cells in the surface accounts ([`crate::surface`]): a mesh's triangles, an analytic wall's one.
+    pub fn accounted_cells(&self) -> usize {
+        match &self.shape {
+            WallShape::Mesh(m) => m.triangles.len(),
+            _ => 1,
+        }
+    }
+
     pub fn new(shape: WallShape, material: u16) -> Self {
         let kind = shape.kind();
         Wall {

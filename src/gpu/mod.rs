@@ -410,7 +410,7 @@ impl GpuEngine {
         }
         let cells = cells as u32;
         // the accounted cells, wall after wall: a mesh wall's triangles, an analytic wall's one
-        let cell_counts: Vec<usize> = world.walls.iter().map(|w| if let WallShape::Mesh(m) = &w.shape { m.triangles.len() } else { 1 }).collect();
+        let cell_counts: Vec<usize> = world.walls.iter().map(|w| w.accounted_cells()).collect();
         let cell_base: Vec<u32> = cell_counts.iter().scan(0, |at, &c| Some(std::mem::replace(at, *at + c) as u32)).collect();
         let account_cells = cell_counts.iter().sum::<usize>() as u32;
         let accounts_bytes = if spec.surfaces { (account_cells as usize * 14 + 2) * 4 } else { 16 };
@@ -1282,8 +1282,7 @@ impl Stepper for GpuEngine {
         }
         self.record_surfaces = on;
         if on && self.surfaces.is_none() {
-            let cells = self.world.walls.iter().map(|w| if let WallShape::Mesh(m) = &w.shape { m.triangles.len() } else { 1 });
-            self.surfaces = Some(crate::surface::SurfaceAccounts::new(cells));
+            self.surfaces = Some(crate::surface::SurfaceAccounts::new(self.world.walls.iter().map(|w| w.accounted_cells())));
         }
     }
     fn surfaces(&self) -> Option<&crate::surface::SurfaceAccounts> {

@@ -57,11 +57,7 @@ impl<N: NormalModel, T: TangentialModel, R: RollingModel> Stepper for Engine<N, 
     fn record_surfaces(&mut self, on: bool) {
         self.record_surfaces = on;
         if on && self.surfaces.is_none() {
-            let cells = self.world.walls.iter().map(|w| match &w.shape {
-                crate::geometry::WallShape::Mesh(m) => m.triangles.len(),
-                _ => 1,
-            });
-            self.surfaces = Some(SurfaceAccounts::new(cells));
+            self.surfaces = Some(SurfaceAccounts::new(self.world.walls.iter().map(|w| w.accounted_cells())));
         }
         if on && self.wall_memory.is_empty() && !self.world.walls.is_empty() {
             // a law without history keeps no wall memory of its own: the contacts alone, for the onsets

@@ -8,6 +8,16 @@ use vibrobowl::runner::{build_stepper, build_world};
 use vibrobowl::scene::Scene;
 use vibrobowl::step::Stepper;
 
+/// The paper machine with no media (presets/paper-table1.toml with its [fill] table cut out), `extra`
+/// given as --set values.
+pub fn empty_machine(extra: &[&str]) -> Scene {
+    let text = std::fs::read_to_string(format!("{}/presets/paper-table1.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let (head, tail) = text.split_once("[fill]").unwrap();
+    let tail = &tail[tail.find("[output]").unwrap()..];
+    let over: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
+    Scene::from_toml(&format!("{head}{tail}"), "empty machine", Path::new("."), &over).unwrap()
+}
+
 pub fn scene(text: &str) -> Scene {
     Scene::from_toml(text, "test scene", Path::new("."), &[]).unwrap_or_else(|e| panic!("{e}"))
 }
