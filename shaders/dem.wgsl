@@ -73,23 +73,29 @@ struct Pair {
 @group(0) @binding(2) var<storage, read_write> particles: array<Particle>;
 // force (2i) and torque (2i + 1) on each sphere, contacts only (gravity is added in the kick)
 @group(0) @binding(3) var<storage, read_write> loads: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read> material: array<u32>;
+@group(0) @binding(4) var<storage, read_write> material: array<u32>;
 @group(0) @binding(5) var<storage, read> pair_table: array<Pair>;
 // the compact grid (a counting sort, one slot per sphere): [0, C) each cell's count, [C, 2C) its start
 // within its scan block, [2C, 3C) the spheres placed so far, [3C, 3C + B) each scan block's start, then
 // the spheres' indices cell by cell (C cells, B = ceil(C / SCAN) blocks)
 @group(0) @binding(6) var<storage, read_write> cells: array<atomic<u32>>;
-// pair history: K slots per sphere (partner index, xi as f32 bits), read from the last step's, written to
-// this step's (the two swap every step); a slot with partner EMPTY ends a sphere's list. Each step's slots
+// pair history: K slots per sphere (the partner's slot, xi as f32 bits), read from the last step's, written
+// to this step's (the two swap every step); a slot with partner EMPTY ends a sphere's list. A sphere's
+// slots (and its wall slots) are its row, numbered by the sphere's index in the world (`order`), so
+// that re-sorting the spheres moves no history: only the partners' slots are renamed. Each step's slots
 // lie in two buffers, [0, K/2) in one and [K/2, K) in the other, so that no one binding exceeds what an
 // adapter binds at a million spheres (lavapipe: 128 MiB)
-@group(0) @binding(7) var<storage, read> hist_old: array<vec4<u32>>;
+@group(0) @binding(7) var<storage, read_write> hist_old: array<vec4<u32>>;
 @group(0) @binding(8) var<storage, read_write> hist_new: array<vec4<u32>>;
-@group(0) @binding(13) var<storage, read> hist_old_b: array<vec4<u32>>;
+@group(0) @binding(13) var<storage, read_write> hist_old_b: array<vec4<u32>>;
 @group(0) @binding(14) var<storage, read_write> hist_new_b: array<vec4<u32>>;
 // wall-contact history, WALL_SLOTS per sphere and wall: xi (xyz, f32 bits), the contact's key + 1 (w; 0:
 // no contact)
 @group(0) @binding(9) var<storage, read_write> wall_hist: array<vec4<u32>>;
+
+// the sphere in each slot: its index in the world (the host's mirror), also its history's row; the
+// spheres are re-sorted by cell now and then (sort_gather, sort_put)
+@group(0) @binding(18) var<storage, read_write> order: array<u32>;
 
 // per workgroup and wall: reaction force (2k) and moment about the wall's origin (2k + 1)
 @group(0) @binding(10) var<storage, read_write> partials: array<vec4<f32>>;
@@ -116,6 +122,15 @@ fn history_write(i: u32, s: u32, v: vec4<u32>) {
         hist_new[i * KH + s] = v;
     } else {
         hist_new_b[i * KH + s - KH] = v;
+    }
+}
+
+// Rewrites slot s of last step's row i (a re-sort renames the partners).
+fn history_rename(i: u32, s: u32, v: vec4<u32>) {
+    if (s < KH) {
+        hist_old[i * KH + s] = v;
+    } else {
+        hist_old_b[i * KH + s - KH] = v;
     }
 }
 //#endif
@@ -292,8 +307,9 @@ fn bin_place(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 // The order in which spheres entered a cell depends on the hardware's scheduling; sorting each cell's
-// few indices (insertion sort, in place) makes every later sum run in one order, so a run repeats bit
-// for bit on the same adapter.
+// few slots by their spheres' world indices (insertion sort, in place) makes every later sum run in one
+// order, so a run repeats bit for bit on the same adapter, and a sphere's sums are the same whatever
+// slots a re-sort gave the spheres.
 @compute @workgroup_size(64)
 fn bin_sort(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     // a 2D dispatch where the cells need more than 65535 workgroups
@@ -313,14 +329,87 @@ fn bin_sort(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
     let base = cell_start(c);
     for (var k = 1u; k < count; k++) {
         let v = atomicLoad(&cells[base + k]);
+        let key = order[v];
         var m = k;
-        while (m > 0u && atomicLoad(&cells[base + m - 1u]) > v) {
+        while (m > 0u && order[atomicLoad(&cells[base + m - 1u])] > key) {
             atomicStore(&cells[base + m], atomicLoad(&cells[base + m - 1u]));
             m--;
         }
         atomicStore(&cells[base + m], v);
     }
 }
+
+// Re-sorting the spheres by cell, every few hundred steps between the grid and the forces: slot k takes
+// the sphere the grid lists k-th, so that the spheres of a cell and of its neighbours lie together in
+// memory and a workgroup's reads of its neighbours hit the same cache lines (the reordering of
+// Anderson, Lorenz & Travesset, J. Comput. Phys. 227 (2008), HOOMD-blue; LAMMPS's atom_modify sort). The
+// spheres' buffer moves through the loads' (free between the grid and the forces, 32 bytes a sphere) in
+// three parts: MODE 0 the centre, 1 the velocities, 2 material and world index, after which each old
+// slot's new one is left in the loads (a whole number in an f32, exact below 2^24 spheres) for the
+// history's partners to be renamed by (sort_rename). The histories' rows, numbered by world index, stay.
+fn sorted_sphere(k: u32) -> u32 {
+    return atomicLoad(&cells[sorted_base() + k]);
+}
+
+@compute @workgroup_size(64)
+fn sort_gather(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let k = gid.x;
+    if (k >= params.grid_dims.w) {
+        return;
+    }
+    let o = sorted_sphere(k);
+    if (MODE == 0u) {
+        loads[2u * k] = particles[o].hi;
+        loads[2u * k + 1u] = particles[o].lo;
+    } else if (MODE == 1u) {
+        loads[2u * k] = particles[o].vel;
+        loads[2u * k + 1u] = particles[o].omega;
+    } else {
+        loads[2u * k] = vec4<f32>(f32(material[o]), f32(order[o]), 0.0, 0.0);
+    }
+}
+
+@compute @workgroup_size(64)
+fn sort_put(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let k = gid.x;
+    if (k >= params.grid_dims.w) {
+        return;
+    }
+    let a = loads[2u * k];
+    if (MODE == 0u) {
+        particles[k].hi = a;
+        particles[k].lo = loads[2u * k + 1u];
+    } else if (MODE == 1u) {
+        particles[k].vel = a;
+        particles[k].omega = loads[2u * k + 1u];
+    } else {
+        let o = sorted_sphere(k);
+        material[k] = u32(a.x);
+        order[k] = u32(a.y);
+        // the odd entries are free: slot o's new number, for the renaming
+        loads[2u * o + 1u] = vec4<f32>(f32(k), 0.0, 0.0, 0.0);
+        // the grid now lists slot k k-th
+        atomicStore(&cells[sorted_base() + k], k);
+    }
+}
+
+//#if tangential
+// Last step's history partners renamed to their new slots (row by row; the rows do not move).
+@compute @workgroup_size(64)
+fn sort_rename(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let r = gid.x;
+    if (r >= params.grid_dims.w) {
+        return;
+    }
+    for (var s = 0u; s < K; s++) {
+        let slot = history_old(r, s);
+        if (slot.x == EMPTY) {
+            break;
+        }
+        history_rename(r, s, vec4<u32>(u32(loads[2u * slot.x + 1u].x), slot.yzw));
+    }
+}
+//#endif
 
 // One contact of a sphere with a wall, in the wall's frame: the unit normal from the wall into the sphere,
 // the centre's distance from the wall, the contact point and the feature's key (0 on an analytic wall).
@@ -431,6 +520,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         let vi = me.vel.xyz;
         let wi = me.omega.xyz;
         let mat_i = material[i];
+        let row = order[i];
         let n_mat = params.counts.y;
         var f = vec3<f32>(0.0);
         var t = vec3<f32>(0.0);
@@ -479,7 +569,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
                         var xi = vec3<f32>(0.0);
 //#if tangential
                         for (var s = 0u; s < K; s++) {
-                            let slot = history_old(i, s);
+                            let slot = history_old(row, s);
                             if (slot.x == EMPTY) {
                                 break;
                             }
@@ -497,7 +587,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
 //#if tangential
                         t += cross(nrm, resp.tangential) * (-ai);
                         if (written < K) {
-                            history_write(i, written, vec4<u32>(j, bitcast<vec3<u32>>(xi)));
+                            history_write(row, written, vec4<u32>(j, bitcast<vec3<u32>>(xi)));
                             written += 1u;
                         } else {
                             dropped += 1u;
@@ -509,7 +599,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         }
 //#if tangential
         if (written < K) {
-            history_write(i, written, vec4<u32>(EMPTY, 0u, 0u, 0u));
+            history_write(row, written, vec4<u32>(EMPTY, 0u, 0u, 0u));
         }
         if (dropped > 0u) {
             atomicAdd(&wg_dropped, dropped);
@@ -548,7 +638,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
             // last step's histories of this sphere and wall, matched to the contacts found by their key
             // (face, edge or vertex of a mesh; 0 for an analytic wall): a slot is (xi, key + 1), 0 empty
             var known: array<vec4<u32>, WALL_SLOTS>;
-            let slots = (i * n_walls + w) * WALL_SLOTS;
+            let slots = (row * n_walls + w) * WALL_SLOTS;
             for (var k = 0u; k < WALL_SLOTS; k++) {
                 known[k] = wall_hist[slots + k];
             }

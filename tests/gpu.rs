@@ -124,19 +124,68 @@ fn the_gpu_repeats_itself() {
     assert!(a.iter().zip(&s0.particles.pos).any(|(x, y)| (*x - *y).length() > 1e-3));
 }
 
-/// A checkpoint of the GPU engine (state, loads and both histories) continues bit for bit: a second
-/// engine loaded from it and the first one, stepped on, stay identical.
+/// Re-sorting the spheres by cell on the device (every 50 steps here; `SORT_EVERY` in a run) moves them
+/// in memory and changes no sphere's path: a sphere sums its contacts in its neighbours' world order
+/// whatever their slots, so on fixed walls the run is the never-sorted one bit for bit. The bed starts
+/// shuffled (slot order unrelated to place, as after long mixing); after the sorts, half the spheres in
+/// consecutive slots lie within two diameters of each other (in one cell of a diameter or the next along
+/// x; bound: the median distance at most two diameters), where the shuffle's lie a good part of the box
+/// apart.
+#[test]
+fn re_sorting_the_spheres_by_cell_moves_them_in_memory_and_changes_no_path() {
+    if !have_gpu() {
+        return;
+    }
+    let sc = vibrobowl::runner::bench::box_bed_planes(400).unwrap();
+    let mut world = build_world(&sc).unwrap();
+    let n = world.particles.len();
+    // k -> 7919 k mod n, a permutation (7919 is a prime not dividing n)
+    let shuffle: Vec<u32> = (0..n as u64).map(|k| (k * 7919 % n as u64) as u32).collect();
+    world.particles.permute(&shuffle, &mut Default::default(), None);
+    let run = |every| {
+        let mut s = vibrobowl::gpu::GpuEngine::new(&sc, world.clone()).unwrap();
+        s.sort_spheres_every(every);
+        s.step_n(1500).unwrap();
+        s
+    };
+    let (sorted, never) = (run(50), run(0));
+    let (a, b) = (&sorted.world().particles, &never.world().particles);
+    assert!(a.pos == b.pos && a.vel == b.vel && a.omega == b.omega, "re-sorting changed the spheres' paths");
+    assert!(a.pos.iter().zip(&world.particles.pos).any(|(x, y)| (*x - *y).length() > 1e-3), "the bed did not move");
+    let median_spacing = |slots: &[u32]| {
+        let mut d: Vec<f64> = slots.windows(2).map(|w| (a.pos[w[1] as usize] - a.pos[w[0] as usize]).length()).collect();
+        d.sort_by(f64::total_cmp);
+        d[d.len() / 2]
+    };
+    let identity: Vec<u32> = (0..n as u32).collect();
+    assert_eq!(never.slot_spheres(), &identity[..], "the unsorted engine kept its slots");
+    // the last step (1500) was a sort's: the slots are in the grid's order for the final centres
+    let (shuffled, by_cell) = (median_spacing(&identity), median_spacing(sorted.slot_spheres()));
+    let diameter = 2.0 * a.radius.iter().cloned().fold(0.0, f64::max);
+    eprintln!("median distance between spheres in consecutive slots: shuffled {shuffled:.4e} m, sorted {by_cell:.4e} m (diameter {diameter:.4e} m)");
+    assert!(by_cell <= 2.0 * diameter && shuffled > 2.0 * diameter, "sorted {by_cell} m, shuffled {shuffled} m");
+}
+
+/// A checkpoint of the GPU engine (state, loads, both histories and the spheres' slots after re-sorts)
+/// continues bit for bit: a second engine loaded from it and the first one, stepped on, stay identical.
 #[test]
 fn a_gpu_checkpoint_continues_bit_for_bit() {
     if !have_gpu() {
         return;
     }
     let sc = vibrobowl::runner::bench::box_bed_planes(300).unwrap();
-    let mut a = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
+    let engine = || {
+        let mut e = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
+        // re-sorted before and after the checkpoint (at 2500 steps), so its slots' order is carried over
+        e.sort_spheres_every(300);
+        e
+    };
+    let mut a = engine();
     a.step_n(2500).unwrap();
     assert!(a.stats().contacts > 0, "the bed has contacts to carry over");
+    assert!(a.slot_spheres().windows(2).any(|w| w[1] < w[0]), "the spheres were re-sorted");
     let bytes = a.save_state();
-    let mut b = vibrobowl::gpu::GpuEngine::new(&sc, build_world(&sc).unwrap()).unwrap();
+    let mut b = engine();
     b.load_state(&bytes).unwrap();
     a.step_n(500).unwrap();
     b.step_n(500).unwrap();
@@ -400,7 +449,12 @@ fn a_batch_of_steps_waits_for_the_device_once() {
     let sc = vibrobowl::scene::Scene::load(std::path::Path::new("presets/bowl-small.toml"), &["fill.count=60".to_string()]).unwrap();
     let mut world = build_world(&sc).unwrap();
     world.machine.start_spin(0.0);
-    let engine = || vibrobowl::gpu::GpuEngine::new(&sc, world.clone()).unwrap();
+    let engine = || {
+        let mut e = vibrobowl::gpu::GpuEngine::new(&sc, world.clone()).unwrap();
+        // re-sorted at the same steps however the steps are batched
+        e.sort_spheres_every(30);
+        e
+    };
     let mut one = engine();
     let before = one.host_waits();
     one.step_n(200).unwrap();

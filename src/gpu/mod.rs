@@ -51,6 +51,10 @@ const SCAN: u32 = 256;
 /// The most steps recorded into one submission: a batch is the steps of one `step_n` (the runner's
 /// snapshot or sample interval), split where longer, and the host waits for the device once a batch.
 const MAX_BATCH: u64 = 1000;
+/// Steps between re-sorts of the spheres by cell (shaders/dem.wgsl `sort_gather`): LAMMPS's default
+/// interval for its spatial sort (atom_modify sort 1000); media move a small part of a cell in as many
+/// steps, so the order decays slowly.
+pub const SORT_EVERY: u64 = 1000;
 
 /// Bytes of the compact grid of `cells` cells and `n` spheres (shaders/dem.wgsl): a count, a start and a
 /// placed-so-far counter a cell, a start a scan block, an index a sphere.
@@ -196,6 +200,10 @@ struct Pipelines {
     bin_sort: wgpu::ComputePipeline,
     forces: wgpu::ComputePipeline,
     reduce: wgpu::ComputePipeline,
+    /// The re-sort by cell, gather and put of each part (the centres, the velocities, material and
+    /// world index); then the history's partners renamed (with a tangential history only).
+    sort: [[wgpu::ComputePipeline; 2]; 3],
+    rename: Option<wgpu::ComputePipeline>,
     /// The container's kernels (shaders/dem_machine.wgsl), for a dynamic container only: before the
     /// media's step, after it, and the priming evaluation.
     machine: Option<[wgpu::ComputePipeline; 3]>,
@@ -206,6 +214,9 @@ struct Buffers {
     walls: wgpu::Buffer,
     particles: wgpu::Buffer,
     loads: wgpu::Buffer,
+    material: wgpu::Buffer,
+    /// Each slot's sphere by its index in the world (shaders/dem.wgsl `order`).
+    order: wgpu::Buffer,
     pairs: wgpu::Buffer,
     cells: wgpu::Buffer,
     /// The pair history of each parity, each in two halves of K/2 slots a sphere.
@@ -219,6 +230,7 @@ struct Buffers {
     schedule: wgpu::Buffer,
     read_particles: wgpu::Buffer,
     read_loads: wgpu::Buffer,
+    read_order: wgpu::Buffer,
     read_stats: wgpu::Buffer,
     read_reaction: wgpu::Buffer,
     read_machine: wgpu::Buffer,
@@ -244,6 +256,10 @@ pub struct GpuEngine {
     bind_groups: [wgpu::BindGroup; 2],
     params: Params,
     n: usize,
+    /// The world index of the sphere in each device slot, as of the last copy of the spheres (the
+    /// device re-sorts them by cell every `sort_every` steps; 0: never).
+    order: Vec<u32>,
+    sort_every: u64,
     /// Where each mesh wall's words begin in the meshes' buffer (0: an analytic wall), and its size.
     mesh_headers: Vec<u32>,
     mesh_bytes: usize,
@@ -444,20 +460,21 @@ impl GpuEngine {
                 storage(1, false),
                 storage(2, false),
                 storage(3, false),
-                storage(4, true),
+                storage(4, false),
                 storage(5, true),
                 storage(6, false),
-                storage(7, true),
+                storage(7, false),
                 storage(8, false),
                 storage(9, false),
                 storage(10, false),
                 storage(11, false),
                 storage(12, false),
-                storage(13, true),
+                storage(13, false),
                 storage(14, false),
                 storage(15, false),
                 storage(16, true),
                 storage(17, false),
+                storage(18, false),
             ],
         });
         let pipeline_layout =
@@ -484,6 +501,8 @@ impl GpuEngine {
             bin_sort: pipeline("bin_sort", None),
             forces: pipeline("forces", None),
             reduce: pipeline("reduce_walls", None),
+            sort: [0.0, 1.0, 2.0].map(|part| [pipeline("sort_gather", Some(part)), pipeline("sort_put", Some(part))]),
+            rename: spec.tangential.then(|| pipeline("sort_rename", None)),
             machine: spec.machine.then(|| [pipeline("machine_open", None), pipeline("machine_close", Some(0.0)), pipeline("machine_close", Some(1.0))]),
         };
 
@@ -546,13 +565,9 @@ impl GpuEngine {
         let read_machine = make("read machine", std::mem::size_of::<machine::MachineGpu>(), read);
         let accounts = make("surface accounts", accounts_bytes, usage);
         let read_accounts = make("read surface accounts", accounts_bytes, read);
-        // (padded: an empty container's buffer may not be empty)
-        let material: Vec<u32> = p.material.iter().map(|&m| m as u32).chain([0; 4]).collect();
-        let material = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("material"),
-            contents: bytemuck::cast_slice(&material),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
+        let material = make("material", n * 4, usage);
+        let order = make("order", n * 4, usage);
+        let read_order = make("read order", n * 4, read);
         let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::bytes_of(&params),
@@ -584,6 +599,7 @@ impl GpuEngine {
                     e(15, &machine_buf),
                     e(16, &meshes),
                     e(17, &accounts),
+                    e(18, &order),
                 ],
             })
         };
@@ -596,6 +612,8 @@ impl GpuEngine {
             walls,
             particles,
             loads,
+            material,
+            order,
             pairs,
             cells: cells_buf,
             history,
@@ -606,6 +624,7 @@ impl GpuEngine {
             schedule,
             read_particles,
             read_loads,
+            read_order,
             read_stats,
             read_reaction,
             read_machine,
@@ -627,6 +646,8 @@ impl GpuEngine {
             bind_groups,
             params,
             n,
+            order: (0..n as u32).collect(),
+            sort_every: SORT_EVERY,
             cells,
             parity: 0,
             pending_close: false,
@@ -658,15 +679,31 @@ impl GpuEngine {
         self.host_waits.load(std::sync::atomic::Ordering::Relaxed)
     }
 
+    /// Re-sorts the spheres by cell every `steps` steps (0: never; [`SORT_EVERY`] unless set). A
+    /// sphere's sums run in the same order whatever its slot, so on fixed or prescribed walls the
+    /// spheres' paths do not depend on it; the walls' reaction sums run by slot.
+    pub fn sort_spheres_every(&mut self, steps: u64) {
+        self.sort_every = steps;
+    }
+
+    /// Each device slot's sphere by its index in the world, as of the last copy of the spheres.
+    pub fn slot_spheres(&self) -> &[u32] {
+        &self.order
+    }
+
     /// The adapter the kernels run on.
     pub fn adapter(&self) -> &wgpu::AdapterInfo {
         &self.adapter
     }
 
+    /// The mirror's spheres into the device's slots, in the device's order (`order`).
     fn upload_particles(&mut self) {
         let p = &self.world.particles;
-        let data: Vec<ParticleGpu> = (0..p.len())
-            .map(|k| {
+        let data: Vec<ParticleGpu> = self
+            .order
+            .iter()
+            .map(|&k| {
+                let k = k as usize;
                 let x = p.pos[k];
                 let (hi, lo) = split(x);
                 ParticleGpu {
@@ -678,8 +715,12 @@ impl GpuEngine {
             })
             .collect();
         self.queue.write_buffer(&self.buffers.particles, 0, bytemuck::cast_slice(&data));
-        let loads: Vec<[f32; 4]> = (0..p.len()).flat_map(|k| [p.force[k], p.torque[k]]).map(|v| [v.x as f32, v.y as f32, v.z as f32, 0.0]).collect();
+        let loads: Vec<[f32; 4]> =
+            self.order.iter().flat_map(|&k| [p.force[k as usize], p.torque[k as usize]]).map(|v| [v.x as f32, v.y as f32, v.z as f32, 0.0]).collect();
         self.queue.write_buffer(&self.buffers.loads, 0, bytemuck::cast_slice(&loads));
+        let material: Vec<u32> = self.order.iter().map(|&k| p.material[k as usize] as u32).collect();
+        self.queue.write_buffer(&self.buffers.material, 0, bytemuck::cast_slice(&material));
+        self.queue.write_buffer(&self.buffers.order, 0, bytemuck::cast_slice(&self.order));
     }
 
     fn upload_pairs(&mut self) {
@@ -776,9 +817,16 @@ impl GpuEngine {
     }
 
     /// Records one step (the `k`-th of its batch; `None`: the forces of the present state only):
-    /// the walls' poses for it, `before` (an integration kernel), binning, contacts, the walls' sum, the
-    /// container's kernels, then `after`.
-    fn encode_step(&self, enc: &mut wgpu::CommandEncoder, k: Option<u64>, before: Option<&wgpu::ComputePipeline>, after: Option<&wgpu::ComputePipeline>) {
+    /// the walls' poses for it, `before` (an integration kernel), binning (then the spheres re-sorted by
+    /// cell if `sort`), contacts, the walls' sum, the container's kernels, then `after`.
+    fn encode_step(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        k: Option<u64>,
+        sort: bool,
+        before: Option<&wgpu::ComputePipeline>,
+        after: Option<&wgpu::ComputePipeline>,
+    ) {
         let b = &self.buffers;
         match (k, Schedule::of(&self.world)) {
             (Some(k), Schedule::Walls) => enc.copy_buffer_to_buffer(&b.schedule, k * WALLS_BYTES, &b.walls, 0, Some(WALLS_BYTES)),
@@ -802,6 +850,9 @@ impl GpuEngine {
                 pass.dispatch_workgroups(g, 1, 1);
             }
             self.encode_grid(&mut pass);
+            if sort {
+                self.encode_sort(&mut pass);
+            }
             pass.set_pipeline(&self.pipelines.forces);
             pass.dispatch_workgroups(g, 1, 1);
         }
@@ -835,6 +886,16 @@ impl GpuEngine {
         pass.dispatch_workgroups(cell_groups.min(MAX_GROUPS as u32), rows, 1);
     }
 
+    /// The spheres moved into the grid's order (slot k the k-th sphere it lists) part by part through the
+    /// loads, then the history's partners renamed to their new slots.
+    fn encode_sort(&self, pass: &mut wgpu::ComputePass<'_>) {
+        let g = self.groups();
+        for pipeline in self.pipelines.sort.iter().flatten().chain(&self.pipelines.rename) {
+            pass.set_pipeline(pipeline);
+            pass.dispatch_workgroups(g, 1, 1);
+        }
+    }
+
     /// Forces at the present state (the first step, or after a change between steps): the walls and the
     /// container go up from the host, nothing comes back.
     fn prime(&mut self) {
@@ -845,7 +906,7 @@ impl GpuEngine {
         // a priming evaluation is not accounted (as the CPU engine's)
         self.write_accounting(false);
         let mut enc = self.device.create_command_encoder(&Default::default());
-        self.encode_step(&mut enc, None, None, None);
+        self.encode_step(&mut enc, None, false, None, None);
         self.queue.submit([enc.finish()]);
         self.parity ^= 1;
         self.forces_current = true;
@@ -870,7 +931,9 @@ impl GpuEngine {
         for k in 0..steps {
             let last = k + 1 == steps;
             let before = if self.pending_close { &self.pipelines.close_open } else { &self.pipelines.open };
-            self.encode_step(&mut enc, Some(k), Some(before), last.then_some(&self.pipelines.close));
+            // by the step's number, so that a run re-sorts at the same steps however it is batched
+            let sort = self.sort_every > 0 && (self.world.step + k + 1) % self.sort_every == 0;
+            self.encode_step(&mut enc, Some(k), sort, Some(before), last.then_some(&self.pipelines.close));
             self.parity ^= 1;
             self.pending_close = !last;
         }
@@ -903,6 +966,7 @@ impl GpuEngine {
         enc.copy_buffer_to_buffer(&b.machine, 0, &b.read_machine, 0, None);
         enc.copy_buffer_to_buffer(&b.accounts, 0, &b.read_accounts, 0, None);
         if with_particles {
+            enc.copy_buffer_to_buffer(&b.order, 0, &b.read_order, 0, None);
             enc.copy_buffer_to_buffer(&b.particles, 0, &b.read_particles, 0, None);
             enc.copy_buffer_to_buffer(&b.loads, 0, &b.read_loads, 0, None);
         }
@@ -920,9 +984,10 @@ impl GpuEngine {
         let mut accounts = Vec::new();
         let mut bufs = vec![&b.read_stats, &b.read_reaction, &b.read_machine, &b.read_accounts];
         if with_particles {
-            bufs.extend([&b.read_particles, &b.read_loads]);
+            bufs.extend([&b.read_order, &b.read_particles, &b.read_loads]);
         }
         let p = &mut self.world.particles;
+        let order = &mut self.order;
         let v = |a: &[f32; 4]| DVec3::new(a[0] as f64, a[1] as f64, a[2] as f64);
         read_back(&self.device, &self.host_waits, &bufs, |k, bytes| match k {
             0 => {
@@ -932,9 +997,12 @@ impl GpuEngine {
             1 => reaction.copy_from_slice(bytemuck::cast_slice(bytes)),
             2 => machine = bytemuck::pod_read_unaligned(bytes),
             3 => accounts.extend_from_slice(bytemuck::cast_slice::<u8, u32>(bytes)),
-            4 => {
+            // the slots' spheres first: the spheres and loads are read through them
+            4 => order.copy_from_slice(bytemuck::cast_slice(&bytes[..n * 4])),
+            5 => {
                 let g: &[ParticleGpu] = bytemuck::cast_slice(&bytes[..n * 64]);
-                for (i, q) in g.iter().enumerate() {
+                for (q, &i) in g.iter().zip(order.iter()) {
+                    let i = i as usize;
                     p.pos[i] = v(&q.hi) + v(&q.lo);
                     p.vel[i] = v(&q.vel);
                     p.omega[i] = v(&q.omega);
@@ -942,9 +1010,10 @@ impl GpuEngine {
             }
             _ => {
                 let l: &[[f32; 4]] = bytemuck::cast_slice(&bytes[..n * 32]);
-                for i in 0..n {
-                    p.force[i] = v(&l[2 * i]);
-                    p.torque[i] = v(&l[2 * i + 1]);
+                for (k, &i) in order.iter().enumerate() {
+                    let i = i as usize;
+                    p.force[i] = v(&l[2 * k]);
+                    p.torque[i] = v(&l[2 * k + 1]);
                 }
             }
         });
@@ -1084,11 +1153,12 @@ impl GpuEngine {
     /// The law as a checkpoint names it: its histories are this backend's.
     fn checkpoint_law(&self) -> String {
         // the pair history's layout (two halves a step) is part of what a checkpoint must match
-        format!("gpu: {} (history in halves)", self.law())
+        format!("gpu: {} (history in halves, rows by sphere)", self.law())
     }
 
-    /// The last step's pair slots and the wall slots, as bytes (checkpoints only).
-    fn read_histories(&self) -> (Vec<u8>, Vec<u8>) {
+    /// The last step's pair slots, the wall slots and the slots' spheres (the order the pair slots'
+    /// partners are numbered in), as bytes (checkpoints only).
+    fn read_histories(&self) -> (Vec<u8>, Vec<u8>, Vec<u8>) {
         let copy = |src: &wgpu::Buffer| {
             let dst = self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("checkpoint"),
@@ -1104,8 +1174,24 @@ impl GpuEngine {
             out
         };
         let [a, b] = &self.buffers.history[self.parity];
-        ([copy(a), copy(b)].concat(), copy(&self.buffers.wall_history))
+        ([copy(a), copy(b)].concat(), copy(&self.buffers.wall_history), copy(&self.buffers.order))
     }
+}
+
+/// The device's slots' spheres from a checkpoint's bytes, if they name each of `n` spheres once.
+fn slot_order(bytes: &[u8], n: usize) -> Option<Vec<u32>> {
+    if bytes.len() != n * 4 {
+        return None;
+    }
+    let order: Vec<u32> = bytes.chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    let mut seen = vec![false; n];
+    for &k in &order {
+        let slot = seen.get_mut(k as usize)?;
+        if std::mem::replace(slot, true) {
+            return None;
+        }
+    }
+    Some(order)
 }
 
 /// The position grid of the shaders' hi parts (shaders/dem.wgsl `GRID`), 2^-20 m.
@@ -1254,10 +1340,11 @@ impl Stepper for GpuEngine {
     fn memory(&self) -> MemoryUse {
         let (n, k) = (self.n, self.spec.history_slots as usize);
         MemoryUse {
-            particle_state: n * (64 + 32 + 4),
+            // centres and velocities, loads, material, each slot's sphere
+            particle_state: n * (64 + 32 + 4 + 4),
             // the spheres' grid and the mesh walls' (their triangles and contact grids)
             neighbour_list: grid_bytes(self.cells, n) + self.mesh_bytes,
-            scratch: self.groups() as usize * MAX_WALLS * 32 + n * (64 + 32),
+            scratch: self.groups() as usize * MAX_WALLS * 32 + n * (64 + 32 + 4),
             contact_history: 2 * n * k * 16 + n * self.world.walls.len().max(1) * self.spec.wall_slots() as usize * 16,
         }
     }
@@ -1294,7 +1381,9 @@ impl Stepper for GpuEngine {
         }
     }
     fn save_state(&self) -> Vec<u8> {
-        let (pairs, walls) = self.read_histories();
+        let (pairs, walls, order) = self.read_histories();
+        // the mirror is current (a deferring viewer syncs it first), so the slots are the host's too
+        debug_assert!(order[..self.n * 4] == *bytemuck::cast_slice::<u32, u8>(&self.order));
         let w = &self.world;
         let state = EngineState {
             law: self.checkpoint_law(),
@@ -1307,7 +1396,7 @@ impl Stepper for GpuEngine {
             step_origin: self.step_origin,
             dt: self.dt,
             build_positions: Vec::new(),
-            histories: postcard::to_allocvec(&(pairs, walls)).expect("histories serialise"),
+            histories: postcard::to_allocvec(&(pairs, walls, &order[..self.n * 4])).expect("histories serialise"),
             // step_n ends with the closing kick made, so the mirror's forces are the GPU's
             forces_current: self.forces_current && !self.pending_close,
             max_overlap_since_check: 0.0,
@@ -1331,14 +1420,17 @@ impl Stepper for GpuEngine {
         if st.particles.len() != self.n || st.walls.len() != self.world.walls.len() || st.dt != self.dt {
             return Err(bad("written for another number of spheres or walls, or another dt".into()));
         }
-        let (pairs, walls): (Vec<u8>, Vec<u8>) = postcard::from_bytes(&st.histories).map_err(|e| bad(format!("the contact histories do not decode: {e}")))?;
+        let (pairs, walls, order): (Vec<u8>, Vec<u8>, Vec<u8>) =
+            postcard::from_bytes(&st.histories).map_err(|e| bad(format!("the contact histories do not decode: {e}")))?;
         let half = self.buffers.history[0][0].size();
         if pairs.len() as u64 != 2 * half || walls.len() as u64 != self.buffers.wall_history.size() {
             return Err(bad("its contact histories do not match this scene's GPU buffers".into()));
         }
+        let order = slot_order(&order, self.n).ok_or_else(|| bad("its spheres' order on the device is not one of this scene's spheres each".into()))?;
         st.restore_world(&mut self.world, self.pairs.material_count(), &bad)?;
         self.time_origin = st.time_origin;
         self.step_origin = st.step_origin;
+        self.order = order;
         self.upload_particles();
         let (a, b) = pairs.split_at(half as usize);
         self.queue.write_buffer(&self.buffers.history[self.parity][0], 0, a);
@@ -1391,5 +1483,22 @@ impl OnDevice for GpuEngine {
     fn sync_world(&mut self) {
         // step_n always ends with the closing half kick made
         self.download();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::slot_order;
+
+    /// A checkpoint's slot order is taken only as a permutation of the scene's spheres: a repeated or
+    /// out-of-range sphere, or a wrong length (a corrupt or foreign checkpoint), is refused.
+    #[test]
+    fn a_checkpoint_s_slot_order_must_name_each_sphere_once() {
+        let bytes = |v: &[u32]| v.iter().flat_map(|k| k.to_le_bytes()).collect::<Vec<u8>>();
+        assert_eq!(slot_order(&bytes(&[2, 0, 1]), 3), Some(vec![2, 0, 1]));
+        assert_eq!(slot_order(&bytes(&[2, 0, 2]), 3), None);
+        assert_eq!(slot_order(&bytes(&[3, 0, 1]), 3), None);
+        assert_eq!(slot_order(&bytes(&[0, 1]), 3), None);
+        assert_eq!(slot_order(&[0, 0, 0], 1), None);
     }
 }
