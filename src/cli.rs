@@ -132,6 +132,14 @@ pub enum Command {
         /// named in the output.
         #[arg(long, value_enum, default_value_t = vibrobowl::runner::Backend::Cpu)]
         backend: vibrobowl::runner::Backend,
+        /// With --backend gpu: steps between re-sorts of the spheres by cell on the device (0: never;
+        /// default the engine's, 1000).
+        #[arg(long)]
+        sort_every: Option<u64>,
+        /// With --backend gpu: the timed bed's spheres put in shuffled slots first (their order in memory
+        /// unrelated to their places, as after long mixing), to time what the re-sort gives.
+        #[arg(long)]
+        shuffle: bool,
     },
     /// Numerical studies: error against run time, and stability on stiff and extreme cases.
     Study {

@@ -290,20 +290,33 @@ fn main() -> ExitCode {
         }
         Some(Command::Study { study }) => run_study(study),
         Some(Command::Sweep { action, file, out, workers, slurm, dry_run }) => run_sweep(action, file, out, workers, slurm, dry_run),
-        Some(Command::Bench { particles, threads, settle_steps, warm_steps, timed_steps, frictionless, repeats, pair_ceiling, scene, backend }) => {
-            runner::bench::run(&runner::bench::BenchOptions {
-                particles,
-                threads,
-                settle_steps,
-                warm_steps,
-                timed_steps,
-                frictionless,
-                repeats,
-                pair_ceiling,
-                scene,
-                backend,
-            })
-        }
+        Some(Command::Bench {
+            particles,
+            threads,
+            settle_steps,
+            warm_steps,
+            timed_steps,
+            frictionless,
+            repeats,
+            pair_ceiling,
+            scene,
+            backend,
+            sort_every,
+            shuffle,
+        }) => runner::bench::run(&runner::bench::BenchOptions {
+            particles,
+            threads,
+            settle_steps,
+            warm_steps,
+            timed_steps,
+            frictionless,
+            repeats,
+            pair_ceiling,
+            scene,
+            backend,
+            gpu_sort_every: sort_every,
+            gpu_shuffle: shuffle,
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

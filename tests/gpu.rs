@@ -495,6 +495,8 @@ fn a_million_spheres_run_on_the_gpu() {
         pair_ceiling: false,
         scene: None,
         backend: Backend::Gpu,
+        gpu_sort_every: None,
+        gpu_shuffle: false,
     };
     let (r, backend) = vibrobowl::runner::bench::measure_gpu(1_000_000, &opts).unwrap_or_else(|e| panic!("{e}"));
     eprintln!("{backend}: {:.0} bytes a sphere ({:?})", r.bytes_per_particle, r.memory);

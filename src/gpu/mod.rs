@@ -925,7 +925,7 @@ impl GpuEngine {
         self.write_accounting(self.record_surfaces);
         let t1 = Instant::now();
         let mut enc = self.device.create_command_encoder(&Default::default());
-        if self.spec.surfaces {
+        if self.accounted() {
             enc.clear_buffer(&self.buffers.accounts, 0, None);
         }
         for k in 0..steps {
@@ -938,7 +938,7 @@ impl GpuEngine {
             self.pending_close = !last;
         }
         let with_particles = !self.deferred;
-        self.copy_for_host(&mut enc, with_particles);
+        self.copy_for_host(&mut enc, with_particles, self.accounted());
         self.queue.submit([enc.finish()]);
         self.steps_run += steps;
         self.world.step += steps;
@@ -950,6 +950,11 @@ impl GpuEngine {
         self.check_guards(stats)
     }
 
+    /// Whether this batch's steps go into the surface accounts.
+    fn accounted(&self) -> bool {
+        self.spec.surfaces && self.params.flags[0] == 1
+    }
+
     /// Whether the next submission's steps go into the surface accounts.
     fn write_accounting(&mut self, on: bool) {
         if self.params.flags[0] != on as u32 {
@@ -959,12 +964,16 @@ impl GpuEngine {
     }
 
     /// Copies what the host reads after a batch into the staging buffers.
-    fn copy_for_host(&self, enc: &mut wgpu::CommandEncoder, with_particles: bool) {
+    /// The accounts only after a batch that accounted (56 B a triangle: 3.7 MB for a 66 000-triangle
+    /// bowl, not to be read during the fill and the ramp).
+    fn copy_for_host(&self, enc: &mut wgpu::CommandEncoder, with_particles: bool, with_accounts: bool) {
         let b = &self.buffers;
         enc.copy_buffer_to_buffer(&b.stats, 0, &b.read_stats, 0, None);
         enc.copy_buffer_to_buffer(&b.reaction, 0, &b.read_reaction, 0, None);
         enc.copy_buffer_to_buffer(&b.machine, 0, &b.read_machine, 0, None);
-        enc.copy_buffer_to_buffer(&b.accounts, 0, &b.read_accounts, 0, None);
+        if with_accounts {
+            enc.copy_buffer_to_buffer(&b.accounts, 0, &b.read_accounts, 0, None);
+        }
         if with_particles {
             enc.copy_buffer_to_buffer(&b.order, 0, &b.read_order, 0, None);
             enc.copy_buffer_to_buffer(&b.particles, 0, &b.read_particles, 0, None);
@@ -973,8 +982,10 @@ impl GpuEngine {
     }
 
     /// One wait: the statistics, the walls' reactions, the container (and the spheres) into the mirror.
-    /// `steps`: the batch just run (its surface accounts are added), 0 for a copy of the mirror alone.
+    /// `steps`: the batch just run (its surface accounts are added if it accounted), 0 for a copy of the
+    /// mirror alone.
     fn take_from_device(&mut self, with_particles: bool, steps: u64) -> ([u32; STATS], Instant) {
+        let with_accounts = steps > 0 && self.accounted();
         let mut done = None;
         let mut stats = [0u32; STATS];
         let mut reaction = [[0f32; 4]; 2 * MAX_WALLS];
@@ -982,9 +993,14 @@ impl GpuEngine {
         let n = self.n;
         let b = &self.buffers;
         let mut accounts = Vec::new();
-        let mut bufs = vec![&b.read_stats, &b.read_reaction, &b.read_machine, &b.read_accounts];
+        let mut bufs = vec![&b.read_stats, &b.read_reaction, &b.read_machine];
         if with_particles {
             bufs.extend([&b.read_order, &b.read_particles, &b.read_loads]);
+        }
+        // (past the spheres' buffers: their numbers stay 3, 4 and 5)
+        let accounts_at = with_accounts.then_some(bufs.len());
+        if with_accounts {
+            bufs.push(&b.read_accounts);
         }
         let p = &mut self.world.particles;
         let order = &mut self.order;
@@ -996,10 +1012,10 @@ impl GpuEngine {
             }
             1 => reaction.copy_from_slice(bytemuck::cast_slice(bytes)),
             2 => machine = bytemuck::pod_read_unaligned(bytes),
-            3 => accounts.extend_from_slice(bytemuck::cast_slice::<u8, u32>(bytes)),
+            _ if Some(k) == accounts_at => accounts.extend_from_slice(bytemuck::cast_slice::<u8, u32>(bytes)),
             // the slots' spheres first: the spheres and loads are read through them
-            4 => order.copy_from_slice(bytemuck::cast_slice(&bytes[..n * 4])),
-            5 => {
+            3 => order.copy_from_slice(bytemuck::cast_slice(&bytes[..n * 4])),
+            4 => {
                 let g: &[ParticleGpu] = bytemuck::cast_slice(&bytes[..n * 64]);
                 for (q, &i) in g.iter().zip(order.iter()) {
                     let i = i as usize;
@@ -1027,10 +1043,7 @@ impl GpuEngine {
             self.queue.write_buffer(&self.buffers.machine, machine::WORK_OFFSET, &[0u8; 16]);
         }
         self.world.place_walls();
-        if steps > 0
-            && self.params.flags[0] == 1
-            && let Some(s) = self.surfaces.as_mut()
-        {
+        if with_accounts && let Some(s) = self.surfaces.as_mut() {
             add_accounts(s, &accounts, &self.cell_base);
             s.seconds += steps as f64 * self.dt;
         }
@@ -1049,7 +1062,7 @@ impl GpuEngine {
     fn download(&mut self) {
         debug_assert!(!self.pending_close);
         let mut enc = self.device.create_command_encoder(&Default::default());
-        self.copy_for_host(&mut enc, true);
+        self.copy_for_host(&mut enc, true, false);
         self.queue.submit([enc.finish()]);
         // the device's work was taken at the batch's end; nothing has accrued since
         self.take_from_device(true, 0);

@@ -34,6 +34,10 @@ pub struct BenchOptions {
     pub scene: Option<std::path::PathBuf>,
     /// The engine timed (see [`measure_gpu`] for the GPU's).
     pub backend: super::Backend,
+    /// The GPU engine's steps between re-sorts of the spheres by cell (0: never; `None`: its default).
+    pub gpu_sort_every: Option<u64>,
+    /// The GPU engine's timed bed starts with its spheres in shuffled slots.
+    pub gpu_shuffle: bool,
 }
 
 /// What a timed variant runs.
@@ -151,7 +155,14 @@ pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String
             )
         };
         #[cfg(feature = "gpu")]
-        return crate::gpu::GpuEngine::new(&scene, world).map(|e| Box::new(e) as Box<dyn crate::step::Stepper>).map_err(|e| bad(e.to_string()));
+        return crate::gpu::GpuEngine::new(&scene, world)
+            .map(|mut e| {
+                if let Some(every) = opts.gpu_sort_every {
+                    e.sort_spheres_every(every);
+                }
+                Box::new(e) as Box<dyn crate::step::Stepper>
+            })
+            .map_err(|e| bad(e.to_string()));
         #[cfg(not(feature = "gpu"))]
         {
             let _ = world;
@@ -167,6 +178,9 @@ pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String
         w.state.motion = WallMotion::Sine { amplitude: DVec3::new(0.0, 0.0, AMPLITUDE), omega: OMEGA, phase: -OMEGA * t0 };
     }
     drop(s);
+    if opts.gpu_shuffle {
+        shuffle_slots(&mut settled, scene.seed);
+    }
     let mut s = gpu(settled)?;
     s.step_n(opts.warm_steps)?;
     let before = s.stage_times();
@@ -196,6 +210,18 @@ pub fn measure_gpu(n: usize, opts: &BenchOptions) -> Result<(BenchResult, String
         },
         s.backend(),
     ))
+}
+
+/// The world's spheres in a seeded random order (Fisher-Yates): their order in memory unrelated to their
+/// places, as after long mixing.
+fn shuffle_slots(world: &mut crate::world::World, seed: u64) {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut order: Vec<u32> = (0..world.particles.len() as u32).collect();
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.random_range(0..=i));
+    }
+    world.particles.permute(&order, &mut Default::default(), None);
 }
 
 /// One timed measurement.
@@ -511,15 +537,25 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
     if opts.backend == super::Backend::Auto {
         return Err(crate::error::Error::invalid("bench --backend", "auto", "a benchmark times one named engine", "give --backend cpu or --backend gpu"));
     }
+    if opts.backend != super::Backend::Gpu && (opts.gpu_sort_every.is_some() || opts.gpu_shuffle) {
+        return Err(crate::error::Error::invalid(
+            "bench --sort-every / --shuffle",
+            "given",
+            "they set the GPU engine's order of the spheres in memory; the CPU engine sorts at every neighbour rebuild",
+            "add --backend gpu, or leave them out",
+        ));
+    }
     if opts.backend == super::Backend::Gpu {
         for &n in &opts.particles {
             let (r, adapter) = measure_gpu(n, opts)?;
             let per = |b: usize| b as f64 / r.particles as f64;
             let dt = box_bed_planes(n)?.time_step.dt;
             println!(
-                "bench box-bed-planes backend={adapter} N={} law=\"{}\" dt_s={dt:.4e} steps={} wall_s={:.3} particle_steps_per_s={:.3e} contacts_per_particle={:.2} gpu_bytes_per_particle={:.0} (state {:.0}, grid {:.0}, scratch {:.0}, contact history {:.0}) host time: gpu steps {:.0}% copies back {:.0}% container {:.0}%",
+                "bench box-bed-planes backend={adapter} N={} law=\"{}\" sort_every={} shuffled={} dt_s={dt:.4e} steps={} wall_s={:.3} particle_steps_per_s={:.3e} contacts_per_particle={:.2} gpu_bytes_per_particle={:.0} (state {:.0}, grid {:.0}, scratch {:.0}, contact history {:.0}) host time: gpu steps {:.0}% copies back {:.0}% container {:.0}%",
                 r.particles,
                 r.variant.name(),
+                opts.gpu_sort_every.map_or("default".to_string(), |k| k.to_string()),
+                opts.gpu_shuffle,
                 r.steps,
                 r.wall_seconds,
                 r.particle_steps_per_second,
