@@ -478,7 +478,7 @@ fn a_batch_of_steps_waits_for_the_device_once() {
 
 /// A million spheres run on the adapter (lavapipe binds at most 128 MiB a buffer: the pair history is
 /// kept in halves, the grid is one slot a sphere), at most 300 bytes a sphere beside the contact history
-/// (the bound; measured 264 on lavapipe: state 100, grid 65, scratch and staging 99).
+/// (the bound; measured 272 on lavapipe: state 104, grid 65, scratch and staging 103).
 #[test]
 fn a_million_spheres_run_on_the_gpu() {
     if !have_gpu() {

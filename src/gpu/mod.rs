@@ -4,9 +4,10 @@
 //! pairs, see the shader's notes), up to `MAX_BATCH` steps in one submission: the half kicks and drift
 //! of velocity Verlet, binning into a compact grid of cells of one sphere diameter (a counting sort:
 //! counts by atomics, a prefix scan into each cell's start, one slot per sphere, then each cell's few
-//! indices sorted so every sum runs in a fixed order), the contact forces (each sphere sums its own
-//! pairs, so there are no atomics on forces; each pair's tangential history is kept at both ends, K slots
-//! per sphere keyed by the partner), plane, bowl and mesh walls (shaders/dem_mesh.wgsl, each shared
+//! slots sorted by world index so every sum runs in a fixed order; every `SORT_EVERY` steps the spheres
+//! themselves re-sorted into the grid's order), the contact forces (each sphere sums its own pairs, so
+//! there are no atomics on forces; each pair's tangential history is kept at both ends, K slots per
+//! sphere keyed by the partner, in rows by world index), plane, bowl and mesh walls (shaders/dem_mesh.wgsl, each shared
 //! feature counted once, a history per feature), a fixed-order sum of the walls' reactions, the dynamic
 //! container (shaders/dem_machine.wgsl) and the surface accounts (shaders/dem_surfaces.wgsl, integer
 //! sums). What depends on time alone (the shaft's angle, prescribed walls' poses) is computed on the host
