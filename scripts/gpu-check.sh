@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The prepared device check (issue 27): the CPU/GPU agreement tests on the device, then the GPU engine's
 # throughput on the box bed at 1e4, 1e5 and 1e6 media, on the paper preset with its dynamic container and
-# on its fixtured ring (a mesh part with surface accounts),
+# on its fixtured ring (a mesh part with surface accounts), and what the re-sort by cell gives at the
+# largest size (the bed's spheres shuffled in memory first, never sorted against sorted every 100 steps),
 # as one table: particle-steps/s, steps/s, real-time factor and bytes per sphere. Sized for under 8 min on
 # one H100; on Mesa's lavapipe give smaller SIZES.
 #
@@ -24,6 +25,12 @@ if [ -z "${SKIP_TESTS:-}" ]; then
 fi
 echo "== GPU engine, box bed with plane walls: ${SIZES}"
 "$VIBROBOWL_BIN" bench --backend gpu --particles "$SIZES" --settle-steps 2000 --warm-steps 200 --timed-steps 1000 | tee "$OUT/bench.txt"
+LARGEST=${SIZES##*,}
+echo "== GPU engine, box bed of ${LARGEST} shuffled in memory: never re-sorted, then sorted every 100 steps"
+for every in 0 100; do
+  "$VIBROBOWL_BIN" bench --backend gpu --particles "$LARGEST" --settle-steps 2000 --warm-steps 200 --timed-steps 1000 \
+    --shuffle --sort-every "$every" | tee -a "$OUT/bench.txt"
+done
 echo "== GPU engine, the paper preset (dynamic container), ${PAPER_SECONDS} s of spin"
 "$VIBROBOWL_BIN" run presets/paper-table1.toml --headless --quiet --overwrite --backend gpu --duration "$PAPER_SECONDS" \
   --set fill.settle_time=0.3 $PAPER_SET --out "$OUT/paper" 2>&1 | tail -2
@@ -41,7 +48,8 @@ for line in open(f"{out}/bench.txt"):
     f = dict(re.findall(r"(\w+)=(\S+)", line))
     n, pss, dt = int(f["N"]), float(f["particle_steps_per_s"]), float(f["dt_s"])
     adapter = re.search(r"backend=(.*?) N=", line).group(1)
-    print(f"| box bed | {adapter} | {n} | {pss:.3e} | {pss / n:.0f} | {pss / n * dt:.3g} | {float(f['gpu_bytes_per_particle']):.0f} |")
+    scene = "box bed" if f["shuffled"] == "false" else f"box bed, shuffled, sort every {f['sort_every']}"
+    print(f"| {scene} | {adapter} | {n} | {pss:.3e} | {pss / n:.0f} | {pss / n * dt:.3g} | {float(f['gpu_bytes_per_particle']):.0f} |")
 for name, folder in [("paper preset", "paper"), ("fixtured ring", "part")]:
     s = json.load(open(f"{out}/{folder}/summary.json"))
     n, pss, dt = s["particles"], s["particle_steps_per_second"], s["dt"]

@@ -22,6 +22,7 @@
 //! Results are deterministic on one adapter (fixed-order sums throughout); they differ from the CPU
 //! engine's by single-precision round-off, which the tests bound against the CPU engine.
 
+mod build;
 mod machine;
 mod mesh;
 mod shader;
@@ -39,7 +40,6 @@ use crate::step::{ContactForce, EngineState, MemoryUse, OnDevice, StageTimes, St
 use crate::world::World;
 use glam::{DMat3, DVec3};
 use std::time::Instant;
-use wgpu::util::DeviceExt;
 
 const MAX_WALLS: usize = 6;
 const WG: u32 = 64;
@@ -223,6 +223,11 @@ struct Buffers {
     /// The pair history of each parity, each in two halves of K/2 slots a sphere.
     history: [[wgpu::Buffer; 2]; 2],
     wall_history: wgpu::Buffer,
+    /// Every mesh wall's words (src/gpu/mesh.rs), and where each wall's begin (0: an analytic wall).
+    meshes: wgpu::Buffer,
+    mesh_headers: Vec<u32>,
+    /// Per workgroup and wall, the reactions' partial sums.
+    partials: wgpu::Buffer,
     stats: wgpu::Buffer,
     reaction: wgpu::Buffer,
     /// The dynamic container's state (`machine::MachineGpu`).
@@ -261,9 +266,6 @@ pub struct GpuEngine {
     /// device re-sorts them by cell every `sort_every` steps; 0: never).
     order: Vec<u32>,
     sort_every: u64,
-    /// Where each mesh wall's words begin in the meshes' buffer (0: an analytic wall), and its size.
-    mesh_headers: Vec<u32>,
-    mesh_bytes: usize,
     /// Where each wall's accounted cells begin, and the host's f64 totals (`Some` once accounting
     /// started).
     cell_base: Vec<u32>,
@@ -355,283 +357,43 @@ impl GpuEngine {
         adapter: wgpu::AdapterInfo,
     ) -> std::result::Result<GpuEngine, GpuError> {
         Self::check_scene(scene, &world)?;
-        let p = &world.particles;
-        let n = p.len();
-        let groups = (n as u64).div_ceil(WG as u64);
-        if groups > MAX_GROUPS {
+        let n = world.particles.len();
+        if (n as u64).div_ceil(WG as u64) > MAX_GROUPS {
             return Err(GpuError::Unsupported(format!("the GPU backend takes at most {} spheres; this scene has {n}", MAX_GROUPS * WG as u64)));
         }
-        // an empty container runs too (its spheres' grid is one cell)
-        let r_max = p.radius.iter().cloned().fold(0.0, f64::max);
-        let r_min = p.radius.iter().cloned().fold(r_max, f64::min);
-        // A cell of one largest diameter holds at most 8 equal spheres that do not overlap (one at each
-        // corner); 16 leaves room for overlaps and clustering, times the volume ratio for smaller ones.
-        let size_ratio = if n == 0 { 1 } else { (r_max / r_min).powi(3).ceil() as u32 };
-        let spec = KernelSpec {
-            normal: match scene.contact.normal {
-                NormalSpec::Linear { .. } => NormalPart::Linear,
-                _ => NormalPart::Hertz,
-            },
-            tangential: scene.contact.tangential == TangentialKind::History,
-            // 12 equal spheres can touch one (the kissing number); more for mixed sizes
-            history_slots: if n == 0 || r_max / r_min <= 1.25 { 16 } else { 32 },
-            cell_crowd: (16 * size_ratio).min(128),
-            machine: matches!(world.machine, Machine::Dynamic { .. }),
-            mesh: world.walls.iter().any(|w| matches!(w.shape, WallShape::Mesh(_))),
-            surfaces: scene.output.surfaces,
-        };
+        let spec = build::kernel_spec(scene, &world);
         let normal = match scene.contact.normal {
             NormalSpec::Linear { stiffness } => Normal::Linear(stiffness),
             _ => Normal::Hertz,
         };
-        // the grid: the spheres' box and every bowl's footprint, with a margin for what moves
-        let cell = if n == 0 { 1.0 } else { 2.0 * r_max };
-        let (mut lo, mut hi) = if n == 0 { (DVec3::ZERO, DVec3::ZERO) } else { (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)) };
-        for x in &p.pos {
-            lo = lo.min(*x);
-            hi = hi.max(*x);
-        }
-        for w in &world.walls {
-            let t = w.state.translation;
-            match &w.shape {
-                WallShape::Bowl(b) => {
-                    lo = lo.min(t + DVec3::new(-b.outer_radius, -b.outer_radius, b.floor_z));
-                    hi = hi.max(t + DVec3::new(b.outer_radius, b.outer_radius, b.floor_z));
-                }
-                WallShape::Mesh(m) if n > 0 => {
-                    // the mesh's box, turned into the world (its eight corners)
-                    let (a, b) = m.bounds();
-                    for k in 0..8 {
-                        let c = DVec3::new([a.x, b.x][k & 1], [a.y, b.y][(k >> 1) & 1], [a.z, b.z][k >> 2]);
-                        let x = t + w.state.rotation * c;
-                        lo = lo.min(x);
-                        hi = hi.max(x);
-                    }
-                }
-                _ => {}
-            }
-        }
-        // a little room sideways, more upwards (spheres thrown up by the shaking); spheres that leave the
-        // box still interact correctly (they are binned into its edge cells, which then hold many)
-        let ext = hi - lo;
-        let margin = DVec3::new(0.05 * ext.x, 0.05 * ext.y, 0.5 * ext.z) + DVec3::splat(4.0 * cell);
-        let (lo, hi) = (lo - margin, hi + margin);
-        let dims = ((hi - lo) / cell).ceil().max(DVec3::ONE);
-        let cells = dims.x * dims.y * dims.z;
-        if cells > MAX_CELLS {
-            return Err(GpuError::Unsupported(format!(
-                "the GPU grid would need {cells:.3e} cells of {cell:.3e} m over the spheres' box {:?} to {:?} (at most {MAX_CELLS:e}): the spheres are too spread out for it",
-                lo.to_array(),
-                hi.to_array(),
-            )));
-        }
-        let cells = cells as u32;
+        let grid = build::plan_grid(&world)?;
         // the accounted cells, wall after wall: a mesh wall's triangles, an analytic wall's one
         let cell_counts: Vec<usize> = world.walls.iter().map(|w| w.accounted_cells()).collect();
         let cell_base: Vec<u32> = cell_counts.iter().scan(0, |at, &c| Some(std::mem::replace(at, *at + c) as u32)).collect();
         let account_cells = cell_counts.iter().sum::<usize>() as u32;
-        let accounts_bytes = if spec.surfaces { (account_cells as usize * 14 + 2) * 4 } else { 16 };
+        let (lo, [dx, dy, dz], cells) = (grid.origin, grid.dims, grid.cells);
         let params = Params {
-            grid_origin: [lo.x as f32, lo.y as f32, lo.z as f32, (1.0 / cell) as f32],
-            grid_dims: [dims.x as u32, dims.y as u32, dims.z as u32, n as u32],
+            grid_origin: [lo.x as f32, lo.y as f32, lo.z as f32, (1.0 / grid.cell) as f32],
+            grid_dims: [dx, dy, dz, n as u32],
             gravity: [world.gravity.x as f32, world.gravity.y as f32, world.gravity.z as f32, scene.time_step.dt as f32],
             counts: [world.walls.len() as u32, scene.pairs.material_count() as u32, scene.contact.attractive as u32, cells],
             flags: [0, account_cells, 0, 0],
         };
-
-        let source = assemble(spec);
+        let sizes = build::Sizes {
+            n,
+            spec,
+            cells,
+            accounts_bytes: if spec.surfaces { (account_cells as usize * 14 + 2) * 4 } else { 16 },
+            material_count: scene.pairs.material_count(),
+        };
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("dem"), source: wgpu::ShaderSource::Wgsl(source.into()) });
-        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Storage { read_only }, has_dynamic_offset: false, min_binding_size: None },
-            count: None,
-        };
-        let uniform = |binding: u32| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
-            count: None,
-        };
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("dem"),
-            entries: &[
-                uniform(0),
-                storage(1, false),
-                storage(2, false),
-                storage(3, false),
-                storage(4, false),
-                storage(5, true),
-                storage(6, false),
-                storage(7, false),
-                storage(8, false),
-                storage(9, false),
-                storage(10, false),
-                storage(11, false),
-                storage(12, false),
-                storage(13, false),
-                storage(14, false),
-                storage(15, false),
-                storage(16, true),
-                storage(17, false),
-                storage(18, false),
-            ],
-        });
-        let pipeline_layout =
-            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("dem"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
-        let pipeline = |entry: &str, mode: Option<f64>| {
-            let constants = mode.map(|m| [("MODE", m)]);
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: Some(&pipeline_layout),
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: wgpu::PipelineCompilationOptions { constants: constants.as_ref().map_or(&[], |c| &c[..]), ..Default::default() },
-                cache: None,
-            })
-        };
-        let pipelines = Pipelines {
-            open: pipeline("integrate", Some(0.0)),
-            close: pipeline("integrate", Some(1.0)),
-            close_open: pipeline("integrate", Some(2.0)),
-            bin_count: pipeline("bin_count", None),
-            scan_cells: pipeline("scan_cells", None),
-            scan_blocks: pipeline("scan_blocks", None),
-            bin_place: pipeline("bin_place", None),
-            bin_sort: pipeline("bin_sort", None),
-            forces: pipeline("forces", None),
-            reduce: pipeline("reduce_walls", None),
-            sort: [0.0, 1.0, 2.0].map(|part| [pipeline("sort_gather", Some(part)), pipeline("sort_put", Some(part))]),
-            rename: spec.tangential.then(|| pipeline("sort_rename", None)),
-            machine: spec.machine.then(|| [pipeline("machine_open", None), pipeline("machine_close", Some(0.0)), pipeline("machine_close", Some(1.0))]),
-        };
-
-        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
-        let make = |label: &str, size: usize, usage: wgpu::BufferUsages| {
-            device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: size.max(16) as u64, usage, mapped_at_creation: false })
-        };
-        let k = spec.history_slots as usize;
-        let nw = world.walls.len().max(1);
-        let half = n * k / 2 * 16;
-        let mesh_bytes = mesh::packed_words(&world.walls) * 4;
-        // the largest buffers against what the device binds, named, before any is made
-        let limit = device.limits().max_storage_buffer_binding_size;
-        let wall_history_bytes = n * nw * spec.wall_slots() as usize * 16;
-        for (what, bytes) in [
-            ("the grid's cells", grid_bytes(cells, n)),
-            ("each half of a pair-history buffer", half),
-            ("the spheres", n * 64),
-            ("the wall-contact history", wall_history_bytes),
-            ("the mesh walls", mesh_bytes),
-            ("the surface accounts", accounts_bytes),
-        ] {
-            if bytes as u64 > limit {
-                return Err(GpuError::Device(format!(
-                    "{what} would take {:.0} MiB in one buffer; the adapter {} binds at most {:.0} MiB (max_storage_buffer_binding_size): fewer spheres, or a GPU with a larger limit",
-                    bytes as f64 / 1048576.0,
-                    adapter.name,
-                    limit as f64 / 1048576.0
-                )));
-            }
-        }
-        let particles = make("particles", n * 64, usage);
-        let loads = make("loads", n * 32, usage);
-        let pairs = make("pairs", scene.pairs.material_count().pow(2) * 32, usage);
-        let cells_buf = make("cells", grid_bytes(cells, n), usage);
-        let history = [[make("history 0a", half, usage), make("history 0b", half, usage)], [make("history 1a", half, usage), make("history 1b", half, usage)]];
-        let wall_history = make("wall history", wall_history_bytes, usage);
-        let (mesh_words, mesh_headers) = mesh::pack(&world.walls);
-        let meshes = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("meshes"),
-            contents: bytemuck::cast_slice(&mesh_words),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let partials = make("partials", groups as usize * MAX_WALLS * 32, usage);
-        let stats = make("stats", STATS * 4, usage);
-        let reaction = make("reaction", MAX_WALLS * 32, usage);
-        let machine_buf = make("machine", std::mem::size_of::<machine::MachineGpu>(), usage);
-        let walls = make("walls", WALLS_BYTES as usize, usage);
-        let schedule_bytes = match Schedule::of(&world) {
-            Schedule::Shaft => 16 * MAX_BATCH as usize,
-            Schedule::Walls => WALLS_BYTES as usize * MAX_BATCH as usize,
-            Schedule::None => 16,
-        };
-        let schedule = make("schedule", schedule_bytes, usage);
-        let read = wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST;
-        let read_particles = make("read particles", n * 64, read);
-        let read_loads = make("read loads", n * 32, read);
-        let read_stats = make("read stats", STATS * 4, read);
-        let read_reaction = make("read reaction", MAX_WALLS * 32, read);
-        let read_machine = make("read machine", std::mem::size_of::<machine::MachineGpu>(), read);
-        let accounts = make("surface accounts", accounts_bytes, usage);
-        let read_accounts = make("read surface accounts", accounts_bytes, read);
-        let material = make("material", n * 4, usage);
-        let order = make("order", n * 4, usage);
-        let read_order = make("read order", n * 4, read);
-        let params_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("params"),
-            contents: bytemuck::bytes_of(&params),
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        });
-        let group = |old: &[wgpu::Buffer; 2], new: &[wgpu::Buffer; 2]| {
-            fn e(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-                wgpu::BindGroupEntry { binding, resource: b.as_entire_binding() }
-            }
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("dem"),
-                layout: &layout,
-                entries: &[
-                    e(0, &params_buf),
-                    e(1, &walls),
-                    e(2, &particles),
-                    e(3, &loads),
-                    e(4, &material),
-                    e(5, &pairs),
-                    e(6, &cells_buf),
-                    e(7, &old[0]),
-                    e(8, &new[0]),
-                    e(9, &wall_history),
-                    e(10, &partials),
-                    e(11, &stats),
-                    e(12, &reaction),
-                    e(13, &old[1]),
-                    e(14, &new[1]),
-                    e(15, &machine_buf),
-                    e(16, &meshes),
-                    e(17, &accounts),
-                    e(18, &order),
-                ],
-            })
-        };
-        let bind_groups = [group(&history[0], &history[1]), group(&history[1], &history[0])];
+        let layout = build::layout(&device);
+        let pipelines = build::pipelines(&device, &layout, spec);
+        let buffers = Buffers::new(&device, &adapter, &world, &sizes, &params)?;
+        let bind_groups = buffers.bind_groups(&device, &layout);
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(GpuError::Device(format!("the adapter {} rejected the DEM kernels: {e}", adapter.name)));
         }
-        let buffers = Buffers {
-            params: params_buf,
-            walls,
-            particles,
-            loads,
-            material,
-            order,
-            pairs,
-            cells: cells_buf,
-            history,
-            wall_history,
-            stats,
-            reaction,
-            machine: machine_buf,
-            schedule,
-            read_particles,
-            read_loads,
-            read_order,
-            read_stats,
-            read_reaction,
-            read_machine,
-            accounts,
-            read_accounts,
-        };
         let mut e = GpuEngine {
             pairs: scene.pairs.clone(),
             normal,
@@ -659,8 +421,6 @@ impl GpuEngine {
             step_origin: world.step,
             steps_run: 0,
             deferred: false,
-            mesh_headers,
-            mesh_bytes,
             cell_base,
             surfaces: None,
             record_surfaces: false,
@@ -764,7 +524,7 @@ impl GpuEngine {
     fn write_walls(&self) {
         let mut d = WallsGpu::default();
         for (w, wall) in self.world.walls.iter().enumerate() {
-            d[w] = wall_gpu(wall, self.mesh_headers[w], self.cell_base[w]);
+            d[w] = wall_gpu(wall, self.buffers.mesh_headers[w], self.cell_base[w]);
         }
         self.queue.write_buffer(&self.buffers.walls, 0, bytemuck::bytes_of(&d));
     }
@@ -802,7 +562,7 @@ impl GpuEngine {
                         self.world.machine.place_walls(&mut walls, t);
                         let mut d = WallsGpu::default();
                         for (w, wall) in walls.iter().enumerate() {
-                            d[w] = wall_gpu(wall, self.mesh_headers[w], self.cell_base[w]);
+                            d[w] = wall_gpu(wall, self.buffers.mesh_headers[w], self.cell_base[w]);
                         }
                         d
                     })
@@ -933,7 +693,7 @@ impl GpuEngine {
             let last = k + 1 == steps;
             let before = if self.pending_close { &self.pipelines.close_open } else { &self.pipelines.open };
             // by the step's number, so that a run re-sorts at the same steps however it is batched
-            let sort = self.sort_every > 0 && (self.world.step + k + 1) % self.sort_every == 0;
+            let sort = self.sort_every > 0 && (self.world.step + k + 1).is_multiple_of(self.sort_every);
             self.encode_step(&mut enc, Some(k), sort, Some(before), last.then_some(&self.pipelines.close));
             self.parity ^= 1;
             self.pending_close = !last;
@@ -1357,7 +1117,7 @@ impl Stepper for GpuEngine {
             // centres and velocities, loads, material, each slot's sphere
             particle_state: n * (64 + 32 + 4 + 4),
             // the spheres' grid and the mesh walls' (their triangles and contact grids)
-            neighbour_list: grid_bytes(self.cells, n) + self.mesh_bytes,
+            neighbour_list: grid_bytes(self.cells, n) + self.buffers.meshes.size() as usize,
             scratch: self.groups() as usize * MAX_WALLS * 32 + n * (64 + 32 + 4),
             contact_history: 2 * n * k * 16 + n * self.world.walls.len().max(1) * self.spec.wall_slots() as usize * 16,
         }
