@@ -339,14 +339,14 @@ fn bin_sort(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
     }
 }
 
-// Re-sorting the spheres by cell, every few hundred steps between the grid and the forces: slot k takes
-// the sphere the grid lists k-th, so that the spheres of a cell and of its neighbours lie together in
-// memory and a workgroup's reads of its neighbours hit the same cache lines (the reordering of
+// Re-sorting the spheres by cell, every SORT_EVERY steps (src/gpu/mod.rs), between the grid and the forces:
+// slot k takes the sphere the grid lists k-th, so that the spheres of a cell and of its neighbours lie
+// together in memory and a workgroup's reads of its neighbours hit the same cache lines (the reordering of
 // Anderson, Lorenz & Travesset, J. Comput. Phys. 227 (2008), HOOMD-blue; LAMMPS's atom_modify sort). The
-// spheres' buffer moves through the loads' (free between the grid and the forces, 32 bytes a sphere) in
-// three parts: MODE 0 the centre, 1 the velocities, 2 material and world index, after which each old
-// slot's new one is left in the loads (a whole number in an f32, exact below 2^24 spheres) for the
-// history's partners to be renamed by (sort_rename). The histories' rows, numbered by world index, stay.
+// spheres' buffer moves through the loads' (free between the grid and the forces, 32 bytes a sphere) in three
+// parts: MODE 0 the centre, 1 the velocities, 2 material and world index, after which each old slot's new one
+// is left in the loads (a whole number in an f32, exact below 2^24 spheres) for the history's partners to be
+// renamed by (sort_rename). The histories' rows, numbered by world index, stay.
 fn sorted_sphere(k: u32) -> u32 {
     return atomicLoad(&cells[sorted_base() + k]);
 }

@@ -1,19 +1,18 @@
 //! The DEM step in wgpu compute shaders (`shaders/dem*.wgsl`), a second backend of [`Stepper`].
 //!
-//! What runs where: everything of a step runs on the device (single precision, positions as hi + lo
-//! pairs, see the shader's notes), up to `MAX_BATCH` steps in one submission: the half kicks and drift
-//! of velocity Verlet, binning into a compact grid of cells of one sphere diameter (a counting sort:
-//! counts by atomics, a prefix scan into each cell's start, one slot per sphere, then each cell's few
-//! slots sorted by world index so every sum runs in a fixed order; every `SORT_EVERY` steps the spheres
-//! themselves re-sorted into the grid's order), the contact forces (each sphere sums its own pairs, so
-//! there are no atomics on forces; each pair's tangential history is kept at both ends, K slots per
-//! sphere keyed by the partner, in rows by world index), plane, bowl and mesh walls (shaders/dem_mesh.wgsl, each shared
-//! feature counted once, a history per feature), a fixed-order sum of the walls' reactions, the dynamic
-//! container (shaders/dem_machine.wgsl) and the surface accounts (shaders/dem_surfaces.wgsl, integer
-//! sums). What depends on time alone (the shaft's angle, prescribed walls' poses) is computed on the host
-//! in f64 and written before a batch; the host waits once a batch, for the statistics, the guards'
-//! maxima, the container, the reactions and the accounts, and the CPU's [`World`] is a mirror brought up
-//! to date then (the spheres too unless deferred).
+//! What runs where: everything of a step runs on the device (single precision, positions as hi + lo pairs,
+//! see the shader's notes), up to `MAX_BATCH` steps in one submission: the half kicks and drift of velocity
+//! Verlet, binning into a compact grid of cells of one sphere diameter (a counting sort: counts by atomics, a
+//! prefix scan into each cell's start, one slot per sphere, then each cell's few slots sorted by world index
+//! so every sum runs in a fixed order; every `SORT_EVERY` steps the spheres themselves re-sorted into the
+//! grid's order), the contact forces (each sphere sums its own pairs, so there are no atomics on forces; each
+//! pair's tangential history is kept at both ends, K slots per sphere keyed by the partner, in rows by world
+//! index), plane, bowl and mesh walls (shaders/dem_mesh.wgsl, each shared feature counted once, a history per
+//! feature), a fixed-order sum of the walls' reactions, the dynamic container (shaders/dem_machine.wgsl) and
+//! the surface accounts (shaders/dem_surfaces.wgsl, integer sums). What depends on time alone (the shaft's
+//! angle, prescribed walls' poses) is computed on the host in f64 and written before a batch; the host waits
+//! once a batch, for the statistics, the guards' maxima, the container, the reactions and the accounts, and
+//! the CPU's [`World`] is a mirror brought up to date then (the spheres too unless deferred).
 //!
 //! Supported: Hertz or linear normal, Mindlin history or no tangential force, no rolling resistance,
 //! velocity Verlet, up to six plane, analytic-bowl or mesh walls, fixtured parts, no free parts. Anything
