@@ -251,6 +251,16 @@ fn a_state_with_spheres_larger_than_the_meshes_were_built_for_is_refused() {
     assert!(!o.status.success() && err.contains("larger than the scene's mesh walls were built for"), "{err}");
 }
 
+/// The GPU engine's memory-order flags on the CPU bench are refused by name, with the fix.
+#[test]
+fn bench_refuses_the_gpu_order_flags_on_the_cpu_engine() {
+    for flag in [&["--shuffle"][..], &["--sort-every", "100"][..]] {
+        let o = vibrobowl().args(["bench", "--particles", "300", "--threads", "1"]).args(flag).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains("--shuffle") && err.contains("add --backend gpu"), "{flag:?}: {err}");
+    }
+}
+
 #[test]
 fn bench_runs_and_prints_its_figures() {
     let o = vibrobowl()

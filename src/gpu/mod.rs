@@ -956,7 +956,7 @@ fn slot_order(bytes: &[u8], n: usize) -> Option<Vec<u32>> {
     if bytes.len() != n * 4 {
         return None;
     }
-    let order: Vec<u32> = bytes.chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    let order: Vec<u32> = bytemuck::pod_collect_to_vec(bytes);
     let mut seen = vec![false; n];
     for &k in &order {
         let slot = seen.get_mut(k as usize)?;
@@ -1267,7 +1267,7 @@ mod tests {
     /// out-of-range sphere, or a wrong length (a corrupt or foreign checkpoint), is refused.
     #[test]
     fn a_checkpoint_s_slot_order_must_name_each_sphere_once() {
-        let bytes = |v: &[u32]| v.iter().flat_map(|k| k.to_le_bytes()).collect::<Vec<u8>>();
+        let bytes = |v: &[u32]| bytemuck::cast_slice::<u32, u8>(v).to_vec();
         assert_eq!(slot_order(&bytes(&[2, 0, 1]), 3), Some(vec![2, 0, 1]));
         assert_eq!(slot_order(&bytes(&[2, 0, 2]), 3), None);
         assert_eq!(slot_order(&bytes(&[3, 0, 1]), 3), None);
