@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Side-by-side throughput of vibrobowl and LIGGGHTS 3.8 on the same shaken box bed
-# (shared/peers/liggghts-bench), measured in one run on this machine.
+# (benches/liggghts-bench), measured in one run on this machine.
 #
 #   benches/vs_liggghts.sh [N] [REPEATS] [RANKS]        defaults: 10000 3 1
 #
-# Needs Debian's `liggghts` (installed here if missing) and the shared folder beside the checkout
+# Needs Debian's `liggghts` (installed here if missing); the peer scene is benches/liggghts-bench
 # (or PEERS=path/to/liggghts-bench). Times LIGGGHTS on RANKS MPI ranks and vibrobowl on RANKS threads,
 # and prints both figures and their ratio.
 set -euo pipefail
@@ -12,7 +12,7 @@ cd "$(dirname "$0")/.."
 N=${1:-10000}
 REPEATS=${2:-3}
 RANKS=${3:-1}
-PEERS=${PEERS:-../shared/peers/liggghts-bench}
+PEERS=${PEERS:-benches/liggghts-bench}
 if ! command -v liggghts >/dev/null; then
   apt-get update -qq && apt-get install -y -qq --no-install-recommends liggghts >/dev/null
 fi

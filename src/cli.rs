@@ -140,6 +140,10 @@ pub enum Command {
         /// unrelated to their places, as after long mixing), to time what the re-sort gives.
         #[arg(long)]
         shuffle: bool,
+        /// Time a slider's change of operating point instead, on --scene (default
+        /// presets/paper-part-fixtured.toml): the preset read again against its stored schema edited.
+        #[arg(long)]
+        slider: bool,
     },
     /// Numerical studies: error against run time, and stability on stiff and extreme cases.
     Study {

@@ -38,6 +38,14 @@ pub enum Error {
     )]
     Interrupted,
 
+    /// An output of a run that failed (its own error inside); the run stops with it.
+    #[error("output `{sink}`: {source}")]
+    Sink {
+        sink: &'static str,
+        #[source]
+        source: Box<Error>,
+    },
+
     #[error("writing output {path}: {source}{}", full_disk_fix(source))]
     Output {
         path: PathBuf,

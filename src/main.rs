@@ -30,14 +30,14 @@ fn open_app(_scene: Option<std::path::PathBuf>, _threads: usize, _backend: runne
 }
 
 #[cfg(feature = "rerun")]
-fn rerun_sink(target: &str, name: &str, interval: f64, contacts: runner::live::NetworkThreshold) -> vibrobowl::Result<Box<dyn runner::FrameSink>> {
+fn rerun_sink(target: &str, name: &str, interval: f64, contacts: runner::live::NetworkThreshold) -> vibrobowl::Result<Box<dyn runner::Sink>> {
     use vibrobowl::rerun_sink::{RerunOptions, RerunSink, RerunTarget};
     let target: RerunTarget = target.parse()?;
     Ok(Box::new(RerunSink::new(target, name, RerunOptions { interval, contact_threshold: contacts, ..Default::default() })?))
 }
 
 #[cfg(not(feature = "rerun"))]
-fn rerun_sink(target: &str, _name: &str, _interval: f64, _contacts: runner::live::NetworkThreshold) -> vibrobowl::Result<Box<dyn runner::FrameSink>> {
+fn rerun_sink(target: &str, _name: &str, _interval: f64, _contacts: runner::live::NetworkThreshold) -> vibrobowl::Result<Box<dyn runner::Sink>> {
     Err(vibrobowl::Error::invalid(
         "--rerun",
         target,
@@ -268,12 +268,11 @@ fn main() -> ExitCode {
                     None => rerun_every,
                 };
                 let contacts: runner::live::NetworkThreshold = rerun_contacts.parse()?;
-                let mut sink = match rerun.as_deref() {
-                    None => None,
-                    Some(target) => Some(rerun_sink(target, &s.name, interval, contacts)?),
+                let sinks = match rerun.as_deref() {
+                    None => Vec::new(),
+                    Some(target) => vec![rerun_sink(target, &s.name, interval, contacts)?],
                 };
-                let sink_ref = sink.as_mut().map(|k| k.as_mut() as &mut dyn runner::FrameSink);
-                runner::run_headless_with(&s, &opts, sink_ref).map(|sum| {
+                runner::run_headless_with(&s, &opts, sinks).map(|sum| {
                     println!(
                         "{}: {} particles, {} steps of {:.3e} s, {:.3} s simulated in {:.2} s wall, {:.3e} particle-steps/s; output in {}",
                         sum.status,
@@ -290,6 +289,9 @@ fn main() -> ExitCode {
         }
         Some(Command::Study { study }) => run_study(study),
         Some(Command::Sweep { action, file, out, workers, slurm, dry_run }) => run_sweep(action, file, out, workers, slurm, dry_run),
+        Some(Command::Bench { slider: true, scene, repeats, .. }) => {
+            runner::bench::slider(scene.as_deref().unwrap_or(std::path::Path::new("presets/paper-part-fixtured.toml")), repeats.max(5))
+        }
         Some(Command::Bench {
             particles,
             threads,
@@ -303,6 +305,7 @@ fn main() -> ExitCode {
             backend,
             sort_every,
             shuffle,
+            slider: false,
         }) => runner::bench::run(&runner::bench::BenchOptions {
             particles,
             threads,

@@ -23,12 +23,12 @@
 //! A default blueprint (the 3D view beside the plots, on `sim_time`) is sent first, so a recording opens
 //! readable.
 //!
-//! A recording is written as it goes (Rerun's file sink), and [`RerunSink::finish`] flushes it, so a run
+//! A recording is written as it goes (Rerun's file sink), and [`RerunSink::close`] flushes it, so a run
 //! stopped by an error or by Ctrl-C leaves a readable file up to its last frame.
 
 use crate::error::{Error, Result};
-use crate::runner::FrameSink;
-use crate::runner::live::{NetworkThreshold, Snapshot};
+use crate::runner::snapshot::{NetworkThreshold, Snapshot, fill_snapshot};
+use crate::runner::{FrameClock, Marks, Moments, Run, Sink};
 use rerun::blueprint::{Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TimePanel, TimeSeriesView, Vertical};
 use rerun::external::arrow;
 use std::path::PathBuf;
@@ -91,6 +91,8 @@ pub struct RerunSink {
     /// The logging thread: the frames it logged, or the SDK's error.
     thread: Option<JoinHandle<std::result::Result<usize, LogError>>>,
     frames: usize,
+    clock: FrameClock,
+    forces: Vec<crate::step::ContactForce>,
 }
 
 fn rerun_error(target: &RerunTarget, e: impl std::fmt::Display) -> Error {
@@ -137,7 +139,16 @@ impl RerunSink {
                 Ok(n)
             })
             .map_err(|e| rerun_error(&target, e))?;
-        Ok(RerunSink { rec: stream, sampled, options, tx: Some(tx), thread: Some(thread), frames: 0 })
+        Ok(RerunSink {
+            rec: stream,
+            sampled,
+            options,
+            tx: Some(tx),
+            thread: Some(thread),
+            frames: 0,
+            clock: FrameClock::new(options.interval),
+            forces: Vec::new(),
+        })
     }
 
     /// Frames handed to the logger so far.
@@ -150,20 +161,17 @@ impl RerunSink {
         let tx = self.tx.as_ref().ok_or_else(|| Error::invalid("--rerun", "sink", "the recording is already closed", "start a new recording"))?;
         if tx.send(s).is_err() {
             // the logger stopped: its error comes out of finish
-            return self.finish();
+            return self.close().map(|_| ());
         }
         self.frames += 1;
         Ok(())
     }
 }
 
-impl FrameSink for RerunSink {
-    fn interval(&self) -> f64 {
-        self.options.interval
-    }
+impl RerunSink {
     /// The recording's properties: the program (version, git commit) and where the scene came from
     /// (preset and `--set`s); and the resolved scene (every value, SI units) as a text document `scene`.
-    fn begin(&mut self, scene: &crate::scene::Scene) -> Result<()> {
+    fn provenance(&mut self, scene: &crate::scene::Scene) -> Result<()> {
         let p = crate::runner::Program::THIS;
         let program = format!("{} {} (git commit {})", p.name, p.version, p.commit);
         let origin = std::iter::once(scene.origin.preset.clone()).chain(scene.origin.set.iter().map(|s| format!("--set {s}"))).collect::<Vec<_>>().join(" ");
@@ -175,12 +183,7 @@ impl FrameSink for RerunSink {
             .and_then(|_| self.rec.log_static("scene", &rerun::TextDocument::from_markdown(format!("```json\n{resolved}\n```"))));
         logged.map_err(|e| Error::invalid("--rerun", "properties", e.to_string(), "check the target (file, viewer) and run again"))
     }
-    fn contact_threshold(&self) -> NetworkThreshold {
-        self.options.contact_threshold
-    }
-    fn frame(&mut self, s: Snapshot) -> Result<()> {
-        self.send(Arc::new(s))
-    }
+
     /// `plots/displacement/{x,y,z}` [mm] and `plots/tilt/{x,y}` [mrad] at the sample's time.
     fn machine_sample(&mut self, t: f64, c: &[f64; 6]) -> Result<()> {
         self.sampled.store(true, std::sync::atomic::Ordering::Relaxed);
@@ -193,19 +196,56 @@ impl FrameSink for RerunSink {
             .and_then(|_| scalar("plots/tilt/y", c[4] * 1e3));
         logged.map_err(|e| Error::invalid("--rerun", "machine sample", e.to_string(), "check the target (file, viewer) and run again"))
     }
-    fn finish(&mut self) -> Result<()> {
+
+    /// A frame of the run now.
+    fn frame_of(&mut self, run: &Run) -> Result<()> {
+        let mut snap = Snapshot::empty(run.scene().name.clone());
+        snap.stage = run.stage();
+        fill_snapshot(&mut snap, run.stepper(), run.scene(), self.options.contact_threshold, &mut self.forces);
+        self.send(Arc::new(snap))
+    }
+
+    /// Flushes and closes (also after an error: what was written stays readable); the frames logged.
+    pub fn close(&mut self) -> Result<usize> {
         self.tx = None;
         match self.thread.take().map(|t| t.join()) {
-            Some(Ok(Ok(_))) | None => Ok(()),
+            Some(Ok(Ok(n))) => Ok(n),
+            None => Ok(self.frames),
             Some(Ok(Err(e))) => Err(Error::invalid("--rerun", "logging", e.to_string(), "check the target (file, viewer) and run again")),
             Some(Err(_)) => Err(Error::invalid("--rerun", "logging", "the logging thread panicked", "report this with the scene")),
         }
     }
 }
 
+/// A run's stream: its provenance first, a frame every `interval` simulated seconds ([`FrameClock`]),
+/// the machine at every timeseries sample (20 or more a shaft period, so that the container's plots are
+/// not aliased by the frame rate), the last state at the end.
+impl Sink for RerunSink {
+    fn name(&self) -> &'static str {
+        "rerun"
+    }
+    fn next_due(&self, run: &Run) -> Option<u64> {
+        self.clock.next_due(run)
+    }
+    fn begin(&mut self, run: &Run) -> Result<()> {
+        self.provenance(run.scene())?;
+        if self.clock.at_begin(run) { self.frame_of(run) } else { Ok(()) }
+    }
+    fn observe(&mut self, run: &Run, at: &Moments, _: &Marks) -> Result<()> {
+        if at.sample && run.moving() {
+            let m = run.machine_sample();
+            self.machine_sample(m.t, &m.coords)?;
+        }
+        if self.clock.due(run, at) { self.frame_of(run) } else { Ok(()) }
+    }
+    fn finish(&mut self, _: &Run, _: &Result<()>) -> Result<()> {
+        self.close().map(|_| ())
+    }
+}
+
 impl Drop for RerunSink {
     fn drop(&mut self) {
-        let _ = FrameSink::finish(self);
+        let _ = self.close();
     }
 }
 

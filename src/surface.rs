@@ -4,7 +4,7 @@
 //! Per contact step the wall pass makes one [`SurfaceEvent`] (the triangle whose face, edge or vertex holds
 //! the contact; an edge or vertex shared by several triangles goes to the lowest-index one,
 //! [`crate::geometry::TriangleMesh::triangle_of_key`]); the events of each particle chunk are added to the
-//! totals chunk after chunk in order, so the sums are the same for any thread count. Definitions (DESIGN.md,
+//! totals chunk after chunk in order, so the sums are the same for any thread count. Definitions (docs/physics.md,
 //! "Surface intensity"):
 //! - impact: a contact of a sphere with a wall that begins this step (the sphere touched no feature of
 //!   that wall the step before); impact energy `1/2 m* v_n^2` at that step (m* = the sphere's mass on a
@@ -14,8 +14,8 @@
 //!   `1/2 m* v_n^2 (1 - e^2)`).
 //! - sliding work `sum |F_t . v_slip| dt` over the steps where the Coulomb cap holds (the tangential
 //!   spring's work while sticking is stored and given back, not dissipated).
-//! - Archard wear `V = k / H sum F_n |v_slip| dt` (Archard, J. Appl. Phys. 24 (1953) 981), k the surface
-//!   material's wear coefficient and H its hardness.
+//! - wear volume by the surface material's [`WearModel`]: Archard's sliding wear from the load times the
+//!   sliding distance, or Bitter's deformation wear from the impacts' normal energy.
 //! - mean pressure: the normal impulse over the area and the accounted time.
 
 use serde::{Deserialize, Serialize};
@@ -41,6 +41,31 @@ pub struct CellTotals {
     pub max_normal_force: f64,
     /// Archard's load times sliding distance, `sum F_n |v_slip| dt` [N m].
     pub load_sliding_distance: f64,
+}
+
+/// How a surface loses material under the media, from its accounts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case")]
+pub enum WearModel {
+    /// Sliding wear, Archard (J. Appl. Phys. 24 (1953) 981): `V = k / H sum F_n |v_slip| dt`, k the
+    /// dimensionless wear coefficient and H the hardness [Pa]. Stock removal by sliding media (the
+    /// Preston integral of finishing).
+    Archard { coefficient: f64, hardness_pa: f64 },
+    /// Impact wear: the deformation wear of Bitter (Wear 6 (1963) 5-21, 169-190; after Finnie, Wear 3
+    /// (1960) 87), `V = sum 1/2 m (v_n - K)^2 / eps`, with the elastic-limit speed K taken as 0: the
+    /// impacts' normal energy over the deformation wear factor eps [J/m^3], the energy that removes a unit
+    /// volume. Finnie's cutting term needs each impact's angle, which the accounts do not keep.
+    ImpactDeformation { energy_per_volume_j_m3: f64 },
+}
+
+impl WearModel {
+    /// The volume worn off a cell with these totals [m^3].
+    pub fn volume(&self, c: &CellTotals) -> f64 {
+        match *self {
+            WearModel::Archard { coefficient, hardness_pa } => coefficient / hardness_pa * c.load_sliding_distance,
+            WearModel::ImpactDeformation { energy_per_volume_j_m3 } => c.impact_energy / energy_per_volume_j_m3,
+        }
+    }
 }
 
 /// One contact step on one triangle (or analytic wall).
@@ -144,7 +169,7 @@ pub struct SurfaceInfo {
     pub kind: String,
     pub cell_areas: Option<Vec<f64>>,
     /// Archard wear coefficient k (dimensionless) and hardness H [Pa] of the surface's material.
-    pub wear: Option<(f64, f64)>,
+    pub wear: Option<WearModel>,
 }
 
 /// One surface in `summary.json` (totals, per unit area, uniformity).
@@ -206,7 +231,7 @@ impl SurfaceSummary {
             dissipated_work_j: t.dissipated_normal_work,
             tangential_work_j: t.tangential_work,
             max_normal_force_n: t.max_normal_force,
-            wear_volume_m3: info.wear.map(|(k, h)| k / h * t.load_sliding_distance),
+            wear_volume_m3: info.wear.map(|w| w.volume(&t)),
             mean_pressure_pa: if seconds > 0.0 { per(t.normal_impulse / seconds) } else { None },
             impact_energy_per_area_j_m2: per(t.impact_energy),
             sliding_work_per_area_j_m2: per(t.sliding_work),
@@ -289,5 +314,19 @@ mod tests {
         assert!(cov.unwrap().abs() < 1e-15 && low.unwrap() == 0.0);
         let (cov, low) = uniformity(&[2.0, 2.0], &[cell(0.0), cell(4.0)]);
         assert!((cov.unwrap() - 1.0).abs() < 1e-15 && low.unwrap() == 0.5);
+    }
+
+    /// Each wear model reads its own total: Archard's the load times sliding distance, the impact model
+    /// the normal impact energy; 1e-4 / 2e9 Pa x 3 N m = 1.5e-13 m^3, and 0.6 J / 2e9 J/m^3 = 3e-10 m^3
+    /// (exact in binary to the last bit or two: compared within 1e-15 relative).
+    #[test]
+    fn each_wear_model_reads_its_own_total() {
+        let c = CellTotals { load_sliding_distance: 3.0, impact_energy: 0.6, sliding_work: 7.0, ..Default::default() };
+        let archard = WearModel::Archard { coefficient: 1e-4, hardness_pa: 2e9 };
+        let impact = WearModel::ImpactDeformation { energy_per_volume_j_m3: 2e9 };
+        assert!((archard.volume(&c) / 1.5e-13 - 1.0).abs() < 1e-15, "{}", archard.volume(&c));
+        assert!((impact.volume(&c) / 3e-10 - 1.0).abs() < 1e-15, "{}", impact.volume(&c));
+        let none = CellTotals::default();
+        assert_eq!((archard.volume(&none), impact.volume(&none)), (0.0, 0.0));
     }
 }

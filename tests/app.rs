@@ -292,9 +292,7 @@ fn the_force_network_is_drawn_at_the_default_threshold_on_the_small_bowl() {
     use vibrobowl::app::view::{colour_bars, network_lines};
     let sim = LiveHandle::spawn(SceneSource::from_file(Path::new("presets/bowl-small.toml")).unwrap(), LiveOptions::default());
     let s = sim
-        .wait_for(Duration::from_secs(120), |s| {
-            s.stage == Stage::Spinning && s.contacts.len() >= 2 && s.contacts.iter().any(|c| c.force != s.contacts[0].force)
-        })
+        .wait_for(Duration::from_secs(120), |s| s.stage.spinning() && s.contacts.len() >= 2 && s.contacts.iter().any(|c| c.force != s.contacts[0].force))
         .expect("the spinning bowl never had contacts");
     assert!(s.contacts.len() <= s.contact_count);
     assert!(s.contacts.iter().all(|c| c.force as f64 >= s.contact_threshold), "a contact under the threshold {}", s.contact_threshold);
@@ -317,7 +315,7 @@ fn the_force_network_is_drawn_at_the_default_threshold_on_the_small_bowl() {
 fn the_media_stand_out_from_the_background_in_every_colouring() {
     use vibrobowl::app::view::{BACKGROUND, ColourBy};
     let sim = LiveHandle::spawn(SceneSource::from_file(Path::new("presets/bowl-small.toml")).unwrap(), LiveOptions::default());
-    let s = sim.wait_for(Duration::from_secs(120), |s| s.stage == Stage::Spinning && s.contact_count > 0).expect("no spin");
+    let s = sim.wait_for(Duration::from_secs(120), |s| s.stage.spinning() && s.contact_count > 0).expect("no spin");
     let luminance = |c: [f32; 3]| 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
     let background = luminance([BACKGROUND[0] as f32, BACKGROUND[1] as f32, BACKGROUND[2] as f32]);
     for colour_by in [ColourBy::Speed, ColourBy::ContactForce, ColourBy::Height] {
@@ -348,7 +346,7 @@ fn render_app_window(scene: &str, view: ViewSettings, spin: f64) -> (u32, u32, V
         harness.run_steps(1);
         let s = &harness.state().state.latest;
         assert!(s.error.is_none(), "{:?}", s.error);
-        if s.stage == Stage::Spinning {
+        if s.stage.spinning() {
             let t0 = *spin_start.get_or_insert(s.time);
             if s.time > t0 + spin {
                 break;

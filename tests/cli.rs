@@ -226,7 +226,6 @@ fn resettle_lets_a_bed_from_a_softer_modulus_settle_before_the_spin() {
     assert!(!out.path().join("scene.txt").exists(), "a refused run writes nothing into its folder");
 }
 
-/// The benchmark runs and prints its figures and ratios (a smoke test: speed is not asserted).
 /// A bed started into a scene whose mesh walls were built for smaller spheres (their contact grid's cells
 /// are inflated by the scene's largest radius) would miss contacts: refused by name, before the run.
 #[test]
@@ -261,6 +260,7 @@ fn bench_refuses_the_gpu_order_flags_on_the_cpu_engine() {
     }
 }
 
+/// The benchmark runs and prints its figures and ratios (a smoke test: speed is not asserted).
 #[test]
 fn bench_runs_and_prints_its_figures() {
     let o = vibrobowl()

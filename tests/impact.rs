@@ -1,5 +1,5 @@
 //! Single impacts against Hertz theory and the published values of Chung & Ooi (2011), Granular Matter
-//! 13:643 (tests 1, 2, 3 and 7), as collected in shared/DESIGN.md.
+//! 13:643 (tests 1, 2, 3 and 7), as collected in docs/physics.md.
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 mod common;
@@ -62,7 +62,7 @@ fn rebound_ratio(e: f64, attractive: bool) -> f64 {
     got.rebound_speed / v
 }
 
-/// Chung & Ooi test 3. With the attractive end of contact allowed, the damping of DESIGN.md reproduces e
+/// Chung & Ooi test 3. With the attractive end of contact allowed, the damping of docs/physics.md reproduces e
 /// exactly (the damped Hertz oscillator is self-similar in v); the tolerance 1e-3 is the and
 /// covers the time discretisation at t_c/2000.
 #[test]

@@ -239,7 +239,7 @@ fn the_small_bowl_circulates_in_a_steady_direction() {
     let k = half.take_while(|&acc| 2 * acc < w.impacts).count();
     let edge = |k: usize| w.spectra.impact_speed_lowest_edge_m_s * 10f64.powf(k as f64 / w.spectra.bins_per_decade as f64);
     assert!(w.impact_speed_p50 > edge(k) && w.impact_speed_p50 < edge(k + 1), "p50 {} not in [{}, {}]", w.impact_speed_p50, edge(k), edge(k + 1));
-    // the container moves about 1.3 mm (DESIGN.md's estimate, mass controlled)
+    // the container moves about 1.3 mm (docs/physics.md's estimate, mass controlled)
     assert!(m.amplitude[0] > 5e-4 && m.amplitude[0] < 3e-3, "{:?}", m.amplitude);
     // a settled state was written and reads back
     let st = vibrobowl::runner::state::SettledState::read(&out.path().join("settled.json")).unwrap();

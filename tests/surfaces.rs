@@ -81,7 +81,7 @@ fn a_normal_impact_on_a_plate_gives_the_rigid_body_values() {
 
 /// A sphere launched sliding at v0 without spin on the plate under gravity: Coulomb friction mu m g
 /// brakes it until it rolls at 5 v0 / 7, dissipating 1/2 m v0^2 - 1/2 (7/5) m (5 v0/7)^2 = m v0^2 / 7
-/// (DESIGN.md's sliding-to-rolling solution). All of it is sliding work: 1 % (the tangential spring's
+/// (docs/physics.md's sliding-to-rolling solution). All of it is sliding work: 1 % (the tangential spring's
 /// stored energy and the time the contact first sticks are far below it).
 #[test]
 fn sliding_into_rolling_dissipates_the_rigid_body_energy_as_sliding_work() {

@@ -223,11 +223,11 @@ fn an_absurdly_large_sweep_is_refused_before_it_is_planned() {
     ] {
         let dir = tempfile::tempdir().unwrap();
         let file = sweep_file(dir.path(), vary, "");
-        let t = Instant::now();
         let o = vibrobowl().args(["sweep"]).arg(&file).arg("--out").arg(dir.path().join("out")).output().unwrap();
         let e = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success() && e.contains("too many points") && e.contains("fix"), "{e}");
-        assert!(t.elapsed() < Duration::from_secs(10) && !dir.path().join("out/points").exists());
+        // refused before planning: no point folder was made (4e9 of them could not have been)
+        assert!(!dir.path().join("out/points").exists());
     }
 }
 
@@ -268,12 +268,16 @@ fn a_killed_sweeps_orphan_stops_and_its_point_runs_again() {
     let orphan: u32 = std::fs::read_to_string(out.join("points/p0000/.vibrobowl.lock")).unwrap().trim().parse().unwrap();
     sweep.kill().unwrap();
     let _ = sweep.wait();
-    // the orphan sees its parent gone and stops at its next batch (20 s of spin take it ~6 s here)
+    // the orphan sees its parent gone and stops at its next batch: the event is its summary, which says
+    // it was interrupted short of its 20 s of spin (the wait's bound only guards against a hang)
     let start = Instant::now();
     while Path::new(&format!("/proc/{orphan}")).exists() && !std::fs::read_to_string(format!("/proc/{orphan}/stat")).unwrap_or_default().contains(") Z") {
-        assert!(start.elapsed() < Duration::from_secs(2), "the orphaned point process goes on");
+        assert!(start.elapsed() < Duration::from_secs(600), "the orphaned point process never stopped");
         std::thread::sleep(Duration::from_millis(20));
     }
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("points/p0000/summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "interrupted", "{summary}");
+    assert!(summary["sim_time"].as_f64().unwrap() < 20.0, "the orphan ran its whole spin: {summary}");
     let o = vibrobowl().arg("sweep").arg(&file).arg("--out").arg(&out).arg("--workers").arg("2").output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(results(&out).iter().all(|r| r[3] == "completed"), "{:?}", results(&out));

@@ -25,7 +25,7 @@ struct Impact {
 fn impact(law: &str, r: f64, (e_mod, nu, rho): (f64, f64, f64), restitution: f64, mu: f64, v: DVec3, w: DVec3) -> Impact {
     let m_star = rho * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
     let e_star = e_mod / (1.0 - nu * nu);
-    // Hertz contact time at the normal speed (DESIGN.md), R* = R, m* = m for a rigid plane
+    // Hertz contact time at the normal speed (docs/physics.md), R* = R, m* = m for a rigid plane
     let t_c = 2.87 * (m_star * m_star / (r * e_star * e_star * v.z.abs())).powf(0.2);
     let text = format!(
         "format_version = 1\nduration = 1.0\ngravity = [0, 0, 0]\n[time_step]\ndt = {dt:e}\nimpact_speed = {v_n:e}\n[contact]\ntangential = \"{law}\"\n\

@@ -99,9 +99,10 @@ pub struct AppState {
     pub backend: crate::runner::Backend,
     /// The app's own device, for a GPU engine whose spheres the viewport draws in place.
     pub device: Option<crate::gpu::SharedDevice>,
-    /// The record toggle (feature `rerun`): an .rrd of the snapshots, decimated to 30 per simulated second.
+    /// The record toggle (feature `rerun`): the .rrd the live run records to (a sink in the simulation
+    /// thread).
     #[cfg(feature = "rerun")]
-    pub recording: Option<(crate::rerun_sink::RerunSink, PathBuf, f64)>,
+    pub recording: Option<PathBuf>,
     #[cfg(feature = "rerun")]
     pub recording_error: Option<String>,
 }
@@ -162,25 +163,16 @@ impl AppState {
                 self.camera.frame(lo, hi);
                 self.camera_framed = true;
             }
-            #[cfg(feature = "rerun")]
-            if let Some((sink, _, next)) = self.recording.as_mut()
-                && s.time >= *next
-                && !s.positions.is_empty()
-            {
-                *next = s.time + 1.0 / 30.0;
-                if let Err(e) = sink.send(s.clone()) {
-                    self.recording_error = Some(e.to_string());
-                    self.recording = None;
-                }
-            }
             self.latest = s;
         }
     }
 
-    /// Starts or stops recording to out/vibrobowl-<unix seconds>.rrd.
+    /// Starts or stops recording to out/vibrobowl-<unix seconds>.rrd: the recording is a sink of the live
+    /// run (frames 30 per simulated second, the machine at every timeseries sample), closed on stop.
     #[cfg(feature = "rerun")]
     fn record_ui(&mut self, ui: &mut egui::Ui) {
         use crate::rerun_sink::{RerunOptions, RerunSink, RerunTarget};
+        use crate::runner::live::AttachedSink;
         let mut on = self.recording.is_some();
         if ui.checkbox(&mut on, "record to Rerun (.rrd)").changed() {
             if on {
@@ -189,21 +181,22 @@ impl AppState {
                 let _ = std::fs::create_dir_all("out");
                 match RerunSink::new(RerunTarget::Save(path.clone()), &self.latest.scene_name, RerunOptions::default()) {
                     Ok(sink) => {
-                        self.recording = Some((sink, path, 0.0));
-                        self.recording_error = None;
+                        if self.sim.send(Command::Attach(AttachedSink(Box::new(sink)))) {
+                            self.recording = Some(path);
+                            self.recording_error = None;
+                        } else {
+                            self.recording_error = Some("the simulation did not take the recording (busy or ended): try again".into());
+                        }
                     }
                     Err(e) => self.recording_error = Some(e.to_string()),
                 }
-            } else if let Some((mut sink, path, _)) = self.recording.take() {
-                use crate::runner::FrameSink;
-                match sink.finish() {
-                    Ok(()) => self.recording_error = Some(format!("saved {} ({} frames): rerun {}", path.display(), sink.frames(), path.display())),
-                    Err(e) => self.recording_error = Some(e.to_string()),
-                }
+            } else if let Some(path) = self.recording.take() {
+                self.sim.send(Command::DetachAll);
+                self.recording_error = Some(format!("saved {p}: rerun {p}", p = path.display()));
             }
         }
-        if let Some((sink, path, _)) = &self.recording {
-            ui.label(format!("recording {} ({} frames)", path.display(), sink.frames()));
+        if let Some(path) = &self.recording {
+            ui.label(format!("recording {}", path.display()));
         }
         if let Some(e) = &self.recording_error {
             ui.label(e);
@@ -211,7 +204,12 @@ impl AppState {
     }
 
     fn open(&mut self, path: PathBuf) {
+        // the old thread ends as its handle drops, and finishes its recording with it
         self.sim = spawn(&path, self.threads, self.backend, self.device.clone());
+        #[cfg(feature = "rerun")]
+        if let Some(p) = self.recording.take() {
+            self.recording_error = Some(format!("saved {p}: rerun {p}", p = p.display()));
+        }
         self.scene_path = path;
         self.latest = self.sim.latest();
         self.controls = None;
@@ -350,9 +348,8 @@ impl AppState {
         ui.heading("Simulation");
         let driven = s.operating_point.is_some_and(|o| o.omega.is_some());
         let stage = match s.stage {
-            Stage::Filling => "filling under gravity",
-            Stage::Spinning if driven => "shaft spinning",
-            Stage::Spinning => "running (filled)",
+            Stage::Steady | Stage::RampingUp if !driven => "running (filled)",
+            stage => stage.describe(),
         };
         egui::Grid::new("readouts").num_columns(2).show(ui, |ui| {
             let frame = ui.ctx().input(|i| i.stable_dt);

@@ -170,47 +170,8 @@ pub fn wall_wireframe(wall: &WallView, z_top: f64, out: &mut Vec<LineInstance>) 
     let carried = wall.on_container;
     let to_world = |p: DVec3| (wall.rotation * p + wall.translation).as_vec3();
     let seg = |a: DVec3, b: DVec3, out: &mut Vec<LineInstance>| out.push(line(to_world(a), to_world(b), 1.5, carried, colour));
-    match &wall.shape {
-        WallShape::Bowl(b) => {
-            let profile = b.profile(12, z_top);
-            let around = 48;
-            let at = |(r, z): (f64, f64), k: usize| {
-                let phi = std::f64::consts::TAU * k as f64 / around as f64;
-                DVec3::new(r * phi.cos(), r * phi.sin(), z)
-            };
-            for k in (0..around).step_by(4) {
-                for w in profile.windows(2) {
-                    seg(at(w[0], k), at(w[1], k), out);
-                }
-            }
-            for &pt in profile.iter().skip(1).step_by(2).chain([profile[0], profile[profile.len() - 1]].iter()) {
-                for k in 0..around {
-                    seg(at(pt, k), at(pt, k + 1), out);
-                }
-            }
-        }
-        WallShape::Plane(p) => {
-            let n = p.normal.normalize();
-            let u = n.any_orthonormal_vector();
-            let v = n.cross(u);
-            let half = 0.3;
-            for k in 0..=6 {
-                let s = -half + 2.0 * half * k as f64 / 6.0;
-                seg(p.point + u * s - v * half, p.point + u * s + v * half, out);
-                seg(p.point + v * s - u * half, p.point + v * s + u * half, out);
-            }
-        }
-        WallShape::Mesh(m) => {
-            // every edge once; a huge mesh is thinned to keep the frame cheap
-            let mut edges: Vec<(u32, u32)> =
-                m.triangles.iter().flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]).map(|(a, b)| (a.min(b), a.max(b))).collect();
-            edges.sort_unstable();
-            edges.dedup();
-            let stride = edges.len().div_ceil(20_000).max(1);
-            for &(a, b) in edges.iter().step_by(stride) {
-                seg(m.vertices[a as usize], m.vertices[b as usize], out);
-            }
-        }
+    for (a, b) in wall.shape.wireframe(z_top) {
+        seg(a, b, out);
     }
 }
 

@@ -1,6 +1,6 @@
 //! Materials and the per-material-pair parameter table.
 //!
-//! Mixing rules (DESIGN.md; Chung & Ooi 2011, Granular Matter 13:643; LIGGGHTS `normal_model_hertz`):
+//! Mixing rules (docs/physics.md; Chung & Ooi 2011, Granular Matter 13:643; LIGGGHTS `normal_model_hertz`):
 //! `1/E* = (1-nu_i^2)/E_i + (1-nu_j^2)/E_j`, `1/G* = 2(2-nu_i)(1+nu_i)/E_i + 2(2-nu_j)(1+nu_j)/E_j`.
 //! Damping from restitution `e`: `beta = ln e / sqrt(ln^2 e + pi^2)` (beta = -1 at e = 0, the limit).
 //! R* and m* depend on the particles' radii and masses and are formed per contact (two divisions); all that
@@ -24,8 +24,8 @@ pub struct Material {
     pub friction: f64,
     /// Rolling friction coefficient mu_r [-] (torque = mu_r R* |F_n|).
     pub rolling_friction: f64,
-    /// Archard wear coefficient k [-] and hardness H [Pa] of a surface of this material, when given.
-    pub wear: Option<(f64, f64)>,
+    /// How a surface of this material wears, when given.
+    pub wear: Option<crate::surface::WearModel>,
 }
 
 impl Material {

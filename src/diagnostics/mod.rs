@@ -2,7 +2,7 @@
 //!
 //! Rayleigh time (Li et al. 2005; as in LIGGGHTS `check/timestep/gran`):
 //! `t_R = pi R sqrt(rho / G) / (0.1631 nu + 0.8766)`.
-//! Hertz contact duration at impact speed v (Johnson 1985, eq. 11.24; DESIGN.md):
+//! Hertz contact duration at impact speed v (Johnson 1985, eq. 11.24; docs/physics.md):
 //! `t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5)`. A linear spring of stiffness k: `t_c = pi sqrt(m*/k)`.
 
 use std::f64::consts::PI;

@@ -99,7 +99,16 @@ impl ContactBuf {
     }
 }
 
-/// The shape of a wall.
+/// FNV-1a, 64 bit, over a stream of 64-bit words (each as its 8 little-endian bytes), in hex: a record of
+/// exact bits (a mesh's, a scene's particles') that a changed bit changes.
+pub fn fnv1a_words(words: impl Iterator<Item = u64>) -> String {
+    let h = words.fold(0xcbf2_9ce4_8422_2325u64, |h, w| w.to_le_bytes().iter().fold(h, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)));
+    format!("{h:016x}")
+}
+
+/// The shape of a wall. What each shape is to the CPU engine and the views (its contacts, its meshes
+/// for display, its outline, its description) is dispatched here alone; a new shape extends these
+/// methods (and the GPU backend's kernels, `gpu::upload`).
 #[derive(Debug, Clone)]
 pub enum WallShape {
     Plane(Plane),
@@ -155,6 +164,78 @@ impl WallShape {
                     }
                 }
                 (verts, tris)
+            }
+        }
+    }
+
+    /// Line segments that outline the wall for a wireframe view, wall frame: a bowl's profile every
+    /// 30 deg and its rims, a plane's 0.6 m grid, every edge of a mesh once (a huge mesh thinned to about
+    /// 20 000 of them, so that a frame stays cheap). `z_top` bounds an open bowl.
+    pub fn wireframe(&self, z_top: f64) -> Vec<(DVec3, DVec3)> {
+        let mut out = Vec::new();
+        match self {
+            WallShape::Bowl(b) => {
+                let profile = b.profile(12, z_top);
+                let around = 48;
+                let at = |(r, z): (f64, f64), k: usize| {
+                    let phi = std::f64::consts::TAU * k as f64 / around as f64;
+                    DVec3::new(r * phi.cos(), r * phi.sin(), z)
+                };
+                for k in (0..around).step_by(4) {
+                    for w in profile.windows(2) {
+                        out.push((at(w[0], k), at(w[1], k)));
+                    }
+                }
+                for &pt in profile.iter().skip(1).step_by(2).chain([profile[0], profile[profile.len() - 1]].iter()) {
+                    for k in 0..around {
+                        out.push((at(pt, k), at(pt, k + 1)));
+                    }
+                }
+            }
+            WallShape::Plane(p) => {
+                let n = p.normal.normalize();
+                let u = n.any_orthonormal_vector();
+                let v = n.cross(u);
+                let half = 0.3;
+                for k in 0..=6 {
+                    let s = -half + 2.0 * half * k as f64 / 6.0;
+                    out.push((p.point + u * s - v * half, p.point + u * s + v * half));
+                    out.push((p.point + v * s - u * half, p.point + v * s + u * half));
+                }
+            }
+            WallShape::Mesh(m) => {
+                let mut edges: Vec<(u32, u32)> =
+                    m.triangles.iter().flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]).map(|(a, b)| (a.min(b), a.max(b))).collect();
+                edges.sort_unstable();
+                edges.dedup();
+                let stride = edges.len().div_ceil(20_000).max(1);
+                out.extend(edges.iter().step_by(stride).map(|&(a, b)| (m.vertices[a as usize], m.vertices[b as usize])));
+            }
+        }
+        out
+    }
+
+    /// The height a view draws an open wall up to by default [m, wall frame]: a bowl's walls one trough
+    /// width above its bend (a plane or a mesh has its own extent).
+    pub fn default_top(&self) -> f64 {
+        match self {
+            WallShape::Bowl(b) => b.bend_z() + 2.0 * b.half_width(),
+            _ => 0.0,
+        }
+    }
+
+    /// What the shape is, for a run's resolved scene: an analytic wall's parameters, a mesh's counts and
+    /// the FNV-1a hash of its vertices' bits and its triangles (two runs read the same mesh or not).
+    pub fn describe(&self) -> serde_json::Value {
+        use serde_json::json;
+        let value = |v: DVec3| json!(v.to_array());
+        match self {
+            WallShape::Plane(p) => json!({ "plane": { "point": value(p.point), "normal": value(p.normal) } }),
+            WallShape::Bowl(b) => json!({ "bowl": { "inner_radius": b.inner_radius, "outer_radius": b.outer_radius, "floor_z": b.floor_z } }),
+            WallShape::Mesh(m) => {
+                let verts = m.vertices.iter().flat_map(|v| v.to_array().map(f64::to_bits));
+                let tris = m.triangles.iter().flat_map(|t| t.map(u64::from));
+                json!({ "mesh": { "vertices": m.vertices.len(), "triangles": m.triangles.len(), "fnv1a": fnv1a_words(verts.chain(tris)) } })
             }
         }
     }

@@ -52,56 +52,24 @@ pub fn particles_vtp(world: &World) -> String {
     s
 }
 
-/// Triangles of every wall in the world frame.
+/// Triangles of every wall in the world frame (each shape's display mesh; a bowl drawn up to one trough
+/// width above its bend).
 pub fn wall_triangles(world: &World) -> (Vec<DVec3>, Vec<[usize; 3]>) {
     let mut pts = Vec::new();
     let mut tris = Vec::new();
     for w in &world.walls {
-        let to_world = |x: DVec3| w.state.translation + w.state.rotation * x;
+        let to_world = |x: [f32; 3]| w.state.translation + w.state.rotation * glam::Vec3::from_array(x).as_dvec3();
         let base = pts.len();
-        match &w.shape {
-            WallShape::Mesh(m) => {
-                pts.extend(m.vertices.iter().map(|v| to_world(*v)));
-                tris.extend(m.triangles.iter().map(|t| t.map(|k| base + k as usize)));
+        let (verts, faces) = match &w.shape {
+            // a mesh's own vertices, in double precision
+            WallShape::Mesh(m) => (m.vertices.iter().map(|v| w.state.translation + w.state.rotation * *v).collect(), m.triangles.clone()),
+            shape => {
+                let (v, f) = shape.display_mesh(shape.default_top());
+                (v.into_iter().map(to_world).collect::<Vec<_>>(), f)
             }
-            WallShape::Plane(p) => {
-                let u = p.normal.any_orthonormal_vector();
-                let v = p.normal.cross(u);
-                let h = 0.5;
-                for (a, b) in [(-h, -h), (h, -h), (h, h), (-h, h)] {
-                    pts.push(to_world(p.point + u * a + v * b));
-                }
-                tris.push([base, base + 1, base + 2]);
-                tris.push([base, base + 2, base + 3]);
-            }
-            WallShape::Bowl(b) => {
-                // the U profile in (r, z): column from the top down, half circle, outer wall up; the walls
-                // drawn up to one trough width above the bend
-                let (a, rc, zb) = (b.half_width(), b.centre_radius(), b.bend_z());
-                let top = zb + 2.0 * a;
-                let mut profile = vec![(b.inner_radius, top)];
-                for k in 0..=24 {
-                    let th = std::f64::consts::PI * (1.0 + k as f64 / 24.0);
-                    profile.push((rc + a * th.cos(), zb + a * th.sin()));
-                }
-                profile.push((b.outer_radius, top));
-                let m = 72;
-                for k in 0..m {
-                    let ph = std::f64::consts::TAU * k as f64 / m as f64;
-                    for &(r, z) in &profile {
-                        pts.push(to_world(DVec3::new(r * ph.cos(), r * ph.sin(), z)));
-                    }
-                }
-                let np = profile.len();
-                for k in 0..m {
-                    let (c0, c1) = (base + k * np, base + ((k + 1) % m) * np);
-                    for j in 0..np - 1 {
-                        tris.push([c0 + j, c1 + j, c1 + j + 1]);
-                        tris.push([c0 + j, c1 + j + 1, c0 + j + 1]);
-                    }
-                }
-            }
-        }
+        };
+        pts.extend(verts);
+        tris.extend(faces.iter().map(|t| t.map(|k| base + k as usize)));
     }
     (pts, tris)
 }
@@ -153,7 +121,7 @@ pub fn surface_vtp(
     to_world: impl Fn(DVec3) -> DVec3,
     cells: &[crate::surface::CellTotals],
     seconds: f64,
-    wear: Option<(f64, f64)>,
+    wear: Option<crate::surface::WearModel>,
 ) -> String {
     let areas: Vec<f64> = (0..mesh.triangles.len()).map(|t| mesh.triangle_area(t)).collect();
     let mut s = String::new();
@@ -175,8 +143,8 @@ pub fn surface_vtp(
     field(&mut s, "sliding_work", &|k| cells[k].sliding_work);
     field(&mut s, "max_normal_force", &|k| cells[k].max_normal_force);
     field(&mut s, "mean_pressure", &|k| if seconds > 0.0 { cells[k].normal_impulse / areas[k] / seconds } else { 0.0 });
-    if let Some((kw, h)) = wear {
-        field(&mut s, "wear_volume", &|k| kw / h * cells[k].load_sliding_distance);
+    if let Some(w) = wear {
+        field(&mut s, "wear_volume", &|k| w.volume(&cells[k]));
     }
     field(&mut s, "impact_energy_per_area", &|k| cells[k].impact_energy / areas[k]);
     field(&mut s, "sliding_work_per_area", &|k| cells[k].sliding_work / areas[k]);
@@ -189,7 +157,13 @@ pub fn surface_vtp(
 
 /// Writes every accounted mesh surface of `world`: `dir/surfaces/NAME.vtp` in the bowl frame (the wall's
 /// own), or with `frame = Some(index)` the frame's `dir/vtk/NAME_NNNNNN.vtp` in the world pose.
-pub fn write_surfaces(dir: &Path, world: &World, accounts: &crate::surface::SurfaceAccounts, wear: &[Option<(f64, f64)>], frame: Option<usize>) -> Result<()> {
+pub fn write_surfaces(
+    dir: &Path,
+    world: &World,
+    accounts: &crate::surface::SurfaceAccounts,
+    wear: &[Option<crate::surface::WearModel>],
+    frame: Option<usize>,
+) -> Result<()> {
     let sub = dir.join(if frame.is_some() { "vtk" } else { "surfaces" });
     std::fs::create_dir_all(&sub).map_err(|source| Error::Output { path: sub.clone(), source })?;
     for (k, w) in world.walls.iter().enumerate() {

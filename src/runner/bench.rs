@@ -1,4 +1,4 @@
-//! `vibrobowl bench`: the LIGGGHTS reference scene (shared/peers/liggghts-bench), a dense bed in an open
+//! `vibrobowl bench`: the LIGGGHTS reference scene (benches/liggghts-bench), a dense bed in an open
 //! box shaken vertically, z = A sin(omega t), timed after a settle and a warm-up, in particle-steps per
 //! second.
 //!
@@ -669,4 +669,43 @@ mod tests {
             None => assert_eq!(std::thread::available_parallelism().map_or(1, |c| c.get()), 1),
         }
     }
+}
+
+/// `vibrobowl bench --slider`: a slider's change of operating point in the app, timed both ways, `repeats`
+/// times each, interleaved, medians printed: the preset read again (its text read and parsed, its mesh
+/// files read: how the app changed it before) and the scene's stored schema edited (how it does now). Both
+/// give the same scene (the same time step, checked).
+pub fn slider(path: &std::path::Path, repeats: usize) -> Result<()> {
+    let scene = Scene::load(path, &[])?;
+    let origin = path.display().to_string();
+    let dir = path.parent().unwrap_or(std::path::Path::new(""));
+    let first = crate::scene::OperatingPoint::of(&scene);
+    let (mut reread, mut stored) = (Vec::new(), Vec::new());
+    for k in 0..repeats.max(1) {
+        let op = crate::scene::OperatingPoint { phase_deg: first.phase_deg.map(|p| p + 1.0 + k as f64), friction_media: first.friction_media + 0.01, ..first };
+        let t = Instant::now();
+        let text = crate::io::read_text(path)?;
+        let a = Scene::from_toml_edited(&text, &origin, dir, &[], |raw| op.apply(raw))?;
+        reread.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        let b = scene.with_operating_point(&op)?;
+        stored.push(t.elapsed().as_secs_f64());
+        if a.time_step.dt != b.time_step.dt || a.pairs.get(0, 0).friction != b.pairs.get(0, 0).friction {
+            return Err(crate::error::Error::invalid("bench --slider", origin, "the two ways gave different scenes", "report this with the scene"));
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (r, s) = (median(&mut reread), median(&mut stored));
+    println!(
+        "bench slider scene={origin} repeats={} preset_reread_ms={:.3} stored_schema_ms={:.3} ratio={:.1} mesh_file_reads={}",
+        reread.len(),
+        r * 1e3,
+        s * 1e3,
+        r / s,
+        scene.mesh_file_reads()
+    );
+    Ok(())
 }

@@ -289,6 +289,10 @@ pub struct RawMaterial {
     /// Hardness H [Pa] (Vickers, in Pa: HV x 9.807e6).
     #[serde(default)]
     pub hardness: Option<f64>,
+    /// Impact wear instead: Bitter's deformation wear factor eps [J/m^3], the impacts' normal energy that
+    /// removes a unit volume of a surface of this material (wear volume = impact energy / eps).
+    #[serde(default)]
+    pub impact_wear_energy: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

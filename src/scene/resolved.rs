@@ -6,29 +6,11 @@
 //! element by element: a summary stays readable and a changed vertex still changes the record.
 
 use super::Scene;
-use crate::geometry::WallShape;
+use crate::geometry::fnv1a_words as fnv_words;
 use serde_json::{Value, json};
-
-/// FNV-1a, 64 bit, over a stream of 64-bit words (each as its 8 little-endian bytes), in hex.
-fn fnv_words(words: impl Iterator<Item = u64>) -> String {
-    let h = words.fold(0xcbf2_9ce4_8422_2325u64, |h, w| w.to_le_bytes().iter().fold(h, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)));
-    format!("{h:016x}")
-}
 
 fn to_value(v: impl serde::Serialize) -> Value {
     serde_json::to_value(v).unwrap_or(Value::Null)
-}
-
-fn shape(s: &WallShape) -> Value {
-    match s {
-        WallShape::Plane(p) => json!({ "plane": { "point": to_value(p.point), "normal": to_value(p.normal) } }),
-        WallShape::Bowl(b) => json!({ "bowl": { "inner_radius": b.inner_radius, "outer_radius": b.outer_radius, "floor_z": b.floor_z } }),
-        WallShape::Mesh(m) => {
-            let verts = m.vertices.iter().flat_map(|v| v.to_array().map(f64::to_bits));
-            let tris = m.triangles.iter().flat_map(|t| t.map(u64::from));
-            json!({ "mesh": { "vertices": m.vertices.len(), "triangles": m.triangles.len(), "fnv1a": fnv_words(verts.chain(tris)) } })
-        }
-    }
 }
 
 impl Scene {
@@ -39,7 +21,7 @@ impl Scene {
             .iter()
             .map(|w| {
                 json!({
-                    "name": w.name, "kind": w.kind, "material": w.material, "shape": shape(&w.shape),
+                    "name": w.name, "kind": w.kind, "material": w.material, "shape": w.shape.describe(),
                     "rotation": to_value(w.state.rotation), "translation": to_value(w.state.translation),
                     "motion": to_value(w.state.motion),
                 })

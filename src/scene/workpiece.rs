@@ -14,7 +14,6 @@ use crate::geometry::Wall;
 use crate::geometry::{TriangleMesh, WallShape};
 use crate::world::body::FreeBody;
 use glam::{DQuat, DVec3};
-use std::path::Path;
 use std::sync::Arc;
 
 /// A part as its wall, and its rigid body when it is free.
@@ -26,7 +25,7 @@ pub(super) struct Part {
 /// The parts, checked against the scene's other walls (`walls`, at rest); `density` of each material.
 pub(super) fn build(
     raw: &[RawWorkpiece],
-    base_dir: &Path,
+    files: &super::walls::MeshFiles,
     margin: f64,
     walls: &[Wall],
     material_id: &dyn Fn(&str, &str) -> Result<u16>,
@@ -90,11 +89,10 @@ pub(super) fn build(
         let [ax, ay, az] = vec3(&key("orientation_deg"), w.orientation_deg.unwrap_or([0.0; 3]))?.to_array().map(f64::to_radians);
         // x first, then y, then z, about the bowl frame's fixed axes
         let turn = DQuat::from_rotation_z(az) * DQuat::from_rotation_y(ay) * DQuat::from_rotation_x(ax);
-        let path = base_dir.join(&w.file);
+        let path = files.path(&w.file);
         let fix = "give the path (relative to the scene file) of a valid STL file without degenerate triangles";
-        let read =
-            TriangleMesh::from_stl(&path, scale, margin).map_err(|e| Error::invalid(key("file"), format!("\"{}\"", path.display()), e.to_string(), fix))?;
-        let vertices = read.vertices.iter().map(|v| turn * *v + position).collect();
+        let read = files.read(&path, scale, margin).map_err(|e| Error::invalid(key("file"), format!("\"{}\"", path.display()), e.to_string(), fix))?;
+        let vertices = read.vertices.iter().map(|v| turn.mul_vec3(*v) + position).collect();
         let mesh = TriangleMesh::new(vertices, read.triangles.clone(), margin)
             .map_err(|e| Error::invalid(key("file"), format!("\"{}\"", path.display()), e.to_string(), fix))?;
         if let Some(wall) = wall_behind(&mesh, walls) {

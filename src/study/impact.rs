@@ -1,5 +1,5 @@
 //! Single impacts of Chung & Ooi (2011), Granular Matter 13:643 (tests 1, 2 and 3, as collected in
-//! shared/DESIGN.md): the scenes, their analytic Hertz values, and the measurement of a simulated impact
+//! docs/physics.md): the scenes, their analytic Hertz values, and the measurement of a simulated impact
 //! (duration with crossing times interpolated in the step, peak force, peak overlap, rebound speed).
 //! Shared by tests/impact.rs and the convergence study.
 

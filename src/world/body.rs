@@ -4,7 +4,7 @@
 //! mesh file's), placed each step at the body's pose. The media touch it as any mesh wall (so its surface
 //! is accounted the same way) and their reaction on that wall, force and moment about the centre of mass,
 //! loads the body. The part touches the other walls (the bowl, planes, meshes) at its vertices, each
-//! rounded to `corner_radius`: Hertz normal force with the restitution damping of DESIGN.md for the pair
+//! rounded to `corner_radius`: Hertz normal force with the restitution damping of docs/physics.md for the pair
 //! (R* = the corner radius, m* = the part's mass), and Coulomb friction regularised below a slip speed of
 //! [`SLIP_REGULARISATION`] (F_t = -mu F_n v_t / max(|v_t|, v_reg): full Coulomb friction when it slides,
 //! no history to keep). Those contacts act back on the walls they touch (a carried wall passes them on to
