@@ -208,85 +208,8 @@ fn main() -> ExitCode {
             eprintln!("error: --threads {threads}: at most 256 worker threads\n  fix: use the number of cores, e.g. --threads 2");
             return ExitCode::FAILURE;
         }
-        Some(Command::Run {
-            scene,
-            headless,
-            out,
-            duration,
-            threads,
-            backend,
-            set,
-            quiet,
-            overwrite,
-            start_from,
-            resettle,
-            checkpoint_every,
-            resume,
-            vtk_every,
-            rerun,
-            rerun_every,
-            rerun_every_steps,
-            rerun_contacts,
-        }) => {
-            if !headless {
-                #[cfg(feature = "gui")]
-                return open_app(Some(scene), threads, backend, None);
-                #[cfg(not(feature = "gui"))]
-                eprintln!("note: no app in this build (feature `gui`); running headless");
-            }
-            Scene::load(&scene, &set).and_then(|s| {
-                for (name, v) in [("--checkpoint-every", checkpoint_every), ("--vtk-every", vtk_every), ("--duration", duration)] {
-                    if let Some(x) = v.filter(|x| !(x.is_finite() && *x > 0.0)) {
-                        return Err(vibrobowl::Error::invalid(name, x, "must be a positive number of seconds", "give e.g. 0.1"));
-                    }
-                }
-                if !(rerun_every.is_finite() && rerun_every > 0.0) {
-                    return Err(vibrobowl::Error::invalid("--rerun-every", rerun_every, "must be a positive number of seconds", "give e.g. 0.0333"));
-                }
-                let opts = RunOptions {
-                    out_dir: out.clone(),
-                    overwrite,
-                    duration,
-                    threads: threads.max(1),
-                    progress: !quiet,
-                    start_from,
-                    resettle,
-                    checkpoint_every,
-                    resume,
-                    vtk_every,
-                    backend,
-                };
-                // Ctrl-C stops between steps with the outputs (and a recording) complete; twice, at once
-                let _ = ctrlc::set_handler(|| {
-                    if runner::INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) {
-                        std::process::exit(130);
-                    }
-                });
-                let interval = match rerun_every_steps {
-                    Some(0) => return Err(vibrobowl::Error::invalid("--rerun-every-steps", 0, "must be at least 1", "give e.g. 100")),
-                    Some(k) => k as f64 * s.time_step.dt,
-                    None => rerun_every,
-                };
-                let contacts: runner::live::NetworkThreshold = rerun_contacts.parse()?;
-                let sinks = match rerun.as_deref() {
-                    None => Vec::new(),
-                    Some(target) => vec![rerun_sink(target, &s.name, interval, contacts)?],
-                };
-                runner::run_headless_with(&s, &opts, sinks).map(|sum| {
-                    println!(
-                        "{}: {} particles, {} steps of {:.3e} s, {:.3} s simulated in {:.2} s wall, {:.3e} particle-steps/s; output in {}",
-                        sum.status,
-                        sum.particles,
-                        sum.steps,
-                        sum.dt,
-                        sum.sim_time,
-                        sum.wall_seconds,
-                        sum.particle_steps_per_second,
-                        out.display()
-                    )
-                })
-            })
-        }
+        Some(Command::Run { headless: false, scene, threads, backend, .. }) if cfg!(feature = "gui") => return open_app(Some(scene), threads, backend, None),
+        Some(run @ Command::Run { .. }) => run_command(run),
         Some(Command::Study { study }) => run_study(study),
         Some(Command::Sweep { action, file, out, workers, slurm, dry_run }) => run_sweep(action, file, out, workers, slurm, dry_run),
         Some(Command::Bench { slider: true, scene, repeats, .. }) => {
@@ -328,4 +251,86 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// `vibrobowl run SCENE --headless ...` (without the app in this build, `run` without `--headless` too).
+fn run_command(run: Command) -> vibrobowl::Result<()> {
+    let Command::Run {
+        scene,
+        headless,
+        out,
+        duration,
+        threads,
+        backend,
+        set,
+        quiet,
+        overwrite,
+        start_from,
+        resettle,
+        checkpoint_every,
+        resume,
+        vtk_every,
+        rerun,
+        rerun_every,
+        rerun_every_steps,
+        rerun_contacts,
+    } = run
+    else {
+        unreachable!("called with a run command")
+    };
+    if !headless {
+        eprintln!("note: no app in this build (feature `gui`); running headless");
+    }
+    Scene::load(&scene, &set).and_then(|s| {
+        for (name, v) in [("--checkpoint-every", checkpoint_every), ("--vtk-every", vtk_every), ("--duration", duration)] {
+            if let Some(x) = v.filter(|x| !(x.is_finite() && *x > 0.0)) {
+                return Err(vibrobowl::Error::invalid(name, x, "must be a positive number of seconds", "give e.g. 0.1"));
+            }
+        }
+        if !(rerun_every.is_finite() && rerun_every > 0.0) {
+            return Err(vibrobowl::Error::invalid("--rerun-every", rerun_every, "must be a positive number of seconds", "give e.g. 0.0333"));
+        }
+        let opts = RunOptions {
+            out_dir: out.clone(),
+            overwrite,
+            duration,
+            threads: threads.max(1),
+            progress: !quiet,
+            start_from,
+            resettle,
+            checkpoint_every,
+            resume,
+            vtk_every,
+            backend,
+        };
+        // Ctrl-C stops between steps with the outputs (and a recording) complete; twice, at once
+        let _ = ctrlc::set_handler(|| {
+            if runner::INTERRUPTED.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                std::process::exit(130);
+            }
+        });
+        let interval = match rerun_every_steps {
+            Some(0) => return Err(vibrobowl::Error::invalid("--rerun-every-steps", 0, "must be at least 1", "give e.g. 100")),
+            Some(k) => k as f64 * s.time_step.dt,
+            None => rerun_every,
+        };
+        let contacts: runner::live::NetworkThreshold = rerun_contacts.parse()?;
+        let sinks = match rerun.as_deref() {
+            None => Vec::new(),
+            Some(target) => vec![rerun_sink(target, &s.name, interval, contacts)?],
+        };
+        runner::run_headless_with(&s, &opts, sinks).map(|sum| {
+            println!(
+                "{}: {} particles, {} steps of {:.3e} s, {:.3} s simulated in {:.2} s wall, {:.3e} particle-steps/s; output in {}",
+                sum.status,
+                sum.particles,
+                sum.steps,
+                sum.dt,
+                sum.sim_time,
+                sum.wall_seconds,
+                sum.particle_steps_per_second,
+                out.display()
+            )
+        })
+    })
 }

@@ -198,6 +198,22 @@ mode = "fixtured"
     let summary = vibrobowl::surface::SurfaceSummary::of(&infos[1], &acc1.walls[1], acc1.seconds);
     assert_eq!(summary.name, "ring");
     assert!(summary.wear_volume_m3.unwrap() > 0.0);
+    // the material's wear model reads its own total: Archard's k/H times the load x slip, or with impact
+    // wear the normal impact energy over eps (the same accounts)
+    // (the summary sums the cells itself: the same sum to round-off)
+    let close = |a: Option<f64>, b: f64| a.is_some_and(|a| (a - b).abs() <= 1e-12 * b.abs());
+    assert!(close(summary.wear_volume_m3, 1e-4 / 2e9 * ring.load_sliding_distance), "{:?}", summary.wear_volume_m3);
+    let impact = scene
+        .edited(|raw| {
+            let steel = &mut raw.materials[1];
+            (steel.wear_coefficient, steel.hardness, steel.impact_wear_energy) = (None, None, Some(1e9));
+            Ok(())
+        })
+        .unwrap();
+    let info = &impact.surface_infos()[1];
+    assert_eq!(info.wear, Some(vibrobowl::surface::WearModel::ImpactDeformation { energy_per_volume_j_m3: 1e9 }));
+    let by_impact = vibrobowl::surface::SurfaceSummary::of(info, &acc1.walls[1], acc1.seconds);
+    assert!(close(by_impact.wear_volume_m3, ring.impact_energy / 1e9), "{:?}", by_impact.wear_volume_m3);
     assert!(summary.energy_per_area_cov.unwrap() > 0.0 && summary.low_intensity_area_fraction.unwrap() < 1.0);
 }
 

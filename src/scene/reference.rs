@@ -117,7 +117,7 @@ fn written(ty: &str) -> String {
 
 /// The unit a doc comment names first in brackets (`[m]`, `[N s/m]`), if it is one.
 fn unit(doc: &str) -> String {
-    const UNITS: [&str; 16] = ["m", "s", "kg", "Pa", "deg", "rad/s", "m/s", "m/s^2", "N/m", "N s/m", "kg m^2", "kg/m^3", "N", "-", "J", "rad"];
+    const UNITS: [&str; 17] = ["m", "s", "kg", "Pa", "deg", "rad/s", "m/s", "m/s^2", "N/m", "N s/m", "kg m^2", "kg/m^3", "N", "-", "J", "rad", "J/m^3"];
     let mut rest = doc;
     while let Some(at) = rest.find('[') {
         let after = &rest[at + 1..];
