@@ -237,13 +237,13 @@ fn the_live_thread_on_the_apps_device_hands_out_the_sphere_buffer() {
 fn the_presets_are_built_in_and_a_missing_file_says_not_found() {
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("presets/bowl-small.toml");
-    let scene = vibrobowl::app::scene_source(&missing).scene(None, None).unwrap();
+    let scene = vibrobowl::app::scene_source(&missing).scene().unwrap();
     assert_eq!(scene.name, "small bowl (paper machine, 300 media)");
     let list = vibrobowl::app::list_presets(&missing, &dir.path().join("presets"));
     for name in ["bowl-filled.toml", "bowl-small.toml", "box-settle.toml", "paper-table1.toml", "bowl-small-prescribed.toml"] {
         assert!(list.iter().any(|p| p.file_name().is_some_and(|f| f == name)), "{name} not in {list:?}");
     }
-    let e = vibrobowl::app::scene_source(&dir.path().join("mine.toml")).scene(None, None).unwrap_err().to_string();
+    let e = vibrobowl::app::scene_source(&dir.path().join("mine.toml")).scene().unwrap_err().to_string();
     assert!(e.contains("not found") && e.contains("fix:"), "{e}");
 }
 

@@ -11,8 +11,20 @@ fn measure(text: &str, overlap_of: impl Fn(&dyn vibrobowl::step::Stepper) -> f64
     vibrobowl::study::impact::measure(text, overlap_of).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Tolerance: the 1 %. The integration error at dt = t_c/1000 is far below it (velocity Verlet,
-/// error O(dt^2)); the published values are given to 3-4 digits, so they are checked to 0.5 %.
+/// Tolerances. The published values are given to 3-4 digits: Hertz theory must meet each to half a unit
+/// of its last digit (measured: 2.9e-4, 9.8e-4 and 4.1e-4 of 4.7e-4, 1.2e-3 and 1.8e-3 here). The
+/// simulation meets Hertz to 1e-5: velocity Verlet's error at dt = t_c/1000 is of order (dt/t_c)^2 = 1e-6
+/// (measured: 5.1e-7 duration, 1.2e-6 force, 8.0e-7 overlap), so a bound ten times that fails on any
+/// error of the law or the integrator that is not round-off.
+const HERTZ: f64 = 1e-5;
+
+/// Whether `x` rounds to the published `value` given to `unit` in its last digit.
+fn published(x: f64, value: f64, unit: f64) -> bool {
+    (x - value).abs() <= 0.5 * unit
+}
+
+/// Chung & Ooi test 1: Hertz theory against the published values, the simulation against Hertz (and an
+/// elastic rebound at the approach speed).
 #[test]
 fn chung_ooi_1_two_glass_spheres() {
     let (r, v, e, nu, rho): (f64, f64, f64, f64, f64) = (0.01, 10.0, 48e9, 0.2, 2800.0);
@@ -23,17 +35,18 @@ fn chung_ooi_1_two_glass_spheres() {
     let f_max = hertz_max_force(m_eff, r_eff, e_star, v_rel);
     let t_c = 2.0 * hertz_duration_integral() * d_max / v_rel;
     // published (Chung & Ooi 2011, test 1)
-    assert!(rel(f_max, 10.70e3) < 5e-3, "{f_max}");
-    assert!(rel(t_c, 40.3e-6) < 5e-3, "{t_c}");
-    assert!(rel(d_max, 274e-6) < 5e-3, "{d_max}");
+    assert!(published(f_max, 10.70e3, 0.01e3), "{f_max}");
+    assert!(published(t_c, 40.3e-6, 0.1e-6), "{t_c}");
+    assert!(published(d_max, 274e-6, 1e-6), "{d_max}");
     let text = two_spheres(r, v, &material("m", e, nu, rho, 1.0, 0.0), t_c / 1000.0, "");
     let got = measure(&text, pair_overlap(r));
-    assert!(rel(got.duration, t_c) < 0.01, "duration {} vs {t_c}", got.duration);
-    assert!(rel(got.peak_force, f_max) < 0.01, "force {} vs {f_max}", got.peak_force);
-    assert!(rel(got.peak_overlap, d_max) < 0.01, "overlap {} vs {d_max}", got.peak_overlap);
+    assert!(rel(got.duration, t_c) < HERTZ, "duration {} vs {t_c}", got.duration);
+    assert!(rel(got.peak_force, f_max) < HERTZ, "force {} vs {f_max}", got.peak_force);
+    assert!(rel(got.peak_overlap, d_max) < HERTZ, "overlap {} vs {d_max}", got.peak_overlap);
     assert!(rel(got.rebound_speed, v) < 1e-4, "elastic rebound {}", got.rebound_speed);
 }
 
+/// Chung & Ooi test 2, a sphere on a rigid plane, the same two ways.
 #[test]
 fn chung_ooi_2_aluminium_sphere_on_rigid_plane() {
     let (r, v, e, nu, rho): (f64, f64, f64, f64, f64) = (0.1, 0.2, 70e9, 0.3, 2699.0);
@@ -42,14 +55,14 @@ fn chung_ooi_2_aluminium_sphere_on_rigid_plane() {
     let d_max = hertz_max_overlap(m, r, e_star, v);
     let f_max = hertz_max_force(m, r, e_star, v);
     let t_c = 2.0 * hertz_duration_integral() * d_max / v;
-    assert!(rel(f_max, 11.37e3) < 5e-3, "{f_max}");
-    assert!(rel(t_c, 732e-6) < 5e-3, "{t_c}");
-    assert!(rel(d_max, 49.7e-6) < 5e-3, "{d_max}");
+    assert!(published(f_max, 11.37e3, 0.01e3), "{f_max}");
+    assert!(published(t_c, 732e-6, 1e-6), "{t_c}");
+    assert!(published(d_max, 49.7e-6, 0.1e-6), "{d_max}");
     let text = sphere_on_rigid_plane(r, v, &material("m", e, nu, rho, 1.0, 0.0), t_c / 1000.0, "", 1.0);
     let got = measure(&text, move |s| r - pos(s, 0).z);
-    assert!(rel(got.duration, t_c) < 0.01, "duration {} vs {t_c}", got.duration);
-    assert!(rel(got.peak_force, f_max) < 0.01, "force {} vs {f_max}", got.peak_force);
-    assert!(rel(got.peak_overlap, d_max) < 0.01, "overlap {} vs {d_max}", got.peak_overlap);
+    assert!(rel(got.duration, t_c) < HERTZ, "duration {} vs {t_c}", got.duration);
+    assert!(rel(got.peak_force, f_max) < HERTZ, "force {} vs {f_max}", got.peak_force);
+    assert!(rel(got.peak_overlap, d_max) < HERTZ, "overlap {} vs {d_max}", got.peak_overlap);
 }
 
 fn rebound_ratio(e: f64, attractive: bool) -> f64 {

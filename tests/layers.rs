@@ -223,32 +223,18 @@ fn the_folder_and_crate_readers_see_a_use() {
 
 /// Each top-level module and the other top-level modules its code names (`crate::NAME`).
 fn uses() -> BTreeMap<String, BTreeMap<String, String>> {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut out: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
-    let mut stack = vec![src.clone()];
-    while let Some(dir) = stack.pop() {
-        for entry in std::fs::read_dir(&dir).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                stack.push(path);
-                continue;
-            }
-            if path.extension().is_none_or(|e| e != "rs") {
-                continue;
-            }
-            let rel = path.strip_prefix(&src).unwrap();
-            let module = rel.components().next().unwrap().as_os_str().to_string_lossy().trim_end_matches(".rs").to_string();
-            if matches!(module.as_str(), "lib" | "main" | "cli") {
-                continue;
-            }
-            let text = std::fs::read_to_string(&path).unwrap();
-            for (n, line) in text.lines().enumerate() {
-                let code = line.split("//").next().unwrap();
-                for (at, _) in code.match_indices("crate::") {
-                    let name: String = code[at + 7..].chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
-                    if name != module {
-                        out.entry(module.clone()).or_default().entry(name).or_insert_with(|| format!("{}:{}", rel.display(), n + 1));
-                    }
+    for (rel, text) in sources() {
+        let module = top_module(&rel);
+        if matches!(module.as_str(), "lib" | "main" | "cli") {
+            continue;
+        }
+        for (n, line) in text.lines().enumerate() {
+            let code = code(line);
+            for (at, _) in code.match_indices("crate::") {
+                let name: String = code[at + 7..].chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+                if name != module {
+                    out.entry(module.clone()).or_default().entry(name).or_insert_with(|| format!("{}:{}", rel.display(), n + 1));
                 }
             }
         }

@@ -247,3 +247,31 @@ fn the_container_plots_have_twenty_samples_a_shaft_period() {
     let per_period = spin.len() as f64 / (0.2 / period);
     assert!(per_period >= 19.5, "{per_period:.1} samples a shaft period ({} in the spin)", spin.len());
 }
+
+/// The app's record toggle: a Rerun sink attached to the live run (as the app attaches it) records frames
+/// of every sphere on the live run's clock, and closing it leaves a recording that reads back.
+#[test]
+fn a_recording_attached_to_the_live_run_reads_back() {
+    use std::time::Duration;
+    use vibrobowl::rerun_sink::{RerunOptions, RerunSink, RerunTarget};
+    use vibrobowl::runner::live::{AttachedSink, Command, LiveHandle, LiveOptions, SceneSource};
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("live.rrd");
+    let source = SceneSource { base_dir: "presets".into(), ..SceneSource::from_file(Path::new("presets/bowl-small.toml")).unwrap() };
+    let sim = LiveHandle::spawn(source, LiveOptions { autoplay: false, count: Some(40), ..Default::default() });
+    sim.wait_for(Duration::from_secs(60), |s| s.positions.len() == 40).expect("the live run did not start");
+    let sink = RerunSink::new(RerunTarget::Save(rrd.clone()), "live", RerunOptions { interval: 0.01, ..Default::default() }).unwrap();
+    assert!(sim.send(Command::Attach(AttachedSink(Box::new(sink)))));
+    // 0.05 s of the fill at its dt: about five frames 0.01 s apart, taken at the fill's looks
+    let dt = sim.latest().dt;
+    let steps = (0.05 / dt).round() as u64;
+    assert!(sim.send(Command::Step(steps)));
+    sim.wait_for(Duration::from_secs(120), |s| s.step >= steps && !s.running).expect("the live run did not step");
+    assert!(sim.send(Command::DetachAll));
+    let closed =
+        sim.wait_for(Duration::from_secs(60), |s| s.notice.as_deref().is_some_and(|n| n.contains("closed rerun"))).expect("the recording was not closed");
+    assert!(closed.error.is_none(), "{:?}", closed.error);
+    let (paths, media) = read(&rrd);
+    assert!(paths.contains("/world/media"), "{paths:?}");
+    assert!(media.len() >= 4 && media.values().all(|&n| n == 40), "{media:?}");
+}

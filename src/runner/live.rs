@@ -25,7 +25,8 @@ use std::time::{Duration, Instant};
 pub use super::run::Stage;
 pub use crate::scene::OperatingPoint;
 
-/// The preset text a live simulation is built from (kept, so that a change re-reads it).
+/// The preset text a live simulation is built from (read and validated once; a reset after a failed
+/// read tries again).
 #[derive(Debug, Clone)]
 pub struct SceneSource {
     pub text: String,
@@ -53,8 +54,8 @@ impl SceneSource {
         SceneSource { text: String::new(), origin: origin.into(), base_dir: PathBuf::new(), unreadable: Some(why.into()) }
     }
 
-    /// The scene with the operating point and media count applied (`None`: as the preset has them).
-    pub fn scene(&self, op: Option<&OperatingPoint>, count: Option<usize>) -> Result<Scene> {
+    /// The preset read and validated.
+    pub fn scene(&self) -> Result<Scene> {
         if let Some(why) = &self.unreadable {
             return Err(Error::Unreadable {
                 path: PathBuf::from(&self.origin),
@@ -62,18 +63,7 @@ impl SceneSource {
                 fix: "give a preset file that exists, or pick a built-in preset from the menu".into(),
             });
         }
-        Scene::from_toml_edited(&self.text, &self.origin, &self.base_dir, &[], |raw| {
-            if let Some(op) = op {
-                op.apply(raw)?;
-            }
-            if let Some(n) = count {
-                raw.fill
-                    .as_mut()
-                    .ok_or_else(|| Error::invalid("fill.count", n, "this scene has no [fill] to refill", "pick a preset with a [fill] table"))?
-                    .count = n;
-            }
-            Ok(())
-        })
+        Scene::from_toml(&self.text, &self.origin, &self.base_dir, &[])
     }
 }
 
@@ -291,7 +281,7 @@ impl LiveSim {
     /// The scene at the operating point and media count asked for, from the preset read once.
     fn scene(&mut self) -> Result<Scene> {
         if self.base.is_none() {
-            self.base = Some(self.source.scene(None, None)?);
+            self.base = Some(self.source.scene()?);
         }
         let (op, count) = (self.op, self.count);
         let base = self.base.as_ref().expect("read above");
@@ -300,10 +290,8 @@ impl LiveSim {
                 op.apply(raw)?;
             }
             if let Some(n) = count {
-                raw.fill
-                    .as_mut()
-                    .ok_or_else(|| Error::invalid("fill.count", n, "this scene has no [fill] to refill", "pick a preset with a [fill] table"))?
-                    .count = n;
+                let fill = raw.fill.as_mut();
+                fill.ok_or_else(|| Error::invalid("fill.count", n, "this scene has no [fill] to refill", "pick a preset with a [fill] table"))?.count = n;
             }
             Ok(())
         })
