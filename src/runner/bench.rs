@@ -645,32 +645,6 @@ pub fn run(opts: &BenchOptions) -> Result<()> {
     Ok(())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Linux's /proc/stat has had the steal figure since 2.6.11 (proc(5)); a count of CPU time since boot
-    /// never decreases.
-    #[cfg(target_os = "linux")]
-    #[test]
-    fn host_steal_is_read_and_never_decreases() {
-        let a = host_steal_seconds().expect("a steal figure in /proc/stat");
-        let b = host_steal_seconds().expect("a steal figure in /proc/stat");
-        assert!(a >= 0.0 && b >= a, "{a} then {b}");
-    }
-
-    /// A cache line's round trip between two cores is tens to hundreds of nanoseconds on any machine of
-    /// this century (here 70-90 ns near, ~450 ns far, docs/performance.md); far below a millisecond even where
-    /// the two threads share one core and hand over by yielding.
-    #[test]
-    fn core_round_trip_is_a_plausible_time() {
-        match core_round_trip() {
-            Some(t) => assert!(t > 1e-9 && t < 1e-3, "{t} s"),
-            None => assert_eq!(std::thread::available_parallelism().map_or(1, |c| c.get()), 1),
-        }
-    }
-}
-
 /// `vibrobowl bench --slider`: a slider's change of operating point in the app, timed both ways, `repeats`
 /// times each, interleaved, medians printed: the preset read again (its text read and parsed, its mesh
 /// files read: how the app changed it before) and the scene's stored schema edited (how it does now). Both
@@ -708,4 +682,30 @@ pub fn slider(path: &std::path::Path, repeats: usize) -> Result<()> {
         scene.mesh_file_reads()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Linux's /proc/stat has had the steal figure since 2.6.11 (proc(5)); a count of CPU time since boot
+    /// never decreases.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn host_steal_is_read_and_never_decreases() {
+        let a = host_steal_seconds().expect("a steal figure in /proc/stat");
+        let b = host_steal_seconds().expect("a steal figure in /proc/stat");
+        assert!(a >= 0.0 && b >= a, "{a} then {b}");
+    }
+
+    /// A cache line's round trip between two cores is tens to hundreds of nanoseconds on any machine of
+    /// this century (here 70-90 ns near, ~450 ns far, docs/performance.md); far below a millisecond even where
+    /// the two threads share one core and hand over by yielding.
+    #[test]
+    fn core_round_trip_is_a_plausible_time() {
+        match core_round_trip() {
+            Some(t) => assert!(t > 1e-9 && t < 1e-3, "{t} s"),
+            None => assert_eq!(std::thread::available_parallelism().map_or(1, |c| c.get()), 1),
+        }
+    }
 }

@@ -414,7 +414,7 @@ impl Run {
         let Some(s) = self.spin else { return };
         let done = self.step() - s.first_step;
         let last = s.steps == Some(done);
-        at.sample = done % self.sample_every == 0 || last;
+        at.sample = done.is_multiple_of(self.sample_every) || last;
         if at.sample && self.keep_periods && self.moving() {
             let m = self.machine_sample();
             self.periods.push(m.t, m.shaft, &m.coords, m.flow.circulation, m.flow.rollover);
