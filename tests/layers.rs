@@ -64,7 +64,7 @@ const SUBLAYERS: &[(&str, &[&str])] = &[
     ),
     ("step", &["build", "pairs", "pass", "rebuild", "stepper", "walls"]),
     ("study", &["plot", "impact", "convergence", "stability"]),
-    ("sweep", &["slurm"]),
+    ("sweep", &["slurm", "results"]),
     ("world", &["body"]),
 ];
 
