@@ -18,6 +18,17 @@ fn measure(text: &str, overlap_of: impl Fn(&dyn vibrobowl::step::Stepper) -> f64
 /// error of the law or the integrator that is not round-off.
 const HERTZ: f64 = 1e-5;
 
+/// The simulation's relative errors against Hertz, printed (`cargo test --release --test impact --
+/// --nocapture` shows the figures the tolerance above is read against).
+fn report(name: &str, got: &Impact, t_c: f64, f_max: f64, d_max: f64) {
+    eprintln!(
+        "{name}: duration {:.2e}, peak force {:.2e}, peak overlap {:.2e} relative to Hertz",
+        rel(got.duration, t_c),
+        rel(got.peak_force, f_max),
+        rel(got.peak_overlap, d_max)
+    );
+}
+
 /// Whether `x` rounds to the published `value` given to `unit` in its last digit.
 fn published(x: f64, value: f64, unit: f64) -> bool {
     (x - value).abs() <= 0.5 * unit
@@ -40,6 +51,7 @@ fn chung_ooi_1_two_glass_spheres() {
     assert!(published(d_max, 274e-6, 1e-6), "{d_max}");
     let text = two_spheres(r, v, &material("m", e, nu, rho, 1.0, 0.0), t_c / 1000.0, "");
     let got = measure(&text, pair_overlap(r));
+    report("test 1", &got, t_c, f_max, d_max);
     assert!(rel(got.duration, t_c) < HERTZ, "duration {} vs {t_c}", got.duration);
     assert!(rel(got.peak_force, f_max) < HERTZ, "force {} vs {f_max}", got.peak_force);
     assert!(rel(got.peak_overlap, d_max) < HERTZ, "overlap {} vs {d_max}", got.peak_overlap);
@@ -60,6 +72,7 @@ fn chung_ooi_2_aluminium_sphere_on_rigid_plane() {
     assert!(published(d_max, 49.7e-6, 0.1e-6), "{d_max}");
     let text = sphere_on_rigid_plane(r, v, &material("m", e, nu, rho, 1.0, 0.0), t_c / 1000.0, "", 1.0);
     let got = measure(&text, move |s| r - pos(s, 0).z);
+    report("test 2", &got, t_c, f_max, d_max);
     assert!(rel(got.duration, t_c) < HERTZ, "duration {} vs {t_c}", got.duration);
     assert!(rel(got.peak_force, f_max) < HERTZ, "force {} vs {f_max}", got.peak_force);
     assert!(rel(got.peak_overlap, d_max) < HERTZ, "overlap {} vs {d_max}", got.peak_overlap);

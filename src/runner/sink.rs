@@ -71,10 +71,6 @@ impl Sinks {
         self.sinks.push((sink, 0.0));
     }
 
-    pub fn is_empty(&self) -> bool {
-        self.sinks.is_empty()
-    }
-
     pub fn names(&self) -> Vec<&'static str> {
         self.sinks.iter().map(|(s, _)| s.name()).collect()
     }
